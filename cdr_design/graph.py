@@ -1,0 +1,179 @@
+"""Graph algebra on the sparse Laplacian: spanning trees, connectivity, Lbar.
+
+Conventions follow the paper (Section II): ``a_ij > 0`` when agent ``i`` receives
+the relative state of agent ``j`` (row = receiver), ``L = diag(A 1) - A``.
+Everything here is linear in the number of edges except the spectra, which are
+dense only below ``DENSE_LIMIT`` agents and come from shift-invert ARPACK above it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.csgraph as csg
+import scipy.sparse.linalg as spla
+
+__all__ = [
+    "DENSE_LIMIT",
+    "laplacian",
+    "source_components",
+    "unreached_from",
+    "asymmetric_pair",
+    "follower_block",
+    "Spectrum",
+    "nonzero_spectrum",
+    "nonsingular_spectrum",
+]
+
+#: Largest matrix order for which spectra are computed densely (exact, O(N^3)).
+DENSE_LIMIT = 1500
+
+
+def laplacian(adjacency: sp.sparray) -> sp.csr_array:
+    """``L = diag(A 1) - A`` as a CSR array (N, N)."""
+    adj = sp.csr_array(adjacency, dtype=float)
+    degree = np.asarray(adj.sum(axis=1)).ravel()
+    return sp.csr_array(sp.diags_array(degree) - adj)
+
+
+def source_components(adjacency: sp.sparray) -> list[np.ndarray]:
+    """Strongly connected components that receive from no agent outside themselves.
+
+    The graph has a directed spanning tree (Assumption 3: L has a single zero
+    eigenvalue) exactly when there is one such component.  O(N + E).
+
+    Returns
+    -------
+    list of ndarray of int
+        The agents of each source component, in order of their smallest index.
+    """
+    adj = sp.coo_array(adjacency)
+    n = adj.shape[0]
+    # csgraph reads [i, j] as an edge i -> j; information flows from j to i.
+    _, labels = csg.connected_components(adj.T, directed=True, connection="strong")
+    receivers, senders = adj.row, adj.col
+    crossing = labels[receivers] != labels[senders]
+    fed = np.zeros(labels.max() + 1 if n else 0, dtype=bool)
+    fed[labels[receivers[crossing]]] = True
+    sources = np.flatnonzero(~fed)
+    groups = [np.flatnonzero(labels == k) for k in sources]
+    return sorted(groups, key=lambda g: g[0])
+
+
+def unreached_from(adjacency: sp.sparray, root: int) -> np.ndarray:
+    """Agents that the root's information never reaches (sorted indices)."""
+    adj = sp.csr_array(adjacency)
+    order = csg.breadth_first_order(adj.T.tocsr(), root, directed=True, return_predecessors=False)
+    seen = np.zeros(adj.shape[0], dtype=bool)
+    seen[order] = True
+    return np.flatnonzero(~seen)
+
+
+def asymmetric_pair(adjacency: sp.sparray, rtol: float = 1e-12) -> tuple[int, int] | None:
+    """A pair ``(i, j)`` with ``a_ij != a_ji`` (beyond ``rtol``), or None if symmetric."""
+    adj = sp.csr_array(adjacency, dtype=float)
+    diff = sp.coo_array(adj - adj.T)
+    scale = np.abs(adj.data).max() if adj.nnz else 1.0
+    bad = np.abs(diff.data) > rtol * scale
+    if not bad.any():
+        return None
+    k = np.flatnonzero(bad)[0]
+    i, j = int(diff.row[k]), int(diff.col[k])
+    # Report the direction that exists: i receives from j but not the other way.
+    return (i, j) if adj[i, j] > adj[j, i] else (j, i)
+
+
+def follower_block(lap: sp.sparray, leader: int) -> tuple[sp.csr_array, np.ndarray]:
+    """``Lbar``: L without the leader's row and column, and the follower indices."""
+    n = lap.shape[0]
+    followers = np.delete(np.arange(n), leader)
+    lap = sp.csr_array(lap)
+    return sp.csr_array(lap[followers][:, followers]), followers
+
+
+@dataclass(frozen=True)
+class Spectrum:
+    """Eigenvalues of L (less its zero) or of Lbar, with how they were found.
+
+    Attributes
+    ----------
+    eigenvalues : ndarray of complex, shape (k,)
+        All of them when ``complete``; otherwise the ``k`` nearest zero.
+    least_real_part : float
+        The connectivity alpha (least real part) over ``eigenvalues``.
+    complete : bool
+        True when every eigenvalue was computed (dense path).
+    method : str
+        ``"dense"`` or ``"arpack-shift-invert"``.
+    """
+
+    eigenvalues: np.ndarray
+    least_real_part: float
+    complete: bool
+    method: str
+
+
+def _dense_eigenvalues(mat: sp.sparray, symmetric: bool) -> np.ndarray:
+    dense = mat.toarray()
+    if symmetric:
+        return sla.eigvalsh(dense).astype(complex)
+    return sla.eigvals(dense)
+
+
+def _nearest_zero(mat: sp.sparray, k: int, symmetric: bool) -> np.ndarray:
+    """The k eigenvalues of a Laplacian-like matrix nearest zero (shift-invert)."""
+    scale = float(abs(mat.diagonal()).max()) or 1.0
+    sigma = -1e-3 * scale  # L - sigma I is a nonsingular M-matrix: factorisable
+    if symmetric:
+        vals = spla.eigsh(mat, k=k, sigma=sigma, which="LM", return_eigenvectors=False)
+        return np.asarray(vals, dtype=complex)
+    return spla.eigs(mat, k=k, sigma=sigma, which="LM", return_eigenvectors=False)
+
+
+def _sparse_spectrum(mat: sp.sparray, symmetric: bool, drop_zero: bool) -> Spectrum:
+    """Enough eigenvalues near zero to be sure the least real part is among them.
+
+    Every eigenvalue of a matrix with nonnegative diagonal d_i and off-diagonal
+    absolute row sums at most d_i lies in the disc |lambda - d| <= d, d = max d_i,
+    so Re(lambda) >= |lambda|^2 / (2 d).  Hence once the k-th eigenvalue nearest
+    zero has modulus above sqrt(2 d alpha_found), no unseen eigenvalue can have
+    a smaller real part than alpha_found.
+    """
+    n = mat.shape[0]
+    d = float(mat.diagonal().max())
+    k = min(6, n - 2)
+    while True:
+        vals = _nearest_zero(mat, k, symmetric)
+        vals = vals[np.argsort(np.abs(vals))]
+        kept = vals[1:] if drop_zero else vals
+        alpha = float(kept.real.min())
+        covered = abs(vals[-1]) > np.sqrt(2.0 * d * max(alpha, 0.0))
+        if covered or k >= n - 2:
+            return Spectrum(kept, alpha, False, "arpack-shift-invert")
+        k = min(2 * k, n - 2)
+
+
+def nonzero_spectrum(lap: sp.sparray, symmetric: bool = False) -> Spectrum:
+    """The eigenvalues of L other than its (single) zero eigenvalue.
+
+    The eigenvalue of least modulus is taken as the zero one; callers check the
+    spanning tree combinatorially first, so that one is simple.
+    """
+    n = lap.shape[0]
+    if n <= DENSE_LIMIT:
+        vals = _dense_eigenvalues(lap, symmetric)
+        vals = np.delete(vals, np.argmin(np.abs(vals)))
+        return Spectrum(vals, float(vals.real.min()), True, "dense")
+    return _sparse_spectrum(lap, symmetric, drop_zero=True)
+
+
+def nonsingular_spectrum(lbar: sp.sparray) -> Spectrum:
+    """The eigenvalues of the nonsingular M-matrix Lbar (leader-follower)."""
+    n = lbar.shape[0]
+    if n <= DENSE_LIMIT:
+        vals = _dense_eigenvalues(lbar, symmetric=False)
+        return Spectrum(vals, float(vals.real.min()), True, "dense")
+    return _sparse_spectrum(lbar, symmetric=False, drop_zero=False)
