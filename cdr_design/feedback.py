@@ -1,0 +1,71 @@
+"""The state-feedback gain K of (10), (26), (43): A - BK must be Hurwitz."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from .errors import DesignError
+from .numerics import EPS, spectral_abscissa
+
+__all__ = ["Feedback", "choose_feedback", "hurwitz_margin"]
+
+
+@dataclass(frozen=True)
+class Feedback:
+    """K (m, n), how it was chosen, and the spectral abscissa of A - BK (< 0)."""
+
+    K: np.ndarray
+    source: str
+    abscissa: float
+
+
+def hurwitz_margin(mat: np.ndarray) -> float:
+    """Rounding bound below which a spectral abscissa is not trusted to be negative."""
+    return 1e3 * EPS * max(1.0, float(np.linalg.norm(mat, 1)))
+
+
+def _lqr(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    n, m = B.shape
+    try:
+        X = sla.solve_continuous_are(A, B, np.eye(n), np.eye(m))
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise DesignError(
+            f"design.K: LQR (Q = I, R = I) has no stabilising solution, so (A, B) is probably "
+            f"not stabilisable ({exc}); give K as an m x n matrix."
+        ) from None
+    return B.T @ X
+
+
+def choose_feedback(A: np.ndarray, B: np.ndarray, choice: str | np.ndarray) -> Feedback:
+    """K from ``design.K``: ``auto`` (zero when A is Hurwitz, else LQR), ``zero``, ``lqr`` or a matrix.
+
+    Raises
+    ------
+    DesignError
+        When A - BK is not Hurwitz beyond rounding (names ``design.K``).
+    """
+    n, m = B.shape
+    if isinstance(choice, np.ndarray):
+        K, source = np.array(choice, dtype=float), "given"
+    elif choice == "zero":
+        K, source = np.zeros((m, n)), "zero"
+    elif choice == "lqr":
+        K, source = _lqr(A, B), "lqr (Q = I, R = I)"
+    elif choice == "auto":
+        if spectral_abscissa(A) < -hurwitz_margin(A):
+            K, source = np.zeros((m, n)), "auto: zero (A is Hurwitz)"
+        else:
+            K, source = _lqr(A, B), "auto: lqr (Q = I, R = I), A is not Hurwitz"
+    else:
+        raise ValueError(f"design.K: unknown choice {choice!r}")
+    closed = A - B @ K
+    abscissa = spectral_abscissa(closed)
+    if not abscissa < -hurwitz_margin(closed):
+        raise DesignError(
+            f"design.K: A - BK is not Hurwitz with K {source}: its spectral abscissa is "
+            f"{abscissa:.6g} (must be negative). Choose K = lqr or give a stabilising K."
+        )
+    return Feedback(K=K, source=source, abscissa=abscissa)

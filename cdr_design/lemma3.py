@@ -1,0 +1,216 @@
+"""Lemma 3: a positive diagonal P with P Lbar + Lbar' P >= r0 I, and c_min = 2 p_max / r0.
+
+Recipes (NOTES item 2):
+
+``paper``
+    P = diag(x)^-1 with x = Lbar^-1 1 (the paper's).  Not valid for every digraph
+    with a spanning tree: the 6-agent counterexample gives r0 = -0.0813.
+``transpose``
+    P = diag(Lbar^-T 1).  Always valid: P Lbar + Lbar' P is a Z-matrix whose row
+    sums are P Lbar 1 + Lbar' p >= 1, so r0 >= 1 by Gershgorin.
+``qu``
+    p = Lbar^-1 1, q = Lbar^-T 1, P = diag(q_i / p_i) (Qu 2009).  Always valid.
+``optimal``
+    The least conservative: minimise t over diagonal P with 0 < P <= t I and
+    P Lbar + Lbar' P >= I; then c_min = 2 t.  An SDP: small networks only.
+``auto``
+    ``paper`` when it is certified valid, ``transpose`` otherwise; both reported.
+
+r0 is certified, not estimated: below ``graph.DENSE_LIMIT`` followers it is the
+computed lambda_min less its rounding bound; above, the Gershgorin bound (the
+least row sum of the Z-matrix), which is exact arithmetic up to rounding and
+always >= 1 - residual for ``transpose``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .errors import DesignError
+from .graph import DENSE_LIMIT
+from .numerics import EPS, eig_rounding
+
+__all__ = ["Lemma3Result", "lemma3", "certified_r0", "RECIPES"]
+
+RECIPES = ("paper", "transpose", "qu", "optimal")
+
+#: Relative residual accepted from the iterative solves for Lbar^-1 1, Lbar^-T 1.
+SOLVE_RTOL = 1e-12
+
+
+@dataclass(frozen=True)
+class Lemma3Result:
+    """One recipe's P, its certified r0 and the coupling bound it gives.
+
+    Attributes
+    ----------
+    recipe : str
+    p : ndarray, shape (N-1,)
+        The diagonal of P, in follower order.
+    r0 : float
+        Certified lower bound on lambda_min(P Lbar + Lbar' P), less one more
+        rounding bound as slack for re-checks; valid when > 0.
+    r0_method : str
+        ``"eigvalsh"`` (dense, lambda_min less its rounding bound) or ``"gershgorin"``.
+    lambda_min : float or None
+        The computed lambda_min itself (dense path only).
+    c_min : float
+        ``2 p_max / r0`` (inf when the recipe is not valid).
+    valid : bool
+        P > 0 and r0 > 0.
+    """
+
+    recipe: str
+    p: np.ndarray
+    r0: float
+    r0_method: str
+    lambda_min: float | None
+    c_min: float
+    valid: bool
+
+
+def _solve(lbar: sp.csr_array, rhs: np.ndarray, transpose: bool) -> np.ndarray:
+    """Solve Lbar y = rhs (or Lbar' y = rhs): dense LU when small, BiCGSTAB when large."""
+    mat = lbar.T.tocsr() if transpose else lbar
+    n = mat.shape[0]
+    if n <= DENSE_LIMIT:
+        return np.linalg.solve(mat.toarray(), rhs)
+    inv_diag = 1.0 / mat.diagonal()
+    precond = spla.LinearOperator((n, n), matvec=lambda v: inv_diag * v)
+    y, info = spla.bicgstab(mat, rhs, rtol=SOLVE_RTOL, atol=0.0, M=precond, maxiter=20 * n)
+    resid = np.linalg.norm(mat @ y - rhs) / np.linalg.norm(rhs)
+    if info != 0 or not np.isfinite(resid) or resid > 1e3 * SOLVE_RTOL:
+        y = spla.spsolve(mat.tocsc(), rhs)  # robust fallback; may fill in
+    return y
+
+
+def _sym_part(lbar: sp.csr_array, p: np.ndarray) -> sp.csr_array:
+    dp = sp.diags_array(p)
+    return sp.csr_array(dp @ lbar + lbar.T @ dp)
+
+
+def certified_r0(lbar: sp.sparray, p: np.ndarray) -> tuple[float, str, float | None]:
+    """A certified lower bound on lambda_min(P Lbar + Lbar' P).
+
+    Dense (up to ``DENSE_LIMIT`` followers): the computed lambda_min less its
+    rounding bound.  Sparse: Gershgorin's bound, min_i (m_ii - sum_j |m_ij|), less
+    the rounding of the row sums.
+
+    Returns
+    -------
+    bound : float
+    method : str
+        ``"eigvalsh"`` or ``"gershgorin"``.
+    lambda_min : float or None
+        The computed smallest eigenvalue (dense path), else None.
+    """
+    bound, _, method, lam = _bound_and_rounding(lbar, p)
+    return bound, method, lam
+
+
+def _bound_and_rounding(lbar: sp.sparray, p: np.ndarray) -> tuple[float, float, str, float | None]:
+    lbar = sp.csr_array(lbar, dtype=float)
+    sym = _sym_part(lbar, np.asarray(p, dtype=float))
+    n = sym.shape[0]
+    if n <= DENSE_LIMIT:
+        dense = sym.toarray()
+        lam = float(np.linalg.eigvalsh(dense)[0])
+        rounding = eig_rounding(dense)
+        return lam - rounding, rounding, "eigvalsh", lam
+    absmat = abs(sym)
+    diag = sym.diagonal()
+    abs_rows = np.asarray(absmat.sum(axis=1)).ravel()
+    row_bound = 2.0 * diag - abs_rows  # diag - sum of |off-diagonal|
+    slack = 4.0 * EPS * abs_rows * np.diff(sym.indptr)
+    k = int(np.argmin(row_bound - slack))
+    return float(row_bound[k] - slack[k]), float(slack.max()), "gershgorin", None
+
+
+def _result(recipe: str, lbar: sp.csr_array, p: np.ndarray) -> Lemma3Result:
+    p = np.asarray(p, dtype=float)
+    positive = bool(np.all(np.isfinite(p)) and np.all(p > 0))
+    if not positive:
+        return Lemma3Result(recipe, p, -np.inf, "none", None, np.inf, False)
+    bound, rounding, method, lam = _bound_and_rounding(lbar, p)
+    # Store one more rounding of slack, so that a re-check elsewhere (another
+    # LAPACK, another summation order) still finds bound >= r0.
+    r0 = bound - rounding
+    valid = r0 > 0
+    c_min = 2.0 * float(p.max()) / r0 if valid else np.inf
+    return Lemma3Result(recipe, p, r0, method, lam, c_min, valid)
+
+
+def _optimal_p(lbar: sp.csr_array) -> np.ndarray:
+    import cvxpy as cp  # lazy: only this recipe needs a solver
+
+    n = lbar.shape[0]
+    if n > 200:
+        raise DesignError(
+            f"design.recipe: 'optimal' is an SDP whose cost grows like N^4; "
+            f"{n} followers is more than the 200 it is offered for. Use 'transpose' or 'auto'."
+        )
+    dense = lbar.toarray()
+    p = cp.Variable(n)
+    t = cp.Variable()
+    sym = cp.diag(p) @ dense + dense.T @ cp.diag(p)
+    sym = (sym + sym.T) / 2
+    prob = cp.Problem(cp.Minimize(t), [sym >> np.eye(n), p <= t, p >= 1e-9])
+    prob.solve(solver=cp.CLARABEL)
+    if p.value is None:
+        raise DesignError(f"design.recipe: the 'optimal' Lemma 3 SDP returned status {prob.status}")
+    return np.asarray(p.value, dtype=float)
+
+
+def _recipe_p(recipe: str, lbar: sp.csr_array) -> np.ndarray:
+    ones = np.ones(lbar.shape[0])
+    if recipe == "paper":
+        return 1.0 / _solve(lbar, ones, transpose=False)
+    if recipe == "transpose":
+        return _solve(lbar, ones, transpose=True)
+    if recipe == "qu":
+        return _solve(lbar, ones, transpose=True) / _solve(lbar, ones, transpose=False)
+    if recipe == "optimal":
+        return _optimal_p(lbar)
+    raise ValueError(f"unknown Lemma 3 recipe {recipe!r}; expected one of {RECIPES} or 'auto'")
+
+
+def lemma3(lbar: sp.sparray, recipe: str = "auto") -> tuple[Lemma3Result, tuple[Lemma3Result, ...]]:
+    """Choose P for Lemma 3.
+
+    Parameters
+    ----------
+    lbar : sparse (N-1, N-1)
+        The followers' block of L, a nonsingular M-matrix under Assumption 6.
+    recipe : {"auto", "paper", "transpose", "qu", "optimal"}
+
+    Returns
+    -------
+    chosen : Lemma3Result
+    tried : tuple of Lemma3Result
+        Every recipe evaluated, the chosen one included (``auto`` evaluates
+        ``paper`` and ``transpose``), so the report can show both.
+
+    Raises
+    ------
+    DesignError
+        When the requested recipe is not valid on this graph.
+    """
+    lbar = sp.csr_array(lbar, dtype=float)
+    if recipe == "auto":
+        paper = _result("paper", lbar, _recipe_p("paper", lbar))
+        if paper.valid:
+            return paper, (paper,)
+        fallback = _result("transpose", lbar, _recipe_p("transpose", lbar))
+        return fallback, (paper, fallback)
+    chosen = _result(recipe, lbar, _recipe_p(recipe, lbar))
+    if not chosen.valid:
+        raise DesignError(
+            f"design.recipe: Lemma 3's '{recipe}' recipe is not valid on this graph: "
+            f"certified r0 = {chosen.r0:.6g} ({chosen.r0_method}) is not positive. "
+            "Use 'transpose' or 'auto' (NOTES item 2)."
+        )
+    return chosen, (chosen,)
