@@ -1,0 +1,167 @@
+"""Tests for cdr_design.yamlio: safe loading, floats, duplicate keys, errors."""
+
+from __future__ import annotations
+
+import yaml
+import pytest
+
+from cdr_design.errors import SpecError
+from cdr_design.yamlio import SpecLoader, load_yaml, load_yaml_file
+
+
+def _error(text: str) -> SpecError:
+    with pytest.raises(SpecError) as info:
+        load_yaml(text, "spec.yaml")
+    return info.value
+
+
+def test_loader_is_a_safe_loader():
+    assert issubclass(SpecLoader, yaml.SafeLoader)
+
+
+@pytest.mark.parametrize("use_spec_loader", [True, False])
+def test_exponent_floats_without_a_dot(use_spec_loader):
+    text = "a: 1e-3\nb: 1E5\nc: -2e+3\nd: 5e-1\ne: 1.0e-3\nf: 3\ng: -7\nh: '1e-3'\ni: 2.5\n"
+    data = yaml.load(text, Loader=SpecLoader) if use_spec_loader else load_yaml(text, "x")
+    assert data["a"] == 0.001 and type(data["a"]) is float
+    assert data["b"] == 1e5 and type(data["b"]) is float
+    assert data["c"] == -2000.0 and type(data["c"]) is float
+    assert data["d"] == 0.5 and type(data["d"]) is float
+    assert data["e"] == 0.001 and type(data["e"]) is float
+    assert data["f"] == 3 and type(data["f"]) is int
+    assert data["g"] == -7 and type(data["g"]) is int
+    assert data["h"] == "1e-3"  # quoted: still a string
+    assert data["i"] == 2.5
+
+
+def test_plain_safe_loader_is_not_modified():
+    assert yaml.safe_load("a: 1e-3") == {"a": "1e-3"}
+
+
+def test_booleans_stay_booleans():
+    data = load_yaml("a: yes\nb: true\nc: false\nd: [1, true]\n", "x")
+    assert data["a"] is True and data["b"] is True and data["c"] is False
+    assert data["d"][1] is True
+
+
+def test_duplicate_top_level_key():
+    err = _error("name: a\nsystem: {}\nname: b\n")
+    assert err.field == "name"
+    assert "duplicate key 'name' (line 3)" in str(err)
+
+
+def test_duplicate_nested_key_gives_dotted_path_and_line():
+    err = _error("name: a\ndesign:\n  mode: adaptive\n  c: 1\n  c: 2\n")
+    assert err.field == "design.c"
+    assert "duplicate key 'c' (line 5)" in str(err)
+    assert "line 4" in str(err)  # where it was first given
+
+
+def test_duplicate_key_inside_a_list():
+    err = _error("graph:\n  edges:\n    - {from: 1, from: 2}\n")
+    assert err.field == "graph.edges[0].from"
+    assert "duplicate key 'from'" in str(err)
+
+
+def test_merge_keys_are_not_duplicates():
+    data = load_yaml("base: &b {x: 1, y: 2}\nd:\n  <<: *b\n  x: 3\n", "x")
+    assert data["d"] == {"x": 3, "y": 2}
+
+
+@pytest.mark.parametrize("text", ["", "   \n", "# only a comment\n# another\n"])
+def test_empty_document(text):
+    err = _error(text)
+    assert err.field == ""
+    assert "spec.yaml is empty" in str(err)
+    assert "name, system, graph, design" in str(err)
+
+
+@pytest.mark.parametrize("text", ["- 1\n- 2\n", "just a string\n", "42\n"])
+def test_top_level_must_be_a_mapping(text):
+    err = _error(text)
+    assert "expected a YAML mapping at the top level" in str(err)
+
+
+@pytest.mark.parametrize(
+    "text, line",
+    [
+        ("name: a\nsystem: [1, 2\ngraph: 3\n", 3),
+        ("name: a\n  bad: indent: here\n", 2),
+        ("a: {b: 1\n", 2),
+    ],
+)
+def test_syntax_error_is_one_paragraph_with_line(text, line):
+    err = _error(text)
+    message = str(err)
+    assert err.field == ""
+    assert "not valid YAML" in message
+    assert f"line {line}" in message and "column" in message
+    assert "\n" not in message and "Traceback" not in message
+
+
+def test_several_documents_refused():
+    err = _error("a: 1\n---\nb: 2\n")
+    assert "single document" in str(err)
+
+
+def test_unsafe_tags_are_refused():
+    err = _error("a: !!python/object/apply:os.system ['echo hacked']\n")
+    assert "not valid YAML" in str(err)
+    assert "python/object/apply" in str(err)
+
+
+def test_unhashable_key_refused():
+    err = _error("? [1, 2]\n: x\n")
+    assert "unhashable" in str(err)
+
+
+def test_load_file(tmp_path):
+    p = tmp_path / "s.yaml"
+    p.write_text("name: x\ntol: 1e-3\n", encoding="utf-8")
+    assert load_yaml_file(p) == {"name": "x", "tol": 0.001}
+    assert load_yaml_file(str(p)) == {"name": "x", "tol": 0.001}
+
+
+def test_load_file_with_bom(tmp_path):
+    p = tmp_path / "s.yaml"
+    p.write_bytes("\ufeffname: x\n".encode("utf-8"))
+    assert load_yaml_file(p) == {"name": "x"}
+
+
+def test_missing_file_names_the_path(tmp_path):
+    p = tmp_path / "nope.yaml"
+    with pytest.raises(SpecError) as info:
+        load_yaml_file(p)
+    assert str(p) in str(info.value)
+    assert "not found" in str(info.value)
+
+
+def test_directory_refused(tmp_path):
+    with pytest.raises(SpecError) as info:
+        load_yaml_file(tmp_path)
+    assert str(tmp_path) in str(info.value)
+
+
+def test_not_utf8_names_the_path(tmp_path):
+    p = tmp_path / "latin1.yaml"
+    p.write_bytes("name: caf\xe9\n".encode("latin-1"))
+    with pytest.raises(SpecError) as info:
+        load_yaml_file(p)
+    assert str(p) in str(info.value)
+    assert "UTF-8" in str(info.value)
+
+
+def test_empty_file_names_the_path(tmp_path):
+    p = tmp_path / "empty.yaml"
+    p.write_text("# nothing here\n", encoding="utf-8")
+    with pytest.raises(SpecError) as info:
+        load_yaml_file(p)
+    assert str(info.value).startswith(f"{p} is empty")
+
+
+def test_syntax_error_in_file_names_the_path(tmp_path):
+    p = tmp_path / "bad.yaml"
+    p.write_text("a: [1, 2\n", encoding="utf-8")
+    with pytest.raises(SpecError) as info:
+        load_yaml_file(p)
+    assert str(p) in str(info.value) and "line" in str(info.value)
