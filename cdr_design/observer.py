@@ -9,8 +9,8 @@ scale with Q <= I and maximises one margin for both inequalities::
 
 solved with cvxpy + Clarabel (imported lazily).  Whatever the solver's status, the
 result is accepted only when the inequalities re-check in numpy with a margin above
-rounding.  ``riccati_observer`` is the solver-free route of NOTES item 5, used as a
-cross-check and selectable with ``design.observer: riccati``.
+rounding.  ``riccati_observer`` is the solver-free route of NOTES item 5, run beside the
+LMI as an independent cross-check and reported in the margins.
 """
 
 from __future__ import annotations

@@ -1,0 +1,49 @@
+"""``cdr-design SPEC``: certified observer gains from a YAML problem spec."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from ..errors import CdrError
+from ._common import fail, run_app
+
+__all__ = ["app", "main"]
+
+app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, rich_markup_mode=None,
+                  help=__doc__)
+
+
+@app.command()
+def design_command(
+    spec: Annotated[Path, typer.Argument(exists=True, dir_okay=False, readable=True,
+                                         help="YAML problem spec (see the README).")],
+    output: Annotated[Path, typer.Option("-o", "--output", dir_okay=False,
+                                         help="Where to write the gains file.")] = Path("gains.json"),
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Do not print the margin report.")] = False,
+) -> None:
+    """Check the assumptions, solve the observer LMI (4), pick the coupling gain,
+    print the margin report and write the gains file with its certificates.
+
+    Exit codes: 0 designed, 1 an assumption or the design fails, 2 bad input."""
+    from ..design import design
+    from ..gainsfile import write_json_atomic
+    from ..report import format_report
+    from ..spec import load_spec
+
+    try:
+        problem = load_spec(spec)
+        result = design(problem)
+        document = result.document()
+        write_json_atomic(output, document)
+    except CdrError as exc:
+        raise fail("cdr-design", exc) from None
+    if not quiet:
+        typer.echo(format_report(result))
+    typer.echo(f"wrote {output}")
+
+
+def main() -> None:
+    run_app("cdr-design", app)

@@ -1,0 +1,280 @@
+"""The whole design: assumptions -> observer LMI -> K -> coupling gain -> certified document.
+
+``design(spec)`` returns a frozen ``Design`` carrying its evidence; ``Design.document()``
+is the ``gains.json`` content, which is re-checked by ``certificate.check_document``
+(the verifier's own judge) before ``design`` returns it.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import platform
+from dataclasses import dataclass
+
+import numpy as np
+
+from .assumptions import (AssumptionCheck, assumption1, assumption2, assumption3, assumption5,
+                          assumption6, lemma1, require)
+from .certificate import CertificateReport, check_document, error_abscissa
+from .errors import DesignError
+from .feedback import Feedback, choose_feedback
+from .graph import Spectrum, follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum
+from .lemma3 import Lemma3Result, lemma3
+from .observer import ObserverDesign, augmented, lmi_observer, riccati_observer
+from .spec import Spec, spec_sha256
+
+__all__ = ["Design", "design", "FORMAT", "DEFAULT_C_FACTOR"]
+
+FORMAT = "cdr-gains/1"
+#: Default coupling gain: this factor times the certified minimum.
+DEFAULT_C_FACTOR = 1.1
+
+
+@dataclass(frozen=True)
+class Design:
+    """A certified design and its evidence.
+
+    Attributes
+    ----------
+    spec : Spec
+    assumptions : tuple of AssumptionCheck
+    observer : ObserverDesign
+        The design's Q and G (from the LMI).
+    riccati : ObserverDesign or None
+        The solver-free Riccati cross-check of (4) (NOTES item 5).
+    feedback : Feedback
+    spectrum : Spectrum or None
+        Nonzero eigenvalues of L (leaderless, adaptive) or of Lbar (leader-follower).
+    lemma3 : Lemma3Result or None
+        The chosen recipe (leader-follower).
+    lemma3_tried : tuple of Lemma3Result
+    c_min : float or None
+    c : float or None
+    c0 : float or None
+    error_abscissa : float or None
+        Exact spectral abscissa of the observer-error dynamics (fixed-gain modes).
+    certificate : CertificateReport
+        The verifier's checks, run on ``document()``.
+    """
+
+    spec: Spec
+    assumptions: tuple[AssumptionCheck, ...]
+    observer: ObserverDesign
+    riccati: ObserverDesign | None
+    feedback: Feedback
+    spectrum: Spectrum | None
+    lemma3: Lemma3Result | None
+    lemma3_tried: tuple[Lemma3Result, ...]
+    c_min: float | None
+    c: float | None
+    c0: float | None
+    error_abscissa: float | None
+    notes: tuple[str, ...]
+    certificate: CertificateReport | None = None
+
+    @property
+    def mode(self) -> str:
+        return self.spec.design.mode.value
+
+    def margins(self) -> dict:
+        """The margin report's numbers (also stored under ``margins``)."""
+        ob = self.observer
+        out = {
+            "Q_min_eig": ob.Q_min_eig,
+            "Q_max_eig": ob.Q_max_eig,
+            "Q_cond": ob.cond,
+            "lmi_max_eig": ob.lmi_max_eig,
+            "decay_rate": ob.decay_rate,
+            "unit_observer_abscissa": ob.unit_abscissa,
+            "A_minus_BK_abscissa": self.feedback.abscissa,
+            "norm_K": float(np.linalg.norm(self.feedback.K, 2)),
+            "norm_F": float(np.linalg.norm(self.spec.system.F, 2)),
+            "norm_G_x": float(np.linalg.norm(ob.G_x, 2)),
+            "norm_G_w": float(np.linalg.norm(ob.G_w, 2)),
+        }
+        if self.riccati is not None:
+            out["riccati_lmi_max_eig"] = self.riccati.lmi_max_eig
+            out["riccati_decay_rate"] = self.riccati.decay_rate
+        if self.spectrum is not None:
+            out["alpha"] = self.spectrum.least_real_part
+            out["spectrum_complete"] = self.spectrum.complete
+        if self.lemma3 is not None:
+            p = self.lemma3.p
+            out.update({"recipe": self.lemma3.recipe, "P": p.tolist(), "p_max": float(p.max()),
+                        "r0": self.lemma3.r0, "r0_method": self.lemma3.r0_method})
+        if self.c is not None:
+            out.update({"c": self.c, "c_min": self.c_min, "c_over_c_min": self.c / self.c_min})
+        if self.c0 is not None:
+            out["c0"] = self.c0
+            if self.spectrum is not None:
+                out["ideal_gain_1_over_alpha"] = 1.0 / self.spectrum.least_real_part
+        if self.error_abscissa is not None:
+            out["error_abscissa"] = self.error_abscissa
+            out["error_abscissa_exact"] = bool(self.spectrum is not None and self.spectrum.complete)
+        return out
+
+    def document(self) -> dict:
+        """The ``gains.json`` content (JSON-able)."""
+        ob, sysm = self.observer, self.spec.system
+        gains = {"K": self.feedback.K.tolist(), "F": sysm.F.tolist(),
+                 "G_x": ob.G_x.tolist(), "G_w": ob.G_w.tolist()}
+        if self.c is not None:
+            gains["c"] = self.c
+        if self.c0 is not None:
+            gains["c0"] = self.c0
+        graph: dict = {}
+        if self.mode == "leaderless":
+            graph = {"kind": "connectivity", "alpha": self.spectrum.least_real_part,
+                     "c_min": self.c_min, "method": self.spectrum.method}
+        elif self.mode == "leader-follower":
+            l3 = self.lemma3
+            graph = {"kind": "lemma3", "P": l3.p.tolist(), "r0": l3.r0, "r0_method": l3.r0_method,
+                     "c_min": l3.c_min, "recipe": l3.recipe,
+                     "followers": [self.spec.graph.agents[i] for i in self._followers()],
+                     "tried": [{"recipe": t.recipe, "r0": _finite(t.r0), "c_min": _finite(t.c_min),
+                                "valid": t.valid, "lambda_min": t.lambda_min} for t in self.lemma3_tried]}
+        else:
+            graph = {"kind": "adaptive", "c0": self.c0,
+                     "alpha": self.spectrum.least_real_part if self.spectrum is not None else None}
+        certificates = {
+            "observer": {"Q": ob.Q.tolist(), "lmi_max_eig": ob.lmi_max_eig, "Q_min_eig": ob.Q_min_eig,
+                         "method": ob.method},
+            "graph": graph,
+        }
+        if self.error_abscissa is not None:
+            certificates["error_dynamics"] = {
+                "spectral_abscissa": self.error_abscissa,
+                "exact": bool(self.spectrum.complete),
+                "eigenvalues_used": int(self.spectrum.eigenvalues.size),
+            }
+        return {
+            "format": FORMAT,
+            "mode": self.mode,
+            "spec": self.spec.normalised(),
+            "gains": gains,
+            "certificates": certificates,
+            "assumptions": [a.to_json() for a in self.assumptions],
+            "margins": self.margins(),
+            "notes": list(self.notes),
+            "provenance": _provenance(self),
+        }
+
+    def _followers(self) -> list[int]:
+        leader = self.spec.design.leader
+        return [i for i in range(self.spec.graph.N) if i != leader]
+
+
+def _finite(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
+
+
+def _version(name: str) -> str | None:
+    try:
+        return importlib.metadata.version(name)
+    except importlib.metadata.PackageNotFoundError:
+        return None
+
+
+def _provenance(d: Design) -> dict:
+    return {
+        "package": "cdr_design",
+        "versions": {name: _version(name) for name in
+                     ("cdr_design", "numpy", "scipy", "cvxpy", "clarabel", "pyyaml", "typer")}
+                    | {"python": platform.python_version()},
+        "solver": d.observer.solver,
+        "solver_status": d.observer.status,
+        "observer_method": d.observer.method,
+        "sdp_margin_mu": d.observer.target_margin,
+        "spec_sha256": spec_sha256(d.spec),
+        "source": d.spec.source,
+    }
+
+
+def _coupling(spec: Spec, c_min: float) -> float:
+    c = spec.design.c
+    if c is None:
+        return DEFAULT_C_FACTOR * c_min
+    if not c >= c_min:
+        raise DesignError(
+            f"design.c: the coupling gain c = {c:g} is below the certified minimum "
+            f"c_min = {c_min:.6g}; use c >= {c_min:.6g} (or omit c for {DEFAULT_C_FACTOR} x c_min)."
+        )
+    return float(c)
+
+
+def design(spec: Spec, *, cross_check: bool = True) -> Design:
+    """Design and certify the observers for ``spec``.
+
+    Raises
+    ------
+    AssumptionError
+        A violated assumption (exit 1).
+    DesignError
+        No certified design (exit 1).
+    """
+    sysm, graph, mode = spec.system, spec.graph, spec.design.mode.value
+    names = graph.agents
+    adjacency = graph.adjacency()
+    A_H, H = augmented(sysm.A, sysm.D, sysm.S)
+
+    checks = [assumption1(sysm.B, sysm.F, sysm.D), assumption2(sysm.S, sysm.D), lemma1(A_H, H)]
+    if mode == "leader-follower":
+        checks.append(assumption6(adjacency, spec.design.leader, names))
+    else:
+        checks.append(assumption3(adjacency, names))
+        if mode == "adaptive":
+            checks.append(assumption5(adjacency, names))
+    require(checks)
+
+    lap = laplacian(adjacency)
+    notes: list[str] = []
+    spectrum, l3, tried, c_min, c, c0 = None, None, (), None, None, None
+    if mode == "leader-follower":
+        lbar, _ = follower_block(lap, spec.design.leader)
+        l3, tried = lemma3(lbar, spec.design.recipe.value)
+        if len(tried) > 1:
+            paper = tried[0]
+            notes.append(
+                f"Lemma 3: the paper's recipe P = diag(Lbar^-1 1)^-1 is not valid on this graph "
+                f"(r0 = {paper.r0:.6g} <= 0, NOTES item 2); used P = diag(Lbar^-T 1) instead, "
+                f"r0 = {l3.r0:.6g}, c_min = {l3.c_min:.6g}.")
+        elif l3.recipe == "paper":
+            notes.append("Lemma 3: the paper's recipe P = diag(Lbar^-1 1)^-1 is valid on this graph.")
+        c_min = l3.c_min
+        c = _coupling(spec, c_min)
+        spectrum = nonsingular_spectrum(lbar)
+        notes.append(
+            f"Leader-follower: the leader (agent {names[spec.design.leader]}) takes no control "
+            "(u = 0), so its own disturbance is not rejected; the followers track the disturbed "
+            "leader (NOTES item 7).")
+    elif mode == "leaderless":
+        spectrum = nonzero_spectrum(lap)
+        c_min = 1.0 / spectrum.least_real_part
+        c = _coupling(spec, c_min)
+        checks[-1] = assumption3(adjacency, names, spectrum.least_real_part)
+    else:
+        c0 = float(spec.design.c0)
+        spectrum = nonzero_spectrum(lap, symmetric=True)
+        checks[-2] = assumption3(adjacency, names, spectrum.least_real_part)
+
+    feedback = choose_feedback(sysm.A, sysm.B, spec.design.K)
+    observer = lmi_observer(A_H, H)
+    riccati = riccati_observer(A_H, H) if cross_check else None
+
+    ea = None
+    if c is not None:
+        ea = error_abscissa(A_H, observer.G, H, c, spectrum.eigenvalues)
+        if not spectrum.complete:
+            notes.append(
+                f"The error-dynamics spectral abscissa is over the {spectrum.eigenvalues.size} "
+                "eigenvalues nearest 0 only (network above the dense limit); the Lyapunov "
+                "certificate covers the rest.")
+
+    result = Design(spec=spec, assumptions=tuple(checks), observer=observer, riccati=riccati,
+                    feedback=feedback, spectrum=spectrum, lemma3=l3, lemma3_tried=tuple(tried),
+                    c_min=c_min, c=c, c0=c0, error_abscissa=ea, notes=tuple(notes))
+    report = check_document(result.document(), spec)
+    if not report.ok:
+        failed = "; ".join(f"{ch.name}: {ch.detail}" for ch in report.failed)
+        raise DesignError(f"the design did not pass its own certificate re-check: {failed}")
+    return Design(**{**result.__dict__, "certificate": report})

@@ -1,0 +1,39 @@
+"""Shared fixtures: the paper's YF-22 problem as a spec document, and helpers."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = ROOT / "configs"
+
+
+def load_config(name: str) -> dict:
+    """A shipped config as a plain dict (to modify in a test)."""
+    return yaml.safe_load((CONFIGS / f"{name}.yaml").read_text())
+
+
+@pytest.fixture
+def yf22_doc() -> dict:
+    return copy.deepcopy(load_config("yf22"))
+
+
+@pytest.fixture(scope="session")
+def yf22_design():
+    from cdr_design.design import design
+    from cdr_design.spec import load_spec
+
+    return design(load_spec(CONFIGS / "yf22.yaml"))
+
+
+@pytest.fixture(scope="session")
+def config_designs():
+    """Every shipped config designed once per session: {name: Design}."""
+    from cdr_design.design import design
+    from cdr_design.spec import load_spec
+
+    return {p.stem: design(load_spec(p)) for p in sorted(CONFIGS.glob("*.yaml"))}

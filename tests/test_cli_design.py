@@ -1,0 +1,136 @@
+"""cdr-design through Typer's CliRunner: exit codes, messages, and no partial output."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from cdr_design.cli.design import app
+from conftest import CONFIGS
+
+runner = CliRunner()
+
+
+def run(args):
+    return runner.invoke(app, [str(a) for a in args])
+
+
+def test_yf22_writes_gains_and_prints_the_papers_numbers(tmp_path):
+    out = tmp_path / "gains.json"
+    result = run([CONFIGS / "yf22.yaml", "-o", out])
+    assert result.exit_code == 0, result.output
+    for text in ["diag(0.25, 0.142857, 0.2, 0.166667)", "0.0537", "9.31", "c, c / c_min", "10, 1.07"]:
+        assert text in result.output
+    doc = json.loads(out.read_text(encoding="utf-8"))
+    assert doc["format"] == "cdr-gains/1" and doc["mode"] == "leader-follower"
+    for key in ["K", "F", "G_x", "G_w", "c"]:
+        assert key in doc["gains"]
+    for key in ["Q", "lmi_max_eig", "Q_min_eig"]:
+        assert key in doc["certificates"]["observer"]
+    for key in ["P", "r0", "c_min", "recipe"]:
+        assert key in doc["certificates"]["graph"]
+    assert doc["provenance"]["solver"] == "CLARABEL"
+    assert len(doc["provenance"]["spec_sha256"]) == 64
+    assert doc["margins"]["c_over_c_min"] == pytest.approx(10 / 9.312952, rel=1e-6)
+    assert doc["spec"]["graph"]["agents"] == ["1", "2", "3", "4", "5"]
+
+
+def _write(tmp_path, doc_or_text, name="spec.yaml"):
+    path = tmp_path / name
+    path.write_text(doc_or_text if isinstance(doc_or_text, str) else yaml.safe_dump(doc_or_text))
+    return path
+
+
+def _yf22():
+    return yaml.safe_load((CONFIGS / "yf22.yaml").read_text())
+
+
+def _mutate(fn):
+    doc = _yf22()
+    fn(doc)
+    return doc
+
+
+BAD_INPUTS = {
+    "unknown key": (_mutate(lambda d: d["design"].update(gain=3)), "design"),
+    "wrong shape": (_mutate(lambda d: d["system"].update(B=[[20.168], [0.544], [-39.085]])),
+                    "system.B: expected 4 rows to match A (4 x 4), found 3"),
+    "non-numeric entry": (_mutate(lambda d: d["system"]["A"][0].__setitem__(0, "fast")), "system.A"),
+    "non-finite entry": (_mutate(lambda d: d["system"]["A"][1].__setitem__(1, float("nan"))), "system.A"),
+    "unknown agent": (_mutate(lambda d: d["graph"]["edges"].append([6, 2])), "graph.edges"),
+    "negative weight": (_mutate(lambda d: d["graph"]["edges"].append([1, 3, -1.0])), "graph.edges"),
+    "self-loop": (_mutate(lambda d: d["graph"]["edges"].append([3, 3])), "graph.edges"),
+    "bool as number": (_mutate(lambda d: d["design"].update(c=True)), "design.c"),
+    "1-D B": (_mutate(lambda d: d["system"].update(B=[20.168, 0.544, -39.085, 0])), "system.B"),
+}
+
+
+@pytest.mark.parametrize("kind", sorted(BAD_INPUTS))
+def test_bad_input_exits_2_without_output(tmp_path, kind):
+    doc, needle = BAD_INPUTS[kind]
+    out = tmp_path / "gains.json"
+    result = run([_write(tmp_path, doc), "-o", out])
+    assert result.exit_code == 2, result.output
+    assert needle in result.output
+    assert "Traceback" not in result.output
+    assert not out.exists()
+    assert not list(tmp_path.glob(".gains.json.*"))
+
+
+@pytest.mark.parametrize("text, needle", [
+    ("", "empty"),
+    ("# only a comment\n", "empty"),
+    ("name: [unclosed\n", "line"),
+    ("name: a\nname: b\n", "duplicate key 'name'"),
+    ("- just\n- a list\n", "mapping"),
+])
+def test_unreadable_yaml_exits_2(tmp_path, text, needle):
+    out = tmp_path / "gains.json"
+    result = run([_write(tmp_path, text), "-o", out])
+    assert result.exit_code == 2, result.output
+    assert needle in result.output and "Traceback" not in result.output
+    assert not out.exists()
+
+
+def test_missing_file_exits_2(tmp_path):
+    result = run([tmp_path / "nope.yaml"])
+    assert result.exit_code == 2
+
+
+def test_scientific_notation_is_a_number(tmp_path):
+    text = (CONFIGS / "yf22.yaml").read_text().replace("tolerance: 1.0e-3", "tolerance: 1e-3")
+    assert "tolerance: 1e-3" in text
+    out = tmp_path / "gains.json"
+    result = run([_write(tmp_path, text), "-o", out])
+    assert result.exit_code == 0, result.output
+    assert json.loads(out.read_text())["spec"]["simulation"]["tolerance"] == 0.001
+
+
+def test_assumption_violation_exits_1_without_output(tmp_path):
+    doc = _mutate(lambda d: d["graph"]["edges"].append([2, 1]))
+    out = tmp_path / "gains.json"
+    result = run([_write(tmp_path, doc), "-o", out])
+    assert result.exit_code == 1
+    assert "Assumption 6 fails: agent 1 is the leader but receives from agent 2" in result.output
+    assert not out.exists()
+
+
+def test_c_below_minimum_exits_1_and_keeps_an_older_file(tmp_path):
+    out = tmp_path / "gains.json"
+    out.write_text("old")
+    doc = _mutate(lambda d: d["design"].update(c=5))
+    result = run([_write(tmp_path, doc), "-o", out])
+    assert result.exit_code == 1
+    assert "c = 5 is below the certified minimum c_min = 9.31295" in result.output
+    assert out.read_text() == "old"
+
+
+def test_help_does_not_import_cvxpy():
+    code = ("import sys\nfrom typer.testing import CliRunner\nfrom cdr_design.cli.design import app\n"
+            "r = CliRunner().invoke(app, ['--help'])\nassert r.exit_code == 0, r.output\n"
+            "print('cvxpy' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
