@@ -18,7 +18,7 @@ from .assumptions import (AssumptionCheck, assumption1, assumption2, assumption3
 from .certificate import CertificateReport, check_document, error_abscissa
 from .errors import DesignError
 from .feedback import Feedback, choose_feedback
-from .graph import Spectrum, follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum
+from .graph import DENSE_LIMIT, Spectrum, follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum
 from .lemma3 import Lemma3Result, lemma3
 from .observer import ObserverDesign, augmented, lmi_observer, riccati_observer
 from .spec import Spec, spec_sha256
@@ -249,12 +249,18 @@ def design(spec: Spec, *, cross_check: bool = True) -> Design:
             "leader (NOTES item 7).")
     elif mode == "leaderless":
         spectrum = nonzero_spectrum(lap)
+        if not spectrum.covered:
+            raise DesignError(
+                f"graph: the connectivity alpha of this {graph.N}-agent digraph could not be "
+                f"certified: ARPACK did not show that the least real part of eig(L) is among the "
+                f"{spectrum.eigenvalues.size} eigenvalues nearest 0 that it found. Use mode "
+                "leader-follower (Lemma 3 needs no spectrum) or a smaller network.")
         c_min = 1.0 / spectrum.least_real_part
         c = _coupling(spec, c_min)
         checks[-1] = assumption3(adjacency, names, spectrum.least_real_part)
     else:
         c0 = float(spec.design.c0)
-        spectrum = nonzero_spectrum(lap, symmetric=True)
+        spectrum = nonzero_spectrum(lap, symmetric=True)  # informational: 1/alpha
         checks[-2] = assumption3(adjacency, names, spectrum.least_real_part)
 
     feedback = choose_feedback(sysm.A, sysm.B, spec.design.K)
@@ -262,7 +268,10 @@ def design(spec: Spec, *, cross_check: bool = True) -> Design:
     riccati = riccati_observer(A_H, H) if cross_check else None
 
     ea = None
-    if c is not None:
+    if c is not None and spectrum is None:
+        notes.append(f"The exact error-dynamics abscissa is not computed above {DENSE_LIMIT} "
+                     "followers; Theorem 6's Lyapunov certificate covers it.")
+    elif c is not None:
         ea = error_abscissa(A_H, observer.G, H, c, spectrum.eigenvalues)
         if not spectrum.complete:
             notes.append(

@@ -108,12 +108,15 @@ class Spectrum:
         True when every eigenvalue was computed (dense path).
     method : str
         ``"dense"`` or ``"arpack-shift-invert"``.
+    covered : bool
+        True when the least real part is known to be among ``eigenvalues``.
     """
 
     eigenvalues: np.ndarray
     least_real_part: float
     complete: bool
     method: str
+    covered: bool = True
 
 
 def _dense_eigenvalues(mat: sp.sparray, symmetric: bool) -> np.ndarray:
@@ -133,36 +136,54 @@ def _nearest_zero(mat: sp.sparray, k: int, symmetric: bool) -> np.ndarray:
     return spla.eigs(mat, k=k, sigma=sigma, which="LM", return_eigenvectors=False)
 
 
+#: Most eigenvalues asked of ARPACK for a large digraph before giving up.
+MAX_ARPACK_K = 64
+
+
 def _sparse_spectrum(mat: sp.sparray, symmetric: bool, drop_zero: bool) -> Spectrum:
     """Enough eigenvalues near zero to be sure the least real part is among them.
 
-    Every eigenvalue of a matrix with nonnegative diagonal d_i and off-diagonal
-    absolute row sums at most d_i lies in the disc |lambda - d| <= d, d = max d_i,
-    so Re(lambda) >= |lambda|^2 / (2 d).  Hence once the k-th eigenvalue nearest
-    zero has modulus above sqrt(2 d alpha_found), no unseen eigenvalue can have
-    a smaller real part than alpha_found.
+    Symmetric (undirected) L: the two eigenvalues nearest zero are 0 and alpha.
+    Directed: every eigenvalue of a matrix with nonnegative diagonal d_i and
+    off-diagonal absolute row sums at most d_i lies in the disc |lambda - d| <= d,
+    d = max d_i, so Re(lambda) >= |lambda|^2 / (2 d).  Hence once the k-th
+    eigenvalue nearest zero has modulus above sqrt(2 d alpha_found), no unseen
+    eigenvalue has a smaller real part.  ``covered`` is False when that could not
+    be shown with ``MAX_ARPACK_K`` eigenvalues (or ARPACK did not converge).
     """
     n = mat.shape[0]
+    if symmetric:
+        vals = np.sort(_nearest_zero(mat, 2, True).real).astype(complex)
+        kept = vals[1:] if drop_zero else vals
+        return Spectrum(kept, float(kept.real.min()), False, "arpack-shift-invert", True)
     d = float(mat.diagonal().max())
-    k = min(6, n - 2)
+    k = min(8, n - 2)
     while True:
-        vals = _nearest_zero(mat, k, symmetric)
+        try:
+            vals = _nearest_zero(mat, k, symmetric)
+        except spla.ArpackNoConvergence as exc:
+            vals = np.asarray(exc.eigenvalues, dtype=complex)
+            if vals.size < 2:
+                return Spectrum(vals, float("nan"), False, "arpack-shift-invert", False)
         vals = vals[np.argsort(np.abs(vals))]
         kept = vals[1:] if drop_zero else vals
         alpha = float(kept.real.min())
         covered = abs(vals[-1]) > np.sqrt(2.0 * d * max(alpha, 0.0))
-        if covered or k >= n - 2:
-            return Spectrum(kept, alpha, False, "arpack-shift-invert")
-        k = min(2 * k, n - 2)
+        if covered or k >= min(MAX_ARPACK_K, n - 2):
+            return Spectrum(kept, alpha, False, "arpack-shift-invert", bool(covered))
+        k = min(2 * k, MAX_ARPACK_K, n - 2)
 
 
-def nonzero_spectrum(lap: sp.sparray, symmetric: bool = False) -> Spectrum:
+def nonzero_spectrum(lap: sp.sparray, symmetric: bool | None = None) -> Spectrum:
     """The eigenvalues of L other than its (single) zero eigenvalue.
 
     The eigenvalue of least modulus is taken as the zero one; callers check the
-    spanning tree combinatorially first, so that one is simple.
+    spanning tree combinatorially first, so that one is simple.  ``symmetric``
+    None: decided from L (an undirected graph gets the symmetric solvers).
     """
     n = lap.shape[0]
+    if symmetric is None:
+        symmetric = asymmetric_pair(lap) is None
     if n <= DENSE_LIMIT:
         vals = _dense_eigenvalues(lap, symmetric)
         vals = np.delete(vals, np.argmin(np.abs(vals)))
@@ -170,10 +191,15 @@ def nonzero_spectrum(lap: sp.sparray, symmetric: bool = False) -> Spectrum:
     return _sparse_spectrum(lap, symmetric, drop_zero=True)
 
 
-def nonsingular_spectrum(lbar: sp.sparray) -> Spectrum:
-    """The eigenvalues of the nonsingular M-matrix Lbar (leader-follower)."""
-    n = lbar.shape[0]
-    if n <= DENSE_LIMIT:
+def nonsingular_spectrum(lbar: sp.sparray) -> Spectrum | None:
+    """All eigenvalues of the nonsingular M-matrix Lbar (leader-follower), or None.
+
+    Only the exact error-dynamics abscissa uses them; Lemma 3's certificate does
+    not, so above ``DENSE_LIMIT`` followers they are not computed (a triangular
+    Lbar, common in formations, has highly repeated eigenvalues that ARPACK
+    resolves slowly).
+    """
+    if lbar.shape[0] <= DENSE_LIMIT:
         vals = _dense_eigenvalues(lbar, symmetric=False)
         return Spectrum(vals, float(vals.real.min()), True, "dense")
-    return _sparse_spectrum(lbar, symmetric=False, drop_zero=False)
+    return None

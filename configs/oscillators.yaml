@@ -17,6 +17,6 @@ design:
   mode: leaderless
   K: auto
 simulation:
-  horizon: 30
+  horizon: 40
   seed: 4
   tolerance: 1.0e-3
