@@ -15,7 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .assumptions import assumption1, assumption2, assumption3, assumption5, assumption6
-from .feedback import hurwitz_margin
+from .errors import DesignError
+from .feedback import choose_feedback, hurwitz_margin
 from .graph import DENSE_LIMIT, follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum
 from .lemma3 import certified_r0
 from .numerics import EPS, eig_rounding, spectral_abscissa, sym_eig_extremes
@@ -171,12 +172,20 @@ def _feedback_checks(doc: dict, spec) -> tuple[list[Check], np.ndarray]:
     absc = spectral_abscissa(closed)
     checks.append(_below("A - BK Hurwitz", absc, -hurwitz_margin(closed),
                          f"spectral abscissa of A - BK = {absc:.6g}"))
-    if isinstance(spec.design.K, np.ndarray) or spec.design.K == "zero":
-        want = spec.design.K if isinstance(spec.design.K, np.ndarray) else np.zeros_like(K)
-        gap = float(np.abs(K - want).max())
-        checks.append(Check("gains.K is the spec's K", gap == 0.0, gap, 0.0, -gap,
-                            f"max |K - design.K| = {gap:.3e}"))
+    try:
+        want = choose_feedback(sysm.A, sysm.B, spec.design.K).K
+    except DesignError as exc:
+        checks.append(Check("gains.K is what design.K gives", False, None, None, None, str(exc)))
+        return checks, K
+    gap = float(np.abs(K - want).max() / max(1.0, float(np.abs(want).max())))
+    tol = 1e-9
+    checks.append(Check("gains.K is what design.K gives", gap <= tol, gap, tol, tol - gap,
+                        f"max |K - K(design.K = {_k_label(spec.design.K)})| / max(1, |K|) = {gap:.3e}"))
     return checks, K
+
+
+def _k_label(choice) -> str:
+    return "matrix" if isinstance(choice, np.ndarray) else str(choice)
 
 
 def _assumption_checks(spec, adjacency, names) -> list[Check]:

@@ -1,0 +1,638 @@
+"""Closed-loop simulation of the three consensus disturbance rejection designs.
+
+The *true* network is simulated in physical coordinates: plant states ``x_i``,
+disturbance (exosystem) states ``w_i`` and observer states ``chi_i``, ``z_i`` of
+Ding (IEEE TIE, 2015), from plain arrays, with no dependence on the rest of the
+toolkit.  With ``D = B F``, ``L = diag(adjacency @ 1) - adjacency`` and
+``zeta_i = sum_j l_ij x_j = sum_j a_ij (x_i - x_j)``, every agent runs
+
+* plant and exosystem (1), (2): ``x_i' = A x_i + B u_i + D w_i``, ``w_i' = S w_i``;
+* control (10), (26), (43): ``u_i = -K chi_i - F z_i``;
+
+and the observers of the chosen design:
+
+``"leaderless"`` (Theorem 4, (11), (12))
+    ``chi_i' = (A - B K) chi_i + c G_x (zeta_i - sum_j l_ij chi_j)`` and
+    ``z_i' = S z_i + c G_w (zeta_i - sum_j l_ij chi_j)``.
+``"leader-follower"`` (Theorem 6, (43)-(45))
+    the leader receives from no one, takes no control (``u_leader = 0``) and runs no
+    observer (its ``chi``, ``z`` are reported as zero), so its own disturbance is not
+    rejected: the followers track the *disturbed* leader (NOTES item 7).  Followers
+    run (11), (12) with the sum over ``chi_j`` restricted to followers (``Lbar``),
+    while ``zeta_i`` includes the leader's state.
+``"adaptive"`` (Theorem 5, (27)-(29), undirected graph)
+    ``rho_i = x_i - chi_i``; one gain ``c_e`` per undirected edge ``e = {i, j}``, so
+    ``c_ij = c_ji`` by construction (NOTES item 6), ``c_e(0) = c0``;
+    ``chi_i' = (A - B K) chi_i + G_x sum_j c_ij a_ij (rho_i - rho_j)``,
+    ``z_i' = S z_i + G_w sum_j c_ij a_ij (rho_i - rho_j)`` and
+    ``c_e' = |rho_i - rho_j|^2`` (unweighted, as in the paper).
+
+Observers start at zero.
+
+Integrators
+-----------
+The fixed-gain designs are linear time-invariant.  Their closed-loop matrix is
+assembled once as a ``scipy.sparse`` matrix from Kronecker products with the sparse
+Laplacian, and integrated exactly:
+
+* ``"expm"``: ``Phi = scipy.linalg.expm(A_cl h)`` for the output step
+  ``h = horizon / (samples - 1)``, then repeated matrix-vector products.  The
+  default for state dimensions up to :data:`EXPM_MAX_STATES`.
+* ``"sparse"``: ``scipy.sparse.linalg.expm_multiply`` on the uniform output grid
+  (only sparse matrix-vector products; error control to double precision).  The
+  default for larger networks.
+
+Measured on this project's 2-core machine (shared, load average 3-5) for a
+1,000-agent leader-follower network (12,000 kept states, YF-22 plant, ``c = 10``,
+``||G|| = 9.5``, 40 s, 401 samples): ``expm_multiply`` 10-11 s (8 s with
+``||G|| = 6.8``); ``solve_ivp`` BDF with the sparse ``A_cl`` as Jacobian 24 s at
+``rtol = 1e-8`` (then only accurate to 1.6e-6; 53 s at ``rtol = 1e-10``, where it
+is accurate to 5e-8), Radau 85 s at ``rtol = 1e-8``.  BDF's cost is its repeated
+sparse LU factorisations (about 360).  Dense ``expm`` wins for small networks
+(0.4-0.6 s against 1.8 s at 596 states) and loses above :data:`EXPM_MAX_STATES`
+(2.3-4.6 s against 1.9-2.3 s at 800-1,000 states; 10-12 s against 3 s at 2,000),
+partly because threaded BLAS matrix-vector products slow down on a loaded machine.
+
+The adaptive design is nonlinear and is integrated with ``solve_ivp`` (method
+:data:`ADAPTIVE_METHOD`, tolerances :data:`ADAPTIVE_RTOL`, :data:`ADAPTIVE_ATOL`),
+with a right-hand side vectorised over a sparse edge-by-agent incidence matrix.
+The explicit RK45 was chosen over the stiff LSODA and BDF, which build dense
+finite-difference Jacobians: on a 50-agent network over 30 s it took 4.6 s against
+about 54 s for either (all three agreed to about 1e-6).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import scipy.integrate
+import scipy.linalg
+import scipy.sparse as sp
+import scipy.sparse.linalg
+
+__all__ = [
+    "MODES",
+    "METHODS",
+    "EXPM_MAX_STATES",
+    "ADAPTIVE_METHOD",
+    "ADAPTIVE_RTOL",
+    "ADAPTIVE_ATOL",
+    "SimulationResult",
+    "simulate",
+]
+
+#: The three designs: Theorem 4, Theorem 5, Theorem 6.
+MODES: tuple[str, ...] = ("leaderless", "adaptive", "leader-follower")
+#: Integrator choices for the fixed-gain (LTI) designs.
+METHODS: tuple[str, ...] = ("auto", "expm", "sparse")
+#: Largest closed-loop state dimension for which ``method="auto"`` uses dense expm.
+EXPM_MAX_STATES: int = 600
+#: ``solve_ivp`` method for the adaptive design.
+ADAPTIVE_METHOD: str = "RK45"
+#: Relative tolerance of the adaptive design's integrator.
+ADAPTIVE_RTOL: float = 1e-8
+#: Absolute tolerance of the adaptive design's integrator.
+ADAPTIVE_ATOL: float = 1e-10
+
+
+# --------------------------------------------------------------------------- result
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Sampled closed-loop trajectories of one design (arrays are read-only).
+
+    Attributes
+    ----------
+    mode : str
+        ``"leaderless"``, ``"adaptive"`` or ``"leader-follower"``.
+    t : ndarray, shape (T,)
+        Sample times, ``linspace(0, horizon, samples)``.
+    x : ndarray, shape (T, N, n)
+        Plant states.
+    w : ndarray, shape (T, N, s)
+        Disturbance (exosystem) states.
+    chi : ndarray, shape (T, N, n)
+        State observers; zero for the leader.
+    z : ndarray, shape (T, N, s)
+        Disturbance observers; zero for the leader.
+    u : ndarray, shape (T, N, m)
+        Inputs ``u_i = -K chi_i - F z_i``; exactly zero for the leader.
+    gains : ndarray, shape (T, E), or None
+        Adaptive gains, one per undirected edge (adaptive design only).
+    edges : ndarray of int, shape (E, 2), or None
+        The undirected edges ``(i, j)``, ``i < j``, in the order of ``gains``.
+    leader : int or None
+        Index of the leader (leader-follower design only).
+    method : str
+        The integrator used, with its tolerances.
+    """
+
+    mode: str
+    t: np.ndarray
+    x: np.ndarray
+    w: np.ndarray
+    chi: np.ndarray
+    z: np.ndarray
+    u: np.ndarray
+    gains: np.ndarray | None
+    edges: np.ndarray | None
+    leader: int | None
+    method: str
+
+    def disagreement(self) -> np.ndarray:
+        """Consensus error over time.
+
+        Returns
+        -------
+        ndarray, shape (T,)
+            Leader-follower: ``max_i ||x_i - x_leader||_2``; otherwise
+            ``max_i ||x_i - mean_j x_j||_2``.
+        """
+        if self.leader is not None:
+            ref = self.x[:, self.leader : self.leader + 1, :]
+        else:
+            ref = self.x.mean(axis=1, keepdims=True)
+        return np.linalg.norm(self.x - ref, axis=2).max(axis=1)
+
+    def observer_error(self) -> np.ndarray:
+        """Observer error over time.
+
+        Returns
+        -------
+        ndarray, shape (T,)
+            Leaderless / adaptive: ``max_i ||e_i - mean_j e_j||_2`` with
+            ``e_i = [x_i - chi_i; w_i - z_i]``.  Leader-follower: the maximum over
+            followers of ``||[x_i - x_l - chi_i; w_i - w_l - z_i]||_2``.
+        """
+        if self.leader is not None:
+            l = self.leader
+            e = np.concatenate(
+                [self.x - self.x[:, l : l + 1] - self.chi, self.w - self.w[:, l : l + 1] - self.z],
+                axis=2,
+            )
+            e = np.delete(e, l, axis=1)
+            if e.shape[1] == 0:  # a leader alone
+                return np.zeros(self.t.shape)
+        else:
+            e = np.concatenate([self.x - self.chi, self.w - self.z], axis=2)
+            e = e - e.mean(axis=1, keepdims=True)
+        return np.linalg.norm(e, axis=2).max(axis=1)
+
+
+# ----------------------------------------------------------------------- validation
+
+
+@dataclass(frozen=True)
+class _Problem:
+    """Validated inputs; ``D = B F``, ``L`` the sparse Laplacian (CSR)."""
+
+    mode: str
+    A: np.ndarray
+    B: np.ndarray
+    D: np.ndarray
+    S: np.ndarray
+    F: np.ndarray
+    K: np.ndarray
+    G_x: np.ndarray
+    G_w: np.ndarray
+    adjacency: sp.csr_matrix
+    L: sp.csr_matrix
+    c: float | None
+    c0: float | None
+    leader: int | None
+    x0: np.ndarray
+    w0: np.ndarray
+    t: np.ndarray
+
+    @property
+    def N(self) -> int:
+        return self.x0.shape[0]
+
+    @property
+    def n(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def s(self) -> int:
+        return self.S.shape[0]
+
+
+def _matrix(name: str, value, shape: tuple[int | None, int | None]) -> np.ndarray:
+    """A finite real 2-D float array of the given shape (``None``: any size)."""
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name}: expected a real matrix ({exc})") from None
+    expected = tuple("?" if d is None else d for d in shape)
+    if arr.ndim != 2 or any(d is not None and d != a for d, a in zip(shape, arr.shape)):
+        exp = "(" + ", ".join(str(d) for d in expected) + ")"
+        raise ValueError(f"{name}: expected {exp}, found {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: entries must be finite")
+    return arr
+
+
+def _scalar(name: str, value, *, positive: bool) -> float:
+    """A finite real number, positive (or nonnegative)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name}: expected a real number, found {value!r}")
+    v = float(value)
+    if not np.isfinite(v) or (v <= 0 if positive else v < 0):
+        raise ValueError(f"{name}: expected a finite {'positive' if positive else 'nonnegative'} number, found {v}")
+    return v
+
+
+def _adjacency(value) -> sp.csr_matrix:
+    """A nonnegative square sparse adjacency with zero diagonal (row = receiver)."""
+    try:
+        adj = sp.csr_matrix(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"adjacency: expected a sparse or dense (N, N) matrix ({exc})") from None
+    if adj.ndim != 2 or adj.shape[0] != adj.shape[1] or adj.shape[0] == 0:
+        raise ValueError(f"adjacency: expected a square (N, N) matrix with N >= 1, found {adj.shape}")
+    adj.eliminate_zeros()
+    if not np.all(np.isfinite(adj.data)) or np.any(adj.data < 0):
+        raise ValueError("adjacency: weights must be finite and nonnegative")
+    if np.any(adj.diagonal() != 0):
+        raise ValueError("adjacency: diagonal must be zero (no self-loops)")
+    return adj
+
+
+def _laplacian(adj: sp.csr_matrix) -> sp.csr_matrix:
+    """``L = diag(adj @ 1) - adj``, CSR."""
+    return (sp.diags(np.asarray(adj.sum(axis=1)).ravel()) - adj).tocsr()
+
+
+def _check_mode_parameters(mode: str, adj: sp.csr_matrix, c, c0, leader, N: int):
+    """Validate ``c``, ``c0``, ``leader`` and the graph for the chosen design."""
+    if mode == "adaptive":
+        if c is not None:
+            raise ValueError("c: not used by the adaptive design (pass None; gains start at c0)")
+        c0 = _scalar("c0", c0, positive=False)
+        if (adj - adj.T).count_nonzero():
+            raise ValueError("adjacency: the adaptive design needs an undirected (symmetric) graph")
+    else:
+        if c0 is not None:
+            raise ValueError(f"c0: only used by the adaptive design (pass None for {mode!r})")
+        c = _scalar("c", c, positive=True)
+    if mode == "leader-follower":
+        if isinstance(leader, bool) or not isinstance(leader, (int, np.integer)) or not 0 <= leader < N:
+            raise ValueError(f"leader: expected an agent index in [0, {N}), found {leader!r}")
+        leader = int(leader)
+        if adj[leader].nnz:
+            raise ValueError(f"adjacency: the leader (agent {leader}) must receive from no one")
+    elif leader is not None:
+        raise ValueError(f"leader: only used by the leader-follower design (pass None for {mode!r})")
+    return (None if c is None else float(c)), (None if c0 is None else float(c0)), leader
+
+
+def _validate(mode, A, B, S, F, adjacency, K, G_x, G_w, c, c0, leader, x0, w0, horizon, samples) -> _Problem:
+    """Check shapes and values; every error names the offending argument."""
+    canonical = next((m for m in MODES if isinstance(mode, str) and m == mode), None)
+    if canonical is None:
+        raise ValueError(f"mode: expected one of {MODES}, found {mode!r}")
+    A = _matrix("A", A, (None, None))
+    n = A.shape[0]
+    A = _matrix("A", A, (n, n))
+    B = _matrix("B", B, (n, None))
+    m = B.shape[1]
+    S = _matrix("S", S, (None, None))
+    s = S.shape[0]
+    S = _matrix("S", S, (s, s))
+    F = _matrix("F", F, (m, s))
+    K = _matrix("K", K, (m, n))
+    G_x = _matrix("G_x", G_x, (n, n))
+    G_w = _matrix("G_w", G_w, (s, n))
+    adj = _adjacency(adjacency)
+    N = adj.shape[0]
+    x0 = _matrix("x0", x0, (N, n))
+    w0 = _matrix("w0", w0, (N, s))
+    c, c0, leader = _check_mode_parameters(canonical, adj, c, c0, leader, N)
+    horizon = _scalar("horizon", horizon, positive=True)
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 2:
+        raise ValueError(f"samples: expected an integer >= 2, found {samples!r}")
+    t = np.linspace(0.0, horizon, int(samples))
+    return _Problem(
+        mode=canonical, A=A, B=B, D=B @ F, S=S, F=F, K=K, G_x=G_x, G_w=G_w, adjacency=adj,
+        L=_laplacian(adj), c=c, c0=c0, leader=leader, x0=x0, w0=w0, t=t,
+    )
+
+
+# ------------------------------------------------------------------ fixed-gain (LTI)
+#
+# Agent-major layout: agent i owns q_i = [x_i; w_i; chi_i; z_i] (size 2(n+s)); in the
+# leader-follower design the leader's chi, z (identically zero) are then removed.
+
+
+def _agent_blocks(p: _Problem) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per-agent blocks of the closed loop in the layout ``[x; w; chi; z]``.
+
+    Returns
+    -------
+    follower, leader : ndarray, shape (d, d)
+        Local dynamics of an agent that runs the observer / of the leader.
+    from_x, from_chi : ndarray, shape (d, d)
+        Coupling blocks multiplying ``l_ij`` times agent j's state: ``c G`` acting
+        on ``x_j`` and ``-c G`` acting on ``chi_j``.  ``d = 2 (n + s)``.
+    """
+    n, s = p.n, p.s
+    ix, iw, ic, iz = (slice(0, n), slice(n, n + s), slice(n + s, 2 * n + s), slice(2 * n + s, 2 * (n + s)))
+    d = 2 * (n + s)
+    leader = np.zeros((d, d))
+    leader[ix, ix], leader[ix, iw], leader[iw, iw] = p.A, p.D, p.S
+    follower = leader.copy()
+    follower[ix, ic], follower[ix, iz] = -p.B @ p.K, -p.B @ p.F
+    follower[ic, ic], follower[iz, iz] = p.A - p.B @ p.K, p.S
+    from_x, from_chi = np.zeros((d, d)), np.zeros((d, d))
+    from_x[ic, ix], from_x[iz, ix] = p.c * p.G_x, p.c * p.G_w
+    from_chi[ic, ic], from_chi[iz, ic] = -p.c * p.G_x, -p.c * p.G_w
+    return follower, leader, from_x, from_chi
+
+
+def _kept_states(p: _Problem) -> np.ndarray:
+    """Indices of the agent-major state kept in the simulation (leader's observer dropped)."""
+    d = 2 * (p.n + p.s)
+    keep = np.ones(p.N * d, dtype=bool)
+    if p.leader is not None:
+        keep[p.leader * d + p.n + p.s : (p.leader + 1) * d] = False
+    return np.flatnonzero(keep)
+
+
+def _closed_loop_matrix(p: _Problem) -> sp.csr_matrix:
+    """Sparse closed-loop matrix of the fixed-gain designs, on the kept states.
+
+    ``A_cl = kron(diag(f), M_f) + kron(diag(1 - f), M_l) + kron(diag(f) L, C_x)
+    + kron(diag(f) L diag(f), C_chi)`` with ``f`` the indicator of agents running an
+    observer (all agents when leaderless).
+    """
+    follower, leader, from_x, from_chi = _agent_blocks(p)
+    f = np.ones(p.N)
+    if p.leader is not None:
+        f[p.leader] = 0.0
+    Df = sp.diags(f)
+    blocks = [
+        sp.kron(Df, sp.csr_matrix(follower)),
+        sp.kron(sp.diags(1.0 - f), sp.csr_matrix(leader)),
+        sp.kron(Df @ p.L, sp.csr_matrix(from_x)),
+        sp.kron(Df @ p.L @ Df, sp.csr_matrix(from_chi)),
+    ]
+    full = sum(blocks[1:], blocks[0]).tocsr()
+    keep = _kept_states(p)
+    out = full[keep][:, keep].tocsr()
+    out.eliminate_zeros()
+    return out
+
+
+def _initial_state(p: _Problem) -> np.ndarray:
+    """Agent-major initial state (observers at zero), on the kept states."""
+    q0 = np.concatenate([p.x0, p.w0, np.zeros((p.N, p.n + p.s))], axis=1).ravel()
+    return q0[_kept_states(p)]
+
+
+def _integrate_expm(A_cl: sp.csr_matrix, y0: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, str]:
+    """Exact propagation: one dense ``Phi = expm(A_cl h)``, then ``y_k = Phi y_{k-1}``."""
+    h = t[1] - t[0]
+    phi = scipy.linalg.expm(A_cl.toarray() * h)
+    out = np.empty((t.size, y0.size))
+    out[0] = y0
+    for k in range(1, t.size):
+        out[k] = phi @ out[k - 1]
+    return out, f"expm: scipy.linalg.expm(A_cl*h), h={h:.6g}, repeated products (exact)"
+
+
+def _integrate_sparse(A_cl: sp.csr_matrix, y0: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, str]:
+    """Sparse action of the matrix exponential on the uniform output grid.
+
+    ``scipy.sparse.linalg.expm_multiply`` (Al-Mohy and Higham's truncated Taylor
+    series with its own error control, to double precision); only sparse
+    matrix-vector products with ``A_cl``.
+    """
+    A_csr = A_cl.tocsr()
+    out = scipy.sparse.linalg.expm_multiply(
+        A_csr, y0, start=t[0], stop=t[-1], num=t.size, endpoint=True, traceA=float(A_csr.diagonal().sum())
+    )
+    return out, "sparse: scipy.sparse.linalg.expm_multiply on the output grid (exact to double precision)"
+
+
+def _simulate_lti(p: _Problem, method: str) -> tuple[np.ndarray, str]:
+    """Fixed-gain designs: trajectories in the agent-major layout, shape (T, N, d)."""
+    A_cl = _closed_loop_matrix(p)
+    y0 = _initial_state(p)
+    if method == "auto":
+        method = "expm" if y0.size <= EXPM_MAX_STATES else "sparse"
+    integrate = _integrate_expm if method == "expm" else _integrate_sparse
+    kept, label = integrate(A_cl, y0, p.t)
+    d = 2 * (p.n + p.s)
+    full = np.zeros((p.t.size, p.N * d))
+    full[:, _kept_states(p)] = kept
+    return full.reshape(p.t.size, p.N, d), label
+
+
+# ------------------------------------------------------------------------- adaptive
+
+
+def _undirected_edges(adj: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
+    """Edges ``(i, j)``, ``i < j``, of a symmetric adjacency and their weights ``a_ij``.
+
+    Returns
+    -------
+    edges : ndarray of int, shape (E, 2)
+    weights : ndarray, shape (E,)
+    """
+    upper = sp.triu(adj, k=1).tocoo()
+    order = np.lexsort((upper.col, upper.row))
+    edges = np.column_stack([upper.row[order], upper.col[order]]).astype(np.int64)
+    return edges.reshape(-1, 2), upper.data[order].astype(float)
+
+
+def _incidence(edges: np.ndarray, N: int) -> sp.csr_matrix:
+    """Edge-by-agent incidence, shape (E, N): row e is ``+1`` at i and ``-1`` at j."""
+    E = edges.shape[0]
+    rows = np.repeat(np.arange(E), 2)
+    data = np.tile([1.0, -1.0], E)
+    return sp.csr_matrix((data, (rows, edges.ravel())), shape=(E, N))
+
+
+def _make_adaptive_rhs(
+    A: np.ndarray,
+    B: np.ndarray,
+    D: np.ndarray,
+    S: np.ndarray,
+    K: np.ndarray,
+    F: np.ndarray,
+    G_x: np.ndarray,
+    G_w: np.ndarray,
+    edges: np.ndarray,
+    weights: np.ndarray,
+    N: int,
+) -> Callable[[float, np.ndarray], np.ndarray]:
+    """Right-hand side of the adaptive closed loop (27)-(29).
+
+    The state is ``y = [x (N*n), w (N*s), chi (N*n), z (N*s), c (E)]``, each block
+    agent-major (row-major ``(N, n)`` etc.); ``edges`` (E, 2) and ``weights`` (E,)
+    are the undirected edges and their ``a_ij``.
+    """
+    n, s = A.shape[0], S.shape[0]
+    inc = _incidence(edges, N)
+    inc_t = inc.T.tocsr()
+    At, Bt, Dt, St = A.T, B.T, D.T, S.T
+    ABKt, Kt, Ft, Gxt, Gwt = (A - B @ K).T, K.T, F.T, G_x.T, G_w.T
+    cuts = np.cumsum([N * n, N * s, N * n, N * s])
+
+    def rhs(_t: float, y: np.ndarray) -> np.ndarray:
+        x, w, chi, z, c = np.split(y, cuts)
+        x, chi = x.reshape(N, n), chi.reshape(N, n)
+        w, z = w.reshape(N, s), z.reshape(N, s)
+        diff = inc @ (x - chi)  # (E, n): rho_i - rho_j
+        flow = inc_t @ ((c * weights)[:, None] * diff)  # (N, n): sum_j c_ij a_ij (rho_i - rho_j)
+        u = -(chi @ Kt) - z @ Ft
+        dx = x @ At + u @ Bt + w @ Dt
+        dchi = chi @ ABKt + flow @ Gxt
+        dz = z @ St + flow @ Gwt
+        dc = np.einsum("ek,ek->e", diff, diff)
+        return np.concatenate([dx.ravel(), (w @ St).ravel(), dchi.ravel(), dz.ravel(), dc])
+
+    return rhs
+
+
+def _simulate_adaptive(p: _Problem) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
+    """Adaptive design: (x, w, chi, z) as (T, N, d), gains (T, E), edges (E, 2), label."""
+    edges, weights = _undirected_edges(p.adjacency)
+    rhs = _make_adaptive_rhs(p.A, p.B, p.D, p.S, p.K, p.F, p.G_x, p.G_w, edges, weights, p.N)
+    N, n, s = p.N, p.n, p.s
+    y0 = np.concatenate(
+        [p.x0.ravel(), p.w0.ravel(), np.zeros(N * (n + s)), np.full(edges.shape[0], p.c0)]
+    )
+    sol = scipy.integrate.solve_ivp(
+        rhs, (p.t[0], p.t[-1]), y0, method=ADAPTIVE_METHOD, t_eval=p.t, rtol=ADAPTIVE_RTOL, atol=ADAPTIVE_ATOL
+    )
+    if not sol.success:
+        raise RuntimeError(f"adaptive integration failed: {sol.message}")
+    Y = sol.y.T
+    T = p.t.size
+    cuts = np.cumsum([N * n, N * s, N * n, N * s])
+    x, w, chi, z, gains = np.split(Y, cuts, axis=1)
+    states = np.concatenate(
+        [x.reshape(T, N, n), w.reshape(T, N, s), chi.reshape(T, N, n), z.reshape(T, N, s)], axis=2
+    )
+    label = f"adaptive: solve_ivp {ADAPTIVE_METHOD}, rtol={ADAPTIVE_RTOL:g}, atol={ADAPTIVE_ATOL:g}"
+    return states, gains, edges, label
+
+
+# ------------------------------------------------------------------------------ API
+
+
+def _frozen(a: np.ndarray | None) -> np.ndarray | None:
+    """The array made C-contiguous (copied if needed) and read-only; None passes."""
+    if a is None:
+        return None
+    a = np.ascontiguousarray(a)
+    a.flags.writeable = False
+    return a
+
+
+def simulate(
+    *,
+    mode: str,
+    A,
+    B,
+    S,
+    F,
+    adjacency,
+    K,
+    G_x,
+    G_w,
+    c: float | None,
+    c0: float | None,
+    leader: int | None,
+    x0,
+    w0,
+    horizon: float,
+    samples: int,
+    method: str = "auto",
+) -> SimulationResult:
+    """Simulate the true closed-loop network of one design.
+
+    Parameters
+    ----------
+    mode : {"leaderless", "adaptive", "leader-follower"}
+        Theorem 4, Theorem 5 or Theorem 6 of the paper.
+    A : array_like, shape (n, n)
+    B : array_like, shape (n, m)
+    S : array_like, shape (s, s)
+        Exosystem matrix.
+    F : array_like, shape (m, s)
+        Matched disturbance, ``D = B F``.
+    adjacency : scipy.sparse matrix or array_like, shape (N, N)
+        ``a_ij > 0`` when agent i receives agent j (row = receiver); nonnegative,
+        zero diagonal.  Symmetric for ``"adaptive"``; the leader's row is zero for
+        ``"leader-follower"``.
+    K : array_like, shape (m, n)
+        State feedback, ``A - B K`` Hurwitz.
+    G_x : array_like, shape (n, n)
+    G_w : array_like, shape (s, n)
+        Observer gain ``G = [G_x; G_w]``.
+    c : float or None
+        Coupling gain (> 0) of the fixed-gain designs; None for ``"adaptive"``.
+    c0 : float or None
+        Initial value (>= 0) of every adaptive gain; None for the fixed-gain designs.
+    leader : int or None
+        Leader index for ``"leader-follower"``; None otherwise.
+    x0 : array_like, shape (N, n)
+        Initial plant states.
+    w0 : array_like, shape (N, s)
+        Initial disturbance states.  Observers start at zero.
+    horizon : float
+        Final time (> 0).
+    samples : int
+        Number (>= 2) of output times ``linspace(0, horizon, samples)``.
+    method : {"auto", "expm", "sparse"}
+        Integrator of the fixed-gain designs: dense ``expm`` of the output step, or
+        sparse ``expm_multiply``; ``"auto"`` picks expm up to
+        :data:`EXPM_MAX_STATES` states.
+        The adaptive design accepts only ``"auto"`` (it always uses ``solve_ivp``).
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    ValueError
+        A wrong shape or value; the message starts with the argument's name, e.g.
+        ``"x0: expected (5, 4), found (4, 4)"``.
+    RuntimeError
+        The ODE integrator failed.
+    """
+    if method not in METHODS:
+        raise ValueError(f"method: expected one of {METHODS}, found {method!r}")
+    p = _validate(mode, A, B, S, F, adjacency, K, G_x, G_w, c, c0, leader, x0, w0, horizon, samples)
+    gains = edges = None
+    if p.mode == "adaptive":
+        if method != "auto":
+            raise ValueError(f"method: the adaptive design is nonlinear and uses solve_ivp; pass 'auto', found {method!r}")
+        states, gains, edges, label = _simulate_adaptive(p)
+    else:
+        states, label = _simulate_lti(p, method)
+    n, s = p.n, p.s
+    x, w = states[..., :n], states[..., n : n + s]
+    chi, z = states[..., n + s : 2 * n + s], states[..., 2 * n + s :]
+    u = -(chi @ p.K.T) - z @ p.F.T
+    if p.leader is not None:
+        u[:, p.leader] = 0.0
+    return SimulationResult(
+        mode=p.mode,
+        t=_frozen(p.t),
+        x=_frozen(x),
+        w=_frozen(w),
+        chi=_frozen(chi),
+        z=_frozen(z),
+        u=_frozen(u),
+        gains=_frozen(gains),
+        edges=_frozen(edges),
+        leader=p.leader,
+        method=label,
+    )
