@@ -40,7 +40,13 @@ Laplacian, and integrated exactly:
   default for state dimensions up to :data:`EXPM_MAX_STATES`.
 * ``"sparse"``: ``scipy.sparse.linalg.expm_multiply`` on the uniform output grid
   (only sparse matrix-vector products; error control to double precision).  The
-  default for larger networks.
+  default for larger networks while ``||A_cl||_1 * horizon`` stays below
+  :data:`SPARSE_MAX_NORM_TIME`: its cost grows with that product.
+* ``"bdf"``: ``solve_ivp`` BDF with the sparse ``A_cl`` as Jacobian, rtol
+  :data:`BDF_RTOL`: the default for large stiff networks (a large c).  Measured:
+  100 agents with the design's c = 71 (||A_cl||_1 = 8,340), BDF 3-4 s against
+  expm_multiply 14 s, agreeing to 2e-8; 1,000 agents with c = 745, BDF 30-44 s
+  where expm_multiply would need about 6e6 products.
 
 Measured on this project's 2-core machine (shared, load average 3-5) for a
 1,000-agent leader-follower network (12,000 kept states, YF-22 plant, ``c = 10``,
@@ -76,6 +82,7 @@ __all__ = [
     "MODES",
     "METHODS",
     "EXPM_MAX_STATES",
+    "SPARSE_MAX_NORM_TIME",
     "ADAPTIVE_METHOD",
     "ADAPTIVE_RTOL",
     "ADAPTIVE_ATOL",
@@ -86,9 +93,17 @@ __all__ = [
 #: The three designs: Theorem 4, Theorem 5, Theorem 6.
 MODES: tuple[str, ...] = ("leaderless", "adaptive", "leader-follower")
 #: Integrator choices for the fixed-gain (LTI) designs.
-METHODS: tuple[str, ...] = ("auto", "expm", "sparse")
+METHODS: tuple[str, ...] = ("auto", "expm", "sparse", "bdf")
 #: Largest closed-loop state dimension for which ``method="auto"`` uses dense expm.
 EXPM_MAX_STATES: int = 600
+#: Above EXPM_MAX_STATES, ``"auto"`` uses expm_multiply while ||A_cl||_1 * horizon
+#: (about the number of matrix-vector products it needs) is at most this, and BDF
+#: beyond: a large coupling gain c makes the closed loop stiff, and BDF's cost
+#: barely grows with stiffness.
+SPARSE_MAX_NORM_TIME: float = 1.5e5
+#: Relative tolerance of the BDF route (absolute: BDF_ATOL_SCALE * max |y0|).
+BDF_RTOL: float = 1e-9
+BDF_ATOL_SCALE: float = 1e-12
 #: ``solve_ivp`` method for the adaptive design.
 ADAPTIVE_METHOD: str = "RK45"
 #: Relative tolerance of the adaptive design's integrator.
@@ -417,13 +432,31 @@ def _integrate_sparse(A_cl: sp.csr_matrix, y0: np.ndarray, t: np.ndarray) -> tup
     return out, "sparse: scipy.sparse.linalg.expm_multiply on the output grid (exact to double precision)"
 
 
+def _integrate_bdf(A_cl: sp.csr_matrix, y0: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, str]:
+    """Stiff route: ``solve_ivp`` BDF with the sparse ``A_cl`` as its exact Jacobian."""
+    A_csc = A_cl.tocsc()
+    atol = BDF_ATOL_SCALE * max(float(np.abs(y0).max()), 1.0)
+    sol = scipy.integrate.solve_ivp(lambda _t, y: A_csc @ y, (t[0], t[-1]), y0, method="BDF",
+                                    t_eval=t, jac=A_csc, rtol=BDF_RTOL, atol=atol)
+    if not sol.success:
+        raise RuntimeError(f"BDF integration failed: {sol.message}")
+    return sol.y.T, f"bdf: solve_ivp BDF, sparse Jacobian, rtol={BDF_RTOL:g}, atol={atol:.1e}"
+
+
+def _auto_method(A_cl: sp.csr_matrix, states: int, horizon: float) -> str:
+    if states <= EXPM_MAX_STATES:
+        return "expm"
+    norm1 = float(abs(A_cl).sum(axis=0).max())
+    return "sparse" if norm1 * horizon <= SPARSE_MAX_NORM_TIME else "bdf"
+
+
 def _simulate_lti(p: _Problem, method: str) -> tuple[np.ndarray, str]:
     """Fixed-gain designs: trajectories in the agent-major layout, shape (T, N, d)."""
     A_cl = _closed_loop_matrix(p)
     y0 = _initial_state(p)
     if method == "auto":
-        method = "expm" if y0.size <= EXPM_MAX_STATES else "sparse"
-    integrate = _integrate_expm if method == "expm" else _integrate_sparse
+        method = _auto_method(A_cl, y0.size, float(p.t[-1] - p.t[0]))
+    integrate = {"expm": _integrate_expm, "sparse": _integrate_sparse, "bdf": _integrate_bdf}[method]
     kept, label = integrate(A_cl, y0, p.t)
     d = 2 * (p.n + p.s)
     full = np.zeros((p.t.size, p.N * d))
@@ -589,10 +622,11 @@ def simulate(
         Final time (> 0).
     samples : int
         Number (>= 2) of output times ``linspace(0, horizon, samples)``.
-    method : {"auto", "expm", "sparse"}
-        Integrator of the fixed-gain designs: dense ``expm`` of the output step, or
-        sparse ``expm_multiply``; ``"auto"`` picks expm up to
-        :data:`EXPM_MAX_STATES` states.
+    method : {"auto", "expm", "sparse", "bdf"}
+        Integrator of the fixed-gain designs: dense ``expm`` of the output step,
+        sparse ``expm_multiply``, or BDF with the sparse Jacobian; ``"auto"`` picks
+        expm up to :data:`EXPM_MAX_STATES` states, then expm_multiply while
+        ``||A_cl||_1 horizon <= SPARSE_MAX_NORM_TIME``, then BDF.
         The adaptive design accepts only ``"auto"`` (it always uses ``solve_ivp``).
 
     Returns

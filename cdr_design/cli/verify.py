@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from ..errors import CdrError
+from ..errors import CdrError, SpecError
 from ._common import fail, run_app
 
 __all__ = ["app", "main", "format_checks"]
@@ -21,6 +21,7 @@ class Method(str, Enum):
     auto = "auto"
     expm = "expm"
     sparse = "sparse"
+    bdf = "bdf"
 
 
 def _num(x) -> str:
@@ -70,7 +71,11 @@ def verify_command(
     if certificates_only:
         typer.echo(f"VERIFIED: all {len(ver.checks)} certificate checks hold.")
         return
-    failed = _simulate(ver, plots, save, method.value)
+    try:
+        failed = _simulate(ver, plots, save, method.value)
+    except OSError as exc:
+        where = exc.filename or (plots if plots is not None else save)
+        raise fail("cdr-verify", SpecError(str(where), f"cannot write output ({exc.strerror or exc})")) from None
     if failed:
         typer.echo(f"FAILED: {'; '.join(failed)}")
         raise typer.Exit(1)
