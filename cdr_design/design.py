@@ -98,6 +98,10 @@ class Design:
         if self.spectrum is not None:
             out["alpha"] = self.spectrum.least_real_part
             out["spectrum_complete"] = self.spectrum.complete
+        if self.lemma3 is not None and self.spectrum is not None:
+            # c lambda >= 1 for every eigenvalue of Lbar also makes (48) Hurwitz (NOTES 3):
+            # how conservative Lemma 3's bound is on this graph (reported, not used).
+            out["spectral_c_bound"] = 1.0 / self.spectrum.least_real_part
         if self.lemma3 is not None:
             p = self.lemma3.p
             out.update({"recipe": self.lemma3.recipe, "P": p.tolist(), "p_max": float(p.max()),
@@ -263,6 +267,8 @@ def design(spec: Spec, *, cross_check: bool = True) -> Design:
         spectrum = nonzero_spectrum(lap, symmetric=True)  # informational: 1/alpha
         checks[-2] = assumption3(adjacency, names, spectrum.least_real_part)
 
+    if mode != "adaptive" and spec.design.c0 is not None:
+        notes.append(f"design.c0 = {spec.design.c0:g} is read in adaptive mode only; ignored here.")
     feedback = choose_feedback(sysm.A, sysm.B, spec.design.K)
     observer = lmi_observer(A_H, H)
     riccati = riccati_observer(A_H, H) if cross_check else None

@@ -848,9 +848,13 @@ def _parse_design(sec: Any, system: System, graph: Graph) -> DesignSpec:
             )
         c = _positive(c, "design.c", "a coupling gain > 0")
 
-    c0 = only("c0", Mode.ADAPTIVE)
-    if mode is Mode.ADAPTIVE:
-        c0 = DEFAULT_C0 if c0 is None else _positive(c0, "design.c0", "a number > 0")
+    # c0 is read in adaptive mode only, but accepted (and validated) in every mode:
+    # the spec contract's own example carries it in a leader-follower spec.
+    c0 = sec.get("c0")
+    if c0 is not None:
+        c0 = _positive(c0, "design.c0", "a number > 0")
+    elif mode is Mode.ADAPTIVE:
+        c0 = DEFAULT_C0
 
     recipe = Recipe.AUTO
     raw_recipe = only("recipe", Mode.LEADER_FOLLOWER)

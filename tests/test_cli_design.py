@@ -134,3 +134,43 @@ def test_help_does_not_import_cvxpy():
             "print('cvxpy' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+ISSUE_EXAMPLE = """\
+name: yf22-formation            # free text; description: optional
+system:
+  A: [[-0.284, -23.096, 2.420, 9.913], [0, -4.117, 0.843, 0.272], [0, -33.884, -8.263, -19.543], [0, 0, 1, 0]]
+  B: [[20.168], [0.544], [-39.085], [0]]
+  S: [[0, 2.0], [-2.0, 0]]      # exosystem, s x s
+  F: [[1, 0]]                   # m x s, the disturbance enters as D = B F
+  states: [V, alpha, q, theta]  # optional labels; inputs: optional labels too
+graph:
+  agents: 5                     # a count (agents are then named 1..N, as in the paper) or a list of names
+  edges: [[1, 2], [3, 2], [5, 3], [2, 4], [4, 5]]   # [from, to] or [from, to, weight]
+design:
+  mode: leader-follower         # leaderless (Theorem 4) | adaptive (Theorem 5) | leader-follower (Theorem 6)
+  leader: 1                     # leader-follower only; default: the first agent
+  K: auto                       # auto | zero | lqr | an m x n matrix
+  c: 10                         # optional coupling gain; default: 1.1 x the certified minimum
+  c0: 1.0                       # adaptive only: initial value of every c_ij
+simulation:                     # read by cdr-verify (next issue); validate it here
+  horizon: 40                   # seconds
+  seed: 0                       # initial plant and disturbance states are drawn from it unless given
+  x0: null                      # optional N x n; w0: optional N x s
+  tolerance: 1.0e-3             # consensus: final disagreement / initial disagreement
+"""
+
+
+def test_the_contracts_example_spec_designs(tmp_path):
+    out = tmp_path / "gains.json"
+    result = run([_write(tmp_path, ISSUE_EXAMPLE), "-o", out])
+    assert result.exit_code == 0, result.output
+    doc = json.loads(out.read_text())
+    assert doc["gains"]["c"] == 10.0
+    assert any("c0" in note and "ignored" in note for note in doc["notes"])
+
+
+def test_unwritable_output_exits_2(tmp_path):
+    result = run([CONFIGS / "yf22.yaml", "-o", tmp_path / "missing-folder" / "gains.json"])
+    assert result.exit_code == 2
+    assert "does not exist" in result.output

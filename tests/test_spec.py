@@ -140,6 +140,15 @@ def test_defaults():
     assert spec.simulation.tolerance == 1e-3 and spec.simulation.horizon == 40.0
 
 
+def test_c0_accepted_but_unused_outside_adaptive_mode():
+    # the spec contract's example has c0: 1.0 in a leader-follower spec
+    d = doc()
+    d["design"]["c0"] = 1.0
+    spec = parse_spec(d)
+    assert spec.design.c0 == 1.0
+    assert parse_spec(spec.normalised()) == spec
+
+
 def test_adaptive_mode_defaults_c0():
     d = doc()
     d["design"] = {"mode": "adaptive"}
@@ -372,7 +381,7 @@ BAD = [
     ("c zero", _set(("design", "c"), 0), "design.c", "> 0"),
     ("c string", _set(("design", "c"), "ten"), "design.c", "found 'ten'"),
     ("c inf", _set(("design", "c"), float("inf")), "design.c", "finite"),
-    ("c0 outside adaptive", _set(("design", "c0"), 1.0), "design.c0", "only allowed in adaptive"),
+    ("c0 negative outside adaptive", _set(("design", "c0"), -1.0), "design.c0", "> 0"),
     ("recipe unknown", _set(("design", "recipe"), "best"), "design.recipe", "paper"),
     # simulation
     ("horizon zero", _set(("simulation", "horizon"), 0), "simulation.horizon", "> 0"),

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from ..errors import CdrError
+from ..errors import CdrError, SpecError
 from ._common import fail, run_app
 
 __all__ = ["app", "main"]
@@ -40,6 +40,8 @@ def design_command(
         write_json_atomic(output, document)
     except CdrError as exc:
         raise fail("cdr-design", exc) from None
+    except OSError as exc:
+        raise fail("cdr-design", SpecError(str(output), f"cannot write the gains file ({exc.strerror or exc})")) from None
     if not quiet:
         typer.echo(format_report(result))
     typer.echo(f"wrote {output}")
