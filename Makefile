@@ -22,3 +22,6 @@ test: $(STAMP)
 
 clean:
 	rm -rf $(VENV) gains.json figures build *.egg-info
+
+bench: $(STAMP)
+	$(BIN)/python bench/bench.py

@@ -1,0 +1,84 @@
+"""make bench: design and simulation time on large networks, as ratios to a baseline.
+
+Every number is a ratio against a baseline measured in the same run (the same
+pipeline on a 100-agent network), so a noisy or slower machine moves both.
+Graphs: each follower receives from 1-3 agents of smaller index (a spanning tree
+from agent 1, as in a formation), seeded.  Prints a table; asserts nothing.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from cdr_design.design import design  # noqa: E402
+from cdr_design.spec import parse_spec  # noqa: E402
+from cdr_design.verify import initial_states  # noqa: E402
+from cdr_design.simulate import simulate  # noqa: E402
+
+
+def formation_edges(N: int, undirected: bool, seed: int = 0) -> list:
+    rng = np.random.default_rng(seed)
+    edges = set()
+    for i in range(2, N + 1):
+        for j in rng.integers(1, i, size=1 if undirected else rng.integers(1, 4)):
+            edges.add((int(j), i))
+            if undirected:
+                edges.add((i, int(j)))
+    return sorted(edges)
+
+
+def spec_for(N: int, mode: str):
+    doc = yaml.safe_load((ROOT / "configs" / "yf22.yaml").read_text())
+    doc["graph"] = {"agents": N, "edges": [list(e) for e in formation_edges(N, mode == "adaptive")]}
+    doc["design"] = {"mode": mode, "leader": 1} if mode == "leader-follower" else {"mode": mode}
+    return parse_spec(doc)
+
+
+def best_of(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def sim_run(d):
+    x0, w0 = initial_states(d.spec)
+    doc = d.document()
+    g = doc["gains"]
+    return simulate(mode="leader-follower", A=d.spec.system.A, B=d.spec.system.B, S=d.spec.system.S,
+                    F=np.array(g["F"]), adjacency=d.spec.graph.adjacency(), K=np.array(g["K"]),
+                    G_x=np.array(g["G_x"]), G_w=np.array(g["G_w"]), c=g["c"], c0=None, leader=0,
+                    x0=x0, w0=w0, horizon=40.0, samples=401)
+
+
+def main() -> None:
+    design(spec_for(20, "leader-follower"))  # warm up: imports cvxpy, first Clarabel call
+    rows = []
+    for mode in ("leader-follower", "adaptive"):
+        base = best_of(lambda: design(spec_for(100, mode)), 3)
+        for N in (1000, 10000):
+            t = best_of(lambda: design(spec_for(N, mode)), 1)
+            rows.append((f"design {mode}", N, t, base, t / base))
+    d100 = design(spec_for(100, "leader-follower"))
+    base = best_of(lambda: sim_run(d100), 2)
+    d1000 = design(spec_for(1000, "leader-follower"))
+    t = best_of(lambda: sim_run(d1000), 1)
+    rows.append(("simulate leader-follower 40 s", 1000, t, base, t / base))
+    print(f"{'workload':<32} {'N':>6} {'seconds':>9} {'baseline N=100':>15} {'ratio':>8} {'ratio / (N/100)':>16}")
+    for name, N, t, b, r in rows:
+        print(f"{name:<32} {N:>6} {t:>9.2f} {b:>15.3f} {r:>8.1f} {r / (N / 100):>16.2f}")
+    print("ratio / (N/100) near or below 1 means linear (or better) scaling in N.")
+
+
+if __name__ == "__main__":
+    main()
