@@ -22,6 +22,7 @@ __all__ = [
     "assumption3",
     "assumption5",
     "assumption6",
+    "graph_assumptions",
     "require",
 ]
 
@@ -159,6 +160,17 @@ def assumption6(adjacency: sp.sparray, leader: int, names: tuple[str, ...]) -> A
                                {"unreached": int(missed.size)})
     return AssumptionCheck("6", "spanning tree rooted at the leader", True, None,
                            f"spanning tree rooted at the leader, agent {names[leader]}")
+
+
+def graph_assumptions(mode: str, adjacency: sp.sparray, names: tuple[str, ...],
+                      leader: int | None = None, alpha: float | None = None) -> list[AssumptionCheck]:
+    """The graph assumptions a design mode rests on: 6 (leader-follower), 3, and 5 (adaptive)."""
+    if mode == "leader-follower":
+        return [assumption6(adjacency, leader, names)]
+    checks = [assumption3(adjacency, names, alpha)]
+    if mode == "adaptive":
+        checks.append(assumption5(adjacency, names))
+    return checks
 
 
 def require(checks) -> None:

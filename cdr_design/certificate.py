@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .assumptions import assumption1, assumption2, assumption3, assumption5, assumption6
+from .assumptions import assumption1, assumption2, graph_assumptions
 from .errors import DesignError
 from .feedback import choose_feedback, hurwitz_margin
 from .graph import DENSE_LIMIT, follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum
@@ -189,18 +189,9 @@ def _k_label(choice) -> str:
 
 
 def _assumption_checks(spec, adjacency, names) -> list[Check]:
-    out = []
-    mode = spec.design.mode.value
-    listed = [assumption2(spec.system.S, spec.system.D)]
-    if mode == "leader-follower":
-        listed.append(assumption6(adjacency, spec.design.leader, names))
-    else:
-        listed.append(assumption3(adjacency, names))
-    if mode == "adaptive":
-        listed.append(assumption5(adjacency, names))
-    for a in listed:
-        out.append(Check(f"Assumption {a.key}", a.holds, a.margin, None, None, a.detail))
-    return out
+    listed = [assumption2(spec.system.S, spec.system.D)] + graph_assumptions(
+        spec.design.mode.value, adjacency, names, spec.design.leader)
+    return [Check(f"Assumption {a.key}", a.holds, a.margin, None, None, a.detail) for a in listed]
 
 
 def _leaderless_checks(doc, spec, lap, A_H, G, H) -> list[Check]:

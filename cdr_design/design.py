@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .assumptions import (AssumptionCheck, assumption1, assumption2, assumption3, assumption5,
-                          assumption6, lemma1, require)
+from .assumptions import (AssumptionCheck, assumption1, assumption2, assumption3, graph_assumptions,
+                          lemma1, require)
 from .certificate import CertificateReport, check_document, error_abscissa
 from .errors import DesignError
 from .feedback import Feedback, choose_feedback
@@ -194,6 +194,11 @@ def _provenance(d: Design) -> dict:
     }
 
 
+def _with_alpha(checks, adjacency, names, alpha) -> list[AssumptionCheck]:
+    """Assumption 3 again, now with the connectivity alpha as its margin."""
+    return [assumption3(adjacency, names, alpha) if a.key == "3" else a for a in checks]
+
+
 def _coupling(spec: Spec, c_min: float) -> float:
     c = spec.design.c
     if c is None:
@@ -222,12 +227,7 @@ def design(spec: Spec, *, cross_check: bool = True) -> Design:
     A_H, H = augmented(sysm.A, sysm.D, sysm.S)
 
     checks = [assumption1(sysm.B, sysm.F, sysm.D), assumption2(sysm.S, sysm.D), lemma1(A_H, H)]
-    if mode == "leader-follower":
-        checks.append(assumption6(adjacency, spec.design.leader, names))
-    else:
-        checks.append(assumption3(adjacency, names))
-        if mode == "adaptive":
-            checks.append(assumption5(adjacency, names))
+    checks += graph_assumptions(mode, adjacency, names, spec.design.leader)
     require(checks)
 
     lap = laplacian(adjacency)
@@ -261,11 +261,11 @@ def design(spec: Spec, *, cross_check: bool = True) -> Design:
                 "leader-follower (Lemma 3 needs no spectrum) or a smaller network.")
         c_min = 1.0 / spectrum.least_real_part
         c = _coupling(spec, c_min)
-        checks[-1] = assumption3(adjacency, names, spectrum.least_real_part)
+        checks = _with_alpha(checks, adjacency, names, spectrum.least_real_part)
     else:
         c0 = float(spec.design.c0)
         spectrum = nonzero_spectrum(lap, symmetric=True)  # informational: 1/alpha
-        checks[-2] = assumption3(adjacency, names, spectrum.least_real_part)
+        checks = _with_alpha(checks, adjacency, names, spectrum.least_real_part)
 
     if mode != "adaptive" and spec.design.c0 is not None:
         notes.append(f"design.c0 = {spec.design.c0:g} is read in adaptive mode only; ignored here.")

@@ -56,27 +56,21 @@ def write_figures(spec, sim, folder: str | Path) -> list[Path]:
         ax.legend(fontsize=8)
     save(fig, "fig1_first_state.png")
 
-    n = spec.system.n
-    fig, axes = plt.subplots(n, 1, figsize=(7, 2.0 * n + 0.6), sharex=True, squeeze=False)
-    for k in range(n):
-        _per_agent(axes[k, 0], t, sim.x[:, :, k], names, leader)
-        axes[k, 0].set_ylabel(states[k])
-    axes[0, 0].set_title(f"{spec.name}: all states")
-    axes[-1, 0].set_xlabel("t (s)")
-    if not many:
-        axes[0, 0].legend(fontsize=7, ncol=3)
-    save(fig, "fig2_states.png")
+    def panels(series, labels, title, name):
+        """One panel per component of ``series`` (T, N, k), every agent in each."""
+        k = series.shape[2]
+        fig, axes = plt.subplots(k, 1, figsize=(7, 2.0 * k + 0.8), sharex=True, squeeze=False)
+        for j in range(k):
+            _per_agent(axes[j, 0], t, series[:, :, j], names, leader)
+            axes[j, 0].set_ylabel(labels[j])
+        axes[0, 0].set_title(f"{spec.name}: {title}")
+        axes[-1, 0].set_xlabel("t (s)")
+        if not many:
+            axes[0, 0].legend(fontsize=7, ncol=3)
+        save(fig, name)
 
-    m = spec.system.m
-    fig, axes = plt.subplots(m, 1, figsize=(7, 2.4 * m + 0.8), sharex=True, squeeze=False)
-    for k in range(m):
-        _per_agent(axes[k, 0], t, sim.u[:, :, k], names, leader)
-        axes[k, 0].set_ylabel(inputs[k])
-    axes[0, 0].set_title(f"{spec.name}: disturbance-rejection inputs u_i")
-    axes[-1, 0].set_xlabel("t (s)")
-    if not many:
-        axes[0, 0].legend(fontsize=7, ncol=3)
-    save(fig, "fig3_inputs.png")
+    panels(sim.x, states, "all states", "fig2_states.png")
+    panels(sim.u, inputs, "disturbance-rejection inputs u_i", "fig3_inputs.png")
 
     fig, ax = plt.subplots(figsize=(7, 4))
     floor = np.finfo(float).tiny
