@@ -59,7 +59,7 @@ def assumption1(B: np.ndarray, F: np.ndarray, D: np.ndarray) -> AssumptionCheck:
     holds = resid <= 1e-9
     detail = (f"D = B F with relative residual {resid:.2e}" if holds else
               f"Assumption 1 fails: the disturbance is not matched: the best F leaves "
-              f"||D - B F|| / ||D|| = {resid:.3e} (must be below 1e-9); D must lie in the range of B.")
+              f"||D - B F|| / max(1, ||D||) = {resid:.3e} (must be below 1e-9); D must lie in the range of B.")
     return AssumptionCheck("1", "matched disturbance D = B F", holds, resid, detail)
 
 
@@ -88,11 +88,14 @@ def assumption2(S: np.ndarray, D: np.ndarray) -> AssumptionCheck:
                "eigenvalues": [[float(v.real), float(v.imag)] for v in eig]}
     problems = []
     if off_axis > STRUCTURE_RTOL * scale:
-        problems.append(f"an eigenvalue of S has real part {off_axis:.3e} (must be 0: on the imaginary axis)")
+        problems.append(f"an eigenvalue of S has real part {off_axis:.3e} (must be 0: on the imaginary "
+                        f"axis, within {STRUCTURE_RTOL:g} x max(1, ||S||) = {STRUCTURE_RTOL * scale:.1e})")
     if separation <= STRUCTURE_RTOL * scale:
-        problems.append(f"two eigenvalues of S are {separation:.3e} apart (they must be distinct)")
+        problems.append(f"two eigenvalues of S are {separation:.3e} apart (they must be distinct, "
+                        f"more than {STRUCTURE_RTOL * scale:.1e})")
     if pbh <= STRUCTURE_RTOL * pbh_scale:
-        problems.append(f"(S, D) is not observable: the least PBH singular value is {pbh:.3e}")
+        problems.append(f"(S, D) is not observable: the least PBH singular value is {pbh:.3e}, not above "
+                        f"{STRUCTURE_RTOL:g} x max(1, ||S||, ||D||) = {STRUCTURE_RTOL * pbh_scale:.1e}")
     holds = not problems
     detail = ("eigenvalues of S distinct and imaginary; (S, D) observable, least PBH singular value "
               f"{pbh:.4g}" if holds else "Assumption 2 fails: " + "; ".join(problems) + ".")

@@ -18,11 +18,12 @@ from .assumptions import assumption1, assumption2, graph_assumptions
 from .errors import DesignError
 from .feedback import choose_feedback, hurwitz_margin
 from .graph import DENSE_LIMIT, follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum
-from .lemma3 import certified_r0
+from .lemma3 import RECIPES, certified_r0, recipe_p
 from .numerics import EPS, eig_rounding, spectral_abscissa, sym_eig_extremes
 from .observer import augmented, lmi_matrix
 
-__all__ = ["Check", "CertificateReport", "check_document", "error_abscissa", "SQRT_EPS"]
+__all__ = ["Check", "CertificateReport", "check_document", "error_abscissa", "coupling_margin",
+           "default_c", "DEFAULT_C_FACTOR", "SQRT_EPS", "C_RTOL", "REQUIRED_KEYS"]
 
 #: Relative margin required of c alpha >= 1: eigenvalues of a defective L are only
 #: accurate to about sqrt(eps), so a closer call is not trusted.
@@ -106,6 +107,57 @@ def _scalar(doc: dict, path: str) -> float:
     return float(raw)
 
 
+#: Relative margin that c must keep above 2 p_max / r0 (a division and a max: a few ulps).
+C_RTOL = 16.0 * EPS
+
+
+def coupling_margin(mode: str, c: float, c_min: float) -> tuple[float, float]:
+    """``(margin, required)``: the coupling holds iff ``margin > required``.
+
+    Leaderless: ``c alpha - 1`` against sqrt(eps) (alpha is an eigenvalue, only that
+    accurate when L is defective).  Leader-follower: ``c / c_min - 1`` against a few
+    ulps (c_min is two flops from the stored P and r0).  A zero margin always fails.
+    """
+    if mode == "leaderless":
+        return c / c_min - 1.0, SQRT_EPS
+    return c / c_min - 1.0, C_RTOL
+
+
+#: Default coupling gain: this factor times the certified minimum.
+DEFAULT_C_FACTOR = 1.1
+
+
+def default_c(c_min: float) -> float:
+    """The coupling gain when ``design.c`` is omitted: DEFAULT_C_FACTOR x c_min."""
+    return DEFAULT_C_FACTOR * c_min
+
+
+def _coupling_checks(doc, spec, mode: str, c: float, c_min: float, theorem: str) -> list[Check]:
+    margin, required = coupling_margin(mode, c, c_min)
+    checks = [Check(theorem, bool(margin > required), margin, required, margin - required,
+                    f"c = {c:.9g}, c_min = {c_min:.9g}, c / c_min - 1 = {margin:.3e} "
+                    f"(must exceed {required:.1e})")]
+    want = spec.design.c if spec.design.c is not None else default_c(c_min)
+    source = "design.c" if spec.design.c is not None else f"{DEFAULT_C_FACTOR} x c_min (design.c omitted)"
+    gap = abs(c - want) / want
+    tol = 0.0 if spec.design.c is not None else (SQRT_EPS if mode == "leaderless" else C_RTOL)
+    checks.append(Check("gains.c is what the spec gives", gap <= tol, gap, tol, tol - gap,
+                        f"gains.c = {c:.9g}, {source} = {want:.9g}"))
+    stored = _scalar(doc, "certificates.graph.c_min")
+    gap = abs(stored - c_min) / c_min
+    tol = SQRT_EPS if mode == "leaderless" else C_RTOL
+    checks.append(Check("certificates.graph.c_min reproduced", gap <= tol, stored, c_min, tol - gap,
+                        f"stored {stored:.9g}, recomputed {c_min:.9g}"))
+    return checks
+
+
+def _abscissa_margin(A_H: np.ndarray, G: np.ndarray, H: np.ndarray, c: float, eigenvalues) -> float:
+    """Rounding bound for eigenvalues of A_H - c lambda G H: scales with c |lambda| ||G H||."""
+    lam_max = float(np.abs(np.asarray(eigenvalues)).max()) if np.size(eigenvalues) else 0.0
+    scale = float(np.linalg.norm(A_H, 1)) + c * lam_max * float(np.linalg.norm(G @ H, 1))
+    return 1e3 * EPS * max(1.0, scale)
+
+
 def error_abscissa(A_H: np.ndarray, G: np.ndarray, H: np.ndarray, c: float,
                    eigenvalues: np.ndarray) -> float:
     """max over lambda of the spectral abscissa of ``A_H - c lambda G H`` (NOTES item 3).
@@ -165,6 +217,9 @@ def _feedback_checks(doc: dict, spec) -> tuple[list[Check], np.ndarray]:
     K = _array(doc, "gains.K", (sysm.m, sysm.n))
     F = _array(doc, "gains.F", (sysm.m, sysm.s))
     checks = []
+    gap_f = float(np.abs(F - sysm.F).max())
+    checks.append(Check("gains.F is the spec's F", gap_f == 0.0, gap_f, 0.0, -gap_f,
+                        f"max |gains.F - system.F| = {gap_f:.3e} (F is copied, so exactly 0)"))
     a1 = assumption1(sysm.B, F, sysm.D)
     checks.append(Check("D = B F (gains.F)", a1.holds, a1.margin, 1e-9,
                         1e-9 - a1.margin, f"||D - B F|| / ||D|| = {a1.margin:.3e}"))
@@ -178,7 +233,8 @@ def _feedback_checks(doc: dict, spec) -> tuple[list[Check], np.ndarray]:
         checks.append(Check("gains.K is what design.K gives", False, None, None, None, str(exc)))
         return checks, K
     gap = float(np.abs(K - want).max() / max(1.0, float(np.abs(want).max())))
-    tol = 1e-9
+    # zero and given K are copied (exactly 0); LQR is recomputed: a few hundred ulps
+    tol = 0.0 if isinstance(spec.design.K, np.ndarray) or np.all(want == 0) else 1e3 * EPS
     checks.append(Check("gains.K is what design.K gives", gap <= tol, gap, tol, tol - gap,
                         f"max |K - K(design.K = {_k_label(spec.design.K)})| / max(1, |K|) = {gap:.3e}"))
     return checks, K
@@ -208,13 +264,14 @@ def _leaderless_checks(doc, spec, lap, A_H, G, H) -> list[Check]:
     tol = SQRT_EPS * max(1.0, abs(alpha))
     checks.append(Check("certificates.graph.alpha reproduced", gap <= tol, stored_alpha, alpha, tol - gap,
                         f"stored {stored_alpha:.9g}, recomputed {alpha:.9g} ({spec_.method})"))
-    checks.append(_above("Theorem 4: c alpha >= 1", c * alpha - 1.0, SQRT_EPS,
-                         f"c = {c:.6g}, alpha = {alpha:.6g}, c_min = 1/alpha = {1 / alpha:.6g}, "
-                         f"c alpha = {c * alpha:.6g}"))
+    checks.extend(_coupling_checks(doc, spec, "leaderless", c, 1.0 / alpha, "Theorem 4: c alpha >= 1"))
     ea = error_abscissa(A_H, G, H, c, spec_.eigenvalues)
-    scope = "all nonzero eigenvalues of L" if spec_.complete else (
-        f"the {spec_.eigenvalues.size} eigenvalues of L nearest 0 only")
-    checks.append(_below("error dynamics Hurwitz (exact)", ea, -hurwitz_margin(A_H),
+    if spec_.complete:
+        name, scope = "error dynamics Hurwitz (exact)", "all nonzero eigenvalues of L"
+    else:
+        name = "error dynamics Hurwitz (partial)"
+        scope = f"the {spec_.eigenvalues.size} eigenvalues of L nearest 0 only (Theorem 4 covers the rest)"
+    checks.append(_below(name, ea, -_abscissa_margin(A_H, G, H, c, spec_.eigenvalues),
                          f"max spectral abscissa of A_H - c lambda G H over {scope} = {ea:.6g}"))
     return checks
 
@@ -232,26 +289,77 @@ def _leader_follower_checks(doc, spec, lap, A_H, G, H) -> list[Check]:
         shown = f"lambda_min = {lam:.9g}, " if lam is not None else ""
         checks.append(Check("Lemma 3: P Lbar + Lbar' P >= r0 I", bool(bound >= r0), bound, r0, bound - r0,
                             f"{shown}certified lower bound {bound:.9g} ({method}) >= stored r0 = {r0:.9g}"))
+    checks.extend(_recipe_checks(doc, spec, lbar, p))
     if r0 > 0:
         c_min = 2.0 * float(p.max()) / r0
-        checks.append(Check("Theorem 6: c >= 2 p_max / r0", bool(c >= c_min), c, c_min, c - c_min,
-                            f"c = {c:.6g}, 2 p_max / r0 = {c_min:.6g}, c / c_min = {c / c_min:.6g}"))
+        checks.extend(_coupling_checks(doc, spec, "leader-follower", c, c_min, "Theorem 6: c >= 2 p_max / r0"))
     spec_ = nonsingular_spectrum(lbar)
     if spec_ is None:
-        checks.append(Check("error dynamics Hurwitz (exact)", True, None, None, None,
-                            f"not computed: {nf} followers is above the dense limit {DENSE_LIMIT}; "
-                            "Theorem 6's Lyapunov certificate (the checks above) covers it"))
+        checks.append(Check(f"error dynamics: exact check not run above {DENSE_LIMIT} followers", True,
+                            None, None, None,
+                            f"{nf} followers: only Theorem 6's Lyapunov certificate (the checks above) "
+                            "stands for the error dynamics"))
         return checks
     ea = error_abscissa(A_H, G, H, c, spec_.eigenvalues)
-    checks.append(_below("error dynamics Hurwitz (exact)", ea, -hurwitz_margin(A_H),
+    checks.append(_below("error dynamics Hurwitz (exact)", ea, -_abscissa_margin(A_H, G, H, c, spec_.eigenvalues),
                          f"max spectral abscissa of A_H - c lambda G H over all eigenvalues of "
                          f"Lbar = {ea:.6g}"))
     return checks
 
 
+def _recipe_checks(doc, spec, lbar, p) -> list[Check]:
+    """The stored recipe is a known one, and (unless 'optimal', an SDP) reproduces P."""
+    recipe = _get(doc, "certificates.graph.recipe")
+    if recipe not in RECIPES:
+        return [Check("certificates.graph.recipe known", False, None, None, None,
+                      f"recipe {recipe!r} is not one of {', '.join(RECIPES)}")]
+    wanted = spec.design.recipe.value
+    checks = []
+    if wanted != "auto" and recipe != wanted:
+        checks.append(Check("certificates.graph.recipe is design.recipe", False, None, None, None,
+                            f"stored {recipe!r}, design.recipe {wanted!r}"))
+    if recipe == "optimal":
+        checks.append(Check("P reproduced from its recipe", True, None, None, None,
+                            "'optimal' is an SDP solution: not re-derived (no solver here); "
+                            "the Lemma 3 inequality above is what certifies it"))
+        return checks
+    want = recipe_p(recipe, lbar)
+    gap = float(np.abs(p - want).max() / np.abs(want).max())
+    tol = 1e-9
+    checks.append(Check("P reproduced from its recipe", gap <= tol, gap, tol, tol - gap,
+                        f"max |P - P({recipe})| / max P = {gap:.3e}"))
+    return checks
+
+
 def _adaptive_checks(doc, spec) -> list[Check]:
     c0 = _scalar(doc, "gains.c0")
-    return [_above("Theorem 5: c0 > 0", c0, 0.0, f"c0 = {c0:.6g}")]
+    want = spec.design.c0
+    return [_above("Theorem 5: c0 > 0", c0, 0.0, f"c0 = {c0:.6g}"),
+            Check("gains.c0 is design.c0", c0 == want, c0, want, None,
+                  f"gains.c0 = {c0:.9g}, design.c0 = {want:.9g}")]
+
+
+#: Keys of the cdr-gains/1 format that every document must carry.
+REQUIRED_KEYS = ("format", "mode", "spec", "gains", "certificates.observer.Q",
+                 "certificates.observer.lmi_max_eig", "certificates.observer.Q_min_eig",
+                 "certificates.graph", "assumptions", "margins", "notes", "provenance.versions",
+                 "provenance.solver", "provenance.solver_status", "provenance.spec_sha256")
+MODE_KEYS = {
+    "leaderless": ("gains.c", "certificates.graph.alpha", "certificates.graph.c_min"),
+    "leader-follower": ("gains.c", "certificates.graph.P", "certificates.graph.r0",
+                        "certificates.graph.c_min", "certificates.graph.recipe"),
+    "adaptive": ("gains.c0",),
+}
+
+
+def _presence_checks(doc: dict, mode: str) -> list[Check]:
+    out = []
+    for path in REQUIRED_KEYS + MODE_KEYS[mode]:
+        try:
+            _get(doc, path)
+        except _Missing as missing:
+            out.append(missing.check)
+    return out
 
 
 def check_document(doc: dict, spec) -> CertificateReport:
@@ -269,13 +377,13 @@ def check_document(doc: dict, spec) -> CertificateReport:
     adjacency = spec.graph.adjacency()
     names = spec.graph.agents
     lap = laplacian(adjacency)
-    checks: list[Check] = []
+    mode = spec.design.mode.value
+    checks: list[Check] = _presence_checks(doc, mode)
     checks.extend(_assumption_checks(spec, adjacency, names))
     steps = [
         lambda: _feedback_checks(doc, spec)[0],
         lambda: _observer_checks(doc, A_H, H, sysm.n, sysm.s),
     ]
-    mode = spec.design.mode.value
 
     def graph_checks():
         G = np.vstack([_array(doc, "gains.G_x", (sysm.n, sysm.n)),
@@ -291,7 +399,8 @@ def check_document(doc: dict, spec) -> CertificateReport:
         try:
             checks.extend(step())
         except _Missing as missing:
-            checks.append(missing.check)
+            if missing.check.name not in {c.name for c in checks}:
+                checks.append(missing.check)
     if _get_mode(doc) != mode:
         checks.append(Check("mode matches the spec", False, None, None, None,
                             f"document mode {doc.get('mode')!r}, spec design.mode {mode!r}"))

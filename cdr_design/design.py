@@ -15,7 +15,8 @@ import numpy as np
 
 from .assumptions import (AssumptionCheck, assumption1, assumption2, assumption3, graph_assumptions,
                           lemma1, require)
-from .certificate import CertificateReport, check_document, error_abscissa
+from .certificate import (DEFAULT_C_FACTOR, CertificateReport, check_document, coupling_margin,
+                          default_c, error_abscissa)
 from .errors import DesignError
 from .feedback import Feedback, choose_feedback
 from .graph import DENSE_LIMIT, Spectrum, follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum
@@ -26,8 +27,6 @@ from .spec import Spec, spec_sha256
 __all__ = ["Design", "design", "FORMAT", "DEFAULT_C_FACTOR"]
 
 FORMAT = "cdr-gains/1"
-#: Default coupling gain: this factor times the certified minimum.
-DEFAULT_C_FACTOR = 1.1
 
 
 @dataclass(frozen=True)
@@ -200,27 +199,39 @@ def _with_alpha(checks, adjacency, names, alpha) -> list[AssumptionCheck]:
 
 
 def _coupling(spec: Spec, c_min: float) -> float:
+    """design.c, or DEFAULT_C_FACTOR x c_min; refused unless it beats c_min beyond rounding."""
+    mode = spec.design.mode.value
     c = spec.design.c
     if c is None:
-        return DEFAULT_C_FACTOR * c_min
-    if not c >= c_min:
+        return default_c(c_min)
+    margin, required = coupling_margin(mode, c, c_min)
+    if not margin > required:
+        where = "is within rounding of" if c >= c_min else "is below"
         raise DesignError(
-            f"design.c: the coupling gain c = {c:g} is below the certified minimum "
-            f"c_min = {c_min:.6g}; use c >= {c_min:.6g} (or omit c for {DEFAULT_C_FACTOR} x c_min)."
+            f"design.c: the coupling gain c = {c:g} {where} the certified minimum "
+            f"c_min = {c_min:.6g}; use c > {c_min:.6g} (or omit c for {DEFAULT_C_FACTOR} x c_min)."
         )
     return float(c)
 
 
 def design(spec: Spec, *, cross_check: bool = True) -> Design:
-    """Design and certify the observers for ``spec``.
+    """Design and certify the observers for ``spec`` (see ``_design``).
 
     Raises
     ------
     AssumptionError
         A violated assumption (exit 1).
     DesignError
-        No certified design (exit 1).
+        No certified design, including a numerical failure (exit 1).
     """
+    try:
+        return _design(spec, cross_check)
+    except np.linalg.LinAlgError as exc:
+        raise DesignError(f"numerical failure while designing {spec.name!r}: {exc}; "
+                          "check the scaling of system matrices and edge weights.") from None
+
+
+def _design(spec: Spec, cross_check: bool) -> Design:
     sysm, graph, mode = spec.system, spec.graph, spec.design.mode.value
     names = graph.agents
     adjacency = graph.adjacency()

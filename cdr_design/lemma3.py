@@ -34,7 +34,7 @@ from .errors import DesignError
 from .graph import DENSE_LIMIT
 from .numerics import EPS, eig_rounding
 
-__all__ = ["Lemma3Result", "lemma3", "certified_r0", "RECIPES"]
+__all__ = ["Lemma3Result", "lemma3", "certified_r0", "recipe_p", "RECIPES"]
 
 RECIPES = ("paper", "transpose", "qu", "optimal")
 
@@ -165,7 +165,8 @@ def _optimal_p(lbar: sp.csr_array) -> np.ndarray:
     return np.asarray(p.value, dtype=float)
 
 
-def _recipe_p(recipe: str, lbar: sp.csr_array) -> np.ndarray:
+def recipe_p(recipe: str, lbar: sp.csr_array) -> np.ndarray:
+    """The diagonal of P by a named recipe (``optimal`` solves an SDP)."""
     ones = np.ones(lbar.shape[0])
     if recipe == "paper":
         return 1.0 / _solve(lbar, ones, transpose=False)
@@ -201,12 +202,12 @@ def lemma3(lbar: sp.sparray, recipe: str = "auto") -> tuple[Lemma3Result, tuple[
     """
     lbar = sp.csr_array(lbar, dtype=float)
     if recipe == "auto":
-        paper = _result("paper", lbar, _recipe_p("paper", lbar))
+        paper = _result("paper", lbar, recipe_p("paper", lbar))
         if paper.valid:
             return paper, (paper,)
-        fallback = _result("transpose", lbar, _recipe_p("transpose", lbar))
+        fallback = _result("transpose", lbar, recipe_p("transpose", lbar))
         return fallback, (paper, fallback)
-    chosen = _result(recipe, lbar, _recipe_p(recipe, lbar))
+    chosen = _result(recipe, lbar, recipe_p(recipe, lbar))
     if not chosen.valid:
         raise DesignError(
             f"design.recipe: Lemma 3's '{recipe}' recipe is not valid on this graph: "

@@ -102,7 +102,7 @@ EXPM_MAX_STATES: int = 600
 #: barely grows with stiffness.
 SPARSE_MAX_NORM_TIME: float = 1.5e5
 #: Relative tolerance of the BDF route (absolute: BDF_ATOL_SCALE * max |y0|).
-BDF_RTOL: float = 1e-9
+BDF_RTOL: float = 1e-8
 BDF_ATOL_SCALE: float = 1e-12
 #: ``solve_ivp`` method for the adaptive design.
 ADAPTIVE_METHOD: str = "RK45"
@@ -304,7 +304,8 @@ def _check_mode_parameters(mode: str, adj: sp.csr_matrix, c, c0, leader, N: int)
     return (None if c is None else float(c)), (None if c0 is None else float(c0)), leader
 
 
-def _validate(mode, A, B, S, F, adjacency, K, G_x, G_w, c, c0, leader, x0, w0, horizon, samples) -> _Problem:
+def _validate(mode, A, B, S, F, adjacency, K, G_x, G_w, c, c0, leader, x0, w0, horizon, samples,
+              D=None) -> _Problem:
     """Check shapes and values; every error names the offending argument."""
     canonical = next((m for m in MODES if isinstance(mode, str) and m == mode), None)
     if canonical is None:
@@ -318,6 +319,7 @@ def _validate(mode, A, B, S, F, adjacency, K, G_x, G_w, c, c0, leader, x0, w0, h
     s = S.shape[0]
     S = _matrix("S", S, (s, s))
     F = _matrix("F", F, (m, s))
+    D = B @ F if D is None else _matrix("D", D, (n, s))
     K = _matrix("K", K, (m, n))
     G_x = _matrix("G_x", G_x, (n, n))
     G_w = _matrix("G_w", G_w, (s, n))
@@ -331,7 +333,7 @@ def _validate(mode, A, B, S, F, adjacency, K, G_x, G_w, c, c0, leader, x0, w0, h
         raise ValueError(f"samples: expected an integer >= 2, found {samples!r}")
     t = np.linspace(0.0, horizon, int(samples))
     return _Problem(
-        mode=canonical, A=A, B=B, D=B @ F, S=S, F=F, K=K, G_x=G_x, G_w=G_w, adjacency=adj,
+        mode=canonical, A=A, B=B, D=D, S=S, F=F, K=K, G_x=G_x, G_w=G_w, adjacency=adj,
         L=_laplacian(adj), c=c, c0=c0, leader=leader, x0=x0, w0=w0, t=t,
     )
 
@@ -586,6 +588,7 @@ def simulate(
     horizon: float,
     samples: int,
     method: str = "auto",
+    D=None,
 ) -> SimulationResult:
     """Simulate the true closed-loop network of one design.
 
@@ -622,6 +625,9 @@ def simulate(
         Final time (> 0).
     samples : int
         Number (>= 2) of output times ``linspace(0, horizon, samples)``.
+    D : array_like, shape (n, s), optional
+        The plant's disturbance matrix; default ``B F``.  Pass the spec's own D
+        when it was given (it equals B F only to the Assumption 1 tolerance).
     method : {"auto", "expm", "sparse", "bdf"}
         Integrator of the fixed-gain designs: dense ``expm`` of the output step,
         sparse ``expm_multiply``, or BDF with the sparse Jacobian; ``"auto"`` picks
@@ -643,7 +649,7 @@ def simulate(
     """
     if method not in METHODS:
         raise ValueError(f"method: expected one of {METHODS}, found {method!r}")
-    p = _validate(mode, A, B, S, F, adjacency, K, G_x, G_w, c, c0, leader, x0, w0, horizon, samples)
+    p = _validate(mode, A, B, S, F, adjacency, K, G_x, G_w, c, c0, leader, x0, w0, horizon, samples, D)
     gains = edges = None
     if p.mode == "adaptive":
         if method != "auto":

@@ -446,6 +446,29 @@ def _positive(value: Any, where: str, what: str = "a number > 0") -> float:
     return out
 
 
+#: Sane ranges: beyond them the linear algebra overflows or a matrix turns singular
+#: in floating point, so a value there is refused as bad input rather than failing
+#: later with a numerical error.
+MAX_ENTRY = 1e12
+WEIGHT_RANGE = (1e-9, 1e9)
+MAX_GAIN = 1e12
+MAX_HORIZON = 1e6
+
+
+def _at_most(value: float, where: str, what: str, limit: float) -> float:
+    if value > limit:
+        raise SpecError(where, f"expected {what} of at most {limit:g}, found {value:g}")
+    return value
+
+
+def _weight(value: Any, where: str) -> float:
+    lo, hi = WEIGHT_RANGE
+    out = _positive(value, where, "a weight > 0")
+    if not lo <= out <= hi:
+        raise SpecError(where, f"expected a weight between {lo:g} and {hi:g}, found {out:g}")
+    return out
+
+
 def _integer(value: Any, where: str, minimum: int) -> int:
     if not isinstance(value, numbers.Integral) or isinstance(value, (bool, np.bool_)):
         raise SpecError(where, f"expected an integer >= {minimum}, found {_describe(value)}")
@@ -552,6 +575,11 @@ def _matrix(value: Any, where: str, shape: str, one_d: _Hint | None = None) -> n
         i, j = (int(k) for k in np.argwhere(bad)[0])
         found = float(arr[i, j])
         raise SpecError(f"{where}[{i}][{j}]", f"expected a finite number, found {found!r}")
+    big = np.abs(arr) > MAX_ENTRY
+    if big.any():
+        i, j = (int(k) for k in np.argwhere(big)[0])
+        raise SpecError(f"{where}[{i}][{j}]",
+                        f"expected an entry of magnitude at most {MAX_ENTRY:g}, found {float(arr[i, j]):g}")
     arr.setflags(write=False)
     return arr
 
@@ -736,7 +764,7 @@ def _parse_edges(value: Any, agents: tuple[str, ...], lookup: _Lookup) -> tuple[
                 f"self-loop: agent '{agents[i]}' cannot receive its own state; remove this edge",
             )
         if len(edge) == 3:
-            weights[k] = _positive(edge[2], where, "a weight > 0")
+            weights[k] = _weight(edge[2], where)
         senders[k] = j
         receivers[k] = i
     order = np.lexsort((senders, receivers))
@@ -776,6 +804,9 @@ def _parse_adjacency(value: Any, agents: tuple[str, ...]) -> tuple[np.ndarray, .
             f"{float(adj[i, i])!r}, expected 0",
         )
     receivers, senders = np.nonzero(adj)  # row-major: already sorted by (receiver, sender)
+    for i, j in zip(receivers.tolist(), senders.tolist()):
+        if not WEIGHT_RANGE[0] <= adj[i, j] <= WEIGHT_RANGE[1]:
+            _weight(float(adj[i, j]), f"graph.adjacency[{i}][{j}]")
     return senders.astype(np.int64), receivers.astype(np.int64), adj[receivers, senders]
 
 
@@ -846,13 +877,15 @@ def _parse_design(sec: Any, system: System, graph: Graph) -> DesignSpec:
                 "not allowed in adaptive mode: the coupling gains adapt on their own; "
                 "c0 is the adaptive-mode knob",
             )
-        c = _positive(c, "design.c", "a coupling gain > 0")
+        c = _at_most(_positive(c, "design.c", "a coupling gain > 0"), "design.c", "a coupling gain",
+                     MAX_GAIN)
 
     # c0 is read in adaptive mode only, but accepted (and validated) in every mode:
     # the spec contract's own example carries it in a leader-follower spec.
     c0 = sec.get("c0")
     if c0 is not None:
-        c0 = _positive(c0, "design.c0", "a number > 0")
+        c0 = _at_most(_positive(c0, "design.c0", "a number > 0"), "design.c0", "an initial gain",
+                      MAX_GAIN)
     elif mode is Mode.ADAPTIVE:
         c0 = DEFAULT_C0
 
@@ -875,8 +908,9 @@ def _parse_simulation(sec: Any, system: System, graph: Graph) -> SimulationSpec:
         return SimulationSpec()
     sec = _section(sec, "simulation", _SIMULATION)
     get = sec.get
-    horizon = DEFAULT_HORIZON if get("horizon") is None else _positive(
-        get("horizon"), "simulation.horizon", "a horizon in seconds > 0"
+    horizon = DEFAULT_HORIZON if get("horizon") is None else _at_most(_positive(
+        get("horizon"), "simulation.horizon", "a horizon in seconds > 0"), "simulation.horizon",
+        "a horizon in seconds", MAX_HORIZON
     )
     seed = DEFAULT_SEED if get("seed") is None else _integer(get("seed"), "simulation.seed", 0)
     samples = DEFAULT_SAMPLES if get("samples") is None else _integer(

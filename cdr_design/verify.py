@@ -20,7 +20,7 @@ from .gainsfile import read_gains
 from .spec import Spec, load_spec, parse_spec, spec_sha256
 
 __all__ = ["Verification", "check_gains", "initial_states", "run_simulation", "verdicts",
-           "SETTLE_FRACTION", "GAIN_SETTLE_RTOL"]
+           "SETTLE_FRACTION", "GAIN_SETTLE_RTOL", "LEADER_RTOL"]
 
 #: Adaptive gains are "settled" when they change by less than GAIN_SETTLE_RTOL (relative)
 #: over the last SETTLE_FRACTION of the horizon.
@@ -124,12 +124,39 @@ def run_simulation(ver: Verification, method: str = "auto"):
         c0=gains.get("c0") if mode == "adaptive" else None,
         leader=spec.design.leader if mode == "leader-follower" else None,
         x0=x0, w0=w0, horizon=spec.simulation.horizon, samples=spec.simulation.samples, method=method,
+        D=spec.system.D,
     )
 
 
 def _ratio(series: np.ndarray) -> tuple[float, float, float]:
     first, last = float(series[0]), float(series[-1])
     return first, last, (last / first if first > 0 else (0.0 if last == 0 else np.inf))
+
+
+#: The leader's simulated trajectory must match its open-loop one to this (relative).
+LEADER_RTOL = 1e-6
+
+
+def _leader_open_loop(spec: Spec, sim) -> Check:
+    """The leader takes no control: its (x, w) is exactly expm(A_H t) (x0, w0), A_H = [[A, D], [0, S]].
+
+    Judged from the simulated trajectory, not from the reported input (which is
+    zero by construction), against an independent matrix exponential.
+    """
+    import scipy.linalg as sla
+
+    from .observer import augmented
+
+    lead, names = sim.leader, spec.graph.agents
+    A_H, _ = augmented(spec.system.A, spec.system.D, spec.system.S)
+    v0 = np.concatenate([sim.x[0, lead], sim.w[0, lead]])
+    want = np.stack([sla.expm(A_H * t) @ v0 for t in sim.t])
+    got = np.concatenate([sim.x[:, lead], sim.w[:, lead]], axis=1)
+    dev = float(np.abs(got - want).max() / max(1.0, float(np.abs(want).max())))
+    return Check("leader takes no control (open-loop trajectory)", dev <= LEADER_RTOL, dev, LEADER_RTOL,
+                 LEADER_RTOL - dev,
+                 f"agent {names[lead]}'s (x, w) against expm(A_H t)(x0, w0): max relative deviation "
+                 f"{dev:.2e}")
 
 
 def verdicts(spec: Spec, sim) -> tuple[Check, ...]:
@@ -147,10 +174,8 @@ def verdicts(spec: Spec, sim) -> tuple[Check, ...]:
                      f"max observer-error disagreement {first:.4g} at t = 0, {last:.4g} at the horizon; "
                      f"ratio {ratio:.3e}"))
     if sim.leader is not None:
+        out.append(_leader_open_loop(spec, sim))
         lead = sim.leader
-        u_max = float(np.abs(sim.u[:, lead]).max())
-        out.append(Check("leader takes no control", u_max == 0.0, u_max, 0.0, -u_max,
-                         f"max |u| of the leader, agent {names[lead]}: {u_max:g}"))
         dw = np.abs(sim.w[:, lead] @ spec.system.D.T).max()
         out.append(Check("leader's disturbance not rejected (reported)", True, float(dw), None, None,
                          f"the leader's disturbance D w reaches {dw:.4g}; it stays in the common "

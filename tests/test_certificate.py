@@ -49,9 +49,46 @@ def test_q_off_diagonal_changed_fails_symmetry(yf22):
     assert {"Q symmetric", "G = Q^-1 H' (G_x, G_w)"} <= failed_names(yf22)
 
 
+def set_c(doc, c):
+    """Change c in the gains and in the embedded spec alike (a consistent edit)."""
+    doc["gains"]["c"] = c
+    doc["spec"]["design"]["c"] = c
+
+
 def test_c_below_c_min_fails(yf22):
-    yf22["gains"]["c"] = 9.0
+    set_c(yf22, 9.0)
     assert failed_names(yf22) == {"Theorem 6: c >= 2 p_max / r0"}
+
+
+def test_gains_c_must_be_the_specs_c(yf22):
+    yf22["gains"]["c"] = 20.0  # certified, but not the problem's c = 10
+    assert failed_names(yf22) == {"gains.c is what the spec gives"}
+
+
+def test_default_c_must_be_1_1_c_min(docs):
+    doc = copy.deepcopy(docs["lemma3_counterexample"])  # design.c omitted
+    doc["gains"]["c"] *= 1.01
+    assert failed_names(doc) == {"gains.c is what the spec gives"}
+
+
+@pytest.mark.parametrize("edit, name", [
+    (lambda d: d["certificates"]["graph"].__setitem__("c_min", 1.0), "certificates.graph.c_min reproduced"),
+    (lambda d: d["certificates"]["graph"].__setitem__("recipe", "bogus"), "certificates.graph.recipe known"),
+    (lambda d: d["certificates"]["graph"].__setitem__("recipe", "transpose"), "P reproduced from its recipe"),
+    (lambda d: d.pop("margins"), "margins present"),
+    (lambda d: d["provenance"].pop("solver"), "provenance.solver present"),
+    (lambda d: d["gains"]["F"][0].__setitem__(1, 1e-10), "gains.F is the spec's F"),
+    (lambda d: d["gains"]["K"][0].__setitem__(0, 1e-10), "gains.K is what design.K gives"),
+])
+def test_small_or_structural_tampering_fails(yf22, edit, name):
+    edit(yf22)
+    assert name in failed_names(yf22)
+
+
+def test_adaptive_c0_must_be_the_specs(docs):
+    doc = copy.deepcopy(docs["yf22_adaptive"])
+    doc["gains"]["c0"] = 2.0
+    assert failed_names(doc) == {"gains.c0 is design.c0"}
 
 
 @pytest.mark.parametrize("path, name", [
@@ -78,40 +115,42 @@ def test_missing_key_fails_naming_it(yf22, section, key):
 
 def test_lowered_p_fails_lemma3(yf22):
     yf22["certificates"]["graph"]["P"][1] *= 0.5
-    assert "Lemma 3: P Lbar + Lbar' P >= r0 I" in failed_names(yf22)
-
-
-def test_tampered_embedded_spec_is_caught(yf22):
-    yf22["spec"]["system"]["A"][0][0] = -0.3
-    names = failed_names(yf22)
-    assert names  # the LMI and the gains no longer match the problem
+    assert {"Lemma 3: P Lbar + Lbar' P >= r0 I", "P reproduced from its recipe"} <= failed_names(yf22)
 
 
 def test_tightness_r0(yf22):
     graph = yf22["certificates"]["graph"]
     lbar_sym_min = min(t["lambda_min"] for t in graph["tried"] if t["recipe"] == graph["recipe"])
-    graph["r0"] = lbar_sym_min * (1 - 1e-9)
+    def set_r0(r0):  # a consistent edit: c_min follows r0
+        graph["r0"] = r0
+        graph["c_min"] = 2 * max(graph["P"]) / r0
+
+    set_r0(lbar_sym_min * (1 - 1e-9))
     assert failed_names(yf22) == set()
-    graph["r0"] = lbar_sym_min * (1 + 1e-9)
-    assert "Lemma 3: P Lbar + Lbar' P >= r0 I" in failed_names(yf22)
+    set_r0(lbar_sym_min * (1 + 1e-9))
+    assert failed_names(yf22) == {"Lemma 3: P Lbar + Lbar' P >= r0 I"}
 
 
 def test_tightness_c_leader_follower(yf22):
     graph = yf22["certificates"]["graph"]
     c_min = 2 * max(graph["P"]) / graph["r0"]
-    yf22["gains"]["c"] = c_min * (1 + 1e-12)
+    set_c(yf22, c_min * (1 + 1e-12))
     assert failed_names(yf22) == set()
-    yf22["gains"]["c"] = c_min * (1 - 1e-12)
+    set_c(yf22, c_min)  # a zero margin is a failure
+    assert failed_names(yf22) == {"Theorem 6: c >= 2 p_max / r0"}
+    set_c(yf22, c_min * (1 - 1e-12))
     assert failed_names(yf22) == {"Theorem 6: c >= 2 p_max / r0"}
 
 
 def test_tightness_c_leaderless(docs):
     doc = copy.deepcopy(docs["yf22_leaderless"])
     alpha = doc["certificates"]["graph"]["alpha"]
-    doc["gains"]["c"] = (1 + 1e-6) / alpha
+    set_c(doc, (1 + 1e-6) / alpha)
     assert failed_names(doc) == set()
-    doc["gains"]["c"] = (1 - 1e-6) / alpha
-    assert "Theorem 4: c alpha >= 1" in failed_names(doc)
+    set_c(doc, 1 / alpha)  # a zero margin is a failure
+    assert failed_names(doc) == {"Theorem 4: c alpha >= 1"}
+    set_c(doc, (1 - 1e-6) / alpha)
+    assert failed_names(doc) == {"Theorem 4: c alpha >= 1"}
 
 
 def test_tightness_lmi(docs):

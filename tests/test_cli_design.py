@@ -65,6 +65,10 @@ BAD_INPUTS = {
     "self-loop": (_mutate(lambda d: d["graph"]["edges"].append([3, 3])), "graph.edges"),
     "bool as number": (_mutate(lambda d: d["design"].update(c=True)), "design.c"),
     "1-D B": (_mutate(lambda d: d["system"].update(B=[20.168, 0.544, -39.085, 0])), "system.B"),
+    "huge c": (_mutate(lambda d: d["design"].update(c=1.0e308)), "design.c: expected a coupling gain of at most"),
+    "tiny weight": (_mutate(lambda d: d["graph"]["edges"].append([1, 3, 1.0e-300])), "expected a weight between"),
+    "huge entry": (_mutate(lambda d: d["system"]["B"][0].__setitem__(0, 1.0e300)), "system.B[0][0]"),
+    "huge horizon": (_mutate(lambda d: d["simulation"].update(horizon=1.0e300)), "simulation.horizon"),
 }
 
 
@@ -126,6 +130,14 @@ def test_c_below_minimum_exits_1_and_keeps_an_older_file(tmp_path):
     assert result.exit_code == 1
     assert "c = 5 is below the certified minimum c_min = 9.31295" in result.output
     assert out.read_text() == "old"
+
+
+def test_c_equal_to_c_min_is_refused_as_zero_margin(tmp_path):
+    doc = yaml.safe_load((CONFIGS / "yf22_leaderless.yaml").read_text())
+    doc["design"]["c"] = 1.0  # alpha = 1 on this graph: c alpha - 1 = 0 within rounding
+    result = run([_write(tmp_path, doc), "-o", tmp_path / "g.json"])
+    assert result.exit_code == 1
+    assert "c = 1 is within rounding of the certified minimum" in result.output
 
 
 def test_help_does_not_import_cvxpy():

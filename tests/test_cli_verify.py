@@ -1,5 +1,6 @@
 """cdr-verify through CliRunner: verdicts, tampering, bad input, plots, saved trajectories."""
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -44,8 +45,14 @@ def test_leader_follower_verdicts(gains_files):
     ver = check_gains(gains_files["yf22"])
     sim = run_simulation(ver)
     judged = {c.name: c for c in verdicts(ver.spec, sim)}
-    assert judged["leader takes no control"].value == 0.0
+    assert judged["leader takes no control (open-loop trajectory)"].value < 1e-10
     assert np.all(sim.u[:, 0] == 0.0)
+    # the verdict rests on the trajectory: a leader nudged off its open-loop path fails it
+    x = np.array(sim.x)
+    x[200:, 0, 0] += 1e-3 * np.abs(x[:, 0]).max()
+    nudged = dataclasses.replace(sim, x=x)
+    judged = {c.name: c for c in verdicts(ver.spec, nudged)}
+    assert not judged["leader takes no control (open-loop trajectory)"].holds
     # the leader's disturbance stays: its input-channel disturbance D w is far from zero
     assert judged["leader's disturbance not rejected (reported)"].value > 1.0
     assert np.abs(sim.u[:, 1:]).max() > 1.0  # followers do act
@@ -135,3 +142,11 @@ def test_certificates_only_does_not_import_cvxpy(gains_files):
             "print(sorted(m for m in ('cvxpy', 'matplotlib', 'cdr_design.simulate') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_save_into_missing_folder_fails_before_simulating(gains_files, tmp_path):
+    figs = tmp_path / "figs"
+    result = run([gains_files["yf22"], "--plots", figs, "--save", tmp_path / "nope" / "t.npz"])
+    assert result.exit_code == 2
+    assert "--save" in result.output and "does not exist" in result.output
+    assert not list(figs.glob("*.png"))  # nothing half-done

@@ -72,7 +72,10 @@ def verify_command(
         typer.echo(f"VERIFIED: all {len(ver.checks)} certificate checks hold.")
         return
     try:
+        _prepare_outputs(plots, save)  # fail before a long simulation, not after it
         failed = _simulate(ver, plots, save, method.value)
+    except CdrError as exc:
+        raise fail("cdr-verify", exc) from None
     except OSError as exc:
         where = exc.filename or (plots if plots is not None else save)
         raise fail("cdr-verify", SpecError(str(where), f"cannot write output ({exc.strerror or exc})")) from None
@@ -80,6 +83,15 @@ def verify_command(
         typer.echo(f"FAILED: {'; '.join(failed)}")
         raise typer.Exit(1)
     typer.echo("VERIFIED: every certificate holds and the network reached consensus.")
+
+
+def _prepare_outputs(plots, save) -> None:
+    from ..gainsfile import require_folder
+
+    if save is not None:
+        require_folder(save, "--save")
+    if plots is not None:
+        plots.mkdir(parents=True, exist_ok=True)
 
 
 def _simulate(ver, plots, save, method) -> list[str]:
@@ -103,8 +115,10 @@ def _simulate(ver, plots, save, method) -> list[str]:
         arrays = {k: getattr(sim, k) for k in ("t", "x", "w", "chi", "z", "u")}
         if sim.gains is not None:
             arrays.update(gains=sim.gains, edges=sim.edges)
-        with open(save, "wb") as fh:  # exact path: np.savez would append .npz to a bare name
-            np.savez(fh, **arrays)
+        from ..gainsfile import write_bytes_atomic
+
+        # a file object keeps the exact path (np.savez appends .npz to a bare name)
+        write_bytes_atomic(save, lambda fh: np.savez(fh, **arrays))
         typer.echo(f"wrote {save}")
     return [c.name for c in judged if not c.holds]
 
