@@ -311,28 +311,18 @@ def test_result_is_frozen_and_read_only():
 
 
 @pytest.mark.parametrize("mode", ["leaderless", "leader-follower"])
-def test_sparse_matches_expm_on_moderate_network(mode):
-    """40 agents (<= 400 states), 10 s, 101 samples: expm_multiply vs dense expm, rtol 1e-6."""
+@pytest.mark.parametrize("method, c", [("sparse", 5.0), ("bdf", 60.0)])
+def test_sparse_routes_match_expm_on_moderate_network(mode, method, c):
+    """40 agents (<= 400 states), 10 s, 101 samples: expm_multiply, and BDF with a
+    large (stiff) c, each against dense expm to rtol 1e-6."""
     plant = random_plant(4)
     adj = rooted_digraph(40, leader=0, seed=5, extra=20)
-    kw = kwargs(plant, mode, adj, c=5.0, leader=0, seed=6, horizon=10.0, samples=101)
+    kw = kwargs(plant, mode, adj, c=c, leader=0, seed=6, horizon=10.0, samples=101)
     dense = simulate(**kw, method="expm")
-    sparse = simulate(**kw, method="sparse")
+    other = simulate(**kw, method=method)
+    assert other.method.startswith(method)
     for name in ("x", "w", "chi", "z", "u"):
-        assert_close(getattr(sparse, name), getattr(dense, name), 1e-6)
-
-
-@pytest.mark.parametrize("mode", ["leaderless", "leader-follower"])
-def test_bdf_matches_expm_on_moderate_network(mode):
-    """The stiff route agrees with dense expm to rtol 1e-6, with a large c."""
-    plant = random_plant(4)
-    adj = rooted_digraph(40, leader=0, seed=5, extra=20)
-    kw = kwargs(plant, mode, adj, c=60.0, leader=0, seed=6, horizon=10.0, samples=101)
-    dense = simulate(**kw, method="expm")
-    bdf = simulate(**kw, method="bdf")
-    assert bdf.method.startswith("bdf")
-    for name in ("x", "w", "chi", "z", "u"):
-        assert_close(getattr(bdf, name), getattr(dense, name), 1e-6)
+        assert_close(getattr(other, name), getattr(dense, name), 1e-6)
 
 
 def test_auto_method_picks_bdf_when_stiff():
