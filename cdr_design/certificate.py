@@ -118,9 +118,7 @@ def coupling_margin(mode: str, c: float, c_min: float) -> tuple[float, float]:
     accurate when L is defective).  Leader-follower: ``c / c_min - 1`` against a few
     ulps (c_min is two flops from the stored P and r0).  A zero margin always fails.
     """
-    if mode == "leaderless":
-        return c / c_min - 1.0, SQRT_EPS
-    return c / c_min - 1.0, C_RTOL
+    return c / c_min - 1.0, (SQRT_EPS if mode == "leaderless" else C_RTOL)
 
 
 #: Default coupling gain: this factor times the certified minimum.
@@ -401,12 +399,7 @@ def check_document(doc: dict, spec) -> CertificateReport:
         except _Missing as missing:
             if missing.check.name not in {c.name for c in checks}:
                 checks.append(missing.check)
-    if _get_mode(doc) != mode:
+    if doc.get("mode") != mode:
         checks.append(Check("mode matches the spec", False, None, None, None,
                             f"document mode {doc.get('mode')!r}, spec design.mode {mode!r}"))
     return CertificateReport(tuple(checks))
-
-
-def _get_mode(doc: dict):
-    return doc.get("mode")
-

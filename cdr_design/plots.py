@@ -9,6 +9,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -44,9 +45,13 @@ def write_figures(spec, sim, folder: str | Path) -> list[Path]:
 
     def save(fig, name):
         fig.tight_layout()
-        path = folder / name
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        path, tmp = folder / name, folder / f".{name}.tmp"
+        try:  # write beside, then rename: never a half-written PNG
+            fig.savefig(tmp, dpi=110, format="png")
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)
+            plt.close(fig)
         paths.append(path)
 
     fig, ax = plt.subplots(figsize=(7, 4))
