@@ -67,14 +67,16 @@ def _differing_sections(a: dict, b: dict) -> list[str]:
 
 def _spec_checks(doc: dict, spec: Spec, spec_path: Path | None) -> list[Check]:
     embedded_hash = spec_sha256(spec)
-    stored = (doc.get("provenance") or {}).get("spec_sha256") if isinstance(doc.get("provenance"), dict) else None
+    provenance = doc.get("provenance")
+    stored = provenance.get("spec_sha256") if isinstance(provenance, dict) else None
     checks = [Check("provenance.spec_sha256 is the embedded spec's", stored == embedded_hash, None, None, None,
                     f"stored {stored}, embedded spec hashes to {embedded_hash}")]
     if spec_path is not None:
         given = load_spec(spec_path)
         given_hash = spec_sha256(given)
-        same = given_hash == embedded_hash and given.normalised() == spec.normalised()
-        diff = _differing_sections(given.normalised(), spec.normalised())
+        given_norm, embedded_norm = given.normalised(), spec.normalised()
+        same = given_hash == embedded_hash and given_norm == embedded_norm
+        diff = _differing_sections(given_norm, embedded_norm)
         detail = (f"{spec_path} hashes to {given_hash}, the same problem" if same else
                   f"{spec_path} is a different problem: it hashes to {given_hash} against the "
                   f"embedded {embedded_hash}; differing fields: {', '.join(diff) or '(none by value)'}")
