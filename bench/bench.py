@@ -18,10 +18,10 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from cdr_design.design import design  # noqa: E402
+from cdr_design.pipeline import design  # noqa: E402
 from cdr_design.spec import parse_spec  # noqa: E402
-from cdr_design.verify import initial_states  # noqa: E402
-from cdr_design.simulate import simulate  # noqa: E402
+from cdr_design.simulate.initial import initial_states  # noqa: E402
+from cdr_design.simulate.simulator import simulate  # noqa: E402
 
 
 def formation_edges(N: int, undirected: bool, seed: int = 0) -> list:

@@ -1,32 +1,62 @@
-"""The toolkit's error family; each maps to one CLI exit code.
+"""The toolkit's error family; each class maps to one CLI exit code.
 
-``SpecError`` (exit 2) is bad input: the file cannot be read, or a field has the
-wrong type, shape or value.  ``AssumptionError`` (exit 1) is a well-formed problem
-that violates one of the paper's assumptions.  ``DesignError`` (exit 1) is a
-well-formed problem for which no certified design could be produced (for example a
-coupling gain below the certified minimum, or an A - BK that is not Hurwitz).
+``InputError`` (exit 2) is bad input; its subclasses say which input:
+``SpecError`` is a spec or gains document that cannot be read, or has a field of
+the wrong type, shape or value; ``OutputError`` is an output path that cannot or
+must not be written.  ``AssumptionError`` (exit 1) is a well-formed problem that
+violates one of the paper's assumptions.  ``DesignError`` (exit 1) is a
+well-formed problem for which no certified design could be produced.
 ``CertificateError`` (exit 1) is a gains file whose certificate does not hold.
+
+Every error carries ``field`` (the dotted path of what it is about, or ``""``)
+and ``message`` separately; ``str(err)`` joins them as ``"field: message"``.
+Nothing should split that string to rebuild an error: use :meth:`CdrError.under`.
 """
 
 from __future__ import annotations
 
-__all__ = ["CdrError", "SpecError", "AssumptionError", "DesignError", "CertificateError"]
+__all__ = ["CdrError", "InputError", "SpecError", "OutputError", "AssumptionError",
+           "DesignError", "CertificateError", "SimulationError"]
 
 
 class CdrError(Exception):
-    """Base of the toolkit's errors; ``exit_code`` is what the CLI returns."""
+    """Base of the toolkit's errors; ``exit_code`` is what the CLI returns.
+
+    Parameters
+    ----------
+    field : str
+        Dotted path of the field, option or file the error is about (may be ``""``).
+    message : str
+        What was expected and what was found, one paragraph.
+    """
 
     exit_code = 1
 
+    def __init__(self, field: str, message: str | None = None):
+        if message is None:  # a bare message
+            field, message = "", field
+        self.field = field
+        self.message = message
+        super().__init__(f"{field}: {message}" if field else message)
 
-class SpecError(CdrError, ValueError):
-    """Bad input: names the field (``field``) and what was expected."""
+    def under(self, prefix: str) -> "CdrError":
+        """The same error with ``field`` moved under ``prefix`` (e.g. ``spec.``)."""
+        field = f"{prefix}.{self.field}" if self.field else prefix
+        return type(self)(field, self.message)
+
+
+class InputError(CdrError, ValueError):
+    """Bad input (exit 2)."""
 
     exit_code = 2
 
-    def __init__(self, field: str, message: str):
-        self.field = field
-        super().__init__(f"{field}: {message}" if field else message)
+
+class SpecError(InputError):
+    """A spec or gains document that is unreadable or has an invalid field (exit 2)."""
+
+
+class OutputError(InputError):
+    """An output path that cannot or must not be written (exit 2)."""
 
 
 class AssumptionError(CdrError):
@@ -43,5 +73,11 @@ class DesignError(CdrError):
 
 class CertificateError(CdrError):
     """A stored certificate does not hold when re-checked."""
+
+    exit_code = 1
+
+
+class SimulationError(CdrError):
+    """The closed-loop simulation could not be carried out for a valid document (exit 1)."""
 
     exit_code = 1

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from .design import Design
+from cdr_design.pipeline import Design
+from cdr_design.spec import Mode
 
 __all__ = ["format_report", "short_list"]
 
@@ -23,7 +24,7 @@ def format_report(d: Design) -> str:
     m = d.margins()
     spec = d.spec
     lines = [
-        f"cdr-design: {spec.name} ({d.mode}, N = {spec.graph.N}, n = {spec.system.n}, "
+        f"cdr-design: {spec.name} ({d.mode.value}, N = {spec.graph.N}, n = {spec.system.n}, "
         f"m = {spec.system.m}, s = {spec.system.s})",
         "",
         "Assumptions",
@@ -52,10 +53,10 @@ def format_report(d: Design) -> str:
         "",
         "Coupling",
     ]
-    if d.mode == "leader-follower":
+    if d.mode is Mode.LEADER_FOLLOWER:
         l3 = d.lemma3
         lines += [
-            _row("Lemma 3 recipe", l3.recipe),
+            _row("Lemma 3 recipe", l3.recipe.value),
             _row("P = diag(...)", f"diag({short_list(l3.p)})"),
             _row(f"r0 = lambda_min(P Lbar + Lbar' P) ({l3.r0_method})", f"{l3.r0:.3g} (= {l3.r0:.6g})"),
             _row("c_min = 2 p_max / r0", f"{l3.c_min:.3g} (= {l3.c_min:.6g})"),
@@ -64,12 +65,12 @@ def format_report(d: Design) -> str:
             lines.append(_row("1 / min Re eig(Lbar) (spectral bound, info)", f"{m['spectral_c_bound']:.6g}"))
         for t in d.lemma3_tried:
             if t is not l3:
-                lines.append(_row(f"  rejected: {t.recipe} recipe", f"r0 = {t.r0:.6g} (not > 0)"))
+                lines.append(_row(f"  rejected: {t.recipe.value} recipe", f"r0 = {t.r0:.6g} (not > 0)"))
     if d.spectrum is not None:
-        which = "Lbar" if d.mode == "leader-follower" else "L"
+        which = "Lbar" if d.mode is Mode.LEADER_FOLLOWER else "L"
         lines.append(_row(f"least real part of eig({which}) ({d.spectrum.method})",
                           f"{d.spectrum.least_real_part:.6g}"))
-    if d.mode == "leaderless":
+    if d.mode is Mode.LEADERLESS:
         lines.append(_row("c_min = 1 / alpha", f"{d.c_min:.6g}"))
     if d.c is not None:
         lines.append(_row("c, c / c_min", f"{d.c:.6g}, {d.c / d.c_min:.6g}"))

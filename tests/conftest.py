@@ -24,7 +24,7 @@ def yf22_doc() -> dict:
 
 @pytest.fixture(scope="session")
 def yf22_design():
-    from cdr_design.design import design
+    from cdr_design.pipeline import design
     from cdr_design.spec import load_spec
 
     return design(load_spec(CONFIGS / "yf22.yaml"))
@@ -33,7 +33,7 @@ def yf22_design():
 @pytest.fixture(scope="session")
 def config_designs():
     """Every shipped config designed once per session: {name: Design}."""
-    from cdr_design.design import design
+    from cdr_design.pipeline import design
     from cdr_design.spec import load_spec
 
     return {p.stem: design(load_spec(p)) for p in sorted(CONFIGS.glob("*.yaml"))}

@@ -6,8 +6,8 @@ import copy
 import numpy as np
 import pytest
 
-from cdr_design.certificate import check_document
-from cdr_design.observer import augmented
+from cdr_design.certify.checks import check_document
+from cdr_design.design.observer import augmented
 from cdr_design.spec import parse_spec
 
 

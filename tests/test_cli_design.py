@@ -1,6 +1,7 @@
 """cdr-design through Typer's CliRunner: exit codes, messages, and no partial output."""
 
 import json
+import re
 import subprocess
 import sys
 
@@ -128,8 +129,28 @@ def test_c_below_minimum_exits_1_and_keeps_an_older_file(tmp_path):
     doc = _mutate(lambda d: d["design"].update(c=5))
     result = run([_write(tmp_path, doc), "-o", out])
     assert result.exit_code == 1
-    assert "c = 5 is below the certified minimum c_min = 9.31295" in result.output
+    # the paper's example: c_min = 2 p_max / r0 = 0.5 / 0.0536887 = 9.3130 (to 5 digits)
+    msg = re.search(r"c = 5 is below the certified minimum c_min = 2 p_max / r0 = (9\.31[0-9]+)",
+                    result.output)
+    assert msg is not None, result.output
+    assert abs(float(msg.group(1)) - 0.5 / 0.0536887) < 1e-4
     assert out.read_text() == "old"
+
+
+def _suggested_c(output: str) -> float:
+    found = re.search(r"use c >= ([0-9.e+-]+)", output)
+    assert found is not None, output
+    return float(found.group(1))
+
+
+def test_following_the_suggested_c_succeeds(tmp_path):
+    """The message's advice must work: the suggested c passes, just below it fails."""
+    doc = _mutate(lambda d: d["design"].update(c=5))
+    first = run([_write(tmp_path, doc), "-o", tmp_path / "g.json"])
+    suggested = _suggested_c(first.output)
+    doc["design"]["c"] = suggested
+    again = run([_write(tmp_path, doc), "-o", tmp_path / "g.json"])
+    assert again.exit_code == 0, again.output
 
 
 def test_c_equal_to_c_min_is_refused_as_zero_margin(tmp_path):
@@ -137,7 +158,28 @@ def test_c_equal_to_c_min_is_refused_as_zero_margin(tmp_path):
     doc["design"]["c"] = 1.0  # alpha = 1 on this graph: c alpha - 1 = 0 within rounding
     result = run([_write(tmp_path, doc), "-o", tmp_path / "g.json"])
     assert result.exit_code == 1
-    assert "c = 1 is within rounding of the certified minimum" in result.output
+    # one message whichever side of 1 the computed alpha falls (it differs by BLAS kernel)
+    assert "c = 1 is within rounding of the certified minimum c_min = 1 / alpha" in result.output
+    assert "the rule demands more than 1.5e-08" in result.output
+    suggested = _suggested_c(result.output)
+    doc["design"]["c"] = suggested
+    again = run([_write(tmp_path, doc), "-o", tmp_path / "g.json"])
+    assert again.exit_code == 0, again.output
+
+
+@pytest.mark.parametrize("alpha", [1.0 - 2e-15, 1.0, 1.0 + 2e-15, 1.0 + 1e-9, 1.0 - 1e-9])
+def test_within_rounding_message_is_the_same_on_both_sides(alpha):
+    """Unit check of the policy behind the flaky test: c = 1 against c_min = 1 / alpha."""
+    from cdr_design.design.coupling import choose_c
+    from cdr_design.errors import DesignError
+    from cdr_design.spec import parse_spec
+
+    doc = yaml.safe_load((CONFIGS / "yf22_leaderless.yaml").read_text())
+    doc["design"]["c"] = 1.0
+    with pytest.raises(DesignError) as err:
+        choose_c(parse_spec(doc), 1.0 / alpha, "1 / alpha")
+    assert err.value.field == "design.c"
+    assert "c = 1 is within rounding of the certified minimum" in err.value.message
 
 
 def test_help_does_not_import_cvxpy():

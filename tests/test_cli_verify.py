@@ -10,8 +10,9 @@ import pytest
 from typer.testing import CliRunner
 
 from cdr_design.cli.verify import app
-from cdr_design.gainsfile import write_json_atomic
-from cdr_design.verify import check_gains, run_simulation, verdicts
+from cdr_design.gains.io import write_json_atomic
+from cdr_design.certify.verify import check_gains
+from cdr_design.simulate.verdicts import run_simulation, verdicts
 from conftest import CONFIGS
 
 runner = CliRunner()

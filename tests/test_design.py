@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from cdr_design.design import design
+from cdr_design.pipeline import design
 from cdr_design.errors import AssumptionError, DesignError
 from cdr_design.spec import parse_spec
 
@@ -77,8 +77,9 @@ def test_adaptive_design_has_c0_not_c(config_designs):
 
 def test_c_below_c_min_is_refused_with_both_numbers(yf22_doc):
     yf22_doc["design"]["c"] = 9.0
-    with pytest.raises(DesignError, match=r"c = 9 is below the certified minimum c_min = 9\.31295"):
+    with pytest.raises(DesignError, match=r"c = 9 is below the certified minimum c_min = 2 p_max / r0 = 9\.3129") as err:
         design(parse_spec(yf22_doc))
+    assert err.value.field == "design.c"
 
 
 def test_given_k_that_is_not_stabilising_is_refused(yf22_doc):
@@ -134,7 +135,7 @@ def test_assumption2_repeated_eigenvalue(yf22_doc):
 def test_assumption2_unobservable(yf22_doc):
     yf22_doc["system"]["S"] = [[0, 0, 0], [0, 0, 2.0], [0, -2.0, 0]]
     yf22_doc["system"]["F"] = [[0, 1, 0]]  # the constant never reaches the plant
-    with pytest.raises(AssumptionError, match=r"\(S, D\) is not observable"):
+    with pytest.raises(AssumptionError, match=r"\(S, D\) is unobservable or numerically ill-conditioned"):
         design(parse_spec(yf22_doc))
 
 

@@ -4,7 +4,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.testing import assert_allclose
 
-from cdr_design.graph import (follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum,
+from cdr_design.design.graph import (follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum,
                               source_components, unreached_from)
 
 PAPER_ADJ = sp.csr_array(np.array([[0, 0, 0, 0, 0], [1, 0, 1, 0, 0], [0, 0, 0, 0, 1],

@@ -6,7 +6,7 @@ import scipy.sparse as sp
 from numpy.testing import assert_allclose
 
 from cdr_design.errors import DesignError
-from cdr_design.lemma3 import certified_r0, lemma3
+from cdr_design.design.lemma3 import certified_r0, lemma3
 
 PAPER_ADJ = np.array([[0, 0, 0, 0, 0], [1, 0, 1, 0, 0], [0, 0, 0, 0, 1],
                       [0, 1, 0, 0, 0], [0, 0, 0, 1, 0]], float)

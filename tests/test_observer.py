@@ -5,7 +5,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from cdr_design.errors import DesignError
-from cdr_design.observer import augmented, lmi_matrix, lmi_observer, riccati_observer
+from cdr_design.design.observer import augmented, lmi_matrix, lmi_observer, riccati_observer
 
 A = np.array([[-0.284, -23.096, 2.420, 9.913], [0, -4.117, 0.843, 0.272],
               [0, -33.884, -8.263, -19.543], [0, 0, 1, 0]])

@@ -26,8 +26,8 @@ import scipy.linalg
 import scipy.sparse as sp
 from numpy.testing import assert_allclose
 
-from cdr_design import simulate as sim
-from cdr_design.simulate import SimulationResult, simulate
+from cdr_design.simulate import simulator as sim
+from cdr_design.simulate.simulator import SimulationResult, simulate
 
 # ------------------------------------------------------------------ test problems
 

@@ -23,7 +23,7 @@ from cdr_design.spec import (
     parse_spec,
     spec_sha256,
 )
-from cdr_design.yamlio import load_yaml
+from cdr_design.spec.yamlio import load_yaml
 
 YF22 = """\
 name: yf22-formation

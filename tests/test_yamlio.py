@@ -6,7 +6,7 @@ import yaml
 import pytest
 
 from cdr_design.errors import SpecError
-from cdr_design.yamlio import SpecLoader, load_yaml, load_yaml_file
+from cdr_design.spec.yamlio import SpecLoader, load_yaml, load_yaml_file
 
 
 def _error(text: str) -> SpecError:

@@ -7,7 +7,7 @@ from collections.abc import Callable
 
 import typer
 
-from ..errors import CdrError
+from cdr_design.errors import CdrError
 
 __all__ = ["run_app", "fail"]
 

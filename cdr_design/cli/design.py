@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from ..errors import CdrError, SpecError
+from cdr_design.errors import CdrError, SpecError
 from ._common import fail, run_app
 
 __all__ = ["app", "main"]
@@ -28,10 +28,10 @@ def design_command(
     print the margin report and write the gains file with its certificates.
 
     Exit codes: 0 designed, 1 an assumption or the design fails, 2 bad input."""
-    from ..design import design
-    from ..gainsfile import write_json_atomic
-    from ..report import format_report
-    from ..spec import load_spec
+    from cdr_design.pipeline import design
+    from cdr_design.gains.io import write_json_atomic
+    from cdr_design.report import format_report
+    from cdr_design.spec import load_spec
 
     try:
         problem = load_spec(spec)

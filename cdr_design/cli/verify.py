@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from ..errors import CdrError, SpecError
+from cdr_design.errors import CdrError, SpecError
 from ._common import fail, run_app
 
 __all__ = ["app", "main", "format_checks"]
@@ -55,7 +55,7 @@ def verify_command(
     simulate the closed-loop network and say whether consensus was reached.
 
     Exit codes: 0 every certificate and verdict holds, 1 any fails, 2 bad input."""
-    from ..verify import check_gains
+    from cdr_design.certify.verify import check_gains
 
     try:
         ver = check_gains(gains, spec)
@@ -86,7 +86,7 @@ def verify_command(
 
 
 def _prepare_outputs(plots, save) -> None:
-    from ..gainsfile import require_folder
+    from cdr_design.gains.io import require_folder
 
     if save is not None:
         require_folder(save, "--save")
@@ -97,7 +97,7 @@ def _prepare_outputs(plots, save) -> None:
 def _simulate(ver, plots, save, method) -> list[str]:
     import numpy as np
 
-    from ..verify import run_simulation, verdicts
+    from cdr_design.simulate.verdicts import run_simulation, verdicts
 
     sim = run_simulation(ver, method)
     judged = verdicts(ver.spec, sim)
@@ -107,7 +107,7 @@ def _simulate(ver, plots, save, method) -> list[str]:
         typer.echo(f"  final adaptive gains c_ij: {', '.join(f'{g:.4g}' for g in sim.gains[-1][:12])}"
                    + (" ..." if sim.gains.shape[1] > 12 else ""))
     if plots is not None:
-        from ..plots import write_figures
+        from cdr_design.simulate.plots import write_figures
 
         for path in write_figures(ver.spec, sim, plots):
             typer.echo(f"wrote {path}")
@@ -115,7 +115,7 @@ def _simulate(ver, plots, save, method) -> list[str]:
         arrays = {k: getattr(sim, k) for k in ("t", "x", "w", "chi", "z", "u")}
         if sim.gains is not None:
             arrays.update(gains=sim.gains, edges=sim.edges)
-        from ..gainsfile import write_bytes_atomic
+        from cdr_design.gains.io import write_bytes_atomic
 
         # a file object keeps the exact path (np.savez appends .npz to a bare name)
         write_bytes_atomic(save, lambda fh: np.savez(fh, **arrays))

@@ -7,10 +7,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from .errors import DesignError
-from .numerics import EPS, spectral_abscissa
+from cdr_design.errors import DesignError
+from cdr_design.rules import hurwitz, hurwitz_margin, spectral_abscissa
 
-__all__ = ["Feedback", "choose_feedback", "hurwitz_margin"]
+__all__ = ["Feedback", "choose_feedback"]
 
 
 @dataclass(frozen=True)
@@ -22,18 +22,14 @@ class Feedback:
     abscissa: float
 
 
-def hurwitz_margin(mat: np.ndarray) -> float:
-    """Rounding bound below which a spectral abscissa is not trusted to be negative."""
-    return 1e3 * EPS * max(1.0, float(np.linalg.norm(mat, 1)))
-
-
 def _lqr(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     n, m = B.shape
     try:
         X = sla.solve_continuous_are(A, B, np.eye(n), np.eye(m))
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise DesignError(
-            f"design.K: LQR (Q = I, R = I) has no stabilising solution, so (A, B) is probably "
+            "design.K",
+            f"LQR (Q = I, R = I) has no stabilising solution, so (A, B) is probably "
             f"not stabilisable ({exc}); give K as an m x n matrix."
         ) from None
     return B.T @ X
@@ -61,11 +57,12 @@ def choose_feedback(A: np.ndarray, B: np.ndarray, choice: str | np.ndarray) -> F
             K, source = _lqr(A, B), "auto: lqr (Q = I, R = I), A is not Hurwitz"
     else:
         raise ValueError(f"design.K: unknown choice {choice!r}")
-    closed = A - B @ K
-    abscissa = spectral_abscissa(closed)
-    if not abscissa < -hurwitz_margin(closed):
+    verdict = hurwitz(A - B @ K)
+    if not verdict.holds:
         raise DesignError(
-            f"design.K: A - BK is not Hurwitz with K {source}: its spectral abscissa is "
-            f"{abscissa:.6g} (must be negative). Choose K = lqr or give a stabilising K."
+            "design.K",
+            f"A - BK is not Hurwitz with K {source}: its spectral abscissa is "
+            f"{verdict.value:.6g} (must be below -{-verdict.bound:.2g}, the rounding margin). "
+            "Choose K = lqr or give a stabilising K.",
         )
-    return Feedback(K=K, source=source, abscissa=abscissa)
+    return Feedback(K=K, source=source, abscissa=verdict.value)

@@ -16,12 +16,13 @@ import scipy.sparse as sp
 import scipy.sparse.csgraph as csg
 import scipy.sparse.linalg as spla
 
+from cdr_design.rules import edge_asymmetry
+
 __all__ = [
     "DENSE_LIMIT",
     "laplacian",
     "source_components",
     "unreached_from",
-    "asymmetric_pair",
     "follower_block",
     "Spectrum",
     "nonzero_spectrum",
@@ -70,20 +71,6 @@ def unreached_from(adjacency: sp.sparray, root: int) -> np.ndarray:
     seen = np.zeros(adj.shape[0], dtype=bool)
     seen[order] = True
     return np.flatnonzero(~seen)
-
-
-def asymmetric_pair(adjacency: sp.sparray, rtol: float = 1e-12) -> tuple[int, int] | None:
-    """A pair ``(i, j)`` with ``a_ij != a_ji`` (beyond ``rtol``), or None if symmetric."""
-    adj = sp.csr_array(adjacency, dtype=float)
-    diff = sp.coo_array(adj - adj.T)
-    scale = np.abs(adj.data).max() if adj.nnz else 1.0
-    bad = np.abs(diff.data) > rtol * scale
-    if not bad.any():
-        return None
-    k = np.flatnonzero(bad)[0]
-    i, j = int(diff.row[k]), int(diff.col[k])
-    # Report the direction that exists: i receives from j but not the other way.
-    return (i, j) if adj[i, j] > adj[j, i] else (j, i)
 
 
 def follower_block(lap: sp.sparray, leader: int) -> tuple[sp.csr_array, np.ndarray]:
@@ -183,7 +170,7 @@ def nonzero_spectrum(lap: sp.sparray, symmetric: bool | None = None) -> Spectrum
     """
     n = lap.shape[0]
     if symmetric is None:
-        symmetric = asymmetric_pair(lap) is None
+        symmetric = edge_asymmetry(lap) is None
     if n <= DENSE_LIMIT:
         vals = _dense_eigenvalues(lap, symmetric)
         vals = np.delete(vals, np.argmin(np.abs(vals)))

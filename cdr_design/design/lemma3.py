@@ -30,13 +30,15 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .errors import DesignError
-from .graph import DENSE_LIMIT
-from .numerics import EPS, eig_rounding
+from cdr_design.errors import DesignError
+from cdr_design.spec import Recipe
+from cdr_design.design.graph import DENSE_LIMIT
+from cdr_design.rules import EPS, eig_rounding
 
 __all__ = ["Lemma3Result", "lemma3", "certified_r0", "recipe_p", "RECIPES"]
 
-RECIPES = ("paper", "transpose", "qu", "optimal")
+#: The recipes that name one P (``auto`` chooses among them).
+RECIPES = (Recipe.PAPER, Recipe.TRANSPOSE, Recipe.QU, Recipe.OPTIMAL)
 
 #: Relative residual accepted from the iterative solves for Lbar^-1 1, Lbar^-T 1.
 SOLVE_RTOL = 1e-12
@@ -64,7 +66,7 @@ class Lemma3Result:
         P > 0 and r0 > 0.
     """
 
-    recipe: str
+    recipe: Recipe
     p: np.ndarray
     r0: float
     r0_method: str
@@ -130,7 +132,7 @@ def _bound_and_rounding(lbar: sp.sparray, p: np.ndarray) -> tuple[float, float, 
     return float(row_bound[k] - slack[k]), float(slack.max()), "gershgorin", None
 
 
-def _result(recipe: str, lbar: sp.csr_array, p: np.ndarray) -> Lemma3Result:
+def _result(recipe: Recipe, lbar: sp.csr_array, p: np.ndarray) -> Lemma3Result:
     p = np.asarray(p, dtype=float)
     positive = bool(np.all(np.isfinite(p)) and np.all(p > 0))
     if not positive:
@@ -150,7 +152,8 @@ def _optimal_p(lbar: sp.csr_array) -> np.ndarray:
     n = lbar.shape[0]
     if n > 200:
         raise DesignError(
-            f"design.recipe: 'optimal' is an SDP whose cost grows like N^4; "
+            "design.recipe",
+            f"'optimal' is an SDP whose cost grows like N^4; "
             f"{n} followers is more than the 200 it is offered for. Use 'transpose' or 'auto'."
         )
     dense = lbar.toarray()
@@ -161,25 +164,26 @@ def _optimal_p(lbar: sp.csr_array) -> np.ndarray:
     prob = cp.Problem(cp.Minimize(t), [sym >> np.eye(n), p <= t, p >= 1e-9])
     prob.solve(solver=cp.CLARABEL)
     if p.value is None:
-        raise DesignError(f"design.recipe: the 'optimal' Lemma 3 SDP returned status {prob.status}")
+        raise DesignError("design.recipe", f"the 'optimal' Lemma 3 SDP returned status {prob.status}")
     return np.asarray(p.value, dtype=float)
 
 
-def recipe_p(recipe: str, lbar: sp.csr_array) -> np.ndarray:
+def recipe_p(recipe: Recipe, lbar: sp.csr_array) -> np.ndarray:
     """The diagonal of P by a named recipe (``optimal`` solves an SDP)."""
+    recipe = Recipe(recipe)
     ones = np.ones(lbar.shape[0])
-    if recipe == "paper":
+    if recipe is Recipe.PAPER:
         return 1.0 / _solve(lbar, ones, transpose=False)
-    if recipe == "transpose":
+    if recipe is Recipe.TRANSPOSE:
         return _solve(lbar, ones, transpose=True)
-    if recipe == "qu":
+    if recipe is Recipe.QU:
         return _solve(lbar, ones, transpose=True) / _solve(lbar, ones, transpose=False)
-    if recipe == "optimal":
+    if recipe is Recipe.OPTIMAL:
         return _optimal_p(lbar)
     raise ValueError(f"unknown Lemma 3 recipe {recipe!r}; expected one of {RECIPES} or 'auto'")
 
 
-def lemma3(lbar: sp.sparray, recipe: str = "auto") -> tuple[Lemma3Result, tuple[Lemma3Result, ...]]:
+def lemma3(lbar: sp.sparray, recipe: Recipe = Recipe.AUTO) -> tuple[Lemma3Result, tuple[Lemma3Result, ...]]:
     """Choose P for Lemma 3.
 
     Parameters
@@ -201,16 +205,18 @@ def lemma3(lbar: sp.sparray, recipe: str = "auto") -> tuple[Lemma3Result, tuple[
         When the requested recipe is not valid on this graph.
     """
     lbar = sp.csr_array(lbar, dtype=float)
-    if recipe == "auto":
-        paper = _result("paper", lbar, recipe_p("paper", lbar))
+    recipe = Recipe(recipe)
+    if recipe is Recipe.AUTO:
+        paper = _result(Recipe.PAPER, lbar, recipe_p(Recipe.PAPER, lbar))
         if paper.valid:
             return paper, (paper,)
-        fallback = _result("transpose", lbar, recipe_p("transpose", lbar))
+        fallback = _result(Recipe.TRANSPOSE, lbar, recipe_p(Recipe.TRANSPOSE, lbar))
         return fallback, (paper, fallback)
     chosen = _result(recipe, lbar, recipe_p(recipe, lbar))
     if not chosen.valid:
         raise DesignError(
-            f"design.recipe: Lemma 3's '{recipe}' recipe is not valid on this graph: "
+            "design.recipe",
+            f"Lemma 3's '{recipe.value}' recipe is not valid on this graph: "
             f"certified r0 = {chosen.r0:.6g} ({chosen.r0_method}) is not positive. "
             "Use 'transpose' or 'auto' (NOTES item 2)."
         )

@@ -13,20 +13,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .assumptions import (AssumptionCheck, assumption1, assumption2, assumption3, graph_assumptions,
+from cdr_design.design.assumptions import (AssumptionCheck, assumption1, assumption2, assumption3, graph_assumptions,
                           lemma1, require)
-from .certificate import (DEFAULT_C_FACTOR, CertificateReport, check_document, coupling_margin,
-                          default_c, error_abscissa)
-from .errors import DesignError
-from .feedback import Feedback, choose_feedback
-from .graph import DENSE_LIMIT, Spectrum, follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum
-from .lemma3 import Lemma3Result, lemma3
-from .observer import ObserverDesign, augmented, lmi_observer, riccati_observer
-from .spec import Spec, spec_sha256
+from cdr_design.certify.checks import CertificateReport, check_document
+from cdr_design.design.coupling import DEFAULT_C_FACTOR, choose_c, error_abscissa
+from cdr_design.errors import DesignError
+from cdr_design.gains.format import FORMAT
+from cdr_design.design.feedback import Feedback, choose_feedback
+from cdr_design.design.graph import DENSE_LIMIT, Spectrum, follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum
+from cdr_design.design.lemma3 import Lemma3Result, lemma3
+from cdr_design.design.observer import ObserverDesign, augmented, lmi_observer, riccati_observer
+from cdr_design.spec import Mode, Recipe, Spec, spec_sha256
 
-__all__ = ["Design", "design", "FORMAT", "DEFAULT_C_FACTOR"]
-
-FORMAT = "cdr-gains/1"
+__all__ = ["Design", "design", "DEFAULT_C_FACTOR"]
 
 
 @dataclass(frozen=True)
@@ -72,8 +71,8 @@ class Design:
     certificate: CertificateReport | None = None
 
     @property
-    def mode(self) -> str:
-        return self.spec.design.mode.value
+    def mode(self) -> Mode:
+        return self.spec.design.mode
 
     def margins(self) -> dict:
         """The margin report's numbers (also stored under ``margins``)."""
@@ -103,7 +102,7 @@ class Design:
             out["spectral_c_bound"] = 1.0 / self.spectrum.least_real_part
         if self.lemma3 is not None:
             p = self.lemma3.p
-            out.update({"recipe": self.lemma3.recipe, "P": p.tolist(), "p_max": float(p.max()),
+            out.update({"recipe": self.lemma3.recipe.value, "P": p.tolist(), "p_max": float(p.max()),
                         "r0": self.lemma3.r0, "r0_method": self.lemma3.r0_method})
         if self.c is not None:
             out.update({"c": self.c, "c_min": self.c_min, "c_over_c_min": self.c / self.c_min})
@@ -126,15 +125,15 @@ class Design:
         if self.c0 is not None:
             gains["c0"] = self.c0
         graph: dict = {}
-        if self.mode == "leaderless":
+        if self.mode is Mode.LEADERLESS:
             graph = {"kind": "connectivity", "alpha": self.spectrum.least_real_part,
                      "c_min": self.c_min, "method": self.spectrum.method}
-        elif self.mode == "leader-follower":
+        elif self.mode is Mode.LEADER_FOLLOWER:
             l3 = self.lemma3
             graph = {"kind": "lemma3", "P": l3.p.tolist(), "r0": l3.r0, "r0_method": l3.r0_method,
-                     "c_min": l3.c_min, "recipe": l3.recipe,
+                     "c_min": l3.c_min, "recipe": l3.recipe.value,
                      "followers": [self.spec.graph.agents[i] for i in self._followers()],
-                     "tried": [{"recipe": t.recipe, "r0": _finite(t.r0), "c_min": _finite(t.c_min),
+                     "tried": [{"recipe": t.recipe.value, "r0": _finite(t.r0), "c_min": _finite(t.c_min),
                                 "valid": t.valid, "lambda_min": t.lambda_min} for t in self.lemma3_tried]}
         else:
             graph = {"kind": "adaptive", "c0": self.c0,
@@ -152,7 +151,7 @@ class Design:
             }
         return {
             "format": FORMAT,
-            "mode": self.mode,
+            "mode": self.mode.value,
             "spec": self.spec.normalised(),
             "gains": gains,
             "certificates": certificates,
@@ -198,22 +197,6 @@ def _with_alpha(checks, adjacency, names, alpha) -> list[AssumptionCheck]:
     return [assumption3(adjacency, names, alpha) if a.key == "3" else a for a in checks]
 
 
-def _coupling(spec: Spec, c_min: float) -> float:
-    """design.c, or DEFAULT_C_FACTOR x c_min; refused unless it beats c_min beyond rounding."""
-    mode = spec.design.mode.value
-    c = spec.design.c
-    if c is None:
-        return default_c(c_min)
-    margin, required = coupling_margin(mode, c, c_min)
-    if not margin > required:
-        where = "is within rounding of" if c >= c_min else "is below"
-        raise DesignError(
-            f"design.c: the coupling gain c = {c:g} {where} the certified minimum "
-            f"c_min = {c_min:.6g}; use c > {c_min:.6g} (or omit c for {DEFAULT_C_FACTOR} x c_min)."
-        )
-    return float(c)
-
-
 def design(spec: Spec, *, cross_check: bool = True) -> Design:
     """Design and certify the observers for ``spec`` (see ``_design``).
 
@@ -227,12 +210,12 @@ def design(spec: Spec, *, cross_check: bool = True) -> Design:
     try:
         return _design(spec, cross_check)
     except np.linalg.LinAlgError as exc:
-        raise DesignError(f"numerical failure while designing {spec.name!r}: {exc}; "
+        raise DesignError("", f"numerical failure while designing {spec.name!r}: {exc}; "
                           "check the scaling of system matrices and edge weights.") from None
 
 
 def _design(spec: Spec, cross_check: bool) -> Design:
-    sysm, graph, mode = spec.system, spec.graph, spec.design.mode.value
+    sysm, graph, mode = spec.system, spec.graph, spec.design.mode
     names = graph.agents
     adjacency = graph.adjacency()
     A_H, H = augmented(sysm.A, sysm.D, sysm.S)
@@ -244,45 +227,52 @@ def _design(spec: Spec, cross_check: bool) -> Design:
     lap = laplacian(adjacency)
     notes: list[str] = []
     spectrum, l3, tried, c_min, c, c0 = None, None, (), None, None, None
-    if mode == "leader-follower":
+    if mode is Mode.LEADER_FOLLOWER:
         lbar, _ = follower_block(lap, spec.design.leader)
-        l3, tried = lemma3(lbar, spec.design.recipe.value)
+        l3, tried = lemma3(lbar, spec.design.recipe)
         if len(tried) > 1:
             paper = tried[0]
             notes.append(
                 f"Lemma 3: the paper's recipe P = diag(Lbar^-1 1)^-1 is not valid on this graph "
                 f"(r0 = {paper.r0:.6g} <= 0, NOTES item 2); used P = diag(Lbar^-T 1) instead, "
                 f"r0 = {l3.r0:.6g}, c_min = {l3.c_min:.6g}.")
-        elif l3.recipe == "paper":
+        elif l3.recipe is Recipe.PAPER:
             notes.append("Lemma 3: the paper's recipe P = diag(Lbar^-1 1)^-1 is valid on this graph.")
         c_min = l3.c_min
-        c = _coupling(spec, c_min)
+        c = choose_c(spec, c_min, "2 p_max / r0")
         spectrum = nonsingular_spectrum(lbar)
         notes.append(
             f"Leader-follower: the leader (agent {names[spec.design.leader]}) takes no control "
             "(u = 0), so its own disturbance is not rejected; the followers track the disturbed "
             "leader (NOTES item 7).")
-    elif mode == "leaderless":
+    elif mode is Mode.LEADERLESS:
         spectrum = nonzero_spectrum(lap)
         if not spectrum.covered:
             raise DesignError(
-                f"graph: the connectivity alpha of this {graph.N}-agent digraph could not be "
+                "graph",
+                f"the connectivity alpha of this {graph.N}-agent digraph could not be "
                 f"certified: ARPACK did not show that the least real part of eig(L) is among the "
                 f"{spectrum.eigenvalues.size} eigenvalues nearest 0 that it found. Use mode "
                 "leader-follower (Lemma 3 needs no spectrum) or a smaller network.")
         c_min = 1.0 / spectrum.least_real_part
-        c = _coupling(spec, c_min)
+        c = choose_c(spec, c_min, "1 / alpha")
         checks = _with_alpha(checks, adjacency, names, spectrum.least_real_part)
     else:
         c0 = float(spec.design.c0)
         spectrum = nonzero_spectrum(lap, symmetric=True)  # informational: 1/alpha
         checks = _with_alpha(checks, adjacency, names, spectrum.least_real_part)
 
-    if mode != "adaptive" and spec.design.c0 is not None:
+    if mode is not Mode.ADAPTIVE and spec.design.c0 is not None:
         notes.append(f"design.c0 = {spec.design.c0:g} is read in adaptive mode only; ignored here.")
     feedback = choose_feedback(sysm.A, sysm.B, spec.design.K)
     observer = lmi_observer(A_H, H)
-    riccati = riccati_observer(A_H, H) if cross_check else None
+    riccati = None
+    if cross_check:  # a cross-check may warn; it never vetoes a certified design
+        try:
+            riccati = riccati_observer(A_H, H)
+        except DesignError as exc:
+            notes.append(f"warning: the Riccati cross-check of (4) (docs/maths.md, M3) did not "
+                         f"certify: {exc.message} The LMI's Q above is certified on its own.")
 
     ea = None
     if c is not None and spectrum is None:
@@ -302,5 +292,5 @@ def _design(spec: Spec, cross_check: bool) -> Design:
     report = check_document(result.document(), spec)
     if not report.ok:
         failed = "; ".join(f"{ch.name}: {ch.detail}" for ch in report.failed)
-        raise DesignError(f"the design did not pass its own certificate re-check: {failed}")
+        raise DesignError("", f"the design did not pass its own certificate re-check: {failed}")
     return Design(**{**result.__dict__, "certificate": report})

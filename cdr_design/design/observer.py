@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from .errors import DesignError
-from .numerics import eig_rounding, spectral_abscissa, sym_eig_extremes, symmetrise
+from cdr_design.errors import DesignError
+from cdr_design.rules import negative_definite, positive_definite, spectral_abscissa, sym_eig_extremes, symmetrise
 
 __all__ = ["augmented", "ObserverDesign", "lmi_observer", "riccati_observer", "lmi_matrix"]
 
@@ -100,7 +100,7 @@ def _certify(Q: np.ndarray, A_H: np.ndarray, H: np.ndarray, method: str, solver:
     q_min, q_max = sym_eig_extremes(Q)
     M = lmi_matrix(Q, A_H, H)
     _, m_max = sym_eig_extremes(M)
-    if q_min <= eig_rounding(Q) or m_max >= -eig_rounding(M):
+    if not (positive_definite(Q).holds and negative_definite(M).holds):
         raise DesignError(
             f"observer LMI (4): the {method} route (solver {solver}, status {status}) returned a Q "
             f"that does not satisfy the LMI when re-checked: lambda_min(Q) = {q_min:.3e}, "

@@ -11,7 +11,8 @@ import os
 import tempfile
 from pathlib import Path
 
-from .errors import SpecError
+from cdr_design.errors import SpecError
+from cdr_design.gains.format import FORMAT
 
 __all__ = ["write_json_atomic", "write_bytes_atomic", "require_folder", "read_gains"]
 
@@ -68,8 +69,8 @@ def read_gains(path: str | os.PathLike) -> dict:
     if not isinstance(doc, dict):
         raise SpecError(str(path), f"expected a JSON object (a gains file), found {type(doc).__name__}")
     fmt = doc.get("format")
-    if fmt != "cdr-gains/1":
-        raise SpecError(f"{path}: format", f"expected 'cdr-gains/1', found {fmt!r}")
+    if fmt != FORMAT:
+        raise SpecError(f"{path}: format", f"expected {FORMAT!r}, found {fmt!r}")
     if not isinstance(doc.get("spec"), dict):
         raise SpecError(f"{path}: spec", "the gains file has no embedded spec (an object under 'spec')")
     return doc

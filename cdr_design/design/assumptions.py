@@ -11,8 +11,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from .errors import AssumptionError
-from .graph import asymmetric_pair, source_components, unreached_from
+from cdr_design.spec import Mode
+
+from cdr_design.errors import AssumptionError
+from cdr_design.design.graph import source_components, unreached_from
+from cdr_design.rules import (EDGE_SYMMETRY_ULPS, MATCHED_RTOL, STRUCTURE_RTOL, digits, edge_asymmetry,
+                              imaginary_axis_bound, matched_residual, pbh_margin)
 
 __all__ = [
     "AssumptionCheck",
@@ -25,11 +29,6 @@ __all__ = [
     "graph_assumptions",
     "require",
 ]
-
-#: Relative tolerance for "on the imaginary axis", "distinct" and PBH rank tests.
-#: Eigenvalues of a nearly defective S are only accurate to about sqrt(eps).
-STRUCTURE_RTOL = 1e-8
-
 
 @dataclass(frozen=True)
 class AssumptionCheck:
@@ -54,63 +53,53 @@ def _agents(names: tuple[str, ...], idx) -> str:
 
 
 def assumption1(B: np.ndarray, F: np.ndarray, D: np.ndarray) -> AssumptionCheck:
-    """Matched disturbance: D = B F; the margin is the relative residual."""
-    resid = float(np.linalg.norm(D - B @ F) / max(1.0, np.linalg.norm(D)))
-    holds = resid <= 1e-9
-    detail = (f"D = B F with relative residual {resid:.2e}" if holds else
+    """Matched disturbance: D = B F (rule :func:`cdr_design.rules.matched_residual`)."""
+    v = matched_residual(B, F, D)
+    detail = (f"D = B F with relative residual {v.value:.2e}" if v.holds else
               f"Assumption 1 fails: the disturbance is not matched: the best F leaves "
-              f"||D - B F|| / max(1, ||D||) = {resid:.3e} (must be below 1e-9); D must lie in the range of B.")
-    return AssumptionCheck("1", "matched disturbance D = B F", holds, resid, detail)
-
-
-def _pbh_min(S: np.ndarray, C: np.ndarray) -> float:
-    """Least over eigenvalues lambda of S of sigma_min([lambda I - S; C])."""
-    k = S.shape[0]
-    worst = np.inf
-    for lam in np.linalg.eigvals(S):
-        stacked = np.vstack([lam * np.eye(k) - S, C.astype(complex)])
-        worst = min(worst, float(np.linalg.svd(stacked, compute_uv=False)[-1]))
-    return worst
+              f"||D - B F||_F / max(||D||_F, ||B||_F ||F||_F) = {v.value:.3e} (must be at most "
+              f"{MATCHED_RTOL:g}); D must lie in the range of B.")
+    return AssumptionCheck("1", "matched disturbance D = B F", v.holds, v.value, detail)
 
 
 def assumption2(S: np.ndarray, D: np.ndarray) -> AssumptionCheck:
-    """Eigenvalues of S distinct and on the imaginary axis; (S, D) observable."""
+    """Eigenvalues of S distinct and on the imaginary axis; (S, D) observable (scale-free PBH)."""
     s = S.shape[0]
-    scale = max(1.0, float(np.linalg.norm(S, 2)))
+    bound = imaginary_axis_bound(S)
     eig = np.linalg.eigvals(S)
     off_axis = float(np.abs(eig.real).max())
     gaps = np.abs(eig[:, None] - eig[None, :]) + np.diag(np.full(s, np.inf))
     separation = float(gaps.min()) if s > 1 else np.inf
-    pbh = _pbh_min(S, D)
-    pbh_scale = max(scale, float(np.linalg.norm(D, 2)))
+    pbh = pbh_margin(S, D)
     numbers = {"max_abs_real_part": off_axis, "min_eigenvalue_separation": separation,
-               "pbh_min_singular_value": pbh,
+               "pbh_relative_margin": pbh.value,
                "eigenvalues": [[float(v.real), float(v.imag)] for v in eig]}
     problems = []
-    if off_axis > STRUCTURE_RTOL * scale:
+    if off_axis > bound:
         problems.append(f"an eigenvalue of S has real part {off_axis:.3e} (must be 0: on the imaginary "
-                        f"axis, within {STRUCTURE_RTOL:g} x max(1, ||S||) = {STRUCTURE_RTOL * scale:.1e})")
-    if separation <= STRUCTURE_RTOL * scale:
+                        f"axis, within {STRUCTURE_RTOL:g} x max(1, ||S||) = {bound:.1e})")
+    if separation <= bound:
         problems.append(f"two eigenvalues of S are {separation:.3e} apart (they must be distinct, "
-                        f"more than {STRUCTURE_RTOL * scale:.1e})")
-    if pbh <= STRUCTURE_RTOL * pbh_scale:
-        problems.append(f"(S, D) is not observable: the least PBH singular value is {pbh:.3e}, not above "
-                        f"{STRUCTURE_RTOL:g} x max(1, ||S||, ||D||) = {STRUCTURE_RTOL * pbh_scale:.1e}")
+                        f"more than {STRUCTURE_RTOL:g} x max(1, ||S||) = {bound:.1e})")
+    if not pbh.holds:
+        problems.append(f"(S, D) is unobservable or numerically ill-conditioned: the least singular value "
+                        f"of [(lambda I - S) / ||S||; D / ||D||] over the eigenvalues of S is {pbh.value:.3e}, "
+                        f"not above {STRUCTURE_RTOL:g}")
     holds = not problems
-    detail = ("eigenvalues of S distinct and imaginary; (S, D) observable, least PBH singular value "
-              f"{pbh:.4g}" if holds else "Assumption 2 fails: " + "; ".join(problems) + ".")
+    detail = ("eigenvalues of S distinct and imaginary; (S, D) observable, relative PBH margin "
+              f"{pbh.value:.4g}" if holds else "Assumption 2 fails: " + "; ".join(problems) + ".")
     return AssumptionCheck("2", "exosystem: distinct imaginary eigenvalues, (S, D) observable",
-                           holds, pbh, detail, numbers)
+                           holds, pbh.value, detail, numbers)
 
 
 def lemma1(A_H: np.ndarray, H: np.ndarray) -> AssumptionCheck:
-    """(A_H, H) observable (follows from Assumption 2 by Lemma 1); PBH margin."""
-    pbh = _pbh_min(A_H, H)
-    holds = pbh > STRUCTURE_RTOL * max(1.0, float(np.linalg.norm(A_H, 2)))
-    detail = (f"(A_H, H) observable, least PBH singular value {pbh:.4g}" if holds else
-              f"Lemma 1 fails: (A_H, H) is not observable (least PBH singular value {pbh:.3e}), "
-              "so the LMI (4) has no solution.")
-    return AssumptionCheck("lemma1", "(A_H, H) observable", holds, pbh, detail)
+    """(A_H, H) observable (follows from Assumption 2 by Lemma 1); scale-free PBH margin."""
+    pbh = pbh_margin(A_H, H)
+    detail = (f"(A_H, H) observable, relative PBH margin {pbh.value:.4g}" if pbh.holds else
+              f"Lemma 1 fails: (A_H, H) is unobservable or numerically ill-conditioned (relative PBH "
+              f"margin {pbh.value:.3e}, not above {STRUCTURE_RTOL:g}), so the LMI (4) has no reliable "
+              "solution; rescale the states or check D and S.")
+    return AssumptionCheck("lemma1", "(A_H, H) observable", pbh.holds, pbh.value, detail)
 
 
 def assumption3(adjacency: sp.sparray, names: tuple[str, ...], alpha: float | None = None) -> AssumptionCheck:
@@ -131,19 +120,20 @@ def assumption3(adjacency: sp.sparray, names: tuple[str, ...], alpha: float | No
 
 
 def assumption5(adjacency: sp.sparray, names: tuple[str, ...]) -> AssumptionCheck:
-    """The graph is undirected (a_ij = a_ji)."""
-    pair = asymmetric_pair(adjacency)
-    holds = pair is None
-    if holds:
-        detail = "undirected graph (a_ij = a_ji)"
-    else:
-        adj = sp.csr_array(adjacency)
-        i, j = pair
-        detail = (f"Assumption 5 fails: the graph is directed: agent {names[i]} receives from agent "
-                  f"{names[j]} (a = {adj[i, j]:g}) but agent {names[j]} receives from agent {names[i]} "
-                  f"with a = {adj[j, i]:g}. The adaptive design (Theorem 5) needs an undirected graph; "
-                  "use mode leaderless for a directed one.")
-    return AssumptionCheck("5", "undirected graph", holds, None, detail)
+    """The graph is undirected: ``a_ij = a_ji`` per edge (rule :func:`cdr_design.rules.edge_asymmetry`)."""
+    worst = edge_asymmetry(adjacency)
+    if worst is None:
+        return AssumptionCheck("5", "undirected graph", True, None,
+                               f"undirected graph (a_ij = a_ji for every edge, to {EDGE_SYMMETRY_ULPS} ulps)")
+    i, j = worst.i, worst.j
+    back = (f"with a = {digits(worst.a_ji)}" if worst.a_ji else "not at all")
+    detail = (f"Assumption 5 fails: the graph is directed: agent {names[i]} receives from agent "
+              f"{names[j]} with a = {digits(worst.a_ij)}, but agent {names[j]} receives from agent "
+              f"{names[i]} {back} (relative difference {worst.relative_gap:.3g}; an undirected edge's two "
+              f"weights may differ by at most {EDGE_SYMMETRY_ULPS} eps = {worst.bound:.2g} of the larger). "
+              "The adaptive design (Theorem 5) needs an undirected graph; use mode leaderless for a "
+              "directed one.")
+    return AssumptionCheck("5", "undirected graph", False, worst.relative_gap, detail)
 
 
 def assumption6(adjacency: sp.sparray, leader: int, names: tuple[str, ...]) -> AssumptionCheck:
@@ -165,13 +155,13 @@ def assumption6(adjacency: sp.sparray, leader: int, names: tuple[str, ...]) -> A
                            f"spanning tree rooted at the leader, agent {names[leader]}")
 
 
-def graph_assumptions(mode: str, adjacency: sp.sparray, names: tuple[str, ...],
+def graph_assumptions(mode: Mode, adjacency: sp.sparray, names: tuple[str, ...],
                       leader: int | None = None, alpha: float | None = None) -> list[AssumptionCheck]:
     """The graph assumptions a design mode rests on: 6 (leader-follower), 3, and 5 (adaptive)."""
-    if mode == "leader-follower":
+    if Mode(mode) is Mode.LEADER_FOLLOWER:
         return [assumption6(adjacency, leader, names)]
     checks = [assumption3(adjacency, names, alpha)]
-    if mode == "adaptive":
+    if Mode(mode) is Mode.ADAPTIVE:
         checks.append(assumption5(adjacency, names))
     return checks
 

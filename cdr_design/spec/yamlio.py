@@ -22,7 +22,7 @@ from pathlib import Path
 
 import yaml
 
-from .errors import SpecError
+from cdr_design.errors import SpecError
 
 __all__ = ["SpecLoader", "load_yaml", "load_yaml_file"]
 

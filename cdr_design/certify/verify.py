@@ -1,0 +1,92 @@
+"""cdr-verify's library: trust nothing in a gains file but the spec it embeds.
+
+``check_gains`` re-parses the embedded spec, checks that it is the problem named by
+the provenance hash (and, with ``spec_path``, the same problem as that file), and
+runs every certificate check of :func:`cdr_design.certify.checks.check_document`.
+No cvxpy on this path; the simulation lives in :mod:`cdr_design.simulate`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+
+from cdr_design.certify.checks import check_document
+from cdr_design.certify.evidence import CertificateReport, Check
+from cdr_design.errors import SpecError
+from cdr_design.gains.io import read_gains
+from cdr_design.spec import Spec, load_spec, parse_spec, spec_sha256
+
+__all__ = ["Verification", "check_gains"]
+
+
+
+@dataclass(frozen=True)
+class Verification:
+    """A gains document, its re-parsed spec, and the checks it passed or failed."""
+
+    document: dict
+    spec: Spec
+    spec_checks: tuple[Check, ...]
+    certificate: CertificateReport
+
+    @property
+    def checks(self) -> tuple[Check, ...]:
+        return self.spec_checks + self.certificate.checks
+
+    @property
+    def ok(self) -> bool:
+        return all(c.holds for c in self.checks)
+
+
+def _embedded_spec(doc: dict, where: str) -> Spec:
+    try:
+        return parse_spec(doc["spec"], source=f"{where} (embedded spec)")
+    except SpecError as exc:
+        raise exc.under("spec") from None
+
+
+def _differing_sections(a: dict, b: dict) -> list[str]:
+    out = []
+    for key in sorted(set(a) | set(b)):
+        if a.get(key) != b.get(key):
+            if isinstance(a.get(key), dict) and isinstance(b.get(key), dict):
+                out += [f"{key}.{sub}" for sub in _differing_sections(a[key], b[key])]
+            else:
+                out.append(key)
+    return out
+
+
+def _spec_checks(doc: dict, spec: Spec, spec_path: Path | None) -> list[Check]:
+    embedded_hash = spec_sha256(spec)
+    provenance = doc.get("provenance")
+    stored = provenance.get("spec_sha256") if isinstance(provenance, dict) else None
+    checks = [Check.of("provenance.spec_sha256", "provenance.spec_sha256 is the embedded spec's", stored == embedded_hash, None, None, None,
+                    f"stored {stored}, embedded spec hashes to {embedded_hash}")]
+    if spec_path is not None:
+        given = load_spec(spec_path)
+        given_hash = spec_sha256(given)
+        given_norm, embedded_norm = given.normalised(), spec.normalised()
+        same = given_hash == embedded_hash and given_norm == embedded_norm
+        diff = _differing_sections(given_norm, embedded_norm)
+        detail = (f"{spec_path} hashes to {given_hash}, the same problem" if same else
+                  f"{spec_path} is a different problem: it hashes to {given_hash} against the "
+                  f"embedded {embedded_hash}; differing fields: {', '.join(diff) or '(none by value)'}")
+        checks.append(Check.of("spec_file", f"the gains are for {spec_path}", same, None, None, None, detail))
+    return checks
+
+
+def check_gains(gains_path: str | Path, spec_path: str | Path | None = None) -> Verification:
+    """Read a gains file and re-check everything in it.
+
+    Raises
+    ------
+    SpecError
+        The file is unreadable or malformed, or its embedded spec (or ``spec_path``)
+        is not a valid spec (exit 2).  Failed checks do not raise: see ``ok``.
+    """
+    doc = read_gains(gains_path)
+    spec = _embedded_spec(doc, str(gains_path))
+    spec_checks = _spec_checks(doc, spec, Path(spec_path) if spec_path is not None else None)
+    return Verification(doc, spec, tuple(spec_checks), check_document(doc, spec))

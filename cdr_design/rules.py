@@ -1,0 +1,342 @@
+"""Every tolerance and acceptance rule that the design, the certificate check and the
+simulation share: one home, so that they cannot disagree.
+
+Each rule is a small function whose docstring states the bound, what it is relative
+to and why that is sound; ``docs/maths.md`` (M10) gives the longer argument.  A rule
+returns the number it judged and the bound it applied, so that callers can print the
+digits that decide.  The README's "What the checks demand" lists these rules one to one.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+
+__all__ = [
+    "EPS", "SQRT_EPS", "Verdict",
+    "symmetrise", "sym_eig_extremes", "spectral_abscissa",
+    "eig_rounding", "positive_definite", "negative_definite",
+    "hurwitz_margin", "hurwitz",
+    "EDGE_SYMMETRY_ULPS", "edge_asymmetry", "Asymmetry",
+    "MATCHED_RTOL", "matched_residual",
+    "STRUCTURE_RTOL", "pbh_margin", "imaginary_axis_bound",
+    "LEADERLESS_C_RTOL", "LEADER_FOLLOWER_C_RTOL", "coupling", "suggest_c",
+    "eigenvalue_rtol", "abscissa_rounding",
+    "Q_SYMMETRY_SPACINGS", "q_symmetry", "observer_gain_residual",
+    "STORED_RTOL", "stored_eigenvalue", "LQR_RTOL", "RECIPE_RTOL",
+    "digits",
+]
+
+EPS = float(np.finfo(float).eps)
+SQRT_EPS = math.sqrt(EPS)
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """A rule applied: ``holds`` iff ``value`` is on the right side of ``bound``.
+
+    ``margin`` is the signed distance to the bound in the units of ``value``
+    (positive when the rule holds with room to spare).
+    """
+
+    holds: bool
+    value: float
+    bound: float
+    margin: float
+
+
+def digits(x: float) -> str:
+    """``x`` with the shortest repr that round-trips (the digits that decide)."""
+    return repr(float(x))
+
+
+# --------------------------------------------------------------- linear algebra
+
+
+def symmetrise(mat: np.ndarray) -> np.ndarray:
+    """``(M + M') / 2``: the symmetric part, as stored in certificates."""
+    mat = np.asarray(mat, dtype=float)
+    return (mat + mat.T) / 2.0
+
+
+def sym_eig_extremes(mat: np.ndarray) -> tuple[float, float]:
+    """``(lambda_min, lambda_max)`` of a symmetric matrix."""
+    vals = sla.eigvalsh(np.asarray(mat, dtype=float))
+    return float(vals[0]), float(vals[-1])
+
+
+def spectral_abscissa(mat: np.ndarray) -> float:
+    """Largest real part of the eigenvalues of a square matrix (-inf when empty)."""
+    mat = np.asarray(mat)
+    if mat.size == 0:
+        return -np.inf
+    return float(np.linalg.eigvals(mat).real.max())
+
+
+# ------------------------------------------------------- symmetric definiteness
+
+
+def eig_rounding(mat: np.ndarray) -> float:
+    """Rounding bound on the computed eigenvalues of the symmetric ``mat``: ``16 n eps ||M||_F``.
+
+    LAPACK's symmetric eigensolvers are backward stable: the computed eigenvalues
+    are exact for ``M + E`` with ``||E||_2 <= p(n) eps ||M||_2``, and by Weyl's
+    inequality each eigenvalue moves by at most ``||E||_2``.  ``16 n`` is a generous
+    ``p(n)`` and ``||M||_2 <= ||M||_F``.  Relative to the whole matrix, which is what
+    a backward error is relative to.
+    """
+    mat = np.asarray(mat)
+    return 16.0 * max(mat.shape[0], 1) * EPS * float(np.linalg.norm(mat, "fro"))
+
+
+def positive_definite(mat: np.ndarray) -> Verdict:
+    """``lambda_min(M) > eig_rounding(M)``: positive definite beyond rounding."""
+    lo, _ = sym_eig_extremes(symmetrise(mat))
+    bound = eig_rounding(mat)
+    return Verdict(bool(lo > bound), lo, bound, lo - bound)
+
+
+def negative_definite(mat: np.ndarray) -> Verdict:
+    """``lambda_max(M) < -eig_rounding(M)``: negative definite beyond rounding."""
+    _, hi = sym_eig_extremes(symmetrise(mat))
+    bound = -eig_rounding(mat)
+    return Verdict(bool(hi < bound), hi, bound, bound - hi)
+
+
+# -------------------------------------------------------------------- Hurwitz
+
+
+def hurwitz_margin(mat: np.ndarray) -> float:
+    """Rounding bound below which a computed spectral abscissa is not trusted to be negative.
+
+    ``1e3 eps max(1, ||M||_1)``: the nonsymmetric QR algorithm is backward stable
+    with a backward error of a modest multiple of ``eps ||M||``; a nonnormal matrix
+    can move its eigenvalues further, so this is a margin against rounding noise,
+    not an enclosure (``docs/maths.md``, M10).
+    """
+    return 1e3 * EPS * max(1.0, float(np.linalg.norm(np.asarray(mat), 1)))
+
+
+def hurwitz(mat: np.ndarray) -> Verdict:
+    """Spectral abscissa of ``mat`` below ``-hurwitz_margin(mat)``."""
+    absc = spectral_abscissa(mat)
+    bound = -hurwitz_margin(mat)
+    return Verdict(bool(absc < bound), absc, bound, bound - absc)
+
+
+# ---------------------------------------------------------------------- graph
+
+#: Two weights of one undirected edge may differ by this many units in the last place
+#: of the larger one: the same decimal read twice, or summed in another order.
+EDGE_SYMMETRY_ULPS = 4
+
+
+@dataclass(frozen=True)
+class Asymmetry:
+    """The worst edge whose two directions disagree: agent ``i`` receives ``a_ij`` from
+    ``j`` and ``j`` receives ``a_ji`` from ``i`` (0 when the edge is one-way)."""
+
+    i: int
+    j: int
+    a_ij: float
+    a_ji: float
+    relative_gap: float
+    bound: float
+
+
+def edge_asymmetry(adjacency) -> Asymmetry | None:
+    """The edge that most violates ``a_ij = a_ji``, judged per edge, or None.
+
+    Per edge, ``|a_ij - a_ji| <= EDGE_SYMMETRY_ULPS eps max(a_ij, a_ji)``: each edge
+    against its own weights, never against the largest weight of the graph (a
+    one-way edge of weight 1e-4 beside a 1e9 chord is a directed graph).  A one-way
+    edge has relative gap 1.
+    """
+    adj = sp.csr_array(adjacency, dtype=float)
+    if adj.nnz == 0:
+        return None
+    coo = sp.coo_array(adj)
+    rows, cols, a = coo.row, coo.col, coo.data
+    back = np.asarray(adj[cols, rows]).ravel()  # a_ji for each stored a_ij
+    gap = np.abs(a - back)
+    scale = np.maximum(np.abs(a), np.abs(back))
+    rel = np.where(scale > 0, gap / np.where(scale > 0, scale, 1.0), 0.0)
+    bound = EDGE_SYMMETRY_ULPS * EPS
+    k = int(np.argmax(rel))
+    if not rel[k] > bound:
+        return None
+    i, j = int(rows[k]), int(cols[k])
+    return Asymmetry(i, j, float(a[k]), float(back[k]), float(rel[k]), bound)
+
+
+# ---------------------------------------------------------------- D = B F
+
+#: ``D = B F`` holds when ``||D - B F||_F`` is at most this fraction of the scale of
+#: the product.  Matrices typed with ten significant digits agree to about 1e-10.
+MATCHED_RTOL = 1e-9
+
+
+def matched_residual(B: np.ndarray, F: np.ndarray, D: np.ndarray) -> Verdict:
+    """Assumption 1, ``D = B F``: relative residual ``||D - B F||_F / max(||D||_F, ||B||_F ||F||_F)``.
+
+    Relative to the larger of ``D`` and the product's natural scale, so scaling B,
+    F and D together cannot change the verdict; ``D = B F = 0`` (no disturbance) is
+    residual 0.  Holds iff the relative residual is at most ``MATCHED_RTOL``.
+    """
+    resid = float(np.linalg.norm(np.asarray(D) - np.asarray(B) @ np.asarray(F), "fro"))
+    scale = max(float(np.linalg.norm(D, "fro")),
+                float(np.linalg.norm(B, "fro")) * float(np.linalg.norm(F, "fro")))
+    rel = resid / scale if scale > 0 else 0.0
+    return Verdict(bool(rel <= MATCHED_RTOL), rel, MATCHED_RTOL, MATCHED_RTOL - rel)
+
+
+# ----------------------------------------------------------- observability
+
+#: Relative threshold of the structural tests: "on the imaginary axis", "distinct",
+#: PBH rank.  Eigenvalues of a nearly defective S are only accurate to about sqrt(eps),
+#: so a structural claim closer than 1e-8 (relative) is not trusted either way.
+STRUCTURE_RTOL = 1e-8
+
+
+def _unit(mat: np.ndarray) -> np.ndarray:
+    norm = float(np.linalg.norm(mat, 2))
+    return mat / norm if norm > 0 else mat
+
+
+def pbh_margin(S: np.ndarray, C: np.ndarray) -> Verdict:
+    """PBH observability of ``(S, C)``, scale-free: ``min_lambda sigma_min([(lambda I - S) / ||S||; C / ||C||])``.
+
+    Observability cannot change when S or C is multiplied by a nonzero number, so
+    both blocks are normalised to unit 2-norm before the least singular value is
+    taken over the eigenvalues lambda of S (a zero block stays zero).  The margin
+    is then a relative distance to an unobservable pair; at most
+    ``STRUCTURE_RTOL`` means unobservable or numerically ill-conditioned.
+    """
+    S = np.asarray(S, dtype=float)
+    C = np.asarray(C, dtype=float)
+    k = S.shape[0]
+    s_norm = float(np.linalg.norm(S, 2))
+    scale = s_norm if s_norm > 0 else 1.0
+    c_unit = _unit(C).astype(complex)
+    worst = np.inf
+    for lam in np.linalg.eigvals(S):
+        stacked = np.vstack([(lam * np.eye(k) - S) / scale, c_unit])
+        worst = min(worst, float(np.linalg.svd(stacked, compute_uv=False)[-1]))
+    return Verdict(bool(worst > STRUCTURE_RTOL), worst, STRUCTURE_RTOL, worst - STRUCTURE_RTOL)
+
+
+def imaginary_axis_bound(S: np.ndarray) -> float:
+    """Largest real part an eigenvalue of S may have and still count as on the imaginary
+    axis, and least separation between two that count as distinct: ``STRUCTURE_RTOL max(1, ||S||_2)``.
+
+    Relative to ``||S||`` (eigenvalues scale with S), with a floor of 1 so that S = 0
+    (a constant disturbance) is judged in absolute terms.
+    """
+    return STRUCTURE_RTOL * max(1.0, float(np.linalg.norm(np.asarray(S, dtype=float), 2)))
+
+
+# ------------------------------------------------------------ c against c_min
+
+#: Leaderless: ``c alpha - 1`` must exceed sqrt(eps); alpha is an eigenvalue of L, and
+#: a double (defective) eigenvalue is only accurate to about sqrt(eps).
+LEADERLESS_C_RTOL = SQRT_EPS
+#: Leader-follower: ``c / c_min - 1`` must exceed 16 eps; c_min = 2 p_max / r0 is a
+#: division and a max of stored numbers, a few roundings.
+LEADER_FOLLOWER_C_RTOL = 16.0 * EPS
+
+
+def coupling(c: float, c_min: float, required: float) -> Verdict:
+    """``c / c_min - 1 > required``: c beats c_min beyond the rounding of c_min.
+
+    A zero margin always fails, and a margin inside ``[-required, required]`` is
+    "within rounding" whichever side of c_min the computed value falls.
+    """
+    margin = c / c_min - 1.0
+    return Verdict(bool(margin > required), margin, required, margin - required)
+
+
+def suggest_c(c_min: float, required: float) -> float:
+    """A round number (6 significant digits) that passes :func:`coupling` with room."""
+    target = c_min * (1.0 + 4.0 * required) * (1.0 + 1e-6)
+    exponent = math.floor(math.log10(target)) - 5
+    step = 10.0 ** exponent
+    out = math.ceil(target / step) * step
+    out = float(f"{out:.6g}")
+    while not coupling(out, c_min, required).holds:  # float formatting may round down
+        out = float(f"{out + step:.6g}")
+    return out
+
+
+# ------------------------------------------------------------ eigenvalue accuracy
+
+
+def eigenvalue_rtol(scale: float) -> float:
+    """How far a recomputed eigenvalue of L may be from a stored one: ``sqrt(eps) max(1, |scale|)``.
+
+    Eigenvalues are reproduced by another LAPACK call (another machine, another
+    kernel); a simple eigenvalue agrees to a few ulps times its condition number, a
+    double defective one to about sqrt(eps).
+    """
+    return SQRT_EPS * max(1.0, abs(scale))
+
+
+def abscissa_rounding(A_H: np.ndarray, G: np.ndarray, H: np.ndarray, c: float,
+                      eigenvalues) -> float:
+    """Rounding bound for the eigenvalues of ``A_H - c lambda G H``: ``1e3 eps max(1, ||A_H||_1 + c max|lambda| ||G H||_1)``.
+
+    The matrices judged have norm at most ``||A_H|| + c |lambda| ||G H||``; the bound
+    is :func:`hurwitz_margin` on that scale.
+    """
+    lam_max = float(np.abs(np.asarray(eigenvalues)).max()) if np.size(eigenvalues) else 0.0
+    scale = float(np.linalg.norm(A_H, 1)) + c * lam_max * float(np.linalg.norm(G @ H, 1))
+    return 1e3 * EPS * max(1.0, scale)
+
+
+# ------------------------------------------------------------- stored numbers
+
+#: ``Q`` is stored symmetric: ``||Q - Q'||_1`` may be this many spacings of ``||Q||_1``.
+Q_SYMMETRY_SPACINGS = 100.0
+
+
+def q_symmetry(Q: np.ndarray) -> Verdict:
+    """``||Q - Q'||_1 <= 100 spacing(||Q||_1)`` (scipy.linalg's own symmetry test)."""
+    asym = float(np.linalg.norm(Q - Q.T, 1))
+    tol = Q_SYMMETRY_SPACINGS * float(np.spacing(np.linalg.norm(Q, 1)))
+    return Verdict(bool(asym <= tol), asym, tol, tol - asym)
+
+
+def observer_gain_residual(Q: np.ndarray, G: np.ndarray, H: np.ndarray) -> Verdict:
+    """``G = Q^-1 H'``: ``||Q G - H'||_F / (||Q||_F ||G||_F) <= 16 k eps`` (k = n + s).
+
+    A backward-stable solve leaves a residual of a few ``eps ||Q|| ||G||``.
+    """
+    k = Q.shape[0]
+    resid = float(np.linalg.norm(Q @ G - H.T, "fro"))
+    scale = float(np.linalg.norm(Q, "fro") * np.linalg.norm(G, "fro"))
+    rel = resid / scale if scale > 0 else np.inf
+    tol = 16.0 * k * EPS
+    return Verdict(bool(rel <= tol), rel, tol, tol - rel)
+
+
+#: Stored eigenvalue summaries (lambda_min(Q), lambda_max(M)) must be reproduced to
+#: this relative accuracy plus the rounding bound of the matrix.
+STORED_RTOL = 1e-9
+
+
+def stored_eigenvalue(stored: float, recomputed: float, rounding: float) -> Verdict:
+    """``|stored - recomputed| <= STORED_RTOL |recomputed| + rounding``."""
+    gap = abs(stored - recomputed)
+    tol = STORED_RTOL * abs(recomputed) + rounding
+    return Verdict(bool(gap <= tol), gap, tol, tol - gap)
+
+
+#: An LQR gain recomputed on another machine agrees to a few hundred ulps (relative
+#: to max(1, |K|)): the Riccati solver's own rounding.
+LQR_RTOL = 1e3 * EPS
+#: A Lemma 3 P re-derived from its recipe by a direct or iterative solve agrees to
+#: this relative accuracy (the iterative solves stop at 1e-12).
+RECIPE_RTOL = 1e-9

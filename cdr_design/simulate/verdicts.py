@@ -1,0 +1,112 @@
+"""Run the closed-loop simulation of a verified document and judge its result.
+
+``run_simulation`` simulates from the spec and the verified gains; ``verdicts`` turns
+the trajectories into checks: consensus, observer-error decay, and each mode's own
+claims (the leader is open-loop, adaptive gains settle).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from cdr_design.certify.checks import Check
+from cdr_design.simulate.initial import initial_states
+from cdr_design.spec import Spec
+
+if TYPE_CHECKING:
+    from cdr_design.certify.verify import Verification
+
+__all__ = ["run_simulation", "verdicts", "SETTLE_FRACTION", "GAIN_SETTLE_RTOL", "LEADER_RTOL"]
+
+#: Adaptive gains are "settled" when they change by less than GAIN_SETTLE_RTOL (relative)
+#: over the last SETTLE_FRACTION of the horizon.
+SETTLE_FRACTION = 0.1
+GAIN_SETTLE_RTOL = 1e-3
+
+
+def run_simulation(ver: Verification, method: str = "auto"):
+    """Simulate the closed loop with the verified gains (see ``simulate.simulate``)."""
+    from cdr_design.simulate.simulator import simulate
+
+    spec, gains = ver.spec, ver.document["gains"]
+    x0, w0 = initial_states(spec)
+    mode = spec.design.mode.value  # the simulator takes plain arrays and strings
+    return simulate(
+        mode=mode, A=spec.system.A, B=spec.system.B, S=spec.system.S, F=np.array(gains["F"]),
+        adjacency=spec.graph.adjacency(), K=np.array(gains["K"]), G_x=np.array(gains["G_x"]),
+        G_w=np.array(gains["G_w"]), c=gains.get("c") if mode != "adaptive" else None,
+        c0=gains.get("c0") if mode == "adaptive" else None,
+        leader=spec.design.leader if mode == "leader-follower" else None,
+        x0=x0, w0=w0, horizon=spec.simulation.horizon, samples=spec.simulation.samples, method=method,
+        D=spec.system.D,
+    )
+
+
+def _ratio(series: np.ndarray) -> tuple[float, float, float]:
+    first, last = float(series[0]), float(series[-1])
+    return first, last, (last / first if first > 0 else (0.0 if last == 0 else np.inf))
+
+
+#: The leader's simulated trajectory must match its open-loop one to this (relative).
+LEADER_RTOL = 1e-6
+
+
+def _leader_open_loop(spec: Spec, sim) -> Check:
+    """The leader takes no control: its (x, w) is exactly expm(A_H t) (x0, w0), A_H = [[A, D], [0, S]].
+
+    Judged from the simulated trajectory, not from the reported input (which is
+    zero by construction), against an independent matrix exponential.
+    """
+    import scipy.linalg as sla
+
+    from cdr_design.design.observer import augmented
+
+    lead, names = sim.leader, spec.graph.agents
+    A_H, _ = augmented(spec.system.A, spec.system.D, spec.system.S)
+    v0 = np.concatenate([sim.x[0, lead], sim.w[0, lead]])
+    want = np.stack([sla.expm(A_H * t) @ v0 for t in sim.t])
+    got = np.concatenate([sim.x[:, lead], sim.w[:, lead]], axis=1)
+    dev = float(np.abs(got - want).max() / max(1.0, float(np.abs(want).max())))
+    return Check.of("sim.leader_open_loop", "leader takes no control (open-loop trajectory)", dev <= LEADER_RTOL, dev, LEADER_RTOL,
+                 LEADER_RTOL - dev,
+                 f"agent {names[lead]}'s (x, w) against expm(A_H t)(x0, w0): max relative deviation "
+                 f"{dev:.2e}")
+
+
+def verdicts(spec: Spec, sim) -> tuple[Check, ...]:
+    """Judge a simulation: consensus, observer-error decay, and the mode's own claims."""
+    tol = spec.simulation.tolerance
+    names = spec.graph.agents
+    out = []
+    first, last, ratio = _ratio(sim.disagreement())
+    ref = f"leader (agent {names[sim.leader]})" if sim.leader is not None else "network mean"
+    out.append(Check.of("sim.consensus", "consensus reached", ratio <= tol, ratio, tol, tol - ratio,
+                     f"max distance to the {ref}: {first:.4g} at t = 0, {last:.4g} at t = "
+                     f"{sim.t[-1]:g} s; ratio {ratio:.3e} against tolerance {tol:g}"))
+    first, last, ratio = _ratio(sim.observer_error())
+    out.append(Check.of("sim.observer_error", "observer error decayed", ratio <= tol, ratio, tol, tol - ratio,
+                     f"max observer-error disagreement {first:.4g} at t = 0, {last:.4g} at the horizon; "
+                     f"ratio {ratio:.3e}"))
+    if sim.leader is not None:
+        out.append(_leader_open_loop(spec, sim))
+        lead = sim.leader
+        dw = np.abs(sim.w[:, lead] @ spec.system.D.T).max()
+        out.append(Check.info("sim.leader_disturbance", "leader's disturbance not rejected (reported)",
+                              float(dw), f"the leader's disturbance D w reaches {dw:.4g}; it stays in the common "
+                         "trajectory that the followers track (NOTES item 7)"))
+    if sim.gains is not None:
+        g = sim.gains
+        finite = bool(np.all(np.isfinite(g)))
+        k = max(1, int(np.ceil(SETTLE_FRACTION * (g.shape[0] - 1))))
+        change = float(np.abs(g[-1] - g[-1 - k]).max() / max(1.0, np.abs(g[-1]).max())) if finite else np.inf
+        out.append(Check.of("sim.adaptive_settled", "adaptive gains bounded and settled", finite and change <= GAIN_SETTLE_RTOL, change,
+                         GAIN_SETTLE_RTOL, GAIN_SETTLE_RTOL - change,
+                         f"c_ij at the horizon in [{g[-1].min():.6g}, {g[-1].max():.6g}] over "
+                         f"{g.shape[1]} edges; relative change over the last {SETTLE_FRACTION:.0%} of "
+                         f"the horizon {change:.2e}"))
+        decreasing = float(np.diff(g, axis=0).min()) if g.shape[0] > 1 else 0.0
+        out.append(Check.of("sim.adaptive_nondecreasing", "adaptive gains nondecreasing", decreasing >= -1e-9 * max(1.0, float(np.abs(g).max())),
+                         decreasing, 0.0, decreasing, f"least step-to-step change {decreasing:.3e}"))
+    return tuple(out)

@@ -1,0 +1,9 @@
+"""Reading a problem: strict YAML (``yamlio``), field primitives (``fields``), the
+parser (``parser``) and the frozen data model with its normalisation (``model``)."""
+
+from cdr_design.spec.model import (DesignSpec, Graph, Mode, Recipe, SimulationSpec, Spec, System,
+                                   spec_sha256)
+from cdr_design.spec.parser import load_spec, parse_spec
+
+__all__ = ["Mode", "Recipe", "System", "Graph", "DesignSpec", "SimulationSpec", "Spec",
+           "parse_spec", "load_spec", "spec_sha256"]

@@ -1,0 +1,271 @@
+"""Field primitives of the spec reader: each checks one value and names its field.
+
+Every function takes the dotted field path (``where``) and raises
+:class:`~cdr_design.errors.SpecError` with a one-paragraph message that says what was
+expected and what was found.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import numbers
+from typing import Any, Callable
+
+import numpy as np
+
+from cdr_design.errors import SpecError
+
+__all__ = ["describe", "plural", "agents_phrase", "fmt", "is_real", "real", "positive", "at_most", "weight", "integer", "string", "section", "column_hint", "row_hint", "matrix", "rows", "cols", "square", "labels", "MAX_ENTRY", "WEIGHT_RANGE", "MAX_GAIN", "MAX_HORIZON"]
+
+# --------------------------------------------------------------------- messages
+
+
+def describe(value: Any) -> str:
+    """Short description of a found value, for messages."""
+    if value is None:
+        return "null"
+    if isinstance(value, (bool, np.bool_)):
+        return f"the boolean {'true' if value else 'false'}"
+    if isinstance(value, str):
+        text = value if len(value) <= 40 else value[:37] + "..."
+        return f"'{text}' (a string)"
+    if isinstance(value, numbers.Number):
+        return repr(value)
+    if isinstance(value, (list, tuple)):
+        if len(value) <= 4 and all(isinstance(x, (str, int, float)) for x in value):
+            return "[" + ", ".join(fmt(x) for x in value) + "]"
+        return f"a list of {len(value)} item{'s' * (len(value) != 1)}"
+    if isinstance(value, dict):
+        return "a mapping"
+    return f"a value of type {type(value).__name__}"
+
+
+def plural(count: int, word: str) -> str:
+    return f"{count} {word}{'s' * (count != 1)}"
+
+
+def agents_phrase(agents: tuple[str, ...]) -> str:
+    if agents == tuple(str(k) for k in range(1, len(agents) + 1)):
+        return f"agents are 1..{len(agents)}"
+    if len(agents) <= 12:
+        return "agents are " + ", ".join(agents)
+    return "agents are " + ", ".join(agents[:10]) + f", ... ({len(agents)} in all)"
+
+
+def fmt(x: Any) -> str:
+    return repr(x) if isinstance(x, (int, float)) and not isinstance(x, bool) else str(x)
+
+
+# ------------------------------------------------------------------- primitives
+
+
+def is_real(x: Any) -> bool:
+    return isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_))
+
+
+def real(value: Any, where: str, what: str = "a number") -> float:
+    """A finite real number (int or float, not bool, not string)."""
+    if not is_real(value):
+        hint = ""
+        if isinstance(value, str):
+            try:
+                float(value)
+                hint = "; write numbers without quotes"
+            except ValueError:
+                pass
+        raise SpecError(where, f"expected {what}, found {describe(value)}{hint}")
+    try:
+        out = float(value)
+    except OverflowError:
+        raise SpecError(where, f"expected {what}, found an integer too large for a float") from None
+    if not math.isfinite(out):
+        raise SpecError(where, f"expected a finite number, found {out!r}")
+    return out
+
+
+def positive(value: Any, where: str, what: str = "a number > 0") -> float:
+    out = real(value, where, what)
+    if out <= 0:
+        raise SpecError(where, f"expected {what}, found {fmt(value)}")
+    return out
+
+
+#: Sane ranges: beyond them the linear algebra overflows or a matrix turns singular
+#: in floating point, so a value there is refused as bad input rather than failing
+#: later with a numerical error.
+MAX_ENTRY = 1e12
+WEIGHT_RANGE = (1e-9, 1e9)
+MAX_GAIN = 1e12
+MAX_HORIZON = 1e6
+
+
+def at_most(value: float, where: str, what: str, limit: float) -> float:
+    if value > limit:
+        raise SpecError(where, f"expected {what} of at most {limit:g}, found {value:g}")
+    return value
+
+
+def weight(value: Any, where: str) -> float:
+    lo, hi = WEIGHT_RANGE
+    out = positive(value, where, "a weight > 0")
+    if not lo <= out <= hi:
+        raise SpecError(where, f"expected a weight between {lo:g} and {hi:g}, found {out:g}")
+    return out
+
+
+def integer(value: Any, where: str, minimum: int) -> int:
+    if not isinstance(value, numbers.Integral) or isinstance(value, (bool, np.bool_)):
+        raise SpecError(where, f"expected an integer >= {minimum}, found {describe(value)}")
+    if value < minimum:
+        raise SpecError(where, f"expected an integer >= {minimum}, found {value}")
+    return int(value)
+
+
+def string(value: Any, where: str) -> str:
+    if not isinstance(value, str):
+        raise SpecError(where, f"expected a string, found {describe(value)}")
+    return value
+
+
+def section(
+    value: Any, where: str, allowed: tuple[str, ...], required: tuple[str, ...] = ()
+) -> dict:
+    """Check a mapping's keys; return it.  ``null`` for an optional key = absent."""
+    if not isinstance(value, dict):
+        raise SpecError(
+            where, f"expected a mapping with keys {', '.join(allowed)}, found {describe(value)}"
+        )
+    for key in value:
+        if key not in allowed:
+            name = str(key)
+            close = [a for a in allowed if a.lower() == name.lower()]
+            close = close or difflib.get_close_matches(name, allowed, n=1)
+            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            raise SpecError(
+                f"{where}.{name}" if where else name,
+                f"unknown key '{name}'{hint}; allowed keys are {', '.join(allowed)}",
+            )
+    for key in required:
+        if value.get(key) is None:
+            problem = "is required, found null" if key in value else "required key missing"
+            raise SpecError(f"{where}.{key}" if where else key, problem)
+    return value
+
+
+_Hint = Callable[[list], str]
+
+
+def column_hint(what: str, shape: str) -> _Hint:
+    def hint(flat: list) -> str:
+        shown = ", ".join(f"[{fmt(x)}]" for x in flat[:2])
+        return f"expected a list of rows ({shape} matrix); {what} write [{shown}, ...]"
+
+    return hint
+
+
+def row_hint(what: str, shape: str) -> _Hint:
+    def hint(flat: list) -> str:
+        row = ", ".join(map(fmt, flat))
+        return f"expected a list of rows ({shape} matrix); {what} write [[{row}]]"
+
+    return hint
+
+
+def matrix(value: Any, where: str, shape: str, one_d: _Hint | None = None) -> np.ndarray:
+    """A rectangular, non-empty list of rows of finite reals, as float64 (read-only)."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if not isinstance(value, (list, tuple)):
+        raise SpecError(
+            where, f"expected a list of rows ({shape} matrix), found {describe(value)}"
+        )
+    if len(value) == 0:
+        raise SpecError(where, f"expected a non-empty list of rows ({shape} matrix), found []")
+    if not any(isinstance(row, (list, tuple)) for row in value):
+        if all(is_real(x) for x in value) and one_d is not None:
+            raise SpecError(where, one_d(list(value)))
+        raise SpecError(
+            where,
+            f"expected a list of rows ({shape} matrix), found a flat list; "
+            "write each row as its own list, e.g. [[1, 0], [0, 1]]",
+        )
+    width = -1
+    for i, row in enumerate(value):
+        if not isinstance(row, (list, tuple)):
+            raise SpecError(
+                f"{where}[{i}]", f"expected a row (a list of numbers), found {describe(row)}"
+            )
+        if width < 0:
+            width = len(row)
+            if width == 0:
+                raise SpecError(
+                    f"{where}[0]", f"expected a non-empty row ({shape} matrix), found []"
+                )
+        elif len(row) != width:
+            raise SpecError(
+                f"{where}[{i}]",
+                f"rows must all have the same length: row 0 has {width} "
+                f"entr{'y' if width == 1 else 'ies'}, row {i} has {len(row)}",
+            )
+        if not set(map(type, row)) <= {float, int}:
+            for j, x in enumerate(row):
+                real(x, f"{where}[{i}][{j}]")
+    try:
+        arr = np.array(value, dtype=np.float64)
+    except OverflowError:
+        raise SpecError(where, "an entry is an integer too large for a float") from None
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        i, j = (int(k) for k in np.argwhere(bad)[0])
+        found = float(arr[i, j])
+        raise SpecError(f"{where}[{i}][{j}]", f"expected a finite number, found {found!r}")
+    big = np.abs(arr) > MAX_ENTRY
+    if big.any():
+        i, j = (int(k) for k in np.argwhere(big)[0])
+        raise SpecError(f"{where}[{i}][{j}]",
+                        f"expected an entry of magnitude at most {MAX_ENTRY:g}, found {float(arr[i, j]):g}")
+    arr.setflags(write=False)
+    return arr
+
+
+def rows(arr: np.ndarray, where: str, rows: int, because: str) -> None:
+    if arr.shape[0] != rows:
+        raise SpecError(where, f"expected {plural(rows, 'row')} {because}, found {arr.shape[0]}")
+
+
+def cols(arr: np.ndarray, where: str, cols: int, because: str) -> None:
+    if arr.shape[1] != cols:
+        expected = plural(cols, "column")
+        raise SpecError(where, f"expected {expected} {because}, found {arr.shape[1]}")
+
+
+def square(arr: np.ndarray, where: str, what: str) -> None:
+    r, c = arr.shape
+    if r != c:
+        raise SpecError(where, f"expected a square matrix ({what}), found {r} x {c}")
+
+
+def labels(value: Any, where: str, count: int, what: str) -> tuple[str, ...] | None:
+    if value is None:
+        return None
+    if not isinstance(value, (list, tuple)):
+        expected = f"a list of {plural(count, 'name')} (one per {what})"
+        raise SpecError(where, f"expected {expected}, found {describe(value)}")
+    if len(value) != count:
+        expected = f"{plural(count, 'name')} (one per {what})"
+        raise SpecError(where, f"expected {expected}, found {len(value)}")
+    seen: dict[str, int] = {}
+    for k, label in enumerate(value):
+        if not isinstance(label, str) or not label:
+            raise SpecError(
+                f"{where}[{k}]", f"expected a non-empty string, found {describe(label)}"
+            )
+        if label in seen:
+            raise SpecError(
+                f"{where}[{k}]", f"duplicate name '{label}' (also {where}[{seen[label]}])"
+            )
+        seen[label] = k
+    return tuple(value)
+
+

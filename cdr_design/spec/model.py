@@ -1,0 +1,346 @@
+"""The problem specification's data model: frozen data classes, normalisation, hashing.
+
+:meth:`Spec.normalised` is itself a valid spec document and
+``parse_spec(spec.normalised())`` reproduces ``spec`` exactly.  To keep that
+exact, the normalised system holds ``F`` and ``D`` only as the user gave them
+(the one not given is ``null``), the graph is always written as named edges,
+and design keys that do not belong to the mode are ``null``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass, field
+from enum import Enum
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+import scipy.sparse
+
+from cdr_design.spec.fields import agents_phrase
+
+__all__ = ["Mode", "Recipe", "System", "Graph", "DesignSpec", "SimulationSpec", "Spec", "spec_sha256",
+           "K_CHOICES", "DEFAULT_HORIZON", "DEFAULT_SEED", "DEFAULT_TOLERANCE", "DEFAULT_SAMPLES",
+           "DEFAULT_C0"]
+
+K_CHOICES = ("auto", "zero", "lqr")
+DEFAULT_HORIZON = 40.0
+DEFAULT_SEED = 0
+DEFAULT_TOLERANCE = 1e-3
+DEFAULT_SAMPLES = 401
+DEFAULT_C0 = 1.0
+
+
+class Mode(str, Enum):
+    """Which protocol of the paper is designed."""
+
+    LEADERLESS = "leaderless"
+    ADAPTIVE = "adaptive"
+    LEADER_FOLLOWER = "leader-follower"
+
+
+class Recipe(str, Enum):
+    """How the leader-follower observer gain is chosen."""
+
+    AUTO = "auto"
+    PAPER = "paper"
+    TRANSPOSE = "transpose"
+    QU = "qu"
+    OPTIMAL = "optimal"
+
+
+# --------------------------------------------------------------------------- data
+
+
+def _frozen(value: Any, dtype: type = np.float64) -> np.ndarray:
+    """``value`` as a read-only array of ``dtype`` (copied unless already so)."""
+    if isinstance(value, np.ndarray) and value.dtype == dtype and not value.flags.writeable:
+        return value
+    arr = np.array(value, dtype=dtype)
+    arr.setflags(write=False)
+    return arr
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return (
+            isinstance(a, np.ndarray)
+            and isinstance(b, np.ndarray)
+            and a.shape == b.shape
+            and a.dtype == b.dtype
+            and bool(np.array_equal(a, b))
+        )
+    return bool(a == b)
+
+
+class _ArrayEq:
+    """Field-wise equality that compares array fields with ``np.array_equal``."""
+
+    def __eq__(self, other: object) -> bool:
+        if type(other) is not type(self):
+            return NotImplemented
+        return all(
+            _same(getattr(self, f.name), getattr(other, f.name))
+            for f in dataclasses.fields(self)  # type: ignore[arg-type]
+            if f.compare
+        )
+
+    __hash__ = None  # type: ignore[assignment]  # holds arrays: not hashable
+
+
+@dataclass(frozen=True, eq=False)
+class System(_ArrayEq):
+    """The agent dynamics ``x' = A x + B (u + F w)``, ``w' = S w``, ``D = B F``.
+
+    Attributes
+    ----------
+    A : ndarray, shape (n, n)
+    B : ndarray, shape (n, m)
+    S : ndarray, shape (s, s)
+        The exosystem generating the disturbance.
+    F : ndarray, shape (m, s)
+        As given, or the least-squares solution of ``B F = D`` when only ``D``
+        was given (the residual is judged by the assumptions module).
+    D : ndarray, shape (n, s)
+        As given, or ``B F`` when only ``F`` was given.
+    f_given, d_given : bool
+        Which of ``F`` and ``D`` the user wrote.
+    states, inputs : tuple of str or None
+        Optional labels for the n states and m inputs.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    S: np.ndarray
+    F: np.ndarray
+    D: np.ndarray
+    f_given: bool = True
+    d_given: bool = False
+    states: tuple[str, ...] | None = None
+    inputs: tuple[str, ...] | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("A", "B", "S", "F", "D"):
+            object.__setattr__(self, name, _frozen(getattr(self, name)))
+
+    @property
+    def n(self) -> int:
+        """Number of states."""
+        return int(self.A.shape[0])
+
+    @property
+    def m(self) -> int:
+        """Number of inputs."""
+        return int(self.B.shape[1])
+
+    @property
+    def s(self) -> int:
+        """Order of the exosystem."""
+        return int(self.S.shape[0])
+
+
+@dataclass(frozen=True, eq=False)
+class Graph(_ArrayEq):
+    """The communication graph as weighted edge arrays (row = receiver).
+
+    Attributes
+    ----------
+    agents : tuple of str
+        Agent names; the index of a name is its position.
+    senders : ndarray of int64, shape (E,)
+        Index ``j`` of the agent whose state is sent.
+    receivers : ndarray of int64, shape (E,)
+        Index ``i`` of the agent that receives it.
+    weights : ndarray of float64, shape (E,)
+        ``a_ij > 0``.  Edges are sorted by (receiver, sender), without repeats.
+    """
+
+    agents: tuple[str, ...]
+    senders: np.ndarray
+    receivers: np.ndarray
+    weights: np.ndarray
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "agents", tuple(str(a) for a in self.agents))
+        object.__setattr__(self, "senders", _frozen(self.senders, np.int64))
+        object.__setattr__(self, "receivers", _frozen(self.receivers, np.int64))
+        object.__setattr__(self, "weights", _frozen(self.weights))
+
+    @property
+    def N(self) -> int:
+        """Number of agents."""
+        return len(self.agents)
+
+    @property
+    def E(self) -> int:
+        """Number of edges."""
+        return int(self.weights.shape[0])
+
+    @cached_property
+    def _index(self) -> dict[str, int]:
+        return {name: i for i, name in enumerate(self.agents)}
+
+    def index_of(self, name: str | int) -> int:
+        """Index of the agent called ``name`` (an int is compared as its string).
+
+        Raises
+        ------
+        KeyError
+            If no agent has that name.
+        """
+        try:
+            return self._index[str(name)]
+        except KeyError:
+            raise KeyError(f"unknown agent '{name}'; {agents_phrase(self.agents)}") from None
+
+    def adjacency(self) -> scipy.sparse.csr_array:
+        """The weighted adjacency matrix, ``[i, j] = a_ij`` (row = receiver).
+
+        Returns
+        -------
+        scipy.sparse.csr_array, shape (N, N)
+        """
+        return scipy.sparse.csr_array(
+            (self.weights, (self.receivers, self.senders)), shape=(self.N, self.N)
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class DesignSpec(_ArrayEq):
+    """What to design.
+
+    Attributes
+    ----------
+    mode : Mode
+    leader : int or None
+        Index of the leader agent (leader-follower mode only; default 0).
+    K : str or ndarray
+        ``"auto"``, ``"zero"``, ``"lqr"`` or a read-only (m, n) feedback gain.
+    c : float or None
+        Coupling gain, if fixed by the user (not in adaptive mode).
+    c0 : float or None
+        Adaptive mode only (default 1.0).
+    recipe : Recipe
+        Leader-follower observer recipe; ``AUTO`` in the other modes.
+    """
+
+    mode: Mode
+    leader: int | None = None
+    K: str | np.ndarray = "auto"
+    c: float | None = None
+    c0: float | None = None
+    recipe: Recipe = Recipe.AUTO
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "mode", Mode(self.mode))
+        object.__setattr__(self, "recipe", Recipe(self.recipe))
+        if not isinstance(self.K, str):
+            object.__setattr__(self, "K", _frozen(self.K))
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationSpec(_ArrayEq):
+    """Simulation settings (all optional in the spec).
+
+    Attributes
+    ----------
+    horizon : float
+        Seconds, > 0.
+    seed : int
+        Seed for random initial states, >= 0.
+    x0 : ndarray (N, n) or None
+    w0 : ndarray (N, s) or None
+    tolerance : float
+        In (0, 1).
+    samples : int
+        Number of output time points, >= 2.
+    """
+
+    horizon: float = DEFAULT_HORIZON
+    seed: int = DEFAULT_SEED
+    x0: np.ndarray | None = None
+    w0: np.ndarray | None = None
+    tolerance: float = DEFAULT_TOLERANCE
+    samples: int = DEFAULT_SAMPLES
+
+    def __post_init__(self) -> None:
+        for name in ("x0", "w0"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, _frozen(getattr(self, name)))
+
+
+@dataclass(frozen=True, eq=False)
+class Spec(_ArrayEq):
+    """A validated problem specification.
+
+    ``source`` (where it was read from) is not compared and not normalised.
+    """
+
+    name: str
+    description: str | None
+    system: System
+    graph: Graph
+    design: DesignSpec
+    simulation: SimulationSpec
+    source: str = field(default="<spec>", compare=False)
+
+    def normalised(self) -> dict[str, Any]:
+        """The spec as a JSON-able document that :func:`parse_spec` accepts.
+
+        Returns
+        -------
+        dict
+            Keys ``name``, ``description``, ``system``, ``graph``, ``design``,
+            ``simulation``, every key always present.  Matrices are nested lists
+            of floats.  ``system.F`` / ``system.D`` are ``null`` unless the user
+            gave them; the graph is ``agents`` (names) plus ``edges``
+            ``[from, to, weight]`` in (receiver, sender) order; ``design.leader``
+            is a name; keys that do not belong to the mode are ``null``.
+        """
+        sy, g, d, sim = self.system, self.graph, self.design, self.simulation
+        names = g.agents
+        edges = [
+            [names[j], names[i], w]
+            for j, i, w in zip(g.senders.tolist(), g.receivers.tolist(), g.weights.tolist())
+        ]
+        return {
+            "name": self.name,
+            "description": self.description,
+            "system": {
+                "A": sy.A.tolist(),
+                "B": sy.B.tolist(),
+                "S": sy.S.tolist(),
+                "F": sy.F.tolist() if sy.f_given else None,
+                "D": sy.D.tolist() if sy.d_given else None,
+                "states": list(sy.states) if sy.states is not None else None,
+                "inputs": list(sy.inputs) if sy.inputs is not None else None,
+            },
+            "graph": {"agents": list(names), "edges": edges},
+            "design": {
+                "mode": d.mode.value,
+                "leader": names[d.leader] if d.leader is not None else None,
+                "K": d.K if isinstance(d.K, str) else d.K.tolist(),
+                "c": d.c,
+                "c0": d.c0,
+                "recipe": d.recipe.value if d.mode is Mode.LEADER_FOLLOWER else None,
+            },
+            "simulation": {
+                "horizon": sim.horizon,
+                "seed": sim.seed,
+                "x0": sim.x0.tolist() if sim.x0 is not None else None,
+                "w0": sim.w0.tolist() if sim.w0 is not None else None,
+                "tolerance": sim.tolerance,
+                "samples": sim.samples,
+            },
+        }
+
+
+def spec_sha256(spec: Spec) -> str:
+    """SHA-256 (hex) of the canonical JSON of :meth:`Spec.normalised`."""
+    text = json.dumps(spec.normalised(), sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+

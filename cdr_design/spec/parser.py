@@ -1,0 +1,417 @@
+"""Parse a spec document (as loaded from YAML) into the frozen data model.
+
+:func:`parse_spec` checks every field and raises :class:`~cdr_design.errors.SpecError`
+naming the dotted field path (for example ``system.B``, ``graph.edges[2]``,
+``design.c``) and what was expected.
+
+Conventions
+-----------
+* For every *optional* key, ``null`` means the same as leaving the key out.
+* Agents are named by strings; ``agents: 5`` names them ``"1"`` ... ``"5"``.
+  An edge ``[from, to]`` (or ``[from, to, weight]``) means that agent ``to``
+  receives the relative state of agent ``from``: ``a[to, from] = weight``.  An
+  ``adjacency`` matrix uses the paper's convention ``a_ij > 0`` when agent ``i``
+  receives agent ``j``.  Edges are stored sorted by (receiver, sender).
+"""
+
+from __future__ import annotations
+
+import numbers
+import os
+from typing import Any, Callable
+
+import numpy as np
+
+from cdr_design.errors import SpecError
+from cdr_design.spec.fields import (MAX_GAIN, MAX_HORIZON, WEIGHT_RANGE, agents_phrase, at_most, cols, column_hint, describe, fmt, integer, labels, matrix, positive, real, row_hint, rows, section, square, string, weight)
+from cdr_design.spec.model import (DEFAULT_C0, DEFAULT_HORIZON, DEFAULT_SAMPLES, DEFAULT_SEED,
+                                   DEFAULT_TOLERANCE, K_CHOICES, DesignSpec, Graph, Mode, Recipe,
+                                   SimulationSpec, Spec, System)
+from cdr_design.spec.yamlio import load_yaml_file
+
+_BF_RTOL = 1e-9
+
+# ----------------------------------------------------------------------- parts
+
+_TOP = ("name", "description", "system", "graph", "design", "simulation")
+_SYSTEM = ("A", "B", "S", "F", "D", "states", "inputs")
+_GRAPH = ("agents", "edges", "adjacency")
+_DESIGN = ("mode", "leader", "K", "c", "c0", "recipe")
+_SIMULATION = ("horizon", "seed", "x0", "w0", "tolerance", "samples")
+
+
+def _parse_system(sec: Any) -> System:
+    sec = section(sec, "system", _SYSTEM, ("A", "B", "S"))
+    A = matrix(sec["A"], "system.A", "an n x n")
+    square(A, "system.A", "n x n")
+    n = A.shape[0]
+    B = matrix(sec["B"], "system.B", "an n x m", column_hint("for a single input", "an n x m"))
+    rows(B, "system.B", n, f"to match A ({n} x {n})")
+    m = B.shape[1]
+    S = matrix(sec["S"], "system.S", "an s x s")
+    square(S, "system.S", "s x s")
+    s = S.shape[0]
+    F_raw, D_raw = sec.get("F"), sec.get("D")
+    if F_raw is None and D_raw is None:
+        raise SpecError(
+            "system.F",
+            "required key missing: give F (m x s, the disturbance enters as D = B F) "
+            "or D (n x s), or both",
+        )
+    F = D = None
+    if F_raw is not None:
+        F = matrix(F_raw, "system.F", "an m x s", row_hint("for a single input", "an m x s"))
+        rows(F, "system.F", m, f"to match the columns of B ({n} x {m})")
+        cols(F, "system.F", s, f"to match S ({s} x {s})")
+    if D_raw is not None:
+        hint = column_hint("for a single exosystem state", "an n x s")
+        D = matrix(D_raw, "system.D", "an n x s", hint)
+        rows(D, "system.D", n, f"to match A ({n} x {n})")
+        cols(D, "system.D", s, f"to match S ({s} x {s})")
+    if F is not None and D is not None:
+        resid = float(np.linalg.norm(D - B @ F))
+        allowed = _BF_RTOL * max(1.0, float(np.linalg.norm(B)) * float(np.linalg.norm(F)))
+        if resid > allowed:
+            raise SpecError(
+                "system.D",
+                f"does not equal B F: ||D - B F|| = {resid:.3g} > {allowed:.3g} "
+                f"(1e-9 * max(1, ||B|| ||F||)); give only F (then D = B F), only D, "
+                "or make them agree",
+            )
+    elif F is None:
+        F = np.linalg.lstsq(B, D, rcond=None)[0]
+    else:
+        D = B @ F
+    return System(
+        A=A,
+        B=B,
+        S=S,
+        F=F,
+        D=D,
+        f_given=F_raw is not None,
+        d_given=D_raw is not None,
+        states=labels(sec.get("states"), "system.states", n, "state"),
+        inputs=labels(sec.get("inputs"), "system.inputs", m, "input"),
+    )
+
+
+def _agent_names(value: Any) -> tuple[str, ...]:
+    where = "graph.agents"
+    if isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_)):
+        if value < 2:
+            raise SpecError(where, f"expected at least 2 agents, found {value}")
+        return tuple(str(k) for k in range(1, int(value) + 1))
+    if not isinstance(value, (list, tuple)):
+        raise SpecError(
+            where,
+            "expected a number of agents (an integer >= 2) or a list of names, "
+            f"found {describe(value)}",
+        )
+    if len(value) < 2:
+        raise SpecError(where, f"expected at least 2 agent names, found {len(value)}")
+    names: list[str] = []
+    seen: dict[str, int] = {}
+    for k, raw in enumerate(value):
+        ok = isinstance(raw, str) or (
+            isinstance(raw, numbers.Integral) and not isinstance(raw, (bool, np.bool_))
+        )
+        if not ok or raw == "":
+            raise SpecError(
+                f"{where}[{k}]",
+                f"expected an agent name (a string or an integer), found {describe(raw)}",
+            )
+        name = str(raw)
+        if name in seen:
+            raise SpecError(
+                f"{where}[{k}]", f"duplicate agent name '{name}' (also {where}[{seen[name]}])"
+            )
+        seen[name] = k
+        names.append(name)
+    return tuple(names)
+
+
+_Lookup = Callable[[Any, str, str], int]
+
+
+def _agent_lookup(index: dict[str, int], agents: tuple[str, ...]) -> _Lookup:
+    def lookup(raw: Any, where: str, role: str) -> int:
+        if isinstance(raw, str) or (
+            isinstance(raw, numbers.Integral) and not isinstance(raw, (bool, np.bool_))
+        ):
+            k = index.get(str(raw))
+            if k is not None:
+                return k
+            raise SpecError(where, f"unknown agent '{raw}'{role}; {agents_phrase(agents)}")
+        raise SpecError(where, f"expected an agent name{role}, found {describe(raw)}")
+
+    return lookup
+
+
+def _parse_edges(value: Any, agents: tuple[str, ...], lookup: _Lookup) -> tuple[np.ndarray, ...]:
+    if not isinstance(value, (list, tuple)):
+        raise SpecError(
+            "graph.edges",
+            f"expected a list of [from, to] or [from, to, weight], found {describe(value)}",
+        )
+    E = len(value)
+    senders = np.empty(E, dtype=np.int64)
+    receivers = np.empty(E, dtype=np.int64)
+    weights = np.ones(E, dtype=np.float64)
+    for k, edge in enumerate(value):
+        where = f"graph.edges[{k}]"
+        if not isinstance(edge, (list, tuple)) or len(edge) not in (2, 3):
+            raise SpecError(
+                where, f"expected [from, to] or [from, to, weight], found {describe(edge)}"
+            )
+        j = lookup(edge[0], where, " (from)")
+        i = lookup(edge[1], where, " (to)")
+        if i == j:
+            raise SpecError(
+                where,
+                f"self-loop: agent '{agents[i]}' cannot receive its own state; remove this edge",
+            )
+        if len(edge) == 3:
+            weights[k] = weight(edge[2], where)
+        senders[k] = j
+        receivers[k] = i
+    order = np.lexsort((senders, receivers))
+    senders, receivers, weights = senders[order], receivers[order], weights[order]
+    dup = np.flatnonzero((receivers[1:] == receivers[:-1]) & (senders[1:] == senders[:-1]))
+    if dup.size:
+        p = int(dup[0])
+        first, again = sorted((int(order[p]), int(order[p + 1])))
+        raise SpecError(
+            f"graph.edges[{again}]",
+            f"duplicate edge [{agents[senders[p]]}, {agents[receivers[p]]}], already given as "
+            f"graph.edges[{first}]; give each edge once (use a weight for a stronger link)",
+        )
+    return senders, receivers, weights
+
+
+def _parse_adjacency(value: Any, agents: tuple[str, ...]) -> tuple[np.ndarray, ...]:
+    N = len(agents)
+    adj = matrix(value, "graph.adjacency", "an N x N")
+    if adj.shape != (N, N):
+        raise SpecError(
+            "graph.adjacency",
+            f"expected a {N} x {N} matrix (one row and column per agent), "
+            f"found {adj.shape[0]} x {adj.shape[1]}",
+        )
+    negative = np.argwhere(adj < 0)
+    if negative.size:
+        i, j = (int(k) for k in negative[0])
+        found = float(adj[i, j])
+        raise SpecError(f"graph.adjacency[{i}][{j}]", f"expected a weight >= 0, found {found!r}")
+    diag = np.flatnonzero(np.diagonal(adj))
+    if diag.size:
+        i = int(diag[0])
+        raise SpecError(
+            f"graph.adjacency[{i}]",
+            f"self-loop: the diagonal entry of row {i} (agent '{agents[i]}') is "
+            f"{float(adj[i, i])!r}, expected 0",
+        )
+    receivers, senders = np.nonzero(adj)  # row-major: already sorted by (receiver, sender)
+    for i, j in zip(receivers.tolist(), senders.tolist()):
+        if not WEIGHT_RANGE[0] <= adj[i, j] <= WEIGHT_RANGE[1]:
+            weight(float(adj[i, j]), f"graph.adjacency[{i}][{j}]")
+    return senders.astype(np.int64), receivers.astype(np.int64), adj[receivers, senders]
+
+
+def _parse_graph(sec: Any) -> Graph:
+    sec = section(sec, "graph", _GRAPH, ("agents",))
+    agents = _agent_names(sec["agents"])
+    edges, adjacency = sec.get("edges"), sec.get("adjacency")
+    if edges is not None and adjacency is not None:
+        raise SpecError("graph", "give either edges or adjacency, not both")
+    if adjacency is not None:
+        senders, receivers, weights = _parse_adjacency(adjacency, agents)
+    elif edges is not None:
+        index = {name: k for k, name in enumerate(agents)}
+        senders, receivers, weights = _parse_edges(edges, agents, _agent_lookup(index, agents))
+    else:
+        raise SpecError(
+            "graph.edges",
+            "required key missing: give edges (a list of [from, to] or [from, to, weight]) "
+            "or adjacency (an N x N matrix)",
+        )
+    return Graph(agents=agents, senders=senders, receivers=receivers, weights=weights)
+
+
+def _parse_design(sec: Any, system: System, graph: Graph) -> DesignSpec:
+    sec = section(sec, "design", _DESIGN, ("mode",))
+    raw = sec["mode"]
+    choices = ", ".join(m.value for m in Mode)
+    if not isinstance(raw, str) or raw not in {m.value for m in Mode}:
+        raise SpecError("design.mode", f"expected one of {choices}, found {describe(raw)}")
+    mode = Mode(raw)
+
+    def only(key: str, allowed_mode: Mode) -> Any:
+        value = sec.get(key)
+        if value is not None and mode is not allowed_mode:
+            raise SpecError(
+                f"design.{key}",
+                f"only allowed in {allowed_mode.value} mode (mode is {mode.value})",
+            )
+        return value
+
+    leader = None
+    raw_leader = only("leader", Mode.LEADER_FOLLOWER)
+    if mode is Mode.LEADER_FOLLOWER:
+        leader = 0
+        if raw_leader is not None:
+            leader = _agent_lookup(graph._index, graph.agents)(raw_leader, "design.leader", "")
+
+    K: str | np.ndarray = "auto"
+    raw_K = sec.get("K")
+    bad_K = f"expected one of {', '.join(K_CHOICES)} or an m x n matrix, found {describe(raw_K)}"
+    if isinstance(raw_K, str):
+        if raw_K not in K_CHOICES:
+            raise SpecError("design.K", bad_K)
+        K = raw_K
+    elif raw_K is not None:
+        if not isinstance(raw_K, (list, tuple, np.ndarray)):
+            raise SpecError("design.K", bad_K)
+        n, m = system.n, system.m
+        K = matrix(raw_K, "design.K", "an m x n", row_hint("for a single input", "an m x n"))
+        rows(K, "design.K", m, f"(one per input: K is m x n = {m} x {n})")
+        cols(K, "design.K", n, f"(one per state: K is m x n = {m} x {n})")
+
+    c = sec.get("c")
+    if c is not None:
+        if mode is Mode.ADAPTIVE:
+            raise SpecError(
+                "design.c",
+                "not allowed in adaptive mode: the coupling gains adapt on their own; "
+                "c0 is the adaptive-mode knob",
+            )
+        c = at_most(positive(c, "design.c", "a coupling gain > 0"), "design.c", "a coupling gain",
+                     MAX_GAIN)
+
+    # c0 is read in adaptive mode only, but accepted (and validated) in every mode:
+    # the spec contract's own example carries it in a leader-follower spec.
+    c0 = sec.get("c0")
+    if c0 is not None:
+        c0 = at_most(positive(c0, "design.c0", "a number > 0"), "design.c0", "an initial gain",
+                      MAX_GAIN)
+    elif mode is Mode.ADAPTIVE:
+        c0 = DEFAULT_C0
+
+    recipe = Recipe.AUTO
+    raw_recipe = only("recipe", Mode.LEADER_FOLLOWER)
+    if raw_recipe is not None:
+        if not isinstance(raw_recipe, str) or raw_recipe not in {r.value for r in Recipe}:
+            raise SpecError(
+                "design.recipe",
+                f"expected one of {', '.join(r.value for r in Recipe)}, "
+                f"found {describe(raw_recipe)}",
+            )
+        recipe = Recipe(raw_recipe)
+
+    return DesignSpec(mode=mode, leader=leader, K=K, c=c, c0=c0, recipe=recipe)
+
+
+def _parse_simulation(sec: Any, system: System, graph: Graph) -> SimulationSpec:
+    if sec is None:
+        return SimulationSpec()
+    sec = section(sec, "simulation", _SIMULATION)
+    get = sec.get
+    horizon = DEFAULT_HORIZON if get("horizon") is None else at_most(positive(
+        get("horizon"), "simulation.horizon", "a horizon in seconds > 0"), "simulation.horizon",
+        "a horizon in seconds", MAX_HORIZON
+    )
+    seed = DEFAULT_SEED if get("seed") is None else integer(get("seed"), "simulation.seed", 0)
+    samples = DEFAULT_SAMPLES if get("samples") is None else integer(
+        get("samples"), "simulation.samples", 2
+    )
+    tolerance = DEFAULT_TOLERANCE
+    if get("tolerance") is not None:
+        tolerance = real(get("tolerance"), "simulation.tolerance", "a number in (0, 1)")
+        if not 0 < tolerance < 1:
+            raise SpecError(
+                "simulation.tolerance", f"expected a number in (0, 1), found {fmt(tolerance)}"
+            )
+    N = graph.N
+    x0 = w0 = None
+    if get("x0") is not None:
+        x0 = matrix(get("x0"), "simulation.x0", "an N x n")
+        rows(x0, "simulation.x0", N, "(one per agent)")
+        cols(x0, "simulation.x0", system.n, "(one per state)")
+    if get("w0") is not None:
+        w0 = matrix(get("w0"), "simulation.w0", "an N x s")
+        rows(w0, "simulation.w0", N, "(one per agent)")
+        cols(w0, "simulation.w0", system.s, "(one per exosystem state)")
+    return SimulationSpec(
+        horizon=horizon, seed=seed, x0=x0, w0=w0, tolerance=tolerance, samples=samples
+    )
+
+
+# ------------------------------------------------------------------------ entry
+
+
+def parse_spec(doc: object, source: str = "<spec>") -> Spec:
+    """Validate a spec document (as loaded from YAML) into a :class:`Spec`.
+
+    Parameters
+    ----------
+    doc : object
+        The document: a mapping with keys ``name``, ``system``, ``graph``,
+        ``design`` and optionally ``description`` and ``simulation``.
+    source : str
+        Where the document came from; kept in :attr:`Spec.source`.
+
+    Returns
+    -------
+    Spec
+
+    Raises
+    ------
+    SpecError
+        Naming the dotted path of the first invalid field.
+    """
+    if not isinstance(doc, dict):
+        raise SpecError(
+            "",
+            f"{source}: expected a mapping with keys name, system, graph, design, "
+            f"found {describe(doc)}",
+        )
+    doc = section(doc, "", _TOP, ("name", "system", "graph", "design"))
+    name = string(doc["name"], "name")
+    if not name.strip():
+        raise SpecError("name", "expected a non-empty string, found ''")
+    description = doc.get("description")
+    if description is not None:
+        description = string(description, "description")
+    system = _parse_system(doc["system"])
+    graph = _parse_graph(doc["graph"])
+    design = _parse_design(doc["design"], system, graph)
+    simulation = _parse_simulation(doc.get("simulation"), system, graph)
+    return Spec(
+        name=name,
+        description=description,
+        system=system,
+        graph=graph,
+        design=design,
+        simulation=simulation,
+        source=source,
+    )
+
+
+def load_spec(path: str | os.PathLike[str]) -> Spec:
+    """Read and validate a YAML spec file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+
+    Returns
+    -------
+    Spec
+
+    Raises
+    ------
+    SpecError
+        If the file cannot be read or parsed, or the spec is invalid.
+    """
+    return parse_spec(load_yaml_file(path), source=str(path))
+
