@@ -10,7 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from cdr_design.cli.verify import app
-from cdr_design.gains.io import write_json_atomic
+from cdr_design.gains.writer import write_json_atomic
 from cdr_design.certify.verify import check_gains
 from cdr_design.simulate.verdicts import run_simulation, verdicts
 from conftest import CONFIGS

@@ -15,7 +15,7 @@ from pathlib import Path
 from cdr_design.certify.checks import check_document
 from cdr_design.certify.evidence import CertificateReport, Check
 from cdr_design.errors import SpecError
-from cdr_design.gains.io import read_gains
+from cdr_design.gains.reader import read_gains
 from cdr_design.spec import Spec, load_spec, parse_spec, spec_sha256
 
 __all__ = ["Verification", "check_gains"]

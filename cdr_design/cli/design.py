@@ -29,7 +29,7 @@ def design_command(
 
     Exit codes: 0 designed, 1 an assumption or the design fails, 2 bad input."""
     from cdr_design.pipeline import design
-    from cdr_design.gains.io import write_json_atomic
+    from cdr_design.gains.writer import write_json_atomic
     from cdr_design.report import format_report
     from cdr_design.spec import load_spec
 

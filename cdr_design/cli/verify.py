@@ -86,7 +86,7 @@ def verify_command(
 
 
 def _prepare_outputs(plots, save) -> None:
-    from cdr_design.gains.io import require_folder
+    from cdr_design.gains.writer import require_folder
 
     if save is not None:
         require_folder(save, "--save")
@@ -115,7 +115,7 @@ def _simulate(ver, plots, save, method) -> list[str]:
         arrays = {k: getattr(sim, k) for k in ("t", "x", "w", "chi", "z", "u")}
         if sim.gains is not None:
             arrays.update(gains=sim.gains, edges=sim.edges)
-        from cdr_design.gains.io import write_bytes_atomic
+        from cdr_design.gains.writer import write_bytes_atomic
 
         # a file object keeps the exact path (np.savez appends .npz to a bare name)
         write_bytes_atomic(save, lambda fh: np.savez(fh, **arrays))

@@ -1,6 +1,6 @@
 """The gains.json format: its version string and the keys every document must carry.
 
-One home for the format: :mod:`cdr_design.gains.io` reads and writes it,
+One home for the format: :mod:`cdr_design.gains.reader` reads it, :mod:`cdr_design.gains.writer` writes it,
 :mod:`cdr_design.pipeline` builds documents, :mod:`cdr_design.certify.checks` judges them.
 """
 

@@ -1,4 +1,4 @@
-"""Read and write ``gains.json``: UTF-8 JSON, written atomically.
+"""Write ``gains.json`` (and every other output): UTF-8 JSON, written atomically.
 
 A write goes to a temporary file in the target's folder and is renamed over the
 target only when complete, so a failure never leaves a half-written file.
@@ -12,9 +12,8 @@ import tempfile
 from pathlib import Path
 
 from cdr_design.errors import SpecError
-from cdr_design.gains.format import FORMAT
 
-__all__ = ["write_json_atomic", "write_bytes_atomic", "require_folder", "read_gains"]
+__all__ = ["write_json_atomic", "write_bytes_atomic", "require_folder"]
 
 
 def write_json_atomic(path: str | os.PathLike, document: dict) -> Path:
@@ -51,26 +50,3 @@ def write_bytes_atomic(path: str | os.PathLike, write) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
-
-
-def read_gains(path: str | os.PathLike) -> dict:
-    """Parse a gains file; SpecError (exit 2) when it is not readable JSON of the right format."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise SpecError(str(path), "no such gains file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SpecError(str(path), f"cannot read the gains file ({exc})") from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise SpecError(str(path), f"not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") from None
-    if not isinstance(doc, dict):
-        raise SpecError(str(path), f"expected a JSON object (a gains file), found {type(doc).__name__}")
-    fmt = doc.get("format")
-    if fmt != FORMAT:
-        raise SpecError(f"{path}: format", f"expected {FORMAT!r}, found {fmt!r}")
-    if not isinstance(doc.get("spec"), dict):
-        raise SpecError(f"{path}: spec", "the gains file has no embedded spec (an object under 'spec')")
-    return doc
