@@ -1,8 +1,8 @@
-# NOTES item 2: a 6-agent digraph with a spanning tree rooted at agent 1 on which
+# docs/maths.md, M5: a 6-agent digraph with a spanning tree rooted at agent 1 on which
 # Lemma 3's recipe P = diag(Lbar^-1 1)^-1 fails (r0 = -0.0813). The toolkit falls
 # back to P = diag(Lbar^-T 1) (r0 = 1.575, c_min = 17.35) and reports both.
 name: lemma3-counterexample
-description: Leader-follower YF-22 formation on the NOTES item 2 counterexample graph
+description: Leader-follower YF-22 formation on the Lemma 3 counterexample graph (docs/maths.md, M5)
 system:
   A: [[-0.284, -23.096, 2.420, 9.913],
       [0, -4.117, 0.843, 0.272],
