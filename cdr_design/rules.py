@@ -207,17 +207,7 @@ def _unit(mat: np.ndarray) -> np.ndarray:
     return mat / norm if norm > 0 else mat
 
 
-def pbh_margin(S: np.ndarray, C: np.ndarray) -> Verdict:
-    """PBH observability of ``(S, C)``, scale-free: ``min_lambda sigma_min([(lambda I - S) / ||S||; C / ||C||])``.
-
-    Observability cannot change when S or C is multiplied by a nonzero number, so
-    both blocks are normalised to unit 2-norm before the least singular value is
-    taken over the eigenvalues lambda of S (a zero block stays zero).  The margin
-    is then a relative distance to an unobservable pair; at most
-    ``STRUCTURE_RTOL`` means unobservable or numerically ill-conditioned.
-    """
-    S = np.asarray(S, dtype=float)
-    C = np.asarray(C, dtype=float)
+def _pbh_least(S: np.ndarray, C: np.ndarray) -> float:
     k = S.shape[0]
     s_norm = float(np.linalg.norm(S, 2))
     scale = s_norm if s_norm > 0 else 1.0
@@ -226,6 +216,34 @@ def pbh_margin(S: np.ndarray, C: np.ndarray) -> Verdict:
     for lam in np.linalg.eigvals(S):
         stacked = np.vstack([(lam * np.eye(k) - S) / scale, c_unit])
         worst = min(worst, float(np.linalg.svd(stacked, compute_uv=False)[-1]))
+    return worst
+
+
+def pbh_margin(S: np.ndarray, C: np.ndarray) -> Verdict:
+    """PBH observability of ``(S, C)``, scale-free: ``min_lambda sigma_min([(lambda I - S) / ||S||; C / ||C||])``.
+
+    Observability cannot change when S or C is multiplied by a nonzero number, so
+    both blocks are normalised to unit 2-norm before the least singular value is
+    taken over the eigenvalues lambda of S (a zero block stays zero).  Nor can it
+    change under a change of state coordinates ``(T^-1 S T, C T)``: the margin is
+    the larger of the one in the given coordinates and the one after LAPACK's
+    diagonal balancing of S (``gebal``: T a diagonal of powers of two, so the
+    transformed pair is exact and an unobservable pair stays exactly
+    unobservable).  Balancing is what makes A_H = [[A, D], [0, S]] with D x 1e8 or
+    A x 1e4 judged like the unscaled problem: the plain margin would fall with the
+    ratio of the blocks although observability is the same (``docs/maths.md``, M10).
+    The margin is a relative distance to an unobservable pair in those
+    coordinates; at most ``STRUCTURE_RTOL`` means unobservable or numerically
+    ill-conditioned.
+    """
+    S = np.asarray(S, dtype=float)
+    C = np.asarray(C, dtype=float)
+    if S.size == 0:
+        return Verdict(True, np.inf, STRUCTURE_RTOL, np.inf)
+    plain = _pbh_least(S, C)
+    _, (t, _) = sla.matrix_balance(S, permute=False, separate=True)
+    balanced = _pbh_least(S * (t[None, :] / t[:, None]), C * t[None, :])
+    worst = max(plain, balanced)
     return Verdict(bool(worst > STRUCTURE_RTOL), worst, STRUCTURE_RTOL, worst - STRUCTURE_RTOL)
 
 

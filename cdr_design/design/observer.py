@@ -2,14 +2,18 @@
 
 (4) is not homogeneous in Q: the constant term -2 H'H fixes the scale, and the
 feasible set shrinks towards 0 (if Q is feasible, so is s Q for 0 < s < 1), so a
-tiny epsilon in "Q > 0, M < 0" proves little (NOTES item 4).  The design fixes the
+tiny epsilon in "Q > 0, M < 0" proves little (``docs/maths.md``, M2).  The design fixes the
 scale with Q <= I and maximises one margin for both inequalities::
 
     maximise mu  subject to  mu I <= Q <= I,  Q A_H + A_H' Q - 2 H'H <= -mu I
 
 solved with cvxpy + Clarabel (imported lazily).  Whatever the solver's status, the
 result is accepted only when the inequalities re-check in numpy with a margin above
-rounding.  ``riccati_observer`` is the solver-free route of NOTES item 5, run beside the
+rounding, and only when the observer it defines, ``A_H - G H``, is Hurwitz beyond the
+rounding of its own eigenvalues (:func:`cdr_design.rules.hurwitz`): a decay rate
+below that is not one, and the message then says the problem is numerically
+ill-conditioned at its scale (the norms of A, D and S), never "not observable".
+``riccati_observer`` is the solver-free route of ``docs/maths.md``, M3, run beside the
 LMI as an independent cross-check and reported in the margins.
 """
 
@@ -21,7 +25,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from cdr_design.errors import DesignError
-from cdr_design.rules import negative_definite, positive_definite, spectral_abscissa, sym_eig_extremes, symmetrise
+from cdr_design.rules import hurwitz, negative_definite, positive_definite, sym_eig_extremes, symmetrise
 
 __all__ = ["augmented", "ObserverDesign", "lmi_observer", "riccati_observer", "lmi_matrix"]
 
@@ -54,7 +58,7 @@ class ObserverDesign:
     Q_min_eig, Q_max_eig : float
     decay_rate : float
         ``-lambda_max(M) / lambda_max(Q)``: V = e'Qe certifies dV/dt <= -rate V
-        for one agent's error with c lambda = 1 (NOTES item 4).
+        for one agent's error with c lambda = 1 (``docs/maths.md``, M2).
     unit_abscissa : float
         Spectral abscissa of ``A_H - G H`` (c lambda = 1).
     method : str
@@ -91,6 +95,13 @@ class ObserverDesign:
         return self.Q_max_eig / self.Q_min_eig
 
 
+def scale_note(A_H: np.ndarray, n: int) -> str:
+    """``"||A||_2 = .., ||D||_2 = .., ||S||_2 = .."``: the scale a conditioning message names."""
+    blocks = {"A": A_H[:n, :n], "D": A_H[:n, n:], "S": A_H[n:, n:]}
+    return ", ".join(f"||{k}||_2 = {float(np.linalg.norm(v, 2)) if v.size else 0.0:.3g}"
+                     for k, v in blocks.items())
+
+
 def _certify(Q: np.ndarray, A_H: np.ndarray, H: np.ndarray, method: str, solver: str,
              status: str, target: float) -> ObserverDesign:
     """Re-check (4) from the numbers; raise DesignError unless both margins beat rounding."""
@@ -108,9 +119,18 @@ def _certify(Q: np.ndarray, A_H: np.ndarray, H: np.ndarray, method: str, solver:
         )
     n = H.shape[0]
     G = np.linalg.solve(Q, H.T)
+    unit = hurwitz(A_H - G @ H)
+    if not unit.holds:
+        raise DesignError(
+            f"observer LMI (4): the {method} route (solver {solver}, status {status}) certified (4), but "
+            f"the problem is numerically ill-conditioned at this scale: the observer A_H - G H has "
+            f"spectral abscissa {unit.value:.3e} (certified decay rate {-m_max / q_max:.3e}), not below "
+            f"-{-unit.bound:.2g}, the rounding margin of its eigenvalues, with {scale_note(A_H, n)}. "
+            "Rescale the states, the disturbance or time so that these norms are comparable."
+        )
     return ObserverDesign(
         Q=Q, G=G, n=n, lmi_max_eig=m_max, Q_min_eig=q_min, Q_max_eig=q_max,
-        decay_rate=-m_max / q_max, unit_abscissa=spectral_abscissa(A_H - G @ H),
+        decay_rate=-m_max / q_max, unit_abscissa=unit.value,
         method=method, solver=solver, status=status, target_margin=target,
     )
 
@@ -132,26 +152,30 @@ def lmi_observer(A_H: np.ndarray, H: np.ndarray) -> ObserverDesign:
     M = Q @ A_H + A_H.T @ Q - 2.0 * H.T @ H
     constraints = [Q >> mu * eye, Q << eye, (M + M.T) / 2 << -mu * eye]
     prob = cp.Problem(cp.Maximize(mu), constraints)
+    n = H.shape[0]
+    numerical = (f"(A_H, H) passes the observability test (Lemma 1) before this step, so this is "
+                 f"numerical: the problem is ill-conditioned at this scale ({scale_note(A_H, n)}); "
+                 "rescale the states, the disturbance or time so that these norms are comparable")
     try:
         prob.solve(solver=cp.CLARABEL)
     except cp.error.SolverError as exc:
-        raise DesignError(f"observer LMI (4): Clarabel failed: {exc}") from None
+        raise DesignError(f"observer LMI (4): Clarabel failed ({exc}). {numerical}; no gains written.") from None
     status = str(prob.status)
     accepted = {cp.OPTIMAL, cp.OPTIMAL_INACCURATE}
-    if status not in accepted or Q.value is None:
+    if status not in accepted or Q.value is None or mu.value is None:
         meaning = {
-            cp.INFEASIBLE: "infeasible: (A_H, H) is probably not observable",
-            cp.INFEASIBLE_INACCURATE: "infeasible (inaccurate)",
-            cp.UNBOUNDED: "unbounded: the formulation is broken",
-            cp.UNBOUNDED_INACCURATE: "unbounded (inaccurate)",
-            cp.USER_LIMIT: "stopped at a user limit",
-        }.get(status, "no solution")
+            cp.INFEASIBLE: f"infeasible: (A_H, H) is not observable, or {numerical}",
+            cp.INFEASIBLE_INACCURATE: f"infeasible (inaccurate): {numerical}",
+            cp.UNBOUNDED: "unbounded: impossible for mu I <= Q <= I, so the formulation or the solver is broken",
+            cp.UNBOUNDED_INACCURATE: f"unbounded (inaccurate): {numerical}",
+            cp.USER_LIMIT: f"stopped at a user limit: {numerical}",
+        }.get(status, f"no solution: {numerical}")
         raise DesignError(f"observer LMI (4): Clarabel status '{status}' ({meaning}); no gains written.")
     return _certify(np.asarray(Q.value), A_H, H, "lmi", "CLARABEL", status, float(mu.value))
 
 
 def riccati_observer(A_H: np.ndarray, H: np.ndarray, weight: float = 1.0) -> ObserverDesign:
-    """NOTES item 5: Q = Y^-1 with A_H Y + Y A_H' - Y H'H Y + W = 0, W = weight I.
+    """``docs/maths.md``, M3: Q = Y^-1 with A_H Y + Y A_H' - Y H'H Y + W = 0, W = weight I.
 
     Then Q A_H + A_H' Q - 2 H'H = -Q (W + Y H'H Y) Q < 0.  No SDP solver needed.
     """

@@ -2,8 +2,12 @@
 
 The *true* network is simulated in physical coordinates: plant states ``x_i``,
 disturbance (exosystem) states ``w_i`` and observer states ``chi_i``, ``z_i`` of
-Ding (IEEE TIE, 2015), from plain arrays, with no dependence on the rest of the
-toolkit.  With ``D = B F``, ``L = diag(adjacency @ 1) - adjacency`` and
+Ding (IEEE TIE, 2015), from plain arrays.  It depends on the rest of the toolkit
+only for its error family (:mod:`cdr_design.errors`: a bad argument is a
+``SpecError`` naming the argument, a failed integration a ``SimulationError``) and
+for the one rule that decides whether a graph is undirected
+(:func:`cdr_design.rules.edge_asymmetry`, the rule Assumption 5 applies), so that
+the design, the verifier and the simulator cannot disagree about a graph.  With ``D = B F``, ``L = diag(adjacency @ 1) - adjacency`` and
 ``zeta_i = sum_j l_ij x_j = sum_j a_ij (x_i - x_j)``, every agent runs
 
 * plant and exosystem (1), (2): ``x_i' = A x_i + B u_i + D w_i``, ``w_i' = S w_i``;
@@ -69,6 +73,7 @@ about 54 s for either (all three agreed to about 1e-6).
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Callable
 
@@ -77,6 +82,9 @@ import scipy.integrate
 import scipy.linalg
 import scipy.sparse as sp
 import scipy.sparse.linalg
+
+from cdr_design.errors import SimulationError, SpecError
+from cdr_design.rules import edge_asymmetry
 
 __all__ = [
     "MODES",
@@ -240,23 +248,23 @@ def _matrix(name: str, value, shape: tuple[int | None, int | None]) -> np.ndarra
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name}: expected a real matrix ({exc})") from None
+        raise SpecError(name, f"expected a real matrix ({exc})") from None
     expected = tuple("?" if d is None else d for d in shape)
     if arr.ndim != 2 or any(d is not None and d != a for d, a in zip(shape, arr.shape)):
         exp = "(" + ", ".join(str(d) for d in expected) + ")"
-        raise ValueError(f"{name}: expected {exp}, found {arr.shape}")
+        raise SpecError(name, f"expected {exp}, found {arr.shape}")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: entries must be finite")
+        raise SpecError(name, "entries must be finite")
     return arr
 
 
 def _scalar(name: str, value, *, positive: bool) -> float:
     """A finite real number, positive (or nonnegative)."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name}: expected a real number, found {value!r}")
+        raise SpecError(name, f"expected a real number, found {value!r}")
     v = float(value)
     if not np.isfinite(v) or (v <= 0 if positive else v < 0):
-        raise ValueError(f"{name}: expected a finite {'positive' if positive else 'nonnegative'} number, found {v}")
+        raise SpecError(name, f"expected a finite {'positive' if positive else 'nonnegative'} number, found {v}")
     return v
 
 
@@ -265,14 +273,14 @@ def _adjacency(value) -> sp.csr_matrix:
     try:
         adj = sp.csr_matrix(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"adjacency: expected a sparse or dense (N, N) matrix ({exc})") from None
+        raise SpecError("adjacency", f"expected a sparse or dense (N, N) matrix ({exc})") from None
     if adj.ndim != 2 or adj.shape[0] != adj.shape[1] or adj.shape[0] == 0:
-        raise ValueError(f"adjacency: expected a square (N, N) matrix with N >= 1, found {adj.shape}")
+        raise SpecError("adjacency", f"expected a square (N, N) matrix with N >= 1, found {adj.shape}")
     adj.eliminate_zeros()
     if not np.all(np.isfinite(adj.data)) or np.any(adj.data < 0):
-        raise ValueError("adjacency: weights must be finite and nonnegative")
+        raise SpecError("adjacency", "weights must be finite and nonnegative")
     if np.any(adj.diagonal() != 0):
-        raise ValueError("adjacency: diagonal must be zero (no self-loops)")
+        raise SpecError("adjacency", "diagonal must be zero (no self-loops)")
     return adj
 
 
@@ -285,22 +293,29 @@ def _check_mode_parameters(mode: str, adj: sp.csr_matrix, c, c0, leader, N: int)
     """Validate ``c``, ``c0``, ``leader`` and the graph for the chosen design."""
     if mode == "adaptive":
         if c is not None:
-            raise ValueError("c: not used by the adaptive design (pass None; gains start at c0)")
+            raise SpecError("c", "not used by the adaptive design (pass None; gains start at c0)")
         c0 = _scalar("c0", c0, positive=False)
-        if (adj - adj.T).count_nonzero():
-            raise ValueError("adjacency: the adaptive design needs an undirected (symmetric) graph")
+        worst = edge_asymmetry(adj)
+        if worst is not None:
+            back = f"with a = {worst.a_ji!r}" if worst.a_ji else "not at all"
+            raise SpecError(
+                "adjacency",
+                f"the adaptive design needs an undirected (symmetric) graph: agent {worst.i} receives "
+                f"from agent {worst.j} with a = {worst.a_ij!r}, but agent {worst.j} receives from agent "
+                f"{worst.i} {back} (relative difference {worst.relative_gap:.3g}; rule "
+                f"cdr_design.rules.edge_asymmetry allows {worst.bound:.2g} per edge)")
     else:
         if c0 is not None:
-            raise ValueError(f"c0: only used by the adaptive design (pass None for {mode!r})")
+            raise SpecError("c0", f"only used by the adaptive design (pass None for {mode!r})")
         c = _scalar("c", c, positive=True)
     if mode == "leader-follower":
         if isinstance(leader, bool) or not isinstance(leader, (int, np.integer)) or not 0 <= leader < N:
-            raise ValueError(f"leader: expected an agent index in [0, {N}), found {leader!r}")
+            raise SpecError("leader", f"expected an agent index in [0, {N}), found {leader!r}")
         leader = int(leader)
         if adj[leader].nnz:
-            raise ValueError(f"adjacency: the leader (agent {leader}) must receive from no one")
+            raise SpecError("adjacency", f"the leader (agent {leader}) must receive from no one")
     elif leader is not None:
-        raise ValueError(f"leader: only used by the leader-follower design (pass None for {mode!r})")
+        raise SpecError("leader", f"only used by the leader-follower design (pass None for {mode!r})")
     return (None if c is None else float(c)), (None if c0 is None else float(c0)), leader
 
 
@@ -309,7 +324,7 @@ def _validate(mode, A, B, S, F, adjacency, K, G_x, G_w, c, c0, leader, x0, w0, h
     """Check shapes and values; every error names the offending argument."""
     canonical = next((m for m in MODES if isinstance(mode, str) and m == mode), None)
     if canonical is None:
-        raise ValueError(f"mode: expected one of {MODES}, found {mode!r}")
+        raise SpecError("mode", f"expected one of {MODES}, found {mode!r}")
     A = _matrix("A", A, (None, None))
     n = A.shape[0]
     A = _matrix("A", A, (n, n))
@@ -330,7 +345,7 @@ def _validate(mode, A, B, S, F, adjacency, K, G_x, G_w, c, c0, leader, x0, w0, h
     c, c0, leader = _check_mode_parameters(canonical, adj, c, c0, leader, N)
     horizon = _scalar("horizon", horizon, positive=True)
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 2:
-        raise ValueError(f"samples: expected an integer >= 2, found {samples!r}")
+        raise SpecError("samples", f"expected an integer >= 2, found {samples!r}")
     t = np.linspace(0.0, horizon, int(samples))
     return _Problem(
         mode=canonical, A=A, B=B, D=D, S=S, F=F, K=K, G_x=G_x, G_w=G_w, adjacency=adj,
@@ -441,8 +456,26 @@ def _integrate_bdf(A_cl: sp.csr_matrix, y0: np.ndarray, t: np.ndarray) -> tuple[
     sol = scipy.integrate.solve_ivp(lambda _t, y: A_csc @ y, (t[0], t[-1]), y0, method="BDF",
                                     t_eval=t, jac=A_csc, rtol=BDF_RTOL, atol=atol)
     if not sol.success:
-        raise RuntimeError(f"BDF integration failed: {sol.message}")
+        raise SimulationError("simulation", f"BDF integration failed: {sol.message}")
     return sol.y.T, f"bdf: solve_ivp BDF, sparse Jacobian, rtol={BDF_RTOL:g}, atol={atol:.1e}"
+
+
+@contextmanager
+def _numerical_failures(route: str):
+    """Turn a numerical failure inside an integrator into a ``SimulationError``.
+
+    The arguments are validated before this point, so what can still fail is the
+    arithmetic on valid numbers (a singular BDF iteration matrix, an overflowing
+    exponential, SuperLU's "factor is exactly singular"): a property of the
+    document's numbers, reported as exit 1, never an internal error.
+    """
+    try:
+        yield
+    except SimulationError:
+        raise
+    except (np.linalg.LinAlgError, ArithmeticError, RuntimeError) as exc:  # not ValueError: a bug
+        raise SimulationError("simulation", f"the {route} integration failed on these numbers: "
+                              f"{type(exc).__name__}: {exc}") from None
 
 
 def _auto_method(A_cl: sp.csr_matrix, states: int, horizon: float) -> str:
@@ -459,7 +492,8 @@ def _simulate_lti(p: _Problem, method: str) -> tuple[np.ndarray, str]:
     if method == "auto":
         method = _auto_method(A_cl, y0.size, float(p.t[-1] - p.t[0]))
     integrate = {"expm": _integrate_expm, "sparse": _integrate_sparse, "bdf": _integrate_bdf}[method]
-    kept, label = integrate(A_cl, y0, p.t)
+    with _numerical_failures(method):
+        kept, label = integrate(A_cl, y0, p.t)
     d = 2 * (p.n + p.s)
     full = np.zeros((p.t.size, p.N * d))
     full[:, _kept_states(p)] = kept
@@ -470,14 +504,18 @@ def _simulate_lti(p: _Problem, method: str) -> tuple[np.ndarray, str]:
 
 
 def _undirected_edges(adj: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
-    """Edges ``(i, j)``, ``i < j``, of a symmetric adjacency and their weights ``a_ij``.
+    """Edges ``(i, j)``, ``i < j``, of a symmetric adjacency and their weights ``(a_ij + a_ji) / 2``.
 
     Returns
     -------
     edges : ndarray of int, shape (E, 2)
     weights : ndarray, shape (E,)
     """
-    upper = sp.triu(adj, k=1).tocoo()
+    # The two directions of an edge may differ by the few ulps that
+    # rules.edge_asymmetry allows; the edge's weight is their mean (exactly a_ij
+    # when they are equal), so the result does not depend on which one is read.
+    sym = sp.csr_matrix(adj, dtype=float)
+    upper = sp.triu((sym + sym.T) * 0.5, k=1).tocoo()
     order = np.lexsort((upper.col, upper.row))
     edges = np.column_stack([upper.row[order], upper.col[order]]).astype(np.int64)
     return edges.reshape(-1, 2), upper.data[order].astype(float)
@@ -541,11 +579,13 @@ def _simulate_adaptive(p: _Problem) -> tuple[np.ndarray, np.ndarray, np.ndarray,
     y0 = np.concatenate(
         [p.x0.ravel(), p.w0.ravel(), np.zeros(N * (n + s)), np.full(edges.shape[0], p.c0)]
     )
-    sol = scipy.integrate.solve_ivp(
-        rhs, (p.t[0], p.t[-1]), y0, method=ADAPTIVE_METHOD, t_eval=p.t, rtol=ADAPTIVE_RTOL, atol=ADAPTIVE_ATOL
-    )
+    with _numerical_failures(f"adaptive ({ADAPTIVE_METHOD})"):
+        sol = scipy.integrate.solve_ivp(
+            rhs, (p.t[0], p.t[-1]), y0, method=ADAPTIVE_METHOD, t_eval=p.t, rtol=ADAPTIVE_RTOL,
+            atol=ADAPTIVE_ATOL
+        )
     if not sol.success:
-        raise RuntimeError(f"adaptive integration failed: {sol.message}")
+        raise SimulationError("simulation", f"adaptive integration failed: {sol.message}")
     Y = sol.y.T
     T = p.t.size
     cuts = np.cumsum([N * n, N * s, N * n, N * s])
@@ -641,19 +681,19 @@ def simulate(
 
     Raises
     ------
-    ValueError
-        A wrong shape or value; the message starts with the argument's name, e.g.
-        ``"x0: expected (5, 4), found (4, 4)"``.
-    RuntimeError
-        The ODE integrator failed.
+    cdr_design.errors.SpecError
+        A wrong shape or value (a ``ValueError`` too); ``field`` is the argument's
+        name and the message starts with it, e.g. ``"x0: expected (5, 4), found (4, 4)"``.
+    cdr_design.errors.SimulationError
+        The integration failed on valid numbers (exit 1).
     """
     if method not in METHODS:
-        raise ValueError(f"method: expected one of {METHODS}, found {method!r}")
+        raise SpecError("method", f"expected one of {METHODS}, found {method!r}")
     p = _validate(mode, A, B, S, F, adjacency, K, G_x, G_w, c, c0, leader, x0, w0, horizon, samples, D)
     gains = edges = None
     if p.mode == "adaptive":
         if method != "auto":
-            raise ValueError(f"method: the adaptive design is nonlinear and uses solve_ivp; pass 'auto', found {method!r}")
+            raise SpecError("method", f"the adaptive design is nonlinear and uses solve_ivp; pass 'auto', found {method!r}")
         states, gains, edges, label = _simulate_adaptive(p)
     else:
         states, label = _simulate_lti(p, method)
