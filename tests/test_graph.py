@@ -1,16 +1,18 @@
 """Sparse graph algebra: spanning trees, connectivity alpha, Lbar."""
 
 import numpy as np
+import pytest
 import scipy.sparse as sp
 from numpy.testing import assert_allclose
 
-from cdr_design.design.graph import (follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum,
+from cdr_design.design.graph import (DENSE_LIMIT, follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum,
                               source_components, unreached_from)
 
 PAPER_ADJ = sp.csr_array(np.array([[0, 0, 0, 0, 0], [1, 0, 1, 0, 0], [0, 0, 0, 0, 1],
                                    [0, 1, 0, 0, 0], [0, 0, 0, 1, 0]], float))
 
 
+@pytest.mark.numerics
 def test_paper_laplacian_spectrum_and_alpha():
     lap = laplacian(PAPER_ADJ)
     assert_allclose(lap.toarray().sum(axis=1), 0, atol=0)
@@ -43,23 +45,59 @@ def _directed_ring(n):
     return sp.csr_array((np.ones(n), (rows, (rows - 1) % n)), shape=(n, n))
 
 
-def test_sparse_spectrum_agrees_with_dense_above_the_limit():
-    # a directed ring with chords, 1,600 agents: above DENSE_LIMIT, so ARPACK is used
+def _ring_eigenvalues(n, weight=1.0):
+    """Directed ring, a_{i, i-1} = weight: L = weight (I - P) with P the cyclic shift,
+    so its eigenvalues are weight (1 - exp(2 pi i k / n)), k = 0..n-1, in closed form."""
+    return weight * (1.0 - np.exp(2j * np.pi * np.arange(n) / n))
+
+
+@pytest.mark.numerics
+@pytest.mark.parametrize("weight", [1.0, 1e3])
+def test_sparse_spectrum_above_the_limit_matches_the_closed_form(weight):
+    # 1,600 agents: above DENSE_LIMIT, so shift-invert ARPACK is used; the reference is
+    # the closed form, not another dense eigensolver (no O(N^3) in the suite)
     n = 1600
-    rng = np.random.default_rng(3)
-    adj = _directed_ring(n).tolil()
-    for i in rng.integers(0, n, 200):
-        adj[i, (i + 7) % n] = 1.0
-    adj = sp.csr_array(adj)
-    lap = laplacian(adj)
+    assert n > DENSE_LIMIT
+    lap = laplacian(weight * _directed_ring(n))
     sparse = nonzero_spectrum(lap)
-    assert not sparse.complete and sparse.method == "arpack-shift-invert"
-    dense = np.linalg.eigvals(lap.toarray())
-    dense = np.delete(dense, np.argmin(np.abs(dense)))
-    assert_allclose(sparse.least_real_part, dense.real.min(), rtol=1e-7)
+    assert not sparse.complete and sparse.method == "arpack-shift-invert" and sparse.covered
+    exact = _ring_eigenvalues(n, weight)
+    alpha = weight * (1 - np.cos(2 * np.pi / n))  # 7.7e-6 x weight: a hard, tiny alpha
+    # ARPACK's shift-invert eigenvalues are accurate to about eps / |lambda - sigma| relative
+    # to the inverse; 1e-7 relative to alpha is a thousand times that here
+    assert_allclose(sparse.least_real_part, alpha, rtol=1e-7)
+    dist = np.abs(sparse.eigenvalues[:, None] - exact[None, 1:]).min(axis=1)
+    assert dist.max() <= 1e-7 * weight
+    # and the eigenvalues found are the ones nearest 0 (k and n - k small)
+    assert np.abs(sparse.eigenvalues).max() <= np.sort(np.abs(exact[1:]))[sparse.eigenvalues.size] * (1 + 1e-9)
 
 
+@pytest.mark.numerics
 def test_ring_connectivity_formula():
     n = 40
     spec = nonzero_spectrum(laplacian(_directed_ring(n)))
+    assert spec.complete
     assert_allclose(spec.least_real_part, 1 - np.cos(2 * np.pi / n), rtol=1e-10)
+    dist = np.abs(spec.eigenvalues[:, None] - _ring_eigenvalues(n)[None, 1:]).min(axis=1)
+    assert dist.max() <= 1e-12
+
+
+def test_a_digraph_whose_alpha_cannot_be_certified_is_refused_by_the_design():
+    """1,600 agents, a ring with one very heavy edge: the disc argument needs the k-th
+    eigenvalue nearest 0 above sqrt(2 d alpha) with d = 1e6, and every ring eigenvalue
+    is at most 2 in modulus, so ARPACK cannot show coverage: a DesignError, not a guess."""
+    from cdr_design.errors import DesignError
+    from cdr_design.pipeline import design
+    from cdr_design.spec import parse_spec
+
+    import yaml
+    from conftest import CONFIGS
+
+    n = 1600
+    doc = yaml.safe_load((CONFIGS / "yf22_leaderless.yaml").read_text())
+    edges = [[i, i % n + 1] for i in range(1, n + 1)]
+    edges[0] = [1, 2, 1e6]
+    doc["graph"] = {"agents": n, "edges": edges}
+    with pytest.raises(DesignError, match=r"could not be certified: ARPACK did not show") as err:
+        design(parse_spec(doc))
+    assert err.value.field == "graph" and f"{n}-agent digraph" in str(err.value)

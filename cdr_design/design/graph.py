@@ -113,14 +113,34 @@ def _dense_eigenvalues(mat: sp.sparray, symmetric: bool) -> np.ndarray:
     return sla.eigvals(dense)
 
 
+#: Most implicit restarts ARPACK may take per call: it converges in tens on the graphs
+#: it can resolve at all; beyond this the call gives up (ArpackNoConvergence) rather
+#: than spin for minutes, and the caller refuses to certify.
+ARPACK_MAXITER = 1000
+
+
+def shift(mat: sp.sparray) -> float:
+    """The shift sigma of shift-invert: ``-1e-3 x`` the median nonzero diagonal entry of L.
+
+    ``L - sigma I`` is then a strictly diagonally dominant (nonsingular) M-matrix for
+    any ``sigma < 0``, so it factorises.  The eigenvalues nearest 0 are resolved when
+    sigma is on their scale: the median degree, not the largest, so that one heavy
+    edge (a weight of 1e6 in a ring of unit weights) does not push sigma a thousand
+    times further from them than they are from each other.
+    """
+    diag = np.abs(np.asarray(mat.diagonal(), dtype=float))
+    diag = diag[diag > 0]
+    return -1e-3 * (float(np.median(diag)) if diag.size else 1.0)
+
+
 def _nearest_zero(mat: sp.sparray, k: int, symmetric: bool) -> np.ndarray:
     """The k eigenvalues of a Laplacian-like matrix nearest zero (shift-invert)."""
-    scale = float(abs(mat.diagonal()).max()) or 1.0
-    sigma = -1e-3 * scale  # L - sigma I is a nonsingular M-matrix: factorisable
+    sigma = shift(mat)
     if symmetric:
-        vals = spla.eigsh(mat, k=k, sigma=sigma, which="LM", return_eigenvectors=False)
+        vals = spla.eigsh(mat, k=k, sigma=sigma, which="LM", return_eigenvectors=False,
+                          maxiter=ARPACK_MAXITER)
         return np.asarray(vals, dtype=complex)
-    return spla.eigs(mat, k=k, sigma=sigma, which="LM", return_eigenvectors=False)
+    return spla.eigs(mat, k=k, sigma=sigma, which="LM", return_eigenvectors=False, maxiter=ARPACK_MAXITER)
 
 
 #: Most eigenvalues asked of ARPACK for a large digraph before giving up.
