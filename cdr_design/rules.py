@@ -25,7 +25,7 @@ __all__ = [
     "MATCHED_RTOL", "matched_residual",
     "STRUCTURE_RTOL", "pbh_margin", "imaginary_axis_bound",
     "LEADERLESS_C_RTOL", "LEADER_FOLLOWER_C_RTOL", "coupling", "suggest_c",
-    "eigenvalue_rtol", "abscissa_rounding",
+    "eigenvalue_rtol", "abscissa_rounding", "gershgorin_slack",
     "Q_SYMMETRY_SPACINGS", "q_symmetry", "observer_gain_residual",
     "STORED_RTOL", "stored_eigenvalue", "LQR_RTOL", "RECIPE_RTOL",
     "digits",
@@ -312,6 +312,20 @@ def abscissa_rounding(A_H: np.ndarray, G: np.ndarray, H: np.ndarray, c: float,
     lam_max = float(np.abs(np.asarray(eigenvalues)).max()) if np.size(eigenvalues) else 0.0
     scale = float(np.linalg.norm(A_H, 1)) + c * lam_max * float(np.linalg.norm(G @ H, 1))
     return 1e3 * EPS * max(1.0, scale)
+
+
+def gershgorin_slack(abs_row_sums: np.ndarray, terms_per_row: np.ndarray) -> np.ndarray:
+    """Rounding of Gershgorin's row bound ``2 m_ii - sum_j |m_ij|``: ``4 k eps sum_j |m_ij|`` per row.
+
+    ``k`` is the number of stored entries in the row.  Each entry
+    ``m_ij = p_i l_ij + l_ji p_j`` carries two roundings, and a sum of ``k`` terms
+    errs by at most ``(k - 1) eps`` times the sum of their magnitudes (Higham's
+    gamma_{k-1}), so the computed bound errs by at most ``(k + 3) eps sum_j |m_ij|``;
+    ``4 k`` covers that for every ``k >= 1``.  Relative to the row's own magnitudes,
+    not the matrix's largest, so that a light row is judged on its own scale
+    (Lemma 3's sparse certificate, ``docs/maths.md``, M5).
+    """
+    return 4.0 * EPS * np.asarray(abs_row_sums, dtype=float) * np.asarray(terms_per_row, dtype=float)
 
 
 # ------------------------------------------------------------- stored numbers

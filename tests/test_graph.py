@@ -101,3 +101,40 @@ def test_a_digraph_whose_alpha_cannot_be_certified_is_refused_by_the_design():
     with pytest.raises(DesignError, match=r"could not be certified: ARPACK did not show") as err:
         design(parse_spec(doc))
     assert err.value.field == "graph" and f"{n}-agent digraph" in str(err.value)
+
+
+@pytest.mark.numerics
+def test_error_dynamics_spectrum_with_a_defective_double_eigenvalue(config_designs):
+    """yf22_leaderless: L has eigenvalues 0, 1 +- i and a defective double 2 (rank(L - 2I)
+    = 4).  The claim of docs/maths.md M4 — the eigenvalues of I (x) A_H - c L (x) G H are
+    the union over the eigenvalues lambda of L of those of A_H - c lambda G H — is
+    checked against the full 30 x 30 Kronecker matrix, and the exact abscissa against its
+    disagreement part (lambda = 0 contributes A_H's own eigenvalues, the consensus
+    motion).  Tolerance: a defective pair's eigenvalues are only accurate to about
+    sqrt(eps ||.||), so matched eigenvalues must agree to 1e-6 of the matrix norm."""
+    from scipy.optimize import linear_sum_assignment
+
+    from cdr_design.design.coupling import error_abscissa
+    from cdr_design.design.observer import augmented
+
+    d = config_designs["yf22_leaderless"]
+    sysm = d.spec.system
+    A_H, H = augmented(sysm.A, sysm.D, sysm.S)
+    GH = d.observer.G @ H
+    L = laplacian(d.spec.graph.adjacency()).toarray()
+    N = L.shape[0]
+    lam_L = np.linalg.eigvals(L)
+    assert np.sum(np.abs(lam_L - 2.0) < 1e-6) == 2 and np.linalg.matrix_rank(L - 2 * np.eye(N)) == N - 1
+    assert np.sum(np.abs(lam_L - (1 + 1j)) < 1e-9) == 1
+    full = np.kron(np.eye(N), A_H) - d.c * np.kron(L, GH)
+    got = np.linalg.eigvals(full)
+    exact_lam = np.array([0.0, 1 + 1j, 1 - 1j, 2.0, 2.0])
+    union = np.concatenate([np.linalg.eigvals(A_H - d.c * lam * GH) for lam in exact_lam])
+    rows, cols = linear_sum_assignment(np.abs(got[:, None] - union[None, :]))
+    assert np.abs(got[rows] - union[cols]).max() <= 1e-6 * np.linalg.norm(full, 2)
+    # the exact abscissa over the nonzero eigenvalues, as the design computed it
+    nonzero = exact_lam[1:]
+    want = max(np.linalg.eigvals(A_H - d.c * lam * GH).real.max() for lam in nonzero)
+    assert d.error_abscissa == pytest.approx(want, abs=1e-6 * np.linalg.norm(full, 2))
+    assert error_abscissa(A_H, d.observer.G, H, d.c, nonzero) == pytest.approx(want, rel=1e-9)
+    assert d.error_abscissa < 0

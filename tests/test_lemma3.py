@@ -1,12 +1,15 @@
-"""Lemma 3: the paper's numbers, the counterexample of NOTES item 2, the recipes."""
+"""Lemma 3: the paper's numbers, the counterexample of docs/maths.md M5, the recipes."""
 
 import numpy as np
 import pytest
+import scipy.linalg
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 from numpy.testing import assert_allclose
 
 from cdr_design.errors import DesignError
 from cdr_design.design.lemma3 import certified_r0, lemma3
+from cdr_design.rules import EPS
 
 PAPER_ADJ = np.array([[0, 0, 0, 0, 0], [1, 0, 1, 0, 0], [0, 0, 0, 0, 1],
                       [0, 1, 0, 0, 0], [0, 0, 0, 1, 0]], float)
@@ -18,7 +21,7 @@ def lbar_of(adj):
 
 
 def counterexample_adj():
-    # edges from -> to (NOTES item 2); a[to, from] = 1
+    # edges from -> to (docs/maths.md, M5); a[to, from] = 1
     edges = [(1, 2), (2, 3), (2, 5), (3, 2), (3, 4), (3, 5), (3, 6), (6, 2), (6, 5)]
     adj = np.zeros((6, 6))
     for f, t in edges:
@@ -26,6 +29,7 @@ def counterexample_adj():
     return adj
 
 
+@pytest.mark.numerics
 def test_paper_recipe_reproduces_section_vii():
     chosen, tried = lemma3(lbar_of(PAPER_ADJ), "auto")
     assert chosen.recipe == "paper" and len(tried) == 1
@@ -35,6 +39,7 @@ def test_paper_recipe_reproduces_section_vii():
     assert_allclose(2 * 0.25 / 0.0537, 9.3110, atol=1e-4)
 
 
+@pytest.mark.numerics
 def test_counterexample_paper_recipe_fails_and_auto_falls_back():
     lbar = lbar_of(counterexample_adj())
     chosen, tried = lemma3(lbar, "auto")
@@ -48,15 +53,24 @@ def test_counterexample_paper_recipe_fails_and_auto_falls_back():
         lemma3(lbar, "paper")
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("recipe, c_min", [("transpose", 7.78), ("qu", 8.15), ("optimal", 6.658)])
 def test_other_recipes_on_the_paper_graph(recipe, c_min):
     chosen, _ = lemma3(lbar_of(PAPER_ADJ), recipe)
     assert chosen.valid
     assert_allclose(chosen.c_min, c_min, atol=6e-3)
-    # the certificate itself: P Lbar + Lbar' P - r0 I is positive semidefinite
+    # the certificate itself, judged without eigvalsh: P Lbar + Lbar' P - r0 I, built by
+    # hand here, has a Cholesky factor (it is positive definite) ...
     lb = lbar_of(PAPER_ADJ).toarray()
     sym = np.diag(chosen.p) @ lb + lb.T @ np.diag(chosen.p)
-    assert np.linalg.eigvalsh(sym - chosen.r0 * np.eye(4)).min() > 0
+    np.linalg.cholesky(sym - chosen.r0 * np.eye(4))
+    # ... and r0 is not needlessly conservative: within two rounding bounds (16 n eps
+    # ||.||_F each, the slack _result stores) plus 1e-9 of lambda_min computed by
+    # another LAPACK driver
+    lam = scipy.linalg.eigh(sym, eigvals_only=True, driver="evx", subset_by_index=[0, 0])[0]
+    slack = lam - chosen.r0
+    rounding = 16 * 4 * EPS * np.linalg.norm(sym, "fro")
+    assert rounding <= slack <= 3 * rounding + 1e-9 * abs(lam)
 
 
 def test_transpose_recipe_r0_at_least_one_on_random_digraphs():
@@ -83,8 +97,75 @@ def test_gershgorin_bound_is_below_lambda_min_and_sparse_path_used_when_large():
     chosen, _ = lemma3(lbar, "transpose")
     assert chosen.r0_method == "gershgorin"
     assert chosen.r0 >= 1.0 - 1e-9
-    # for a small chain the dense lambda_min is at least the Gershgorin bound
-    small = sp.csr_array(lbar[:50, :50])
-    p = np.linalg.solve(small.toarray().T, np.ones(50))
-    lam_bound, method, lam = certified_r0(small, p)
-    assert method == "eigvalsh" and lam >= 1.0 - 1e-9 and lam_bound < lam
+    # the true lambda_min of the 2,000 x 2,000 sparse P Lbar + Lbar' P (ARPACK,
+    # shift-invert at 0: the matrix is positive definite) is at least the bound
+    sym = sp.diags_array(chosen.p) @ lbar + lbar.T @ sp.diags_array(chosen.p)
+    lam = spla.eigsh(sp.csc_array(sym), k=1, sigma=0.0, which="LM", return_eigenvectors=False)[0]
+    assert chosen.r0 <= lam
+
+
+def _random_rooted(n, seed, density=0.15):
+    rng = np.random.default_rng(seed)
+    adj = np.zeros((n, n))
+    for i in range(1, n):
+        adj[i, rng.integers(0, i)] = rng.uniform(0.2, 3.0)
+    extra = rng.random((n, n)) < density
+    adj[1:][extra[1:]] = rng.uniform(0.2, 3.0, size=int(extra[1:].sum()))
+    np.fill_diagonal(adj, 0.0)
+    return adj
+
+
+@pytest.mark.numerics
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("recipe", ["paper", "transpose", "qu"])
+def test_gershgorin_path_is_below_the_true_lambda_min(monkeypatch, seed, recipe):
+    """The sparse path forced on small graphs (DENSE_LIMIT lowered), so that the
+    Gershgorin bound can be compared with the dense lambda_min it must not exceed."""
+    from cdr_design.design import lemma3 as lemma3_module
+    from cdr_design.design.lemma3 import recipe_p
+
+    adj = counterexample_adj() if seed == 0 else _random_rooted(30, seed)
+    lbar = lbar_of(adj)
+    p = recipe_p(recipe, lbar)
+    if not np.all(p > 0):
+        pytest.skip("recipe gives a non-positive P on this graph")
+    dense_bound, dense_method, lam = certified_r0(lbar, p)
+    assert dense_method == "eigvalsh"
+    monkeypatch.setattr(lemma3_module, "DENSE_LIMIT", 2)
+    bound, method, none = certified_r0(lbar, p)
+    assert method == "gershgorin" and none is None
+    sym = np.diag(p) @ lbar.toarray() + lbar.toarray().T @ np.diag(p)
+    true_min = np.linalg.eigvalsh(sym)[0]
+    assert bound <= true_min and dense_bound <= true_min
+    if recipe == "transpose":
+        # the recipe's Gershgorin guarantee: each row's bound is at least (Lbar' p)_i = 1
+        # plus the solve's residual, less the stored rounding slack (both ~1e-12 here)
+        resid = float(np.abs(lbar.toarray().T @ p - 1.0).max())
+        assert bound >= 1.0 - resid - 1e-10
+
+
+def test_leader_follower_design_above_the_dense_limit_skips_the_exact_check():
+    """1,601 agents in a chain from the leader: Lemma 3 by Gershgorin, and the exact
+    error-dynamics abscissa not computed: the document says so and its check is SKIP."""
+    import yaml
+
+    from cdr_design.certify.evidence import Status
+    from cdr_design.design.graph import DENSE_LIMIT
+    from cdr_design.pipeline import design
+    from cdr_design.spec import parse_spec
+    from conftest import CONFIGS
+
+    n = 1601
+    doc = yaml.safe_load((CONFIGS / "yf22.yaml").read_text())
+    doc["graph"] = {"agents": n, "edges": [[i, i + 1] for i in range(1, n)]}
+    doc["design"].pop("c")
+    doc["design"]["recipe"] = "transpose"  # r0 >= 1 by Gershgorin (auto would take 'paper': r0 ~ 4e-7)
+    d = design(parse_spec(doc))
+    assert n - 1 > DENSE_LIMIT
+    assert d.lemma3.r0_method == "gershgorin" and d.lemma3.r0 >= 1.0 - 1e-9
+    assert d.error_abscissa is None and d.spectrum is None
+    assert any(f"not computed above {DENSE_LIMIT} followers" in note for note in d.notes)
+    check = d.certificate.get("error_dynamics")
+    assert check.status is Status.SKIP and "not run above" in check.detail
+    assert "error_dynamics" not in d.document()["certificates"]
+    assert d.certificate.ok

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import scipy.linalg
 from numpy.testing import assert_allclose
 
 from cdr_design.errors import DesignError
@@ -14,6 +15,7 @@ S = np.array([[0, 2.0], [-2.0, 0]])
 D = B @ np.array([[1.0, 0.0]])
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("route", [lmi_observer, riccati_observer])
 def test_lmi_holds_with_margin_and_gain_is_q_inverse_h(route):
     A_H, H = augmented(A, D, S)
@@ -25,11 +27,50 @@ def test_lmi_holds_with_margin_and_gain_is_q_inverse_h(route):
     assert np.linalg.eigvalsh((M + M.T) / 2).max() < -1e-3
     assert_allclose(Q @ ob.G, H.T, atol=1e-12)
     assert ob.G_x.shape == (4, 4) and ob.G_w.shape == (2, 4)
-    assert_allclose(ob.decay_rate, -ob.lmi_max_eig / ob.Q_max_eig)
     # c lambda = 1 closes a Hurwitz observer (the LMI says so)
     assert np.linalg.eigvals(A_H - ob.G @ H).real.max() < 0
 
 
+@pytest.mark.numerics
+@pytest.mark.parametrize("route", [lmi_observer, riccati_observer])
+def test_certified_decay_rate_holds_along_trajectories(route):
+    """The claim behind decay_rate: V = e'Qe obeys V(t) <= exp(-rate t) V(0) along
+    e(t) = expm((A_H - G H) t) e0.  Judged on trajectories from random e0 (and from the
+    slowest direction, the top generalised eigenvector of (M, Q)), not by re-running
+    the formula; 1e-9 relative slack for expm's rounding."""
+    A_H, H = augmented(A, D, S)
+    ob = route(A_H, H)
+    Q, rate = ob.Q, ob.decay_rate
+    assert rate > 0
+    M = Q @ (A_H - ob.G @ H)
+    M = M + M.T  # dV/dt = e' M e
+    vals, vecs = scipy.linalg.eigh(M, Q)  # generalised: the slowest initial decay is -vals[-1]
+    assert -vals[-1] >= rate * (1 - 1e-9)  # rate is a lower bound on every direction
+    rng = np.random.default_rng(1)
+    starts = [vecs[:, -1]] + [rng.standard_normal(6) for _ in range(5)]
+    times = np.linspace(0.0, 20.0, 41)
+    for e0 in starts:
+        V0 = e0 @ Q @ e0
+        for t in times[1:]:
+            e = scipy.linalg.expm((A_H - ob.G @ H) * t) @ e0
+            assert e @ Q @ e <= np.exp(-rate * t) * V0 * (1 + 1e-9)
+
+
+@pytest.mark.numerics
+def test_scalar_example_in_closed_form():
+    """A_H = [[1]], H = [[1]]: maximise mu with mu <= q <= 1 and 2 q - 2 <= -mu gives
+    q = mu = 2/3, G = 1/q = 3/2, A_H - G H = -1/2, M = 2 q - 2 = -2/3 and a decay rate
+    -M / q = 1: V = q e^2 decays exactly like exp(-t).  Solver accuracy: 1e-6."""
+    ob = lmi_observer(np.array([[1.0]]), np.array([[1.0]]))
+    assert_allclose(ob.Q, [[2 / 3]], rtol=1e-6)
+    assert_allclose(ob.target_margin, 2 / 3, rtol=1e-6)
+    assert_allclose(ob.G, [[1.5]], rtol=1e-6)
+    assert_allclose(ob.lmi_max_eig, -2 / 3, rtol=1e-6)
+    assert_allclose(ob.decay_rate, 1.0, rtol=1e-6)
+    assert_allclose(ob.unit_abscissa, -0.5, rtol=1e-6)
+
+
+@pytest.mark.numerics
 def test_lmi_margin_formulation_is_balanced():
     A_H, H = augmented(A, D, S)
     ob = lmi_observer(A_H, H)
@@ -48,6 +89,15 @@ def test_unobservable_pair_is_refused():
         lmi_observer(A_H, H)
 
 
+def test_lmi_matrix_against_a_hand_computed_value():
+    # Q A_H = [[-2, -1], [-6, -8]], plus its transpose, minus 2 H'H = diag(2, 0):
+    # M = [[-6, -7], [-7, -16]]; integers, so exact in floating point
+    Q = np.array([[2.0, 1.0], [1.0, 3.0]])
+    A_H = np.array([[0.0, 1.0], [-2.0, -3.0]])
+    H = np.array([[1.0, 0.0]])
+    assert np.array_equal(lmi_matrix(Q, A_H, H), np.array([[-6.0, -7.0], [-7.0, -16.0]]))
+
+
 def test_lmi_matrix_symmetric():
     A_H, H = augmented(A, D, S)
     rng = np.random.default_rng(0)
@@ -55,3 +105,64 @@ def test_lmi_matrix_symmetric():
     Q = X @ X.T
     M = lmi_matrix(Q, A_H, H)
     assert_allclose(M, M.T, atol=0)
+
+
+def _fake_solve(status, Q_value=None, mu_value=None, raises=None):
+    """A stand-in for cvxpy.Problem.solve that sets the status (and values) it is given."""
+
+    def solve(self, *args, **kwargs):
+        if raises is not None:
+            raise raises
+        self._status = status
+        for var in self.variables():
+            var.value = Q_value if var.shape else mu_value
+        return None
+
+    return solve
+
+
+@pytest.mark.parametrize("status, phrase", [
+    ("infeasible", r"infeasible: \(A_H, H\) is not observable, or .*ill-conditioned"),
+    ("infeasible_inaccurate", "infeasible \\(inaccurate\\)"),
+    ("unbounded", "unbounded: impossible for mu I <= Q <= I"),
+    ("user_limit", "stopped at a user limit"),
+    ("solver_error", "no solution"),
+])
+def test_each_solver_status_is_a_design_error_naming_it(monkeypatch, status, phrase):
+    import cvxpy as cp
+
+    monkeypatch.setattr(cp.Problem, "solve", _fake_solve(status))
+    A_H, H = augmented(A, D, S)
+    with pytest.raises(DesignError, match=rf"Clarabel status '{status}' \({phrase}"):
+        lmi_observer(A_H, H)
+
+
+def test_optimal_inaccurate_with_a_bad_q_is_refused_by_the_recheck(monkeypatch):
+    import cvxpy as cp
+
+    A_H, H = augmented(A, D, S)
+    bad = np.eye(6)  # Q = I: Q A_H + A_H' Q - 2 H'H is indefinite for the YF-22 A_H
+    assert np.linalg.eigvalsh(lmi_matrix(bad, A_H, H)).max() > 0
+    monkeypatch.setattr(cp.Problem, "solve", _fake_solve("optimal_inaccurate", bad, 0.5))
+    with pytest.raises(DesignError, match=r"status optimal_inaccurate\) returned a Q that does not satisfy the LMI"):
+        lmi_observer(A_H, H)
+
+
+def test_optimal_inaccurate_with_a_good_q_is_accepted(monkeypatch):
+    import cvxpy as cp
+
+    A_H, H = augmented(A, D, S)
+    good = riccati_observer(A_H, H).Q
+    monkeypatch.setattr(cp.Problem, "solve", _fake_solve("optimal_inaccurate", good, 0.01))
+    ob = lmi_observer(A_H, H)
+    assert ob.status == "optimal_inaccurate" and np.array_equal(ob.Q, good)
+
+
+def test_solver_exception_is_a_design_error_naming_the_scale(monkeypatch):
+    import cvxpy as cp
+
+    monkeypatch.setattr(cp.Problem, "solve", _fake_solve(None, raises=cp.error.SolverError("boom")))
+    A_H, H = augmented(A, D, S)
+    with pytest.raises(DesignError, match=r"Clarabel failed \(boom\).*ill-conditioned at this scale "
+                                          r"\(\|\|A\|\|_2 = 43\.3, \|\|D\|\|_2 = 44, \|\|S\|\|_2 = 2\)"):
+        lmi_observer(A_H, H)

@@ -410,3 +410,18 @@ def test_spectral_abscissa_and_extremes():
     assert (lo, hi) == (-1.0, 3.0)
     X = np.array([[1.0, 2.0], [0.0, 1.0]])
     assert np.array_equal(rules.symmetrise(X), np.array([[1.0, 1.0], [1.0, 1.0]]))
+
+
+def test_gershgorin_slack_covers_the_rounding_of_a_row_bound():
+    # a row of k equal-magnitude entries summed in float: the computed sum may differ
+    # from the exact by (k - 1) eps sum |m_ij|; the slack is 4 k eps sum |m_ij|
+    rng = np.random.default_rng(3)
+    from fractions import Fraction
+
+    for k in (1, 3, 50, 400):
+        row = rng.uniform(0.1, 10.0, k) * (1 + rng.random(k))
+        exact = sum(Fraction(float(v)) for v in row)
+        computed = Fraction(float(np.sum(row)))
+        slack = rules.gershgorin_slack(np.array([float(exact)]), np.array([k]))[0]
+        assert abs(computed - exact) <= Fraction(slack) / 4
+        assert slack == 4 * k * EPS * float(exact)

@@ -3,8 +3,8 @@
 The independent reference for the fixed-gain designs is the error-coordinate form of
 the paper, assembled here with explicit loops and exponentiated densely: with
 ``e_i = [x_i - chi_i; w_i - z_i]``, ``A_H = [[A, D], [0, S]]``, ``H = [I, 0]``,
-``G = [G_x; G_w]``, ``e' = (I kron A_H - c L kron G H) e`` (the sign of (15); NOTES
-item 1: (14) has it wrong) and ``x_i' = (A - B K) x_i + B [K, F] e_i``; in the
+``G = [G_x; G_w]``, ``e' = (I kron A_H - c L kron G H) e`` (the sign of (15); docs/maths.md
+M1: (14) has it wrong) and ``x_i' = (A - B K) x_i + B [K, F] e_i``; in the
 leader-follower design the same holds for ``xbar_i = x_i - x_l`` and ``ebar`` with
 ``Lbar``, while the leader runs open loop, ``x_l' = A x_l + D w_l``.
 
@@ -26,6 +26,7 @@ import scipy.linalg
 import scipy.sparse as sp
 from numpy.testing import assert_allclose
 
+from cdr_design.errors import SimulationError, SpecError
 from cdr_design.simulate import simulator as sim
 from cdr_design.simulate.simulator import SimulationResult, simulate
 
@@ -85,7 +86,7 @@ class Plant:
 
 
 def observer_gain(A_H: np.ndarray, n: int) -> np.ndarray:
-    """``G = Y H'`` with Y the stabilising Riccati solution (NOTES item 5)."""
+    """``G = Y H'`` with Y the stabilising Riccati solution (docs/maths.md, M3)."""
     H = np.hstack([np.eye(n), np.zeros((n, A_H.shape[0] - n))])
     Y = scipy.linalg.solve_continuous_are(A_H.T, H.T, np.eye(A_H.shape[0]), np.eye(n))
     return Y @ H.T
@@ -253,6 +254,7 @@ CASES = {
 # ---------------------------------------------------------------------------- (1)
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("method", ["expm", "sparse"])
 @pytest.mark.parametrize("case", sorted(CASES))
 @pytest.mark.parametrize("mode", ["leaderless", "leader-follower"])
@@ -290,12 +292,26 @@ def test_initial_state_and_time_grid():
     assert res.gains is None and res.edges is None and res.leader is None
 
 
-def test_input_is_computed_from_observer_states():
-    """u_i = -K chi_i - F z_i (K != 0 here); to rounding (rtol 1e-12)."""
-    plant, adj, _ = CASES["random"]()
-    res = simulate(**kwargs(plant, "leaderless", adj, horizon=2.0, samples=21))
-    expected = -np.einsum("mn,tin->tim", plant.K, res.chi) - np.einsum("ms,tis->tim", plant.F, res.z)
-    assert_close(res.u, expected, 1e-12)
+@pytest.mark.numerics
+@pytest.mark.parametrize("mode", ["leaderless", "leader-follower"])
+def test_input_matches_the_independent_observer_states(mode):
+    """u_i = -K chi_i - F z_i (K != 0 here), against chi, z of the independent
+    error-coordinate solution (not the simulator's own chi, z); rtol 1e-8 as above.
+    The leader's input is exactly zero."""
+    plant, adj, leader = CASES["random"]()
+    kw = kwargs(plant, mode, adj, leader=leader, seed=4, horizon=2.0, samples=21)
+    res = simulate(**kw)
+    assert np.abs(plant.K).max() > 0.1
+    for k in (5, 20):
+        if mode == "leaderless":
+            _, _, chi, z = reference_leaderless(plant, adj, 10.0, kw["x0"], kw["w0"], res.t[k])
+        else:
+            _, _, chi, z = reference_leader_follower(plant, adj, leader, 10.0, kw["x0"], kw["w0"], res.t[k])
+        want = -chi @ plant.K.T - z @ plant.F.T
+        if mode == "leader-follower":
+            want[leader] = 0.0
+            assert np.all(res.u[k, leader] == 0.0)
+        assert_close(res.u[k], want, 1e-8)
 
 
 def test_result_is_frozen_and_read_only():
@@ -310,6 +326,7 @@ def test_result_is_frozen_and_read_only():
 # ---------------------------------------------------------------------------- (2)
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("mode", ["leaderless", "leader-follower"])
 @pytest.mark.parametrize("method, c", [("sparse", 5.0), ("bdf", 60.0)])
 def test_sparse_routes_match_expm_on_moderate_network(mode, method, c):
@@ -348,6 +365,7 @@ def test_auto_method_switches_at_expm_max_states():
 # ---------------------------------------------------------------------------- (3)
 
 
+@pytest.mark.numerics
 def test_yf22_gain_conditions_hold():
     """The test design is a valid one: c = 10 >= 1/alpha and >= 2 p_max / r0 (P = diag(Lbar^-T 1))."""
     Lmat = laplacian(YF22_ADJ)
@@ -357,7 +375,7 @@ def test_yf22_gain_conditions_hold():
     Lbar = Lmat[1:, 1:]
     P = np.diag(np.linalg.solve(Lbar.T, np.ones(4)))
     r0 = np.linalg.eigvalsh(P @ Lbar + Lbar.T @ P).min()
-    assert_allclose(r0, 1.799, atol=1e-3)  # NOTES item 2
+    assert_allclose(r0, 1.799, atol=1e-3)  # docs/maths.md, M5
     assert 10.0 >= 1.0 / alpha and 10.0 >= 2.0 * P.max() / r0
     plant = yf22()
     assert np.linalg.eigvals(plant.A).real.max() < 0  # K = 0
@@ -382,6 +400,7 @@ def test_yf22_reaches_consensus_and_observers_converge(mode, adj, extra):
     assert dis.shape == err.shape == res.t.shape
 
 
+@pytest.mark.numerics
 def test_disagreement_and_observer_error_definitions():
     plant, adj, leader = CASES["random"]()
     res = simulate(**kwargs(plant, "leader-follower", adj, leader=leader, horizon=1.0, samples=6))
@@ -406,6 +425,7 @@ def test_disagreement_and_observer_error_definitions():
 # ---------------------------------------------------------------------------- (4)
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_leader_runs_open_loop_and_keeps_its_disturbance(case):
     """u_leader == 0 exactly; x_leader = open-loop disturbed response (rtol 1e-9); followers track it."""
@@ -472,6 +492,7 @@ def upper_edges(adj: np.ndarray) -> list[tuple[int, int]]:
     return [(i, j) for i in range(adj.shape[0]) for j in range(i + 1, adj.shape[0]) if adj[i, j] != 0]
 
 
+@pytest.mark.numerics
 def test_adaptive_rhs_matches_naive_loops():
     """Vectorised RHS vs per-agent / per-edge loops at random states (weighted graph); rtol 1e-12."""
     plant = random_plant(13)
@@ -490,6 +511,7 @@ def test_adaptive_rhs_matches_naive_loops():
         assert_close(fast(0.0, y), slow(0.0, y), 1e-12)
 
 
+@pytest.mark.numerics
 def test_adaptive_trajectory_matches_naive_integration():
     """simulate(mode="adaptive") vs solve_ivp of the naive RHS (same method and tolerances); rtol 1e-6."""
     plant = random_plant(16)
@@ -595,8 +617,9 @@ def test_invalid_input_names_the_argument(change, message):
     kw, change = _base(), dict(change)
     method = change.pop("method", "auto")
     kw.update(change)
-    with pytest.raises(ValueError, match=message):
+    with pytest.raises(SpecError, match=message) as err:
         simulate(**kw, method=method)
+    assert err.value.field == message.lstrip("^").split(":")[0] and err.value.exit_code == 2
 
 
 @pytest.mark.parametrize(
@@ -612,14 +635,53 @@ def test_invalid_input_names_the_argument(change, message):
 def test_invalid_mode_parameters(mode, change, message):
     kw = _sym_base() if mode == "adaptive" else _base(mode)
     kw.update(change)
-    with pytest.raises(ValueError, match=message):
+    with pytest.raises(SpecError, match=message) as err:
         simulate(**kw)
+    assert err.value.field == message.lstrip("^").split(":")[0]
 
 
 @pytest.mark.parametrize("method", ["expm", "sparse"])
 def test_adaptive_rejects_lti_methods(method):
-    with pytest.raises(ValueError, match=r"^method: the adaptive design is nonlinear"):
+    with pytest.raises(SpecError, match=r"^method: the adaptive design is nonlinear"):
         simulate(**_sym_base(), method=method)
+
+
+class _Failed:
+    success = False
+    message = "Required step size is less than spacing between numbers."
+
+
+@pytest.mark.parametrize("mode, method", [("leaderless", "bdf"), ("adaptive", "auto")])
+def test_integration_failure_is_a_simulation_error(monkeypatch, mode, method):
+    """solve_ivp giving up (BDF, or the adaptive RK45) is exit 1 with its message, never a
+    bare RuntimeError (exit 3)."""
+    monkeypatch.setattr(sim.scipy.integrate, "solve_ivp", lambda *a, **k: _Failed())
+    kw = _sym_base() if mode == "adaptive" else _base(mode)
+    with pytest.raises(SimulationError, match="integration failed.*less than spacing") as err:
+        simulate(**kw, method=method)
+    assert err.value.exit_code == 1
+
+
+@pytest.mark.parametrize("method", ["expm", "sparse", "bdf"])
+def test_numerical_failure_inside_an_integrator_is_a_simulation_error(monkeypatch, method):
+    def broken(*args, **kwargs):
+        raise np.linalg.LinAlgError("singular matrix")
+
+    target = {"expm": (sim.scipy.linalg, "expm"), "sparse": (sim.scipy.sparse.linalg, "expm_multiply"),
+              "bdf": (sim.scipy.integrate, "solve_ivp")}[method]
+    monkeypatch.setattr(*target, broken)
+    with pytest.raises(SimulationError, match=rf"the {method} integration failed on these numbers: "
+                                              r"LinAlgError: singular matrix"):
+        simulate(**_base("leaderless"), method=method)
+
+
+def test_undirected_edges_take_the_mean_of_two_weights_within_the_rule():
+    adj = np.zeros((3, 3))
+    adj[0, 1], adj[1, 0] = 1.0, 1.0 + 2 * np.finfo(float).eps  # within 4 ulps: undirected
+    adj[1, 2] = adj[2, 1] = 0.5
+    edges, weights = sim._undirected_edges(sp.csr_matrix(adj))
+    assert [tuple(e) for e in edges] == [(0, 1), (1, 2)]
+    assert weights[0] == 1.0 + np.finfo(float).eps and weights[1] == 0.5
 
 
 def test_dense_adjacency_and_mode_enum_like_strings_are_accepted():

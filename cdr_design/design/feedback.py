@@ -7,8 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from cdr_design.errors import DesignError
-from cdr_design.rules import hurwitz, hurwitz_margin, spectral_abscissa
+from cdr_design.errors import DesignError, SpecError
+from cdr_design.rules import hurwitz
 
 __all__ = ["Feedback", "choose_feedback"]
 
@@ -41,7 +41,11 @@ def choose_feedback(A: np.ndarray, B: np.ndarray, choice: str | np.ndarray) -> F
     Raises
     ------
     DesignError
-        When A - BK is not Hurwitz beyond rounding (names ``design.K``).
+        When A - BK is not Hurwitz beyond rounding (:func:`cdr_design.rules.hurwitz`,
+        relative to ``||A - BK||_1``, so scaling A and B together cannot flip it;
+        names ``design.K``).
+    SpecError
+        An unknown ``design.K`` choice.
     """
     n, m = B.shape
     if isinstance(choice, np.ndarray):
@@ -51,12 +55,12 @@ def choose_feedback(A: np.ndarray, B: np.ndarray, choice: str | np.ndarray) -> F
     elif choice == "lqr":
         K, source = _lqr(A, B), "lqr (Q = I, R = I)"
     elif choice == "auto":
-        if spectral_abscissa(A) < -hurwitz_margin(A):
+        if hurwitz(A).holds:  # the same rule as A - BK below
             K, source = np.zeros((m, n)), "auto: zero (A is Hurwitz)"
         else:
             K, source = _lqr(A, B), "auto: lqr (Q = I, R = I), A is not Hurwitz"
     else:
-        raise ValueError(f"design.K: unknown choice {choice!r}")
+        raise SpecError("design.K", f"expected auto, zero, lqr or an m x n matrix, found {choice!r}")
     verdict = hurwitz(A - B @ K)
     if not verdict.holds:
         raise DesignError(

@@ -1,6 +1,6 @@
 """Lemma 3: a positive diagonal P with P Lbar + Lbar' P >= r0 I, and c_min = 2 p_max / r0.
 
-Recipes (NOTES item 2):
+Recipes (``docs/maths.md``, M5):
 
 ``paper``
     P = diag(x)^-1 with x = Lbar^-1 1 (the paper's).  Not valid for every digraph
@@ -33,14 +33,19 @@ import scipy.sparse.linalg as spla
 from cdr_design.errors import DesignError
 from cdr_design.spec import Recipe
 from cdr_design.design.graph import DENSE_LIMIT
-from cdr_design.rules import EPS, eig_rounding
+from cdr_design.rules import eig_rounding, gershgorin_slack
 
 __all__ = ["Lemma3Result", "lemma3", "certified_r0", "recipe_p", "RECIPES"]
 
 #: The recipes that name one P (``auto`` chooses among them).
 RECIPES = (Recipe.PAPER, Recipe.TRANSPOSE, Recipe.QU, Recipe.OPTIMAL)
 
-#: Relative residual accepted from the iterative solves for Lbar^-1 1, Lbar^-T 1.
+#: Relative residual at which BiCGSTAB stops when solving for Lbar^-1 1, Lbar^-T 1
+#: (private to this module: not an acceptance rule).  P need not be accurate to be
+#: certified — r0 is computed from the P actually returned, whatever it is — so this
+#: only decides how close P is to its recipe.  A residual above ``1e3 x SOLVE_RTOL``
+#: (= 1e-9, rules.RECIPE_RTOL, what the verifier allows between two derivations of P)
+#: falls back to a sparse direct solve.
 SOLVE_RTOL = 1e-12
 
 
@@ -99,8 +104,9 @@ def certified_r0(lbar: sp.sparray, p: np.ndarray) -> tuple[float, str, float | N
     """A certified lower bound on lambda_min(P Lbar + Lbar' P).
 
     Dense (up to ``DENSE_LIMIT`` followers): the computed lambda_min less its
-    rounding bound.  Sparse: Gershgorin's bound, min_i (m_ii - sum_j |m_ij|), less
-    the rounding of the row sums.
+    rounding bound (:func:`cdr_design.rules.eig_rounding`).  Sparse: Gershgorin's
+    bound, min_i (m_ii - sum_j |m_ij|), less the rounding of the row sums
+    (:func:`cdr_design.rules.gershgorin_slack`).
 
     Returns
     -------
@@ -127,7 +133,7 @@ def _bound_and_rounding(lbar: sp.sparray, p: np.ndarray) -> tuple[float, float, 
     diag = sym.diagonal()
     abs_rows = np.asarray(absmat.sum(axis=1)).ravel()
     row_bound = 2.0 * diag - abs_rows  # diag - sum of |off-diagonal|
-    slack = 4.0 * EPS * abs_rows * np.diff(sym.indptr)
+    slack = gershgorin_slack(abs_rows, np.diff(sym.indptr))
     k = int(np.argmin(row_bound - slack))
     return float(row_bound[k] - slack[k]), float(slack.max()), "gershgorin", None
 
@@ -161,6 +167,8 @@ def _optimal_p(lbar: sp.csr_array) -> np.ndarray:
     t = cp.Variable()
     sym = cp.diag(p) @ dense + dense.T @ cp.diag(p)
     sym = (sym + sym.T) / 2
+    # p >= 1e-9 only keeps the SDP away from the boundary of P > 0; the result is
+    # certified like any P (r0 from the returned p), so it is not an acceptance rule.
     prob = cp.Problem(cp.Minimize(t), [sym >> np.eye(n), p <= t, p >= 1e-9])
     prob.solve(solver=cp.CLARABEL)
     if p.value is None:
@@ -218,6 +226,6 @@ def lemma3(lbar: sp.sparray, recipe: Recipe = Recipe.AUTO) -> tuple[Lemma3Result
             "design.recipe",
             f"Lemma 3's '{recipe.value}' recipe is not valid on this graph: "
             f"certified r0 = {chosen.r0:.6g} ({chosen.r0_method}) is not positive. "
-            "Use 'transpose' or 'auto' (NOTES item 2)."
+            "Use 'transpose' or 'auto' (docs/maths.md, M5)."
         )
     return chosen, (chosen,)

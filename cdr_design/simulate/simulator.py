@@ -21,12 +21,12 @@ and the observers of the chosen design:
 ``"leader-follower"`` (Theorem 6, (43)-(45))
     the leader receives from no one, takes no control (``u_leader = 0``) and runs no
     observer (its ``chi``, ``z`` are reported as zero), so its own disturbance is not
-    rejected: the followers track the *disturbed* leader (NOTES item 7).  Followers
+    rejected: the followers track the *disturbed* leader (``docs/maths.md``, M7).  Followers
     run (11), (12) with the sum over ``chi_j`` restricted to followers (``Lbar``),
     while ``zeta_i`` includes the leader's state.
 ``"adaptive"`` (Theorem 5, (27)-(29), undirected graph)
     ``rho_i = x_i - chi_i``; one gain ``c_e`` per undirected edge ``e = {i, j}``, so
-    ``c_ij = c_ji`` by construction (NOTES item 6), ``c_e(0) = c0``;
+    ``c_ij = c_ji`` by construction (``docs/maths.md``, M8), ``c_e(0) = c0``;
     ``chi_i' = (A - B K) chi_i + G_x sum_j c_ij a_ij (rho_i - rho_j)``,
     ``z_i' = S z_i + G_w sum_j c_ij a_ij (rho_i - rho_j)`` and
     ``c_e' = |rho_i - rho_j|^2`` (unweighted, as in the paper).
