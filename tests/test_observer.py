@@ -48,12 +48,13 @@ def test_certified_decay_rate_holds_along_trajectories(route):
     assert -vals[-1] >= rate * (1 - 1e-9)  # rate is a lower bound on every direction
     rng = np.random.default_rng(1)
     starts = [vecs[:, -1]] + [rng.standard_normal(6) for _ in range(5)]
-    times = np.linspace(0.0, 20.0, 41)
+    h = 0.5
+    step = scipy.linalg.expm((A_H - ob.G @ H) * h)  # e(t + h) = step e(t), 40 steps to t = 20
     for e0 in starts:
-        V0 = e0 @ Q @ e0
-        for t in times[1:]:
-            e = scipy.linalg.expm((A_H - ob.G @ H) * t) @ e0
-            assert e @ Q @ e <= np.exp(-rate * t) * V0 * (1 + 1e-9)
+        V0, e = e0 @ Q @ e0, e0
+        for k in range(1, 41):
+            e = step @ e
+            assert e @ Q @ e <= np.exp(-rate * k * h) * V0 * (1 + 1e-9)
 
 
 @pytest.mark.numerics

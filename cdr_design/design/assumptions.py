@@ -83,8 +83,8 @@ def assumption2(S: np.ndarray, D: np.ndarray) -> AssumptionCheck:
                         f"more than {STRUCTURE_RTOL:g} x max(1, ||S||) = {bound:.1e})")
     if not pbh.holds:
         problems.append(f"(S, D) is unobservable or numerically ill-conditioned: the least singular value "
-                        f"of [(lambda I - S) / ||S||; D / ||D||] over the eigenvalues of S is {pbh.value:.3e}, "
-                        f"not above {STRUCTURE_RTOL:g}")
+                        f"of [(lambda I - S) / ||S||; D / ||D||] over the eigenvalues of S (in the given or the "
+                        f"balanced coordinates, whichever is larger) is {pbh.value:.3e}, not above {STRUCTURE_RTOL:g}")
     holds = not problems
     detail = ("eigenvalues of S distinct and imaginary; (S, D) observable, relative PBH margin "
               f"{pbh.value:.4g}" if holds else "Assumption 2 fails: " + "; ".join(problems) + ".")
@@ -93,12 +93,18 @@ def assumption2(S: np.ndarray, D: np.ndarray) -> AssumptionCheck:
 
 
 def lemma1(A_H: np.ndarray, H: np.ndarray) -> AssumptionCheck:
-    """(A_H, H) observable (follows from Assumption 2 by Lemma 1); scale-free PBH margin."""
+    """(A_H, H) observable (follows from Assumption 2 by Lemma 1); scale-free PBH margin.
+
+    :func:`cdr_design.rules.pbh_margin` takes the larger of the margin in the given
+    coordinates and after diagonal balancing, so D x 1e8 or A x 1e4 (which cannot
+    change observability) do not fail here; whether the LMI can then be solved at
+    that scale is the observer's to say (``cdr_design.design.observer``).
+    """
     pbh = pbh_margin(A_H, H)
     detail = (f"(A_H, H) observable, relative PBH margin {pbh.value:.4g}" if pbh.holds else
               f"Lemma 1 fails: (A_H, H) is unobservable or numerically ill-conditioned (relative PBH "
-              f"margin {pbh.value:.3e}, not above {STRUCTURE_RTOL:g}), so the LMI (4) has no reliable "
-              "solution; rescale the states or check D and S.")
+              f"margin {pbh.value:.3e} in the given and the balanced coordinates, not above {STRUCTURE_RTOL:g}), "
+              "so the LMI (4) has no reliable solution; rescale the states or check D and S.")
     return AssumptionCheck("lemma1", "(A_H, H) observable", pbh.holds, pbh.value, detail)
 
 
