@@ -433,13 +433,13 @@ def test_empty_file_and_non_yaml_through_load_spec(tmp_path):
     empty.write_text("", encoding="utf-8")
     with pytest.raises(SpecError) as info:
         load_spec(empty)
-    assert info.value.field == "" and "is empty" in str(info.value)
+    assert info.value.field == str(empty) and "the document is empty" in info.value.message
 
     garbage = tmp_path / "garbage.yaml"
     garbage.write_text("name: [unclosed\n  {: : :\n", encoding="utf-8")
     with pytest.raises(SpecError) as info:
         load_spec(garbage)
-    assert info.value.field == "" and "not valid YAML" in str(info.value)
+    assert info.value.field == str(garbage) and info.value.message.startswith("not valid YAML")
 
     prose = tmp_path / "prose.yaml"
     prose.write_text("This is not a spec, just a sentence.\n", encoding="utf-8")

@@ -71,8 +71,8 @@ def test_merge_keys_are_not_duplicates():
 @pytest.mark.parametrize("text", ["", "   \n", "# only a comment\n# another\n"])
 def test_empty_document(text):
     err = _error(text)
-    assert err.field == ""
-    assert "spec.yaml is empty" in str(err)
+    assert err.field == "spec.yaml"
+    assert err.message.startswith("the document is empty")
     assert "name, system, graph, design" in str(err)
 
 
@@ -93,8 +93,8 @@ def test_top_level_must_be_a_mapping(text):
 def test_syntax_error_is_one_paragraph_with_line(text, line):
     err = _error(text)
     message = str(err)
-    assert err.field == ""
-    assert "not valid YAML" in message
+    assert err.field == "spec.yaml"
+    assert err.message.startswith("not valid YAML")
     assert f"line {line}" in message and "column" in message
     assert "\n" not in message and "Traceback" not in message
 
@@ -156,7 +156,7 @@ def test_empty_file_names_the_path(tmp_path):
     p.write_text("# nothing here\n", encoding="utf-8")
     with pytest.raises(SpecError) as info:
         load_yaml_file(p)
-    assert str(info.value).startswith(f"{p} is empty")
+    assert str(info.value).startswith(f"{p}: the document is empty")
 
 
 def test_syntax_error_in_file_names_the_path(tmp_path):

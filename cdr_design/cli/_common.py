@@ -9,13 +9,20 @@ import typer
 
 from cdr_design.errors import CdrError
 
-__all__ = ["run_app", "fail"]
+__all__ = ["run_app", "fail", "error_line"]
+
+
+def error_line(prog: str, exc: CdrError) -> str:
+    """``"<prog>: error: <field>: <message>"`` (no field part when ``field`` is empty), one
+    paragraph: built from the error's ``field`` and ``message``, whitespace collapsed."""
+    message = " ".join(str(exc.message).split())
+    field = " ".join(str(exc.field).split())
+    return f"{prog}: error: {field}: {message}" if field else f"{prog}: error: {message}"
 
 
 def fail(prog: str, exc: CdrError) -> typer.Exit:
     """Print the error as one paragraph on stderr; return the Exit to raise."""
-    message = " ".join(str(exc).split())
-    typer.echo(f"{prog}: error: {message}", err=True)
+    typer.echo(error_line(prog, exc), err=True)
     return typer.Exit(exc.exit_code)
 
 
@@ -26,9 +33,10 @@ def run_app(prog: str, app: Callable[..., object]) -> None:
     except SystemExit:
         raise
     except CdrError as exc:  # raised outside a command body
-        typer.echo(f"{prog}: error: {' '.join(str(exc).split())}", err=True)
+        typer.echo(error_line(prog, exc), err=True)
         sys.exit(exc.exit_code)
     except Exception as exc:  # noqa: BLE001 - the last line of defence: no traceback
-        typer.echo(f"{prog}: internal error ({type(exc).__name__}: {exc}); please report it "
-                   "with the spec that caused it.", err=True)
+        detail = " ".join(f"{type(exc).__name__}: {exc}".split())
+        typer.echo(f"{prog}: internal error ({detail}); this is a bug: please report it with the "
+                   "input that caused it.", err=True)
         sys.exit(3)

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from cdr_design.errors import CdrError, SpecError
+from cdr_design.errors import CdrError, OutputError
 from ._common import fail, run_app
 
 __all__ = ["app", "main"]
@@ -18,10 +18,12 @@ app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, rich_mar
 
 @app.command()
 def design_command(
-    spec: Annotated[Path, typer.Argument(exists=True, dir_okay=False, readable=True,
-                                         help="YAML problem spec (see the README).")],
-    output: Annotated[Path, typer.Option("-o", "--output", dir_okay=False,
-                                         help="Where to write the gains file.")] = Path("gains.json"),
+    # No Click checks on the paths: cdr_design.files and cdr_design.gains.writer judge
+    # them (a FIFO, device, directory or symlink), so every refusal reads the same.
+    spec: Annotated[Path, typer.Argument(help="YAML problem spec (see the README).")],
+    output: Annotated[Path, typer.Option("-o", "--output",
+                                         help="Where to write the gains file (a new path or "
+                                              "a regular file).")] = Path("gains.json"),
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Do not print the margin report.")] = False,
 ) -> None:
     """Check the assumptions, solve the observer LMI (4), pick the coupling gain,
@@ -29,19 +31,21 @@ def design_command(
 
     Exit codes: 0 designed, 1 an assumption or the design fails, 2 bad input."""
     from cdr_design.pipeline import design
-    from cdr_design.gains.writer import write_json_atomic
+    from cdr_design.gains.writer import check_output_path, write_json_atomic
     from cdr_design.report import format_report
     from cdr_design.spec import load_spec
 
     try:
+        check_output_path(output, "-o")  # before the design, not after it
         problem = load_spec(spec)
         result = design(problem)
         document = result.document()
-        write_json_atomic(output, document)
+        write_json_atomic(output, document, "-o")
     except CdrError as exc:
         raise fail("cdr-design", exc) from None
     except OSError as exc:
-        raise fail("cdr-design", SpecError(str(output), f"cannot write the gains file ({exc.strerror or exc})")) from None
+        raise fail("cdr-design", OutputError("-o", f"cannot write the gains file {str(output)!r}: "
+                                                   f"{exc.strerror or exc}")) from None
     if not quiet:
         typer.echo(format_report(result))
     typer.echo(f"wrote {output}")

@@ -1,33 +1,147 @@
 """Write ``gains.json`` (and every other output): UTF-8 JSON, written atomically.
 
-A write goes to a temporary file in the target's folder and is renamed over the
-target only when complete, so a failure never leaves a half-written file.
+The one home of writing, used by both CLIs.  A write goes to a temporary file
+``.<name>.XXXXXXXX.tmp`` in the target's folder and is renamed over the target only
+when complete, so a failure never leaves a half-written file.
+
+The output-path rule (:func:`check_output_path`): the target must be a new path or
+an existing *regular* file, in an existing folder.  A symbolic link, a directory, a
+FIFO, a device (``/dev/full``) or a socket is refused (exit 2): the rename would
+silently replace it with a regular file.  A user who means a link's target can name
+the target.
+
+Stale temporaries: a write killed between creating its temporary file and the
+rename leaves ``.<name>.XXXXXXXX.tmp`` beside the target.  The next check of that
+target removes every *regular* file matching exactly that pattern (our prefix, the
+eight characters ``tempfile`` draws, our suffix) that was last modified more than
+:data:`STALE_TEMP_SECONDS` ago, and says so on stderr; a younger one may belong to a
+write still in progress, so it is only reported.  Nothing else is touched.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import re
+import stat
+import sys
 import tempfile
+import time
+from collections.abc import Callable
 from pathlib import Path
 
-from cdr_design.errors import SpecError
+from cdr_design.errors import OutputError
+from cdr_design.files import file_kind
 
-__all__ = ["write_json_atomic", "write_bytes_atomic", "require_folder"]
+__all__ = ["write_json_atomic", "write_bytes_atomic", "require_folder", "check_output_path",
+           "stale_temporaries", "STALE_TEMP_SECONDS"]
+
+#: A temporary file of ours older than this (seconds since its last write) belongs to a
+#: write that was killed: a live write touches its temporary file continuously.
+STALE_TEMP_SECONDS = 60.0
+
+_TEMP_SUFFIX = ".tmp"
 
 
-def write_json_atomic(path: str | os.PathLike, document: dict) -> Path:
-    """Write ``document`` as JSON to ``path`` atomically; returns the path."""
+def _temp_prefix(path: Path) -> str:
+    return f".{path.name}."
+
+
+def _folder(path: Path) -> Path:
+    return path.parent if str(path.parent) else Path(".")
+
+
+def _say(text: str) -> None:
+    print(text, file=sys.stderr)
+
+
+def write_json_atomic(path: str | os.PathLike, document: dict, option: str = "-o") -> Path:
+    """Write ``document`` as JSON to ``path`` atomically; returns the path.
+
+    Raises
+    ------
+    OutputError
+        Field ``option``: see :func:`check_output_path`, or the write failed.
+    """
     text = json.dumps(document, indent=1, allow_nan=False, ensure_ascii=False) + "\n"
-    require_folder(path, "-o")
-    return write_bytes_atomic(path, lambda fh: fh.write(text.encode("utf-8")))
+    data = text.encode("utf-8")
+    return write_bytes_atomic(path, lambda fh: fh.write(data), option)
+
+
+def stale_temporaries(path: str | os.PathLike) -> list[Path]:
+    """Our temporary files beside ``path`` (``.<name>.XXXXXXXX.tmp``, regular files only)."""
+    path = Path(path)
+    pattern = re.compile(re.escape(_temp_prefix(path)) + r"[A-Za-z0-9_]{8}" + re.escape(_TEMP_SUFFIX))
+    found = []
+    try:
+        entries = list(os.scandir(_folder(path)))
+    except OSError:
+        return []
+    for entry in entries:
+        if pattern.fullmatch(entry.name) and entry.is_file(follow_symlinks=False):
+            found.append(Path(entry.path))
+    return sorted(found)
+
+
+def check_output_path(path: str | os.PathLike, option: str,
+                      say: Callable[[str], None] = _say) -> Path:
+    """Refuse an output path that must not be written; clean up our stale temporaries.
+
+    Parameters
+    ----------
+    path : path-like
+        The target.
+    option : str
+        The option that named it (``"-o"``, ``"--save"``), the error's field.
+    say : callable
+        Where the notes on temporaries go (default: stderr).
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    OutputError
+        The folder does not exist, or the target exists and is not a regular file
+        (a symbolic link, directory, FIFO, device or socket).
+    """
+    path = Path(path)
+    folder = _folder(path)
+    if not folder.is_dir():
+        raise OutputError(option, f"the output folder {str(folder)!r} does not exist")
+    try:
+        info = os.lstat(path)
+    except FileNotFoundError:
+        info = None
+    except OSError as exc:
+        raise OutputError(option, f"cannot use {str(path)!r} as output: {exc.strerror or exc}") from None
+    if info is not None and stat.S_ISLNK(info.st_mode):
+        target = os.readlink(path)
+        raise OutputError(option, f"{str(path)!r} is a symbolic link (to {target!r}); writing would "
+                                  "replace the link by a regular file. Name the link's target "
+                                  f"itself, or another path")
+    if info is not None and not stat.S_ISREG(info.st_mode):
+        raise OutputError(option, f"{str(path)!r} is {file_kind(info.st_mode)}; expected a regular "
+                                  "file or a new path")
+    now = time.time()
+    for tmp in stale_temporaries(path):
+        try:
+            age = now - tmp.lstat().st_mtime
+            if age > STALE_TEMP_SECONDS:
+                tmp.unlink()
+                say(f"note: removed {tmp}, a temporary file left by an interrupted write of {path}")
+            else:
+                say(f"note: {tmp} exists, a temporary file of a write of {path} that may still be "
+                    f"in progress ({age:.0f} s old); left alone")
+        except OSError:
+            continue
+    return path
 
 
 def require_folder(path: str | os.PathLike, option: str) -> None:
-    """SpecError naming ``option`` unless the folder that would hold ``path`` exists."""
-    folder = Path(path).parent if str(Path(path).parent) else Path(".")
-    if not folder.is_dir():
-        raise SpecError(option, f"the output folder {str(folder)!r} does not exist")
+    """OutputError naming ``option`` unless ``path`` may be written: :func:`check_output_path`."""
+    check_output_path(path, option)
 
 
 def _umask() -> int:
@@ -36,16 +150,39 @@ def _umask() -> int:
     return mask
 
 
-def write_bytes_atomic(path: str | os.PathLike, write) -> Path:
-    """Call ``write(fh)`` on a temporary binary file beside ``path``, then rename it into place."""
+def write_bytes_atomic(path: str | os.PathLike, write, option: str | None = None) -> Path:
+    """Call ``write(fh)`` on a temporary binary file beside ``path``, then rename it into place.
+
+    Parameters
+    ----------
+    path : path-like
+    write : callable
+        Writes the content to the binary file object it is given.
+    option : str or None
+        The option that named ``path``, the field of errors (default: the path).
+
+    Raises
+    ------
+    OutputError
+        :func:`check_output_path` refuses the path, or the write or the rename
+        failed (a full disk, no permission); no temporary file is left.
+    """
     path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    field = option if option is not None else str(path)
+    check_output_path(path, field)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=_temp_prefix(path), suffix=_TEMP_SUFFIX, dir=_folder(path))
+    except OSError as exc:
+        raise OutputError(field, f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
     try:
         with os.fdopen(fd, "wb") as fh:
             write(fh)
         os.chmod(tmp, 0o666 & ~_umask())
+        check_output_path(path, field, say=lambda _text: None)  # still not a link, FIFO, ...
         os.replace(tmp, path)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise OutputError(field, f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

@@ -11,7 +11,12 @@ Conventions
   An edge ``[from, to]`` (or ``[from, to, weight]``) means that agent ``to``
   receives the relative state of agent ``from``: ``a[to, from] = weight``.  An
   ``adjacency`` matrix uses the paper's convention ``a_ij > 0`` when agent ``i``
-  receives agent ``j``.  Edges are stored sorted by (receiver, sender).
+  receives agent ``j``; with an adjacency, ``agents`` may be left out (the agents
+  are then ``"1"`` ... ``"N"`` from the matrix's size), and a given count or list
+  of names must match the matrix.  Edges are stored sorted by (receiver, sender).
+* Before anything proportional to the number of agents is allocated, the memory
+  the design and the spec's own simulation settings would need is checked against
+  the machine's (:mod:`cdr_design.spec.limits`).
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ from cdr_design.spec.fields import (MAX_GAIN, MAX_HORIZON, WEIGHT_RANGE, agents_
 from cdr_design.spec.model import (DEFAULT_C0, DEFAULT_HORIZON, DEFAULT_SAMPLES, DEFAULT_SEED,
                                    DEFAULT_TOLERANCE, K_CHOICES, DesignSpec, Graph, Mode, Recipe,
                                    SimulationSpec, Spec, System)
+from cdr_design.spec.limits import check_memory
 from cdr_design.spec.yamlio import load_yaml_file
 
 _BF_RTOL = 1e-9
@@ -188,14 +194,34 @@ def _parse_edges(value: Any, agents: tuple[str, ...], lookup: _Lookup) -> tuple[
     return senders, receivers, weights
 
 
-def _parse_adjacency(value: Any, agents: tuple[str, ...]) -> tuple[np.ndarray, ...]:
-    N = len(agents)
+def _parse_adjacency(value: Any, agents: tuple[str, ...] | None,
+                     agents_field: str | None) -> tuple[tuple[str, ...], tuple[np.ndarray, ...]]:
+    """The adjacency's edges, and the agents: as given, or ``1..N`` from the matrix's size.
+
+    ``agents_field`` says how the agents were given ("a count" / "a list of names"),
+    for the message when their number differs from the matrix's.
+    """
     adj = matrix(value, "graph.adjacency", "an N x N")
+    if adj.shape[0] != adj.shape[1]:
+        raise SpecError(
+            "graph.adjacency",
+            f"expected a square N x N matrix (one row and column per agent), "
+            f"found {adj.shape[0]} x {adj.shape[1]}",
+        )
+    if agents is None:
+        if adj.shape[0] < 2:
+            raise SpecError("graph.adjacency",
+                            f"expected at least 2 agents (a 2 x 2 matrix or larger), found "
+                            f"{adj.shape[0]} x {adj.shape[1]}")
+        agents = tuple(str(k) for k in range(1, adj.shape[0] + 1))
+    N = len(agents)
     if adj.shape != (N, N):
         raise SpecError(
             "graph.adjacency",
-            f"expected a {N} x {N} matrix (one row and column per agent), "
-            f"found {adj.shape[0]} x {adj.shape[1]}",
+            f"graph.agents gives {N} agents ({agents_field}), so expected a {N} x {N} matrix "
+            f"(one row and column per agent), found {adj.shape[0]} x {adj.shape[1]}; "
+            f"give {adj.shape[0]} agents or leave graph.agents out (then the agents are "
+            f"1..{adj.shape[0]})",
         )
     negative = np.argwhere(adj < 0)
     if negative.size:
@@ -214,17 +240,42 @@ def _parse_adjacency(value: Any, agents: tuple[str, ...]) -> tuple[np.ndarray, .
     for i, j in zip(receivers.tolist(), senders.tolist()):
         if not WEIGHT_RANGE[0] <= adj[i, j] <= WEIGHT_RANGE[1]:
             weight(float(adj[i, j]), f"graph.adjacency[{i}][{j}]")
-    return senders.astype(np.int64), receivers.astype(np.int64), adj[receivers, senders]
+    return agents, (senders.astype(np.int64), receivers.astype(np.int64), adj[receivers, senders])
 
 
-def _parse_graph(sec: Any) -> Graph:
-    sec = section(sec, "graph", _GRAPH, ("agents",))
-    agents = _agent_names(sec["agents"])
+#: Called with (N, E) before anything proportional to N is allocated (the memory check).
+_Limit = Callable[[int, int], None]
+
+
+def _agent_count(value: Any) -> int | None:
+    """The number of agents ``graph.agents`` asks for, if it is well-formed enough to say."""
+    if isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_)):
+        return int(value)
+    if isinstance(value, (list, tuple)):
+        return len(value)
+    return None
+
+
+def _parse_graph(sec: Any, limit: _Limit) -> Graph:
+    sec = section(sec, "graph", _GRAPH)
+    raw_agents = sec.get("agents")
     edges, adjacency = sec.get("edges"), sec.get("adjacency")
     if edges is not None and adjacency is not None:
         raise SpecError("graph", "give either edges or adjacency, not both")
+    if raw_agents is None and adjacency is None:
+        problem = "is required, found null" if "agents" in sec else "required key missing"
+        raise SpecError("graph.agents", f"{problem}: give a number of agents or a list of names "
+                                        "(it may be left out only when graph.adjacency is given)")
+    count = _agent_count(raw_agents)
+    if count is None and isinstance(adjacency, (list, tuple)):
+        count = len(adjacency)
+    if count is not None and count >= 2:  # before the names (or anything of size N) are made
+        limit(count, len(edges) if isinstance(edges, (list, tuple)) else 0)
+    agents = _agent_names(raw_agents) if raw_agents is not None else None
     if adjacency is not None:
-        senders, receivers, weights = _parse_adjacency(adjacency, agents)
+        how = "a list of names" if isinstance(raw_agents, (list, tuple)) else "a count"
+        agents, (senders, receivers, weights) = _parse_adjacency(adjacency, agents, how)
+        limit(len(agents), int(weights.size))
     elif edges is not None:
         index = {name: k for k, name in enumerate(agents)}
         senders, receivers, weights = _parse_edges(edges, agents, _agent_lookup(index, agents))
@@ -310,6 +361,15 @@ def _parse_design(sec: Any, system: System, graph: Graph) -> DesignSpec:
     return DesignSpec(mode=mode, leader=leader, K=K, c=c, c0=c0, recipe=recipe)
 
 
+def _peek_samples(sec: Any) -> tuple[int, bool]:
+    """``simulation.samples`` if given as a valid integer, for the memory check
+    (which runs before the simulation section is parsed; a bad value is reported then)."""
+    raw = sec.get("samples") if isinstance(sec, dict) else None
+    if isinstance(raw, numbers.Integral) and not isinstance(raw, (bool, np.bool_)) and raw >= 2:
+        return int(raw), True
+    return DEFAULT_SAMPLES, False
+
+
 def _parse_simulation(sec: Any, system: System, graph: Graph) -> SimulationSpec:
     if sec is None:
         return SimulationSpec()
@@ -370,9 +430,7 @@ def parse_spec(doc: object, source: str = "<spec>") -> Spec:
     """
     if not isinstance(doc, dict):
         raise SpecError(
-            "",
-            f"{source}: expected a mapping with keys name, system, graph, design, "
-            f"found {describe(doc)}",
+            source, f"expected a mapping with keys name, system, graph, design, found {describe(doc)}"
         )
     doc = section(doc, "", _TOP, ("name", "system", "graph", "design"))
     name = string(doc["name"], "name")
@@ -382,7 +440,13 @@ def parse_spec(doc: object, source: str = "<spec>") -> Spec:
     if description is not None:
         description = string(description, "description")
     system = _parse_system(doc["system"])
-    graph = _parse_graph(doc["graph"])
+    samples, samples_given = _peek_samples(doc.get("simulation"))
+
+    def limit(agents: int, edges: int) -> None:
+        check_memory(agents, edges, system.n, system.s, samples, samples_given=samples_given,
+                     default_samples=DEFAULT_SAMPLES)
+
+    graph = _parse_graph(doc["graph"], limit)
     design = _parse_design(doc["design"], system, graph)
     simulation = _parse_simulation(doc.get("simulation"), system, graph)
     return Spec(

@@ -11,7 +11,9 @@ four times faster on large graphs).  Compared with plain ``yaml.safe_load``:
   the line;
 * every failure -- unreadable file, not UTF-8, YAML syntax, empty document, a
   top level that is not a mapping -- is a :class:`~cdr_design.errors.SpecError`
-  with a one-paragraph message.
+  whose field is the source (the path) and whose message is one paragraph;
+* YAML 1.1 booleans (``yes``, ``no``, ``on``, ``off``, ``true``, ``false``) load as
+  booleans, and the spec parser refuses a boolean wherever a number belongs.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from pathlib import Path
 import yaml
 
 from cdr_design.errors import SpecError
+from cdr_design.files import read_input_file
 
 __all__ = ["SpecLoader", "load_yaml", "load_yaml_file"]
 
@@ -117,7 +120,7 @@ def _yaml_problem(exc: yaml.YAMLError, source: str) -> SpecError:
     else:
         what = " ".join(str(exc).split())
     what = " ".join(str(what).split())
-    return SpecError("", f"{source} is not valid YAML{where}: {what}")
+    return SpecError(source, f"not valid YAML{where}: {what}")
 
 
 def load_yaml(text: str, source: str) -> object:
@@ -145,9 +148,8 @@ def load_yaml(text: str, source: str) -> object:
     try:
         node = loader.get_single_node()
         if node is None:
-            raise SpecError(
-                "", f"{source} is empty: expected a YAML mapping with keys {_TOP_KEYS}"
-            )
+            raise SpecError(source, f"the document is empty: expected a YAML mapping with keys "
+                                    f"{_TOP_KEYS}")
         loader.check_duplicates(node)
         data = loader.construct_document(node)
     except yaml.YAMLError as exc:
@@ -156,7 +158,7 @@ def load_yaml(text: str, source: str) -> object:
         if isinstance(exc, SpecError):
             raise
         # e.g. a date-like scalar such as 2020-13-45 that the safe constructor rejects
-        raise SpecError("", f"{source} is not valid YAML: {' '.join(str(exc).split())}") from None
+        raise SpecError(source, f"not valid YAML: {' '.join(str(exc).split())}") from None
     finally:
         loader.dispose()
     if not isinstance(data, dict):
@@ -166,9 +168,7 @@ def load_yaml(text: str, source: str) -> object:
         if not isinstance(data, list):
             found += f" ({data!r:.40})"
         raise SpecError(
-            "",
-            f"{source}: expected a YAML mapping at the top level with keys {_TOP_KEYS}, "
-            f"found {found}",
+            source, f"expected a YAML mapping at the top level with keys {_TOP_KEYS}, found {found}"
         )
     return data
 
@@ -189,23 +189,17 @@ def load_yaml_file(path: str | os.PathLike[str]) -> object:
     Raises
     ------
     SpecError
-        If the file is missing, unreadable or not UTF-8, or if :func:`load_yaml`
-        refuses its text.
+        If :func:`cdr_design.files.read_input_file` refuses the file (missing, not
+        a regular file -- a directory, FIFO or device --, larger than
+        :data:`cdr_design.files.MAX_INPUT_BYTES`, unreadable), if it is not UTF-8,
+        or if :func:`load_yaml` refuses its text.  The field is the path.
     """
     p = Path(path)
-    try:
-        raw = p.read_bytes()
-    except FileNotFoundError:
-        raise SpecError("", f"spec file '{p}' not found") from None
-    except IsADirectoryError:
-        raise SpecError("", f"spec file '{p}' is a directory, expected a YAML file") from None
-    except OSError as exc:
-        reason = exc.strerror or str(exc)
-        raise SpecError("", f"cannot read spec file '{p}': {reason}") from None
+    raw = read_input_file(p, "spec file")
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise SpecError(
-            "", f"spec file '{p}' is not UTF-8 text (invalid byte at offset {exc.start})"
+            str(p), f"the spec file is not UTF-8 text (invalid byte at offset {exc.start})"
         ) from None
     return load_yaml(text, str(p))
