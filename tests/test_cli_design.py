@@ -55,21 +55,34 @@ def _mutate(fn):
     return doc
 
 
+# Each needle is the field path followed by the specific wording, so that it cannot be
+# matched by the "cdr-design: error:" prefix or by another field's message.
 BAD_INPUTS = {
-    "unknown key": (_mutate(lambda d: d["design"].update(gain=3)), "design"),
+    "unknown key": (_mutate(lambda d: d["design"].update(gain=3)),
+                    "design.gain: unknown key 'gain'; allowed keys are mode, leader, K, c, c0, recipe"),
     "wrong shape": (_mutate(lambda d: d["system"].update(B=[[20.168], [0.544], [-39.085]])),
                     "system.B: expected 4 rows to match A (4 x 4), found 3"),
-    "non-numeric entry": (_mutate(lambda d: d["system"]["A"][0].__setitem__(0, "fast")), "system.A"),
-    "non-finite entry": (_mutate(lambda d: d["system"]["A"][1].__setitem__(1, float("nan"))), "system.A"),
-    "unknown agent": (_mutate(lambda d: d["graph"]["edges"].append([6, 2])), "graph.edges"),
-    "negative weight": (_mutate(lambda d: d["graph"]["edges"].append([1, 3, -1.0])), "graph.edges"),
-    "self-loop": (_mutate(lambda d: d["graph"]["edges"].append([3, 3])), "graph.edges"),
-    "bool as number": (_mutate(lambda d: d["design"].update(c=True)), "design.c"),
-    "1-D B": (_mutate(lambda d: d["system"].update(B=[20.168, 0.544, -39.085, 0])), "system.B"),
+    "non-numeric entry": (_mutate(lambda d: d["system"]["A"][0].__setitem__(0, "fast")),
+                          "system.A[0][0]: expected a number, found 'fast'"),
+    "non-finite entry": (_mutate(lambda d: d["system"]["A"][1].__setitem__(1, float("nan"))),
+                         "system.A[1][1]: expected a finite number, found nan"),
+    "unknown agent": (_mutate(lambda d: d["graph"]["edges"].append([6, 2])),
+                      "graph.edges[5]: unknown agent '6' (from); agents are 1..5"),
+    "negative weight": (_mutate(lambda d: d["graph"]["edges"].append([1, 3, -1.0])),
+                        "graph.edges[5]: expected a weight > 0, found -1.0"),
+    "self-loop": (_mutate(lambda d: d["graph"]["edges"].append([3, 3])),
+                  "graph.edges[5]: self-loop: agent '3' cannot receive its own state"),
+    "bool as number": (_mutate(lambda d: d["design"].update(c=True)),
+                       "design.c: expected a coupling gain > 0, found the boolean true"),
+    "1-D B": (_mutate(lambda d: d["system"].update(B=[20.168, 0.544, -39.085, 0])),
+              "system.B: expected a list of rows (an n x m matrix); for a single input write"),
     "huge c": (_mutate(lambda d: d["design"].update(c=1.0e308)), "design.c: expected a coupling gain of at most"),
-    "tiny weight": (_mutate(lambda d: d["graph"]["edges"].append([1, 3, 1.0e-300])), "expected a weight between"),
-    "huge entry": (_mutate(lambda d: d["system"]["B"][0].__setitem__(0, 1.0e300)), "system.B[0][0]"),
-    "huge horizon": (_mutate(lambda d: d["simulation"].update(horizon=1.0e300)), "simulation.horizon"),
+    "tiny weight": (_mutate(lambda d: d["graph"]["edges"].append([1, 3, 1.0e-300])),
+                    "graph.edges[5]: expected a weight between"),
+    "huge entry": (_mutate(lambda d: d["system"]["B"][0].__setitem__(0, 1.0e300)),
+                   "system.B[0][0]: expected an entry of magnitude at most"),
+    "huge horizon": (_mutate(lambda d: d["simulation"].update(horizon=1.0e300)),
+                     "simulation.horizon: expected a horizon in seconds of at most"),
 }
 
 
@@ -79,7 +92,8 @@ def test_bad_input_exits_2_without_output(tmp_path, kind):
     out = tmp_path / "gains.json"
     result = run([_write(tmp_path, doc), "-o", out])
     assert result.exit_code == 2, result.output
-    assert needle in result.output
+    assert f"cdr-design: error: {needle}" in result.output
+    assert len(result.output.strip().splitlines()) == 1  # one paragraph
     assert "Traceback" not in result.output
     assert not out.exists()
     assert not list(tmp_path.glob(".gains.json.*"))
@@ -101,8 +115,13 @@ def test_unreadable_yaml_exits_2(tmp_path, text, needle):
 
 
 def test_missing_file_exits_2(tmp_path):
-    result = run([tmp_path / "nope.yaml"])
+    # our message, not Click's usage error (which would also exit 2)
+    missing = tmp_path / "nope.yaml"
+    result = run([missing, "-o", tmp_path / "gains.json"])
     assert result.exit_code == 2
+    assert f"cdr-design: error: {missing}: spec file not found" in result.output
+    assert "Usage:" not in result.output
+    assert not (tmp_path / "gains.json").exists()
 
 
 def test_scientific_notation_is_a_number(tmp_path):
@@ -227,4 +246,49 @@ def test_the_contracts_example_spec_designs(tmp_path):
 def test_unwritable_output_exits_2(tmp_path):
     result = run([CONFIGS / "yf22.yaml", "-o", tmp_path / "missing-folder" / "gains.json"])
     assert result.exit_code == 2
-    assert "does not exist" in result.output
+    assert f"cdr-design: error: -o: the output folder {str(tmp_path / 'missing-folder')!r} does not exist" \
+        in result.output
+
+
+def test_quiet_prints_no_report_but_writes_the_file(tmp_path):
+    out = tmp_path / "gains.json"
+    loud = run([CONFIGS / "yf22.yaml", "-o", out])
+    assert loud.exit_code == 0 and "c, c / c_min" in loud.output
+    out.unlink()
+    result = run([CONFIGS / "yf22.yaml", "-o", out, "--quiet"])
+    assert result.exit_code == 0, result.output
+    assert result.output.strip() == f"wrote {out}"
+    assert json.loads(out.read_text())["gains"]["c"] == 10.0
+
+
+def test_unexpected_exception_is_exit_3_one_line_no_traceback(tmp_path, monkeypatch, capsys):
+    import cdr_design.pipeline
+    from cdr_design.cli.design import main
+
+    def broken(spec):
+        raise ZeroDivisionError("a bug\nover two lines")
+
+    monkeypatch.setattr(cdr_design.pipeline, "design", broken)
+    out = tmp_path / "gains.json"
+    monkeypatch.setattr(sys, "argv", ["cdr-design", str(CONFIGS / "yf22.yaml"), "-o", str(out)])
+    with pytest.raises(SystemExit) as info:
+        main()
+    assert info.value.code == 3
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1, captured.err
+    assert lines[0].startswith("cdr-design: internal error (ZeroDivisionError: a bug over two lines)")
+    assert "Traceback" not in captured.err + captured.out
+    assert not out.exists() and not list(tmp_path.glob(".gains.json.*"))
+
+
+def test_main_prints_a_bad_input_as_one_paragraph(tmp_path, monkeypatch, capsys):
+    from cdr_design.cli.design import main
+
+    spec = _write(tmp_path, _mutate(lambda d: d["design"].update(c="ten")))
+    monkeypatch.setattr(sys, "argv", ["cdr-design", str(spec), "-o", str(tmp_path / "g.json")])
+    with pytest.raises(SystemExit) as info:
+        main()
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert err == "cdr-design: error: design.c: expected a coupling gain > 0, found 'ten' (a string)\n"

@@ -1,0 +1,187 @@
+"""Output paths: only a new path or a regular file is written (never a symlink, FIFO,
+device or directory, which the rename would replace); write failures are OutputError
+(exit 2); temporaries left by a killed write are cleaned up, and said so."""
+
+from __future__ import annotations
+
+import errno
+import json
+import os
+import time
+
+import pytest
+from typer.testing import CliRunner
+
+from cdr_design.cli.design import app
+from cdr_design.errors import OutputError
+from cdr_design.gains import writer
+from cdr_design.gains.writer import (STALE_TEMP_SECONDS, check_output_path, require_folder,
+                                     stale_temporaries, write_bytes_atomic, write_json_atomic)
+from conftest import CONFIGS
+
+runner = CliRunner()
+
+
+def _design(out, *extra):
+    return runner.invoke(app, [str(CONFIGS / "yf22.yaml"), "-o", str(out), "-q", *extra])
+
+
+def _refused_by_cli(out, fragment):
+    result = _design(out)
+    assert result.exit_code == 2, result.output
+    assert f"cdr-design: error: -o: {str(out)!r} {fragment}" in result.output, result.output
+    return result
+
+
+def test_a_symlink_is_refused_and_left_alone(tmp_path):
+    target = tmp_path / "real.json"
+    target.write_text("old")
+    link = tmp_path / "gains.json"
+    link.symlink_to(target)
+    _refused_by_cli(link, f"is a symbolic link (to {str(target)!r})")
+    assert link.is_symlink() and target.read_text() == "old"
+    assert not list(tmp_path.glob(".gains.json.*"))
+    # naming the target itself is the way to write there
+    result = _design(target)
+    assert result.exit_code == 0, result.output
+    assert json.loads(target.read_text())["format"] == "cdr-gains/1"
+
+
+def test_a_fifo_is_refused_and_left_alone(tmp_path):
+    fifo = tmp_path / "gains.json"
+    os.mkfifo(fifo)
+    _refused_by_cli(fifo, "is a FIFO; expected a regular file or a new path")
+    assert fifo.is_fifo()
+
+
+def test_a_directory_is_refused(tmp_path):
+    folder = tmp_path / "gains.json"
+    folder.mkdir()
+    _refused_by_cli(folder, "is a directory; expected a regular file or a new path")
+    assert folder.is_dir()
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full") or os.geteuid() != 0,
+                    reason="the device case matters as root, who may rename over /dev/full")
+def test_dev_full_is_refused_as_root():
+    _refused_by_cli("/dev/full", "is a character device; expected a regular file or a new path")
+    assert not os.path.isfile("/dev/full")
+
+
+def test_the_output_is_checked_before_the_design(tmp_path, monkeypatch):
+    import cdr_design.pipeline
+
+    def must_not_run(spec):
+        raise AssertionError("the design ran before the output path was checked")
+
+    monkeypatch.setattr(cdr_design.pipeline, "design", must_not_run)
+    os.mkfifo(tmp_path / "gains.json")
+    _refused_by_cli(tmp_path / "gains.json", "is a FIFO")
+
+
+def test_a_regular_file_is_replaced(tmp_path):
+    out = tmp_path / "gains.json"
+    out.write_text("old")
+    assert _design(out).exit_code == 0
+    assert json.loads(out.read_text())["format"] == "cdr-gains/1"
+
+
+def test_require_folder_applies_the_same_rule_for_other_options(tmp_path):
+    link = tmp_path / "run.npz"
+    link.symlink_to(tmp_path / "elsewhere.npz")
+    with pytest.raises(OutputError) as info:
+        require_folder(link, "--save")
+    assert info.value.field == "--save" and "symbolic link" in info.value.message
+    with pytest.raises(OutputError) as info:
+        require_folder(tmp_path / "no" / "run.npz", "--save")
+    assert info.value.field == "--save" and "does not exist" in info.value.message
+    require_folder(tmp_path / "run2.npz", "--save")  # a new path is fine
+
+
+# ------------------------------------------------------------------- write failures
+
+
+def test_a_failed_write_is_output_error_and_leaves_nothing(tmp_path):
+    out = tmp_path / "run.npz"
+
+    def full_disk(fh):
+        fh.write(b"partial")
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    with pytest.raises(OutputError) as info:
+        write_bytes_atomic(out, full_disk, "--save")
+    assert info.value.field == "--save"
+    assert info.value.message == f"cannot write {str(out)!r}: No space left on device"
+    assert info.value.exit_code == 2
+    assert not out.exists() and os.listdir(tmp_path) == []
+
+
+def test_a_failed_rename_through_the_cli_is_exit_2(tmp_path, monkeypatch):
+    out = tmp_path / "gains.json"
+
+    def refuse(src, dst):
+        raise OSError(errno.EROFS, "Read-only file system")
+
+    monkeypatch.setattr(writer.os, "replace", refuse)
+    result = _design(out)
+    assert result.exit_code == 2, result.output
+    assert f"cdr-design: error: -o: cannot write {str(out)!r}: Read-only file system" in result.output
+    assert os.listdir(tmp_path) == []
+
+
+def test_without_an_option_the_field_is_the_path(tmp_path):
+    os.mkfifo(tmp_path / "x.npz")
+    with pytest.raises(OutputError) as info:
+        write_bytes_atomic(tmp_path / "x.npz", lambda fh: fh.write(b""))
+    assert info.value.field == str(tmp_path / "x.npz")
+
+
+# ------------------------------------------------------------- stale temporaries
+
+
+def _temp(tmp_path, name, age):
+    p = tmp_path / name
+    p.write_bytes(b"half a gains file")
+    then = time.time() - age
+    os.utime(p, (then, then))
+    return p
+
+
+def test_stale_temporaries_are_removed_and_reported(tmp_path):
+    out = tmp_path / "gains.json"
+    stale = _temp(tmp_path, ".gains.json.k3x_9aq2.tmp", STALE_TEMP_SECONDS + 30)
+    young = _temp(tmp_path, ".gains.json.zz81abcd.tmp", 1)
+    others = [_temp(tmp_path, name, 3600) for name in (
+        ".gains.json.short.tmp",          # not 8 characters: not ours
+        ".gains.json.k3x_9aq2.tmp.keep",  # another suffix
+        ".other.json.k3x_9aq2.tmp",       # another target
+        "gains.json.k3x_9aq2.tmp",        # not hidden
+    )]
+    link = tmp_path / ".gains.json.linklink.tmp"
+    link.symlink_to(others[0])
+    notes = []
+    check_output_path(out, "-o", say=notes.append)
+    assert not stale.exists()
+    assert young.exists() and all(p.exists() for p in others) and link.is_symlink()
+    assert len(notes) == 2
+    assert notes[0].startswith(f"note: removed {stale}, a temporary file left by an interrupted write")
+    assert notes[1].startswith(f"note: {young} exists") and "left alone" in notes[1]
+    assert stale_temporaries(out) == [young]
+
+
+def test_the_cli_cleans_up_and_says_so_on_stderr(tmp_path):
+    out = tmp_path / "gains.json"
+    stale = _temp(tmp_path, ".gains.json.abcdefgh.tmp", 3600)
+    result = _design(out)
+    assert result.exit_code == 0, result.output
+    assert f"note: removed {stale}" in result.output
+    assert not stale.exists() and out.is_file()
+    assert sorted(os.listdir(tmp_path)) == ["gains.json"]
+
+
+def test_write_json_atomic_keeps_the_old_file_on_failure(tmp_path):
+    out = tmp_path / "gains.json"
+    out.write_text("old")
+    with pytest.raises(ValueError):
+        write_json_atomic(out, {"x": float("nan")})  # allow_nan=False: refused before writing
+    assert out.read_text() == "old" and sorted(os.listdir(tmp_path)) == ["gains.json"]
