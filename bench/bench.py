@@ -61,7 +61,32 @@ def sim_run(d):
                     x0=x0, w0=w0, horizon=40.0, samples=401)
 
 
+def ring_doc(N: int) -> dict:
+    """The YF-22 spec on a ring with chords 1, 2, 5 (3N edges) and given x0 (N x 4)."""
+    doc = yaml.safe_load((ROOT / "configs" / "yf22.yaml").read_text())
+    doc["graph"] = {"agents": N, "edges": [[i + 1, (i + k) % N + 1] for k in (1, 2, 5) for i in range(N)]}
+    doc["simulation"]["x0"] = [[0.1, 0.2, 0.3, 0.4]] * N
+    return doc
+
+
+def parse_rows() -> list:
+    """Spec parsing and the normalised round trip (moved here from tests/test_spec.py,
+    which used to assert wall-clock limits): 10,000 agents against 1,000."""
+    rows = []
+    small, large = ring_doc(1000), ring_doc(10_000)
+    base = best_of(lambda: parse_spec(small), 3)
+    rows.append(("parse spec (ring, 3N edges)", 10_000, best_of(lambda: parse_spec(large), 3), base))
+    s_small, s_large = parse_spec(small), parse_spec(large)
+    base = best_of(lambda: parse_spec(s_small.normalised()), 3)
+    rows.append(("normalised round trip", 10_000, best_of(lambda: parse_spec(s_large.normalised()), 3), base))
+    return rows
+
+
 def main() -> None:
+    print(f"{'workload':<32} {'N':>6} {'seconds':>9} {'baseline N=1000':>16} {'ratio':>8} {'ratio / (N/1000)':>17}")
+    for name, N, t, b in parse_rows():
+        print(f"{name:<32} {N:>6} {t:>9.3f} {b:>16.4f} {t / b:>8.1f} {t / b / (N / 1000):>17.2f}")
+    print()
     design(spec_for(20, "leader-follower"))  # warm up: imports cvxpy, first Clarabel call
     rows = []
     for mode in ("leader-follower", "adaptive"):

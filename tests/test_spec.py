@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import copy
+import hashlib
 import json
-import time
 
 import numpy as np
 import pytest
@@ -540,10 +540,19 @@ def test_normalised_form():
     assert all(type(x) is float for row in norm["system"]["A"] for x in row)
 
 
+def test_sha256_is_the_hash_of_the_canonical_json():
+    spec = parse_spec(doc())
+    # independently: the canonical JSON of the normalised document, written out here
+    norm = spec.normalised()
+    canonical = json.dumps(norm, sort_keys=True, separators=(",", ":"), allow_nan=False,
+                           ensure_ascii=True)
+    assert canonical.startswith('{"description":null,"design":{"K":"auto","c":10.0,"c0":null,')
+    assert spec_sha256(spec) == hashlib.sha256(canonical.encode("ascii")).hexdigest()
+
+
 def test_sha256_stable_and_sensitive():
     spec = parse_spec(doc())
     h = spec_sha256(spec)
-    assert len(h) == 64 and int(h, 16) >= 0
     assert spec_sha256(parse_spec(doc())) == h
     assert spec_sha256(parse_spec(spec.normalised())) == h
     d = doc()
@@ -552,6 +561,47 @@ def test_sha256_stable_and_sensitive():
     d = doc()
     d["system"]["A"][3][2] = 1.0000000000000002  # one ulp
     assert spec_sha256(parse_spec(d)) != h
+    for key, value in (("seed", 1), ("samples", 402), ("horizon", 40.5)):
+        d = doc()
+        d["simulation"][key] = value
+        assert spec_sha256(parse_spec(d)) != h, key
+
+
+def test_sha256_ignores_how_the_yaml_is_written():
+    h = spec_sha256(parse_spec(doc()))
+    reformatted = """\
+# the same problem, written differently: block style, other key order, comments,
+# exponents, integers for floats, a quoted name
+simulation: {samples: 401, tolerance: 0.001, seed: 0, horizon: 4.0e+1}
+design:
+  recipe: auto
+  c: 1e1
+  K: auto
+  leader: 1
+  mode: leader-follower
+graph:
+  edges:
+    - [4, 5]
+    - [1, 2]
+    - [2, 4]
+    - [5, 3]
+    - [3, 2]
+  agents: 5
+system:
+  states: [V, alpha, q, theta]
+  F: [[1.0, 0.0]]
+  S:
+    - [0, 2]
+    - [-2, 0]
+  B: [[20.168], [0.544], [-39.085], [0]]
+  A:
+    - [-0.284, -23.096, 2.42, 9.913]
+    - [0, -4.117, 0.843, 0.272]
+    - [0, -33.884, -8.263, -19.543]
+    - [0, 0, 1, 0]
+name: "yf22-formation"
+"""
+    assert spec_sha256(parse_spec(load_yaml(reformatted, "r.yaml"))) == h
 
 
 def test_sha256_ignores_cosmetics_of_the_input():
@@ -608,23 +658,19 @@ def _ring(N: int, chords: tuple[int, ...] = (1, 2, 5)) -> list:
     return [[i + 1, (i + k) % N + 1] for k in chords for i in range(N)]
 
 
-def test_ten_thousand_agent_ring_parses_fast():
+def test_ten_thousand_agent_ring_parses_and_round_trips():
+    # how long this takes is measured by bench/bench.py, not asserted here
     N = 10_000
     d = doc()
     d["graph"] = {"agents": N, "edges": _ring(N)}
     d["simulation"]["x0"] = [[0.1, 0.2, 0.3, 0.4]] * N
-    t0 = time.perf_counter()
     spec = parse_spec(d)
-    elapsed = time.perf_counter() - t0
     assert spec.graph.N == N and spec.graph.E == 30_000
-    assert elapsed < 2.0, f"parse took {elapsed:.2f} s"
     adj = spec.graph.adjacency()
     assert adj.nnz == 30_000
     np.testing.assert_array_equal(np.asarray(adj.sum(axis=1)).ravel(), np.full(N, 3.0))
-    t0 = time.perf_counter()
     again = round_trip(spec)
     assert again.graph.E == 30_000
-    assert time.perf_counter() - t0 < 4.0
 
 
 def test_ten_thousand_agent_ring_from_yaml_file(tmp_path):
@@ -641,3 +687,103 @@ def test_ten_thousand_agent_ring_from_yaml_file(tmp_path):
     spec = load_spec(p)
     assert spec.graph.N == N and spec.graph.E == N
     assert spec.design.mode is Mode.LEADERLESS
+
+
+# ------------------------------------------------------ YAML 1.1 booleans as numbers
+
+
+@pytest.mark.parametrize("word", ["yes", "no", "on", "off", "Yes", "ON", "true", "False"])
+@pytest.mark.parametrize("line, replacement, field", [
+    ("  c: 10\n", "  c: {w}\n", "design.c"),
+    ("  horizon: 40\n", "  horizon: {w}\n", "simulation.horizon"),
+    ("  samples: 401\n", "  samples: {w}\n", "simulation.samples"),
+    ("  seed: 0\n", "  seed: {w}\n", "simulation.seed"),
+    ("  tolerance: 1e-3\n", "  tolerance: {w}\n", "simulation.tolerance"),
+    ("  agents: 5\n", "  agents: {w}\n", "graph.agents"),
+    ("[[1, 2], [3, 2],", "[[1, 2, {w}], [3, 2],", "graph.edges[0]"),
+    ("S: [[0, 2.0],", "S: [[0, {w}],", "system.S[0][1]"),
+])
+def test_yaml_booleans_are_refused_where_numbers_belong(word, line, replacement, field):
+    assert line in YF22
+    err = spec_error(load_yaml(YF22.replace(line, replacement.format(w=word)), "x"))
+    assert err.field == field, str(err)
+    value = "true" if word.lower() in ("yes", "on", "true") else "false"
+    assert f"the boolean {value}" in err.message, err.message
+
+
+# --------------------------------------------------------- adjacency without a count
+
+
+def _adjacency_doc(matrix, agents=None):
+    d = doc()
+    d["graph"] = {"adjacency": matrix} if agents is None else {"agents": agents, "adjacency": matrix}
+    return d
+
+
+ADJ4 = [[0, 0, 0, 0], [1, 0, 0, 0], [0, 2.5, 0, 0], [1, 0, 1, 0]]
+
+
+def test_adjacency_without_agents_infers_them():
+    spec = parse_spec(_adjacency_doc(ADJ4))
+    g = spec.graph
+    assert g.agents == ("1", "2", "3", "4")
+    np.testing.assert_array_equal(g.receivers, [1, 2, 3, 3])
+    np.testing.assert_array_equal(g.senders, [0, 1, 0, 2])
+    np.testing.assert_array_equal(g.weights, [1.0, 2.5, 1.0, 1.0])
+    np.testing.assert_array_equal(g.adjacency().toarray(), np.array(ADJ4, dtype=float))
+    assert spec.design.leader == 0
+    again = round_trip(spec)
+    assert again.normalised()["graph"]["agents"] == ["1", "2", "3", "4"]
+    assert parse_spec(_adjacency_doc(ADJ4, agents=4)) == spec  # the same as with the count
+
+
+def test_adjacency_with_a_wrong_count_names_both_sizes():
+    err = spec_error(_adjacency_doc(ADJ4, agents=5))
+    assert err.field == "graph.adjacency"
+    assert err.message.startswith("graph.agents gives 5 agents (a count), so expected a 5 x 5 matrix")
+    assert "found 4 x 4" in err.message and "leave graph.agents out" in err.message
+
+
+def test_adjacency_with_a_wrong_name_list_names_both_sizes():
+    err = spec_error(_adjacency_doc(ADJ4, agents=["a", "b", "c"]))
+    assert err.field == "graph.adjacency"
+    assert err.message.startswith("graph.agents gives 3 agents (a list of names), so expected a 3 x 3")
+    assert "found 4 x 4" in err.message
+
+
+def test_adjacency_with_names_uses_them():
+    d = _adjacency_doc(ADJ4, agents=["a", "b", "c", "d"])
+    d["design"]["leader"] = "a"
+    spec = parse_spec(d)
+    assert spec.graph.agents == ("a", "b", "c", "d")
+    round_trip(spec)
+
+
+@pytest.mark.parametrize("matrix, fragment", [
+    ([[0, 1, 0], [1, 0, 0]], "expected a square N x N matrix"),
+    ([[0]], "expected at least 2 agents"),
+])
+def test_adjacency_without_agents_must_be_square_and_of_two_agents(matrix, fragment):
+    err = spec_error(_adjacency_doc(matrix))
+    assert err.field == "graph.adjacency" and fragment in err.message
+
+
+def test_neither_agents_nor_adjacency():
+    d = doc()
+    del d["graph"]["agents"]
+    err = spec_error(d)
+    assert err.field == "graph.agents"
+    assert err.message.startswith("required key missing")
+    assert "only when graph.adjacency is given" in err.message
+
+
+# ------------------------------------------------------------- the error family
+
+
+def test_errors_keep_field_and_message_apart():
+    err = spec_error(_adjacency_doc(ADJ4, agents=5))
+    assert str(err) == f"{err.field}: {err.message}"
+    assert not err.message.startswith(err.field)
+    moved = err.under("spec")
+    assert type(moved) is SpecError
+    assert moved.field == "spec.graph.adjacency" and moved.message == err.message

@@ -16,13 +16,19 @@ This module is the one home of the memory estimate and its constants.  What it c
   (the integrator's output, the full agent-major layout, the result's x, w, chi, z
   and u, the verdicts' error arrays), plus the sparse closed-loop matrix, about
   ``(N + E) x (2(n + s))^2`` entries of 16 bytes (value and index) held
-  :data:`CLOSED_LOOP_COPIES` times (assembly, CSR/CSC, the integrator's copy).
+  :data:`CLOSED_LOOP_COPIES` times (assembly, CSR/CSC, the integrator's copy),
+  and for small networks the dense matrices of the exact ``expm`` route
+  (:data:`EXPM_COPIES` of at most :data:`EXPM_STATES` squared float64).
 
 Measured (tracemalloc peak, YF-22 plant n = 4, s = 2, leader-follower, 401 samples):
 the design of a 2,000-agent, 4,060-edge formation 29 MB and of a 10,000-agent,
 19,965-edge one 37 MB (about 1 KB per agent and its two edges beyond a fixed
 overhead); its simulation with BDF and the verdicts 180 MB, 2.3 times the 77 MB of
-one copy of the trajectories.  The constants below are about twice those.
+one copy of the trajectories; its closed-loop matrix 55 nonzeros per agent-or-edge.
+The design constants are about twice what was measured, the simulation's 1.3 times.
+For the 100,000-agent, 200,000-edge formation with the default 401 samples that is
+0.4 GB for the design and 13 GB for the simulation (one copy of its trajectories is
+3.85 GB): a spec that asks for it is refused on a machine with less available.
 
 The spec itself fixes every number the estimate needs (N, E, n, s, and
 ``simulation.samples``), so :func:`check_memory` runs at parse time and refuses a
@@ -41,7 +47,7 @@ from cdr_design.errors import SpecError
 
 __all__ = ["MemoryEstimate", "estimate_memory", "available_memory", "check_memory", "format_bytes",
            "DESIGN_BYTES_PER_AGENT", "DESIGN_BYTES_PER_EDGE", "DENSE_COPIES", "SIMULATION_COPIES",
-           "CLOSED_LOOP_COPIES", "FLOAT_BYTES", "SPARSE_ENTRY_BYTES"]
+           "CLOSED_LOOP_COPIES", "EXPM_COPIES", "EXPM_STATES", "FLOAT_BYTES", "SPARSE_ENTRY_BYTES"]
 
 #: Bytes of one float64.
 FLOAT_BYTES = 8
@@ -54,10 +60,22 @@ DESIGN_BYTES_PER_EDGE = 1_000
 #: Dense N x N float64 matrices held below the dense-spectrum limit (L, its spectrum,
 #: Lbar, the Lemma 3 symmetric part and their LAPACK work copies).
 DENSE_COPIES = 8
-#: Copies of the sampled trajectories the simulation holds at its peak (measured 2.3).
-SIMULATION_COPIES = 4
-#: Copies of the sparse closed-loop matrix (assembly, CSR/CSC, the integrator's own).
-CLOSED_LOOP_COPIES = 3
+#: Copies of the sampled trajectories the simulation holds at its peak: the
+#: integrator's output and the full layout, or the full layout and the result's
+#: arrays, then the verdicts' error arrays (measured 2.3).
+SIMULATION_COPIES = 3
+#: Copies of the sparse closed-loop matrix (assembly, CSR/CSC, the integrator's own),
+#: each counted at its bound of (N + E) x (2(n + s))^2 entries: measured 55 entries
+#: per agent-or-edge for the YF-22 plant against that bound's 144, so two copies of
+#: the bound hold about five of the measured matrix.
+CLOSED_LOOP_COPIES = 2
+#: Dense matrices of the small networks' exact route (``expm`` of the closed loop, at
+#: most ``EXPM_MAX_STATES`` square, see :mod:`cdr_design.simulate.simulator`): the
+#: dense closed loop, its exponential and scipy's Pade work arrays.
+EXPM_COPIES = 8
+#: ``cdr_design.simulate.simulator.EXPM_MAX_STATES``, held here so that reading a spec
+#: does not import the simulator (tests/test_limits.py checks the two agree).
+EXPM_STATES = 600
 
 
 def format_bytes(count: float) -> str:
@@ -104,14 +122,14 @@ def estimate_memory(agents: int, edges: int, n: int, s: int, samples: int) -> Me
     MemoryEstimate
     """
     from cdr_design.design.graph import DENSE_LIMIT
-
     N, E = int(agents), int(edges)
     dense = DENSE_COPIES * FLOAT_BYTES * N * N if N < DENSE_LIMIT else 0
     design = DESIGN_BYTES_PER_AGENT * N + DESIGN_BYTES_PER_EDGE * E + dense
     d = 2 * (n + s)
     trajectory = int(samples) * N * d * FLOAT_BYTES
     closed_loop = CLOSED_LOOP_COPIES * SPARSE_ENTRY_BYTES * (N + E) * d * d
-    return MemoryEstimate(design, SIMULATION_COPIES * trajectory + closed_loop, trajectory)
+    expm = EXPM_COPIES * FLOAT_BYTES * min(N * d, EXPM_STATES) ** 2
+    return MemoryEstimate(design, SIMULATION_COPIES * trajectory + closed_loop + expm, trajectory)
 
 
 def available_memory() -> int | None:
