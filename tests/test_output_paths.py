@@ -185,3 +185,27 @@ def test_write_json_atomic_keeps_the_old_file_on_failure(tmp_path):
     with pytest.raises(ValueError):
         write_json_atomic(out, {"x": float("nan")})  # allow_nan=False: refused before writing
     assert out.read_text() == "old" and sorted(os.listdir(tmp_path)) == ["gains.json"]
+
+
+def test_cdr_verify_save_gets_the_same_rule_before_simulating(tmp_path):
+    from cdr_design.cli.verify import app as verify_app
+
+    gains = tmp_path / "gains.json"
+    assert _design(gains).exit_code == 0
+    target = tmp_path / "real.npz"
+    link = tmp_path / "run.npz"
+    link.symlink_to(target)
+    result = runner.invoke(verify_app, [str(gains), "--save", str(link)])
+    assert result.exit_code == 2, result.output
+    assert f"cdr-verify: error: --save: {str(link)!r} is a symbolic link" in result.output
+    assert "Simulation" not in result.output  # refused before simulating
+    assert link.is_symlink() and not target.exists()
+
+
+def test_a_young_temporary_is_reported_once_and_kept(tmp_path):
+    out = tmp_path / "gains.json"
+    young = _temp(tmp_path, ".gains.json.young123.tmp", 1)
+    result = _design(out)
+    assert result.exit_code == 0, result.output
+    assert result.output.count(f"note: {young} exists") == 1
+    assert young.exists() and out.is_file()

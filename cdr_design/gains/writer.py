@@ -42,6 +42,10 @@ STALE_TEMP_SECONDS = 60.0
 
 _TEMP_SUFFIX = ".tmp"
 
+#: Young temporaries already reported by this process (each is said once, though the
+#: path is checked before the work and again at the write).
+_REPORTED: set[Path] = set()
+
 
 def _temp_prefix(path: Path) -> str:
     return f".{path.name}."
@@ -131,7 +135,8 @@ def check_output_path(path: str | os.PathLike, option: str,
             if age > STALE_TEMP_SECONDS:
                 tmp.unlink()
                 say(f"note: removed {tmp}, a temporary file left by an interrupted write of {path}")
-            else:
+            elif tmp not in _REPORTED:
+                _REPORTED.add(tmp)
                 say(f"note: {tmp} exists, a temporary file of a write of {path} that may still be "
                     f"in progress ({age:.0f} s old); left alone")
         except OSError:
