@@ -1,5 +1,6 @@
 """Reading a problem: strict YAML (``yamlio``), field primitives (``fields``), the
-parser (``parser``) and the frozen data model with its normalisation (``model``)."""
+parser (``parser``), the memory estimate it checks before allocating (``limits``) and
+the frozen data model with its normalisation (``model``)."""
 
 from cdr_design.spec.model import (DesignSpec, Graph, Mode, Recipe, SimulationSpec, Spec, System,
                                    spec_sha256)
