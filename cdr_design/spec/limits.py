@@ -22,9 +22,11 @@ This module is the one home of the memory estimate and its constants.  What it c
 
 Measured (tracemalloc peak, YF-22 plant n = 4, s = 2, leader-follower, 401 samples):
 the design of a 2,000-agent, 4,060-edge formation 29 MB and of a 10,000-agent,
-19,965-edge one 37 MB (about 1 KB per agent and its two edges beyond a fixed
-overhead); its simulation with BDF and the verdicts 180 MB, 2.3 times the 77 MB of
-one copy of the trajectories; its closed-loop matrix 55 nonzeros per agent-or-edge.
+19,965-edge one 37 MB, of a 100,000-agent, 199,998-edge one 119 MB (max RSS of
+the whole process, with the parse and the imports, 431 MB): about 1 KB per agent
+and its two edges.  The 2,000-agent simulation with BDF and its verdicts 180 MB, 2.3
+times the 77 MB of one copy of the trajectories (tests/test_limits.py measures 2.3 on
+the exact route too); its closed-loop matrix 55 nonzeros per agent-or-edge.
 The design constants are about twice what was measured, the simulation's 1.3 times.
 For the 100,000-agent, 200,000-edge formation with the default 401 samples that is
 0.4 GB for the design and 13 GB for the simulation (one copy of its trajectories is
