@@ -8,10 +8,11 @@ from typing import Annotated
 
 import typer
 
-from cdr_design.errors import CdrError, SpecError
+from cdr_design.certify.evidence import Status
+from cdr_design.errors import CdrError
 from ._common import fail, run_app
 
-__all__ = ["app", "main", "format_checks"]
+__all__ = ["app", "main", "format_checks", "tally"]
 
 app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, rich_markup_mode=None,
                   help=__doc__)
@@ -29,12 +30,30 @@ def _num(x) -> str:
 
 
 def format_checks(title: str, checks) -> str:
-    """A table: verdict, check, the number it rests on, the margin left, and why."""
-    lines = [title, f"  {'':4}  {'check':<46} {'value':>11} {'margin':>11}"]
+    """A table: status word (ok, FAIL, skipped, info), check, its number, the margin left, and why."""
+    lines = [title, f"  {'':7}  {'check':<46} {'value':>11} {'margin':>11}"]
     for c in checks:
-        lines.append(f"  {'ok' if c.holds else 'FAIL':4}  {c.name:<46} {_num(c.value):>11} {_num(c.margin):>11}")
-        lines.append(f"        {c.detail}")
+        lines.append(f"  {c.status.value:7}  {c.name:<46} {_num(c.value):>11} {_num(c.margin):>11}")
+        lines.append(f"           {c.detail}")
     return "\n".join(lines)
+
+
+def tally(checks, what: str) -> str:
+    """``"38 certificate checks hold, 1 skipped (see above), 2 informational"``: statuses counted apart."""
+    count = {s: sum(c.status is s for c in checks) for s in Status}
+    n = count[Status.PASS]
+    parts = [f"{n} {what} check{' holds' if n == 1 else 's hold'}"]
+    if count[Status.FAIL]:
+        parts.append(f"{count[Status.FAIL]} failed")
+    if count[Status.SKIP]:
+        parts.append(f"{count[Status.SKIP]} skipped (see above)")
+    if count[Status.INFO]:
+        parts.append(f"{count[Status.INFO]} informational")
+    return ", ".join(parts)
+
+
+def _failed(checks) -> str:
+    return "; ".join(c.name for c in checks if c.failed)
 
 
 @app.command()
@@ -50,77 +69,54 @@ def verify_command(
     save: Annotated[Path | None, typer.Option("--save", dir_okay=False,
                                               help="Save the trajectories as .npz.")] = None,
     method: Annotated[Method, typer.Option(help="Integrator of the fixed-gain designs.")] = Method.auto,
+    horizon: Annotated[float | None, typer.Option("--horizon", metavar="T",
+                                                  help="Simulate T seconds (overrides simulation.horizon).")] = None,
 ) -> None:
     """Re-check every certificate in GAINS from its embedded spec (no solver), then
     simulate the closed-loop network and say whether consensus was reached.
 
-    Exit codes: 0 every certificate and verdict holds, 1 any fails, 2 bad input."""
+    Exit codes: 0 no check fails, 1 a certificate or verdict fails, 2 bad input.
+    A check that was skipped or only informs does not fail, and is counted apart."""
     from cdr_design.certify.verify import check_gains
 
     try:
+        if horizon is not None:  # bad input first, before any work
+            from cdr_design.simulate.outputs import check_horizon
+
+            horizon = check_horizon(horizon)
         ver = check_gains(gains, spec)
     except CdrError as exc:
         raise fail("cdr-verify", exc) from None
     typer.echo(f"cdr-verify: {gains} ({ver.spec.name}, {ver.spec.design.mode.value}, N = {ver.spec.graph.N})")
     typer.echo(format_checks("Certificates (rebuilt from the embedded spec, no solver)", ver.checks))
-    failed = [c.name for c in ver.checks if not c.holds]
-    if failed:
-        typer.echo(f"FAILED: {len(failed)} certificate check(s) failed: {'; '.join(failed)}"
-                   + ("" if certificates_only else ". Simulation skipped."))
+    if any(c.failed for c in ver.checks):
+        typer.echo(f"FAILED: {tally(ver.checks, 'certificate')}: {_failed(ver.checks)}"
+                   + ("." if certificates_only else ". Simulation skipped."))
         raise typer.Exit(1)
     if certificates_only:
-        typer.echo(f"VERIFIED: all {len(ver.checks)} certificate checks hold.")
+        typer.echo(f"VERIFIED: {tally(ver.checks, 'certificate')}.")
         return
+    from cdr_design.simulate.outputs import simulate_verified
+
     try:
-        _prepare_outputs(plots, save)  # fail before a long simulation, not after it
-        failed = _simulate(ver, plots, save, method.value)
+        run = simulate_verified(ver, method.value, horizon, plots, save)
     except CdrError as exc:
         raise fail("cdr-verify", exc) from None
-    except OSError as exc:
-        where = exc.filename or (plots if plots is not None else save)
-        raise fail("cdr-verify", SpecError(str(where), f"cannot write output ({exc.strerror or exc})")) from None
-    if failed:
-        typer.echo(f"FAILED: {'; '.join(failed)}")
-        raise typer.Exit(1)
-    typer.echo("VERIFIED: every certificate holds and the network reached consensus.")
-
-
-def _prepare_outputs(plots, save) -> None:
-    from cdr_design.gains.writer import require_folder
-
-    if save is not None:
-        require_folder(save, "--save")
-    if plots is not None:
-        plots.mkdir(parents=True, exist_ok=True)
-
-
-def _simulate(ver, plots, save, method) -> list[str]:
-    import numpy as np
-
-    from cdr_design.simulate.verdicts import run_simulation, verdicts
-
-    sim = run_simulation(ver, method)
-    judged = verdicts(ver.spec, sim)
+    sim = run.sim
     typer.echo("")
-    typer.echo(format_checks(f"Simulation ({sim.method}; {sim.t.size} samples over {sim.t[-1]:g} s)", judged))
+    typer.echo(format_checks(f"Simulation ({sim.method}; {sim.t.size} samples over {sim.t[-1]:g} s)", run.checks))
     if sim.gains is not None:
         typer.echo(f"  final adaptive gains c_ij: {', '.join(f'{g:.4g}' for g in sim.gains[-1][:12])}"
                    + (" ..." if sim.gains.shape[1] > 12 else ""))
-    if plots is not None:
-        from cdr_design.simulate.plots import write_figures
-
-        for path in write_figures(ver.spec, sim, plots):
-            typer.echo(f"wrote {path}")
-    if save is not None:
-        arrays = {k: getattr(sim, k) for k in ("t", "x", "w", "chi", "z", "u")}
-        if sim.gains is not None:
-            arrays.update(gains=sim.gains, edges=sim.edges)
-        from cdr_design.gains.writer import write_bytes_atomic
-
-        # a file object keeps the exact path (np.savez appends .npz to a bare name)
-        write_bytes_atomic(save, lambda fh: np.savez(fh, **arrays))
-        typer.echo(f"wrote {save}")
-    return [c.name for c in judged if not c.holds]
+    for path in run.written:
+        typer.echo(f"wrote {path}")
+    if run.explanation:
+        typer.echo(run.explanation)
+    summary = f"{tally(ver.checks, 'certificate')}; {tally(run.checks, 'simulation')}"
+    if run.failed:
+        typer.echo(f"FAILED: {summary}: {_failed(run.checks)}.")
+        raise typer.Exit(1)
+    typer.echo(f"VERIFIED: {summary}; the network reached consensus.")
 
 
 def main() -> None:

@@ -2,23 +2,32 @@
 
 ``run_simulation`` simulates from the spec and the verified gains; ``verdicts`` turns
 the trajectories into checks: consensus, observer-error decay, and each mode's own
-claims (the leader is open-loop, adaptive gains settle).
+claims (the leader is open-loop, adaptive gains settle); ``explain`` says why a
+certified design missed the tolerance (a slow decay, ``docs/maths.md``, M9).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cdr_design.certify.checks import Check
+from cdr_design.certify.evidence import Check, Status
+from cdr_design.errors import InputError, SimulationError
 from cdr_design.simulate.initial import initial_states
-from cdr_design.spec import Spec
+from cdr_design.spec import Mode, Spec
 
 if TYPE_CHECKING:
     from cdr_design.certify.verify import Verification
+    from cdr_design.simulate.decay import DecayRate
 
-__all__ = ["run_simulation", "verdicts", "SETTLE_FRACTION", "GAIN_SETTLE_RTOL", "LEADER_RTOL"]
+__all__ = ["run_simulation", "check_method", "with_horizon", "DECAY_KEYS", "verdicts", "explain", "SETTLE_FRACTION",
+           "GAIN_SETTLE_RTOL", "LEADER_RTOL", "RERUN_FACTOR"]
+
+#: The verdicts that a slow (certified) decay fails, and that ``explain`` explains.
+DECAY_KEYS = ("sim.consensus", "sim.observer_error")
 
 #: Adaptive gains are "settled" when they change by less than GAIN_SETTLE_RTOL (relative)
 #: over the last SETTLE_FRACTION of the horizon.
@@ -26,22 +35,52 @@ SETTLE_FRACTION = 0.1
 GAIN_SETTLE_RTOL = 1e-3
 
 
-def run_simulation(ver: Verification, method: str = "auto"):
-    """Simulate the closed loop with the verified gains (see ``simulate.simulate``)."""
+def with_horizon(spec: Spec, horizon: float | None) -> Spec:
+    """``spec`` with ``simulation.horizon`` replaced (None: unchanged); validate it first."""
+    if horizon is None:
+        return spec
+    return dataclasses.replace(spec, simulation=dataclasses.replace(spec.simulation, horizon=float(horizon)))
+
+
+def check_method(spec: Spec, method: str) -> None:
+    """InputError naming ``--method`` when a fixed integrator is asked of the adaptive design."""
+    if spec.design.mode is Mode.ADAPTIVE and method != "auto":
+        raise InputError("--method", f"the adaptive design is nonlinear and always integrated by "
+                                     f"solve_ivp; expected auto, found {method}")
+
+
+def run_simulation(ver: Verification, method: str = "auto", spec: Spec | None = None):
+    """Simulate the closed loop with the verified gains (see ``simulate.simulate``).
+
+    ``spec`` (default ``ver.spec``) may differ from the embedded one in its
+    ``simulation`` section only (e.g. :func:`with_horizon`).
+
+    Raises
+    ------
+    InputError
+        Field ``--method``: a fixed integrator asked of the adaptive design (exit 2).
+    SimulationError
+        The integrator failed (exit 1).
+    """
     from cdr_design.simulate.simulator import simulate
 
-    spec, gains = ver.spec, ver.document["gains"]
+    spec = ver.spec if spec is None else spec
+    gains = ver.document["gains"]
+    check_method(spec, method)
     x0, w0 = initial_states(spec)
     mode = spec.design.mode.value  # the simulator takes plain arrays and strings
-    return simulate(
-        mode=mode, A=spec.system.A, B=spec.system.B, S=spec.system.S, F=np.array(gains["F"]),
-        adjacency=spec.graph.adjacency(), K=np.array(gains["K"]), G_x=np.array(gains["G_x"]),
-        G_w=np.array(gains["G_w"]), c=gains.get("c") if mode != "adaptive" else None,
-        c0=gains.get("c0") if mode == "adaptive" else None,
-        leader=spec.design.leader if mode == "leader-follower" else None,
-        x0=x0, w0=w0, horizon=spec.simulation.horizon, samples=spec.simulation.samples, method=method,
-        D=spec.system.D,
-    )
+    try:
+        return simulate(
+            mode=mode, A=spec.system.A, B=spec.system.B, S=spec.system.S, F=np.array(gains["F"]),
+            adjacency=spec.graph.adjacency(), K=np.array(gains["K"]), G_x=np.array(gains["G_x"]),
+            G_w=np.array(gains["G_w"]), c=gains.get("c") if mode != "adaptive" else None,
+            c0=gains.get("c0") if mode == "adaptive" else None,
+            leader=spec.design.leader if mode == "leader-follower" else None,
+            x0=x0, w0=w0, horizon=spec.simulation.horizon, samples=spec.simulation.samples,
+            method=method, D=spec.system.D,
+        )
+    except RuntimeError as exc:
+        raise SimulationError("simulation", f"the integrator failed ({exc})") from None
 
 
 def _ratio(series: np.ndarray) -> tuple[float, float, float]:
@@ -95,7 +134,7 @@ def verdicts(spec: Spec, sim) -> tuple[Check, ...]:
         dw = np.abs(sim.w[:, lead] @ spec.system.D.T).max()
         out.append(Check.info("sim.leader_disturbance", "leader's disturbance not rejected (reported)",
                               float(dw), f"the leader's disturbance D w reaches {dw:.4g}; it stays in the common "
-                         "trajectory that the followers track (NOTES item 7)"))
+                         "trajectory that the followers track (docs/maths.md, M7)"))
     if sim.gains is not None:
         g = sim.gains
         finite = bool(np.all(np.isfinite(g)))
@@ -110,3 +149,53 @@ def verdicts(spec: Spec, sim) -> tuple[Check, ...]:
         out.append(Check.of("sim.adaptive_nondecreasing", "adaptive gains nondecreasing", decreasing >= -1e-9 * max(1.0, float(np.abs(g).max())),
                          decreasing, 0.0, decreasing, f"least step-to-step change {decreasing:.3e}"))
     return tuple(out)
+
+
+#: ``explain`` suggests a rerun over this many times the predicted time: the
+#: prediction is asymptotic and ignores the transient constant (``docs/maths.md``, M9).
+RERUN_FACTOR = 3.0
+
+
+def _g(x: float) -> str:
+    return f"{x:.3g}"
+
+
+def explain(spec: Spec, certificates: tuple[Check, ...], judged: tuple[Check, ...],
+            decay: "DecayRate | None") -> str | None:
+    """Why a design whose certificates hold missed the tolerance, or None.
+
+    Only when the consensus or observer-error verdict failed and no certificate
+    check failed: then the design is certified and slow, and the exact decay rate
+    (``decay``, see :mod:`cdr_design.simulate.decay`) predicts how long it needs.
+    """
+    from cdr_design.spec.fields import MAX_HORIZON
+
+    slow = [c for c in judged if c.failed and c.key in DECAY_KEYS]
+    if not slow or any(c.failed for c in certificates):
+        return None
+    sim, tol = spec.simulation, spec.simulation.tolerance
+    skipped = sum(c.status is Status.SKIP for c in certificates)
+    holds = ("every certificate check that ran holds "
+             f"({skipped} skipped, see above)" if skipped else "every certificate check holds")
+    ratios = "; ".join(f"{c.name}: ratio {_g(c.value)}" for c in slow)
+    text = [f"The simulated verdict failed within the horizon of {sim.horizon:g} s ({ratios}; "
+            f"tolerance {tol:g}), yet {holds}: the design is certified, and slow."]
+    if decay is None or not decay.known:
+        reason = decay.reason if decay is not None else "not computed"
+        text.append(f"The exact decay rate is unknown ({reason}); rerun with a longer --horizon.")
+        return " ".join(text)
+    predicted = decay.time_to(tol)
+    parts = (f"A - B K: {_g(decay.plant_rate)}" + (f", error dynamics: {_g(decay.error_rate)}"
+                                                   if decay.error_rate is not None else ""))
+    text.append(f"The disagreement decays at the exact rate {_g(decay.rate)} 1/s ({decay.reason}; "
+                f"{parts}; docs/maths.md, M9), so it reaches the tolerance {tol:g} after about "
+                f"ln(1/{tol:g}) / {_g(decay.rate)} = {_g(predicted)} s.")
+    text.append("That prediction is asymptotic: it ignores the transient constant and any "
+                "Jordan-block polynomial factor t^k (a repeated eigenvalue, e.g. of a chain's Lbar), "
+                "so for a Jordan block the true time is longer.")
+    rerun = math.ceil(RERUN_FACTOR * predicted)
+    if rerun <= MAX_HORIZON:
+        text.append(f"Rerun with --horizon {rerun} ({RERUN_FACTOR:g} x the prediction) to see it.")
+    else:
+        text.append(f"That is beyond the longest horizon accepted ({MAX_HORIZON:g} s).")
+    return " ".join(text)

@@ -1,0 +1,130 @@
+"""cdr-verify's simulation step as one library call: options checked, outputs prepared,
+the network simulated and judged, figures and trajectories written.
+
+``simulate_verified`` is what the CLI calls after the certificates hold; every bad
+option or unwritable output is an ``InputError`` / ``OutputError`` (exit 2) naming
+the option, raised before the (possibly long) simulation wherever it can be.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from cdr_design.certify.evidence import Check
+from cdr_design.errors import InputError, OutputError, SpecError
+
+if TYPE_CHECKING:
+    from cdr_design.certify.verify import Verification
+    from cdr_design.simulate.decay import DecayRate
+    from cdr_design.simulate.simulator import SimulationResult
+
+__all__ = ["SimulationRun", "check_horizon", "prepare_outputs", "write_outputs", "simulate_verified"]
+
+
+@dataclass(frozen=True)
+class SimulationRun:
+    """A judged simulation of a verified document, and what was written.
+
+    ``decay`` is computed only when a decay verdict failed (it explains it);
+    ``explanation`` is :func:`cdr_design.simulate.verdicts.explain`'s text or None.
+    """
+
+    sim: SimulationResult
+    checks: tuple[Check, ...]
+    decay: DecayRate | None
+    explanation: str | None
+    written: tuple[Path, ...]
+
+    @property
+    def failed(self) -> tuple[Check, ...]:
+        return tuple(c for c in self.checks if c.failed)
+
+
+def check_horizon(value: float, option: str = "--horizon") -> float:
+    """A horizon given on the command line: finite, > 0 and at most the spec reader's MAX_HORIZON."""
+    from cdr_design.spec.fields import MAX_HORIZON
+
+    if not math.isfinite(value) or value <= 0:
+        raise InputError(option, f"expected a horizon in seconds > 0 and finite, found {value!r}")
+    if value > MAX_HORIZON:
+        raise InputError(option, f"expected a horizon in seconds of at most {MAX_HORIZON:g} "
+                                 f"(as simulation.horizon), found {value:g}")
+    return float(value)
+
+
+def _require_folder(path: Path, option: str) -> None:
+    # TODO(merge): gains.writer.check_output_path(path, option) (refuses devices,
+    # symlinks, FIFOs) belongs here once it lands; require_folder only checks the folder.
+    from cdr_design.gains.writer import require_folder
+
+    try:
+        require_folder(path, option)
+    except SpecError as exc:  # writer's own class for it; an output path is an OutputError
+        raise OutputError(exc.field, exc.message) from None
+
+
+def prepare_outputs(plots: Path | None, save: Path | None) -> None:
+    """Fail now, not after a long simulation: the folder of ``save`` exists, ``plots`` is made."""
+    if save is not None:
+        _require_folder(Path(save), "--save")
+    if plots is not None:
+        try:
+            Path(plots).mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError("--plots", f"cannot create the folder {str(plots)!r} "
+                                         f"({exc.strerror or exc})") from None
+
+
+def write_outputs(spec, sim, plots: Path | None, save: Path | None) -> tuple[Path, ...]:
+    """Write the figures into ``plots`` and the trajectories to ``save`` (``.npz``), atomically."""
+    written: list[Path] = []
+    if plots is not None:
+        from cdr_design.simulate.plots import write_figures
+
+        try:
+            written += write_figures(spec, sim, plots)
+        except OSError as exc:
+            raise OutputError("--plots", f"cannot write {exc.filename or plots} ({exc.strerror or exc})") from None
+    if save is not None:
+        import numpy as np
+
+        from cdr_design.gains.writer import write_bytes_atomic
+
+        arrays = {k: getattr(sim, k) for k in ("t", "x", "w", "chi", "z", "u")}
+        if sim.gains is not None:
+            arrays.update(gains=sim.gains, edges=sim.edges)
+        try:  # a file object keeps the exact path (np.savez appends .npz to a bare name)
+            written.append(write_bytes_atomic(save, lambda fh: np.savez(fh, **arrays)))
+        except OSError as exc:
+            raise OutputError("--save", f"cannot write {exc.filename or save} ({exc.strerror or exc})") from None
+    return tuple(written)
+
+
+def simulate_verified(ver: Verification, method: str = "auto", horizon: float | None = None,
+                      plots: Path | None = None, save: Path | None = None) -> SimulationRun:
+    """Simulate a verified document, judge it, explain a slow verdict, write the outputs.
+
+    ``horizon`` (validated by :func:`check_horizon`) overrides ``simulation.horizon``.
+
+    Raises
+    ------
+    InputError, OutputError
+        A bad option or an unwritable output (exit 2), before simulating when possible.
+    SimulationError
+        The integrator failed (exit 1).
+    """
+    from cdr_design.simulate.decay import decay_rate
+    from cdr_design.simulate.verdicts import DECAY_KEYS, check_method, explain, run_simulation, verdicts, with_horizon
+
+    spec = with_horizon(ver.spec, None if horizon is None else check_horizon(horizon))
+    check_method(spec, method)
+    prepare_outputs(plots, save)
+    sim = run_simulation(ver, method, spec)
+    judged = verdicts(spec, sim)
+    slow = any(c.failed and c.key in DECAY_KEYS for c in judged)
+    decay = decay_rate(spec, ver.document["gains"]) if slow else None
+    explanation = explain(spec, ver.checks, judged, decay)
+    return SimulationRun(sim, judged, decay, explanation, write_outputs(spec, sim, plots, save))
