@@ -2,6 +2,8 @@
 
 import dataclasses
 import json
+import math
+import re
 import subprocess
 import sys
 
@@ -9,7 +11,8 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from cdr_design.cli.verify import app
+from cdr_design.certify.evidence import Status
+from cdr_design.cli.verify import app, main
 from cdr_design.gains.writer import write_json_atomic
 from cdr_design.certify.verify import check_gains
 from cdr_design.simulate.verdicts import run_simulation, verdicts
@@ -35,28 +38,53 @@ def test_each_design_reaches_consensus_on_its_config(gains_files, name):
     ver = check_gains(gains_files[name], CONFIGS / f"{name}.yaml")
     assert ver.ok
     sim = run_simulation(ver)
-    judged = {c.name: c for c in verdicts(ver.spec, sim)}
-    assert all(c.holds for c in judged.values()), [c.detail for c in judged.values() if not c.holds]
-    ratio = sim.disagreement()[-1] / sim.disagreement()[0]
-    assert ratio <= ver.spec.simulation.tolerance
-    assert judged["consensus reached"].value == pytest.approx(ratio)
+    judged = {c.key: c for c in verdicts(ver.spec, sim)}
+    assert not any(c.failed for c in judged.values()), [c.detail for c in judged.values() if c.failed]
+    assert judged["sim.consensus"].status is Status.PASS
+    assert 0 <= judged["sim.consensus"].value <= ver.spec.simulation.tolerance
 
 
-def test_leader_follower_verdicts(gains_files):
+def _error_coordinates_ratio(spec, gains, T):
+    """Leader-follower disagreement ratio at T from the error coordinates, not the simulator.
+
+    With dx_i = x_i - x_leader and e_i = [dx_i - chi_i; dw_i - z_i] (observers start at 0):
+    dx' = (I (x) (A - B K)) dx + (I (x) [B K, B F]) e and e' = (I (x) A_H - c Lbar (x) G H) e
+    (docs/maths.md, M1, M9), one dense expm of that block-triangular matrix.
+    """
+    import scipy.linalg as sla
+
+    from cdr_design.simulate.initial import initial_states
+
+    A, B, S = spec.system.A, spec.system.B, spec.system.S
+    K, F = np.array(gains["K"]), np.array(gains["F"])
+    D = B @ F
+    n, s = A.shape[0], S.shape[0]
+    A_H = np.block([[A, D], [np.zeros((s, n)), S]])
+    GH = np.vstack([np.array(gains["G_x"]), np.array(gains["G_w"])]) @ np.hstack([np.eye(n), np.zeros((n, s))])
+    adj = spec.graph.adjacency().toarray()
+    lead = spec.design.leader
+    keep = [i for i in range(adj.shape[0]) if i != lead]
+    lbar = (np.diag(adj.sum(axis=1)) - adj)[np.ix_(keep, keep)]
+    f = len(keep)
+    M = np.block([[np.kron(np.eye(f), A - B @ K), np.kron(np.eye(f), np.hstack([B @ K, D]))],
+                  [np.zeros((f * (n + s), f * n)), np.kron(np.eye(f), A_H) - gains["c"] * np.kron(lbar, GH)]])
+    x0, w0 = initial_states(spec)
+    dx0, dw0 = x0[keep] - x0[lead], w0[keep] - w0[lead]
+    y0 = np.concatenate([dx0.ravel(), np.hstack([dx0, dw0]).ravel()])
+    dxT = (sla.expm(M * T) @ y0)[: f * n].reshape(f, n)
+    return np.linalg.norm(dxT, axis=1).max() / np.linalg.norm(dx0, axis=1).max()
+
+
+def test_consensus_verdict_against_an_independent_error_coordinate_expm(gains_files):
     ver = check_gains(gains_files["yf22"])
     sim = run_simulation(ver)
-    judged = {c.name: c for c in verdicts(ver.spec, sim)}
-    assert judged["leader takes no control (open-loop trajectory)"].value < 1e-10
-    assert np.all(sim.u[:, 0] == 0.0)
-    # the verdict rests on the trajectory: a leader nudged off its open-loop path fails it
-    x = np.array(sim.x)
-    x[200:, 0, 0] += 1e-3 * np.abs(x[:, 0]).max()
-    nudged = dataclasses.replace(sim, x=x)
-    judged = {c.name: c for c in verdicts(ver.spec, nudged)}
-    assert not judged["leader takes no control (open-loop trajectory)"].holds
-    # the leader's disturbance stays: its input-channel disturbance D w is far from zero
-    assert judged["leader's disturbance not rejected (reported)"].value > 1.0
-    assert np.abs(sim.u[:, 1:]).max() > 1.0  # followers do act
+    judged = {c.key: c for c in verdicts(ver.spec, sim)}
+    want = _error_coordinates_ratio(ver.spec, ver.document["gains"], ver.spec.simulation.horizon)
+    # both routes are exact up to rounding of expm on states of size ~ 20 (the leader's
+    # D w): an absolute 1e-9 on a ratio normalised by an initial disagreement ~ 3 is
+    # orders above that rounding and orders below the ratio itself
+    assert 1e-7 < want < ver.spec.simulation.tolerance
+    assert abs(judged["sim.consensus"].value - want) <= 1e-9
 
 
 def test_adaptive_gains_converge(gains_files):
@@ -115,7 +143,11 @@ def test_cli_tampered_file_exits_1_naming_the_check(gains_files, tmp_path, edit,
 def test_cli_wrong_spec_exits_1(gains_files):
     result = run([gains_files["yf22"], "--spec", CONFIGS / "lemma3_counterexample.yaml", "--certificates-only"])
     assert result.exit_code == 1
-    assert "is a different problem" in result.output and "graph" in result.output
+    # the fields that differ, named (both configs share the plant and the mode)
+    assert ("differing fields: description, design.c, graph.agents, graph.edges, name, "
+            "simulation.seed") in result.output
+    assert re.search(r"FAILED: \d+ certificate checks hold, 1 failed: the gains are for "
+                     r"\S*lemma3_counterexample.yaml", result.output)
 
 
 @pytest.mark.parametrize("text, needle", [
@@ -133,7 +165,9 @@ def test_cli_malformed_file_exits_2(tmp_path, text, needle):
 
 
 def test_cli_missing_file_exits_2(tmp_path):
-    assert run([tmp_path / "none.json"]).exit_code == 2
+    result = run([tmp_path / "none.json"])
+    assert result.exit_code == 2
+    assert "Invalid value for 'gains'" in result.output and "none.json' does not exist" in result.output
 
 
 def test_certificates_only_does_not_import_cvxpy(gains_files):
@@ -151,3 +185,133 @@ def test_save_into_missing_folder_fails_before_simulating(gains_files, tmp_path)
     assert result.exit_code == 2
     assert "--save" in result.output and "does not exist" in result.output
     assert not list(figs.glob("*.png"))  # nothing half-done
+
+
+# ---------------------------------------------------------------- statuses and counts
+
+
+def _row(output: str, name: str) -> str:
+    """The table row of the check called ``name`` (status word first)."""
+    return next(line.strip() for line in output.splitlines() if f"  {name}  " in line)
+
+
+def test_status_words_and_counts_apart(gains_files):
+    result = run([gains_files["yf22"]])
+    assert result.exit_code == 0, result.output
+    assert _row(result.output, "error dynamics Hurwitz (exact)").startswith("ok ")
+    assert _row(result.output, "leader's disturbance not rejected (reported)").startswith("info ")
+    assert re.search(r"VERIFIED: \d+ certificate checks hold; 3 simulation checks hold, 1 informational; "
+                     r"the network reached consensus\.", result.output)
+
+
+def test_skipped_check_is_printed_as_skipped_and_does_not_fail(gains_files, monkeypatch):
+    import cdr_design.design.graph as graph
+
+    monkeypatch.setattr(graph, "DENSE_LIMIT", 3)  # 4 followers: the exact check is not run
+    result = run([gains_files["yf22"], "--certificates-only"])
+    assert result.exit_code == 0, result.output
+    assert _row(result.output, "error dynamics: exact check").startswith("skipped ")
+    assert re.search(r"VERIFIED: \d+ certificate checks hold, 1 skipped \(see above\)\.", result.output)
+
+
+# ------------------------------------------------------- a certified but slow design
+
+
+@pytest.fixture(scope="module")
+def chain_gains(tmp_path_factory):
+    from cdr_design.pipeline import design
+    from cdr_design.spec import parse_spec
+    from test_verdicts import chain_doc
+
+    path = tmp_path_factory.mktemp("chain") / "chain.json"
+    return write_json_atomic(path, design(parse_spec(chain_doc(horizon=10.0))).document())
+
+
+def test_slow_chain_fails_the_verdict_explains_it_and_a_longer_horizon_reaches_consensus(chain_gains, tmp_path):
+    result = run([chain_gains])
+    assert result.exit_code == 1, result.output
+    out = " ".join(result.output.split())
+    assert "every certificate check holds: the design is certified, and slow" in out
+    assert re.search(r"FAILED: \d+ certificate checks hold; 1 simulation check holds, 2 failed, "
+                     r"1 informational: consensus reached; observer error decayed\.", out)
+    rate = float(re.search(r"decays at the exact rate (\S+) 1/s", out).group(1))
+    predicted = float(re.search(r"after about ln\(1/0\.001\) / \S+ = (\S+) s", out).group(1))
+    assert rate == pytest.approx(0.284, rel=1e-2)  # printed to 3 digits
+    assert predicted == pytest.approx(math.log(1e3) / 0.284, rel=1e-2)  # 24.3 s
+    assert "asymptotic" in out and "true time is longer" in out
+    # rerun over three times the prediction, as the message suggests: consensus
+    horizon = math.ceil(3 * predicted)
+    assert f"Rerun with --horizon {horizon}" in out
+    save = tmp_path / "long.npz"
+    result = run([chain_gains, "--horizon", horizon, "--save", save])
+    assert result.exit_code == 0, result.output
+    assert "the network reached consensus" in result.output
+    data = np.load(save)
+    assert data["t"][-1] == pytest.approx(horizon)
+    # The prediction is optimistic, as the message warns: the chain's Lbar is one 7 x 7
+    # Jordan block, but its polynomial factor sits in the error dynamics (rate 0.547),
+    # faster than the plant's 0.284 that limits the decay; what delays the crossing is
+    # the transient constant (the chain's tail inherits every predecessor's error).
+    # Measured: first below the tolerance at t = 30.1 s against the predicted 24.3 s.
+    x = data["x"]
+    dis = np.linalg.norm(x - x[:, :1], axis=2).max(axis=1)
+    crossing = data["t"][np.argmax(dis / dis[0] <= 1e-3)]
+    assert predicted < crossing < 2 * predicted
+
+
+def test_horizon_is_validated_before_any_work(gains_files):
+    for bad in ("0", "-3", "nan", "inf", "2e6"):
+        result = run([gains_files["yf22"], "--horizon", bad])
+        assert result.exit_code == 2, (bad, result.output)
+        assert "cdr-verify: error: --horizon: expected a horizon in seconds" in result.output
+        assert "Certificates" not in result.output and "Traceback" not in result.output
+
+
+# ------------------------------------------------------------------ --method, exit 3
+
+
+def test_method_expm_and_sparse_agree(gains_files, tmp_path):
+    data = {}
+    for method in ("expm", "sparse"):
+        result = run([gains_files["yf22_leaderless"], "--method", method, "--save", tmp_path / f"{method}.npz"])
+        assert result.exit_code == 0, result.output
+        assert f"Simulation ({method}: " in result.output  # the integrator asked for was used
+        data[method] = np.load(tmp_path / f"{method}.npz")
+    # both are exact up to rounding (expm of the step, then 400 products; expm_multiply's
+    # error control to double precision): 1e-9 relative to the largest state is generous
+    scale = np.abs(data["expm"]["x"]).max()
+    for key in ("x", "w", "chi", "z", "u"):
+        gap = np.abs(data["expm"][key] - data["sparse"][key]).max()
+        assert gap <= 1e-9 * scale, (key, gap)
+
+
+def test_adaptive_with_a_fixed_method_exits_2(gains_files, tmp_path):
+    result = run([gains_files["yf22_adaptive"], "--method", "expm", "--plots", tmp_path / "figs"])
+    assert result.exit_code == 2, result.output
+    assert "cdr-verify: error: --method: the adaptive design is nonlinear" in result.output
+    assert not (tmp_path / "figs").exists()
+
+
+def test_unexpected_exception_is_exit_3_without_traceback(gains_files, monkeypatch, capsys):
+    import cdr_design.certify.verify as verify
+
+    def boom(*_args, **_kwargs):
+        raise ZeroDivisionError("simulated bug")
+
+    monkeypatch.setattr(verify, "check_gains", boom)
+    monkeypatch.setattr(sys, "argv", ["cdr-verify", str(gains_files["yf22"]), "--certificates-only"])
+    with pytest.raises(SystemExit) as exc:
+        main()
+    assert exc.value.code == 3
+    err = capsys.readouterr().err
+    assert err.startswith("cdr-verify: internal error (ZeroDivisionError: simulated bug)")
+    assert err.strip().count("\n") == 0 and "Traceback" not in err
+
+
+def test_plots_under_a_file_exits_2_naming_the_option(gains_files, tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("x")
+    result = run([gains_files["yf22"], "--plots", blocker / "figs"])
+    assert result.exit_code == 2, result.output
+    assert "cdr-verify: error: --plots: cannot create the folder" in result.output
+    assert "Simulation (" not in result.output  # refused before simulating
