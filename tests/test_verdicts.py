@@ -125,6 +125,16 @@ def test_explain_a_certified_but_slow_chain(chain):
     assert explain(long, ver.checks, judged, run.decay) is None
 
 
+def test_explain_when_the_horizon_already_exceeds_the_prediction(chain):
+    # 26 s is past the asymptotic prediction (24.3 s) but before the chain's disagreement
+    # first drops below the tolerance (30.1 s, measured): the transient dominates
+    spec, doc = chain
+    run = simulate_verified(_ver(spec, doc), horizon=26.0)
+    assert {c.key for c in run.failed} == {"sim.consensus"}
+    assert "already exceeds the prediction" in run.explanation
+    assert "Rerun with --horizon 78 (3 x this horizon)" in run.explanation
+
+
 def test_explain_says_the_rate_is_unknown_and_counts_skipped_checks(yf22_design, monkeypatch):
     import cdr_design.design.graph as graph
 

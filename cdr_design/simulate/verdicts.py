@@ -193,9 +193,13 @@ def explain(spec: Spec, certificates: tuple[Check, ...], judged: tuple[Check, ..
     text.append("That prediction is asymptotic: it ignores the transient constant and any "
                 "Jordan-block polynomial factor t^k (a repeated eigenvalue, e.g. of a chain's Lbar), "
                 "so for a Jordan block the true time is longer.")
-    rerun = math.ceil(RERUN_FACTOR * predicted)
+    if predicted < sim.horizon:
+        text.append(f"Here the horizon ({sim.horizon:g} s) already exceeds the prediction: the "
+                    "transient or a Jordan-block factor dominates.")
+    rerun = math.ceil(RERUN_FACTOR * max(predicted, sim.horizon))
     if rerun <= MAX_HORIZON:
-        text.append(f"Rerun with --horizon {rerun} ({RERUN_FACTOR:g} x the prediction) to see it.")
+        which = "the prediction" if predicted >= sim.horizon else "this horizon"
+        text.append(f"Rerun with --horizon {rerun} ({RERUN_FACTOR:g} x {which}) to see it.")
     else:
         text.append(f"That is beyond the longest horizon accepted ({MAX_HORIZON:g} s).")
     return " ".join(text)
