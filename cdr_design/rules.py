@@ -17,7 +17,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 
 __all__ = [
-    "EPS", "SQRT_EPS", "Verdict",
+    "EPS", "SQRT_EPS", "DENSE_LIMIT", "Verdict",
     "symmetrise", "sym_eig_extremes", "spectral_abscissa",
     "eig_rounding", "positive_definite", "negative_definite",
     "hurwitz_margin", "hurwitz",
@@ -32,6 +32,11 @@ __all__ = [
 ]
 
 EPS = float(np.finfo(float).eps)
+
+#: Largest matrix order (agents, or followers) for which spectra are computed densely
+#: (all eigenvalues, O(N^3)); above it sparse methods with containment arguments are
+#: used.  One home, because the design, the verifier and the memory estimate must agree.
+DENSE_LIMIT = 1500
 SQRT_EPS = math.sqrt(EPS)
 
 

@@ -1,6 +1,5 @@
 """cdr-verify through CliRunner: verdicts, tampering, bad input, plots, saved trajectories."""
 
-import dataclasses
 import json
 import math
 import re

@@ -8,7 +8,6 @@ to a few ulps, far inside that 1 %, so they do not depend on the BLAS kernel.
 
 from __future__ import annotations
 
-import copy
 import math
 
 import numpy as np

@@ -5,7 +5,6 @@ the refusal must say so and name the scale, never "not observable".
 
 from __future__ import annotations
 
-import copy
 
 import numpy as np
 import pytest

@@ -28,7 +28,7 @@ from numpy.testing import assert_allclose
 
 from cdr_design.errors import SimulationError, SpecError
 from cdr_design.simulate import simulator as sim
-from cdr_design.simulate.simulator import SimulationResult, simulate
+from cdr_design.simulate.simulator import simulate
 
 # ------------------------------------------------------------------ test problems
 

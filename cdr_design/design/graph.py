@@ -16,7 +16,7 @@ import scipy.sparse as sp
 import scipy.sparse.csgraph as csg
 import scipy.sparse.linalg as spla
 
-from cdr_design.rules import edge_asymmetry
+from cdr_design.rules import DENSE_LIMIT, edge_asymmetry
 
 __all__ = [
     "DENSE_LIMIT",
@@ -29,8 +29,6 @@ __all__ = [
     "nonsingular_spectrum",
 ]
 
-#: Largest matrix order for which spectra are computed densely (exact, O(N^3)).
-DENSE_LIMIT = 1500
 
 
 def laplacian(adjacency: sp.sparray) -> sp.csr_array:

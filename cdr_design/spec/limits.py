@@ -8,7 +8,7 @@ This module is the one home of the memory estimate and its constants.  What it c
   ARPACK vectors of the spectral bounds, the normalised spec and the gains document
   (edges as JSON lists).  Counted as :data:`DESIGN_BYTES_PER_AGENT` per agent plus
   :data:`DESIGN_BYTES_PER_EDGE` per edge.  Below ``DENSE_LIMIT`` agents (1,500, see
-  :mod:`cdr_design.design.graph`) the spectra are dense: :data:`DENSE_COPIES`
+  :data:`cdr_design.rules.DENSE_LIMIT`) the spectra are dense: :data:`DENSE_COPIES`
   N x N float64 matrices more.
 * **The simulation** (``cdr-verify`` without ``--certificates-only``) stores the
   trajectories: ``samples x N x 2(n + s)`` float64 (plant, exosystem and both
@@ -46,6 +46,7 @@ import os
 from dataclasses import dataclass
 
 from cdr_design.errors import SpecError
+from cdr_design.rules import DENSE_LIMIT
 
 __all__ = ["MemoryEstimate", "estimate_memory", "available_memory", "check_memory", "format_bytes",
            "DESIGN_BYTES_PER_AGENT", "DESIGN_BYTES_PER_EDGE", "DENSE_COPIES", "SIMULATION_COPIES",
@@ -123,7 +124,6 @@ def estimate_memory(agents: int, edges: int, n: int, s: int, samples: int) -> Me
     -------
     MemoryEstimate
     """
-    from cdr_design.design.graph import DENSE_LIMIT
     N, E = int(agents), int(edges)
     dense = DENSE_COPIES * FLOAT_BYTES * N * N if N < DENSE_LIMIT else 0
     design = DESIGN_BYTES_PER_AGENT * N + DESIGN_BYTES_PER_EDGE * E + dense
