@@ -13,12 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cdr_design.design.assumptions import (AssumptionCheck, assumption1, assumption2, assumption3, graph_assumptions,
-                          lemma1, require)
-from cdr_design.certify.checks import CertificateReport, check_document
+from cdr_design.design.assumptions import AssumptionCheck, assumption3, require
+from cdr_design.certify.checks import CertificateReport, assumption_list, check_document
 from cdr_design.design.coupling import DEFAULT_C_FACTOR, choose_c, error_abscissa
 from cdr_design.errors import DesignError
-from cdr_design.gains.format import FORMAT
+from cdr_design.gains.format import FORMAT, json_safe
 from cdr_design.design.feedback import Feedback, choose_feedback
 from cdr_design.design.graph import DENSE_LIMIT, Spectrum, follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum
 from cdr_design.design.lemma3 import Lemma3Result, lemma3
@@ -39,7 +38,7 @@ class Design:
     observer : ObserverDesign
         The design's Q and G (from the LMI).
     riccati : ObserverDesign or None
-        The solver-free Riccati cross-check of (4) (NOTES item 5).
+        The solver-free Riccati cross-check of (4) (docs/maths.md, M3).
     feedback : Feedback
     spectrum : Spectrum or None
         Nonzero eigenvalues of L (leaderless, adaptive) or of Lbar (leader-follower).
@@ -97,7 +96,7 @@ class Design:
             out["alpha"] = self.spectrum.least_real_part
             out["spectrum_complete"] = self.spectrum.complete
         if self.lemma3 is not None and self.spectrum is not None:
-            # c lambda >= 1 for every eigenvalue of Lbar also makes (48) Hurwitz (NOTES 3):
+            # c lambda >= 1 for every eigenvalue of Lbar also makes (48) Hurwitz (docs/maths.md, M4):
             # how conservative Lemma 3's bound is on this graph (reported, not used).
             out["spectral_c_bound"] = 1.0 / self.spectrum.least_real_part
         if self.lemma3 is not None:
@@ -155,7 +154,7 @@ class Design:
             "spec": self.spec.normalised(),
             "gains": gains,
             "certificates": certificates,
-            "assumptions": [a.to_json() for a in self.assumptions],
+            "assumptions": [json_safe(a.to_json()) for a in self.assumptions],
             "margins": self.margins(),
             "notes": list(self.notes),
             "provenance": _provenance(self),
@@ -220,8 +219,7 @@ def _design(spec: Spec, cross_check: bool) -> Design:
     adjacency = graph.adjacency()
     A_H, H = augmented(sysm.A, sysm.D, sysm.S)
 
-    checks = [assumption1(sysm.B, sysm.F, sysm.D), assumption2(sysm.S, sysm.D), lemma1(A_H, H)]
-    checks += graph_assumptions(mode, adjacency, names, spec.design.leader)
+    checks = assumption_list(spec, A_H, H, adjacency)
     require(checks)
 
     lap = laplacian(adjacency)
@@ -234,7 +232,7 @@ def _design(spec: Spec, cross_check: bool) -> Design:
             paper = tried[0]
             notes.append(
                 f"Lemma 3: the paper's recipe P = diag(Lbar^-1 1)^-1 is not valid on this graph "
-                f"(r0 = {paper.r0:.6g} <= 0, NOTES item 2); used P = diag(Lbar^-T 1) instead, "
+                f"(r0 = {paper.r0:.6g} <= 0, docs/maths.md, M5); used P = diag(Lbar^-T 1) instead, "
                 f"r0 = {l3.r0:.6g}, c_min = {l3.c_min:.6g}.")
         elif l3.recipe is Recipe.PAPER:
             notes.append("Lemma 3: the paper's recipe P = diag(Lbar^-1 1)^-1 is valid on this graph.")
@@ -244,7 +242,7 @@ def _design(spec: Spec, cross_check: bool) -> Design:
         notes.append(
             f"Leader-follower: the leader (agent {names[spec.design.leader]}) takes no control "
             "(u = 0), so its own disturbance is not rejected; the followers track the disturbed "
-            "leader (NOTES item 7).")
+            "leader (docs/maths.md, M7).")
     elif mode is Mode.LEADERLESS:
         spectrum = nonzero_spectrum(lap)
         if not spectrum.covered:

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+from cdr_design.certify.evidence import Status
 from cdr_design.pipeline import Design
 from cdr_design.spec import Mode
 
-__all__ = ["format_report", "short_list"]
+__all__ = ["format_report", "short_list", "summary"]
 
 
 def short_list(values, digits: int = 6, most: int = 8) -> str:
@@ -13,6 +14,23 @@ def short_list(values, digits: int = 6, most: int = 8) -> str:
     vals = [f"{v:.{digits}g}" for v in list(values)[:most]]
     extra = len(values) - most
     return ", ".join(vals) + (f", ... ({len(values)} in all)" if extra > 0 else "")
+
+
+def summary(checks) -> str:
+    """``41 checks: 38 hold, 1 skipped, 2 informational`` (and ``, 1 FAILED`` when any failed).
+
+    A skipped check did not run and an informational entry is not a claim: neither is
+    counted as holding.
+    """
+    counts = {status: sum(1 for c in checks if c.status is status) for status in Status}
+    parts = [f"{counts[Status.PASS]} hold"]
+    if counts[Status.SKIP]:
+        parts.append(f"{counts[Status.SKIP]} skipped")
+    if counts[Status.INFO]:
+        parts.append(f"{counts[Status.INFO]} informational")
+    if counts[Status.FAIL]:
+        parts.append(f"{counts[Status.FAIL]} FAILED")
+    return f"{len(checks)} checks: " + ", ".join(parts)
 
 
 def _row(label: str, value: str) -> str:
@@ -43,7 +61,7 @@ def format_report(d: Design) -> str:
         _row("spectral abscissa of A_H - G H", f"{m['unit_observer_abscissa']:.6g}"),
     ]
     if d.riccati is not None:
-        lines.append(_row("Riccati cross-check (NOTES 5): lambda_max(M)", f"{m['riccati_lmi_max_eig']:.6g}"))
+        lines.append(_row("Riccati cross-check (M3): lambda_max(M)", f"{m['riccati_lmi_max_eig']:.6g}"))
     lines += [
         "",
         f"Feedback K ({d.feedback.source})",
@@ -84,7 +102,6 @@ def format_report(d: Design) -> str:
     if d.notes:
         lines += ["", "Notes"] + [f"  - {note}" for note in d.notes]
     if d.certificate is not None:
-        lines += ["", f"Certificate re-check: {len(d.certificate.checks)} checks, "
-                      f"{'all hold' if d.certificate.ok else 'FAILED'}"]
+        lines += ["", f"Certificate re-check: {summary(d.certificate.checks)}"]
     return "\n".join(lines)
 

@@ -29,6 +29,7 @@ __all__ = [
     "Q_SYMMETRY_SPACINGS", "q_symmetry", "observer_gain_residual",
     "STORED_RTOL", "stored_eigenvalue", "LQR_RTOL", "RECIPE_RTOL",
     "digits",
+    "REPRODUCED_RTOL", "reproduced", "OPTIMAL_RECIPE_RTOL", "no_worse_than",
 ]
 
 EPS = float(np.finfo(float).eps)
@@ -340,3 +341,43 @@ LQR_RTOL = 1e3 * EPS
 #: A Lemma 3 P re-derived from its recipe by a direct or iterative solve agrees to
 #: this relative accuracy (the iterative solves stop at 1e-12).
 RECIPE_RTOL = 1e-9
+
+
+# ------------------------------------------ re-derived claims (gains.json re-check)
+# Added for the strict gains reader: the rules that judge a stored number against the
+# verifier's own recomputation of it, where no acceptance decision rests on the number.
+
+#: Relative agreement demanded of a stored number that the verifier re-derives.
+REPRODUCED_RTOL = SQRT_EPS
+
+
+def reproduced(stored: float, recomputed: float, scale: float = 1.0) -> Verdict:
+    """``|stored - recomputed| <= sqrt(eps) max(|recomputed|, scale)``.
+
+    For numbers that a document reports and the verifier re-derives from the spec
+    (an assumption's margin, a rejected Lemma 3 recipe's r0 and c_min): relative to
+    the larger of the number and ``scale``, the magnitude of what it was computed
+    from (1 for the scale-free margins; ``max(1, ||S||)`` for eigenvalues of S).
+    sqrt(eps) because such numbers may come from an eigenvalue that is only
+    accurate to about sqrt(eps) (a double eigenvalue) or from an iterative solve
+    stopped at 1e-12; the verdicts themselves are re-decided from the recomputed
+    numbers by the rules above, so this tolerance only has to expose an edited
+    number, never to decide whether a certificate holds.
+    """
+    gap = abs(float(stored) - float(recomputed))
+    tol = REPRODUCED_RTOL * max(abs(float(recomputed)), float(scale))
+    return Verdict(bool(gap <= tol), gap, tol, tol - gap)
+
+
+#: How far (relative) the 'optimal' Lemma 3 recipe's c_min may exceed a closed-form
+#: recipe's: the SDP is solved to an interior-point tolerance of about 1e-8 and its P is
+#: then certified with one more rounding of slack, which costs well under 1e-6.
+OPTIMAL_RECIPE_RTOL = 1e-6
+
+
+def no_worse_than(c_min: float, closed_form_c_min: float) -> Verdict:
+    """``c_min <= closed_form_c_min (1 + OPTIMAL_RECIPE_RTOL)``: a P labelled 'optimal'
+    is at least as good as every valid closed-form recipe (a necessary condition of
+    optimality that needs no solver)."""
+    bound = closed_form_c_min * (1.0 + OPTIMAL_RECIPE_RTOL)
+    return Verdict(bool(c_min <= bound), c_min, bound, bound - c_min)

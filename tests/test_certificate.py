@@ -8,12 +8,23 @@ import pytest
 
 from cdr_design.certify.checks import check_document
 from cdr_design.design.observer import augmented
+from cdr_design.certify.evidence import Status
+from cdr_design.certify.verify import check_gains
+from cdr_design.errors import SpecError
+from cdr_design.gains.writer import write_json_atomic
 from cdr_design.spec import parse_spec
 
 
-def failed_names(doc):
+def failed_keys(doc):
     spec = parse_spec(doc["spec"])
-    return {c.name for c in check_document(doc, spec).failed}
+    return {c.key for c in check_document(doc, spec).failed}
+
+
+def refusal(doc):
+    """The SpecError (exit 2) that check_document raises on a malformed document."""
+    with pytest.raises(SpecError) as err:
+        check_document(doc, parse_spec(doc["spec"]))
+    return err.value
 
 
 @pytest.fixture(scope="module")
@@ -26,9 +37,33 @@ def yf22(docs):
     return copy.deepcopy(docs["yf22"])
 
 
-def test_honest_documents_pass(docs):
+def recompute_abscissa(doc):
+    """Store the error-dynamics abscissa for the document's (edited) c: a consistent edit."""
+    spec = parse_spec(doc["spec"])
+    A_H, H = augmented(spec.system.A, spec.system.D, spec.system.S)
+    G = np.vstack([doc["gains"]["G_x"], doc["gains"]["G_w"]])
+    adj = spec.graph.adjacency().toarray()
+    lap = np.diag(adj.sum(1)) - adj
+    if spec.design.mode.value == "leader-follower":
+        lam = np.linalg.eigvals(np.delete(np.delete(lap, spec.design.leader, 0), spec.design.leader, 1))
+    else:
+        lam = np.linalg.eigvals(lap)
+        lam = np.delete(lam, np.argmin(np.abs(lam)))
+    c = doc["gains"]["c"]
+    doc["certificates"]["error_dynamics"]["spectral_abscissa"] = max(
+        np.linalg.eigvals(A_H - c * l * G @ H).real.max() for l in lam)
+
+
+def test_honest_documents_pass_after_a_json_round_trip(docs, tmp_path):
+    """Written to disk and read back strictly, every config's document passes; nothing is
+    skipped on these small graphs, and the informational sections are listed as such."""
     for name, doc in docs.items():
-        assert failed_names(doc) == set(), name
+        ver = check_gains(write_json_atomic(tmp_path / f"{name}.json", doc))
+        assert ver.ok and not [c.key for c in ver.checks if c.failed], name
+        statuses = {c.key: c.status for c in ver.checks}
+        assert Status.SKIP not in statuses.values(), name
+        assert statuses["info:margins"] is Status.INFO and statuses["info:notes"] is Status.INFO
+        assert statuses["provenance.spec_sha256"] is Status.PASS
 
 
 def fifth_digit(x):
@@ -40,13 +75,13 @@ def fifth_digit(x):
 def test_q_changed_in_fifth_digit_fails(yf22):
     q = yf22["certificates"]["observer"]["Q"]
     q[0][0] = fifth_digit(q[0][0])
-    assert "G = Q^-1 H' (G_x, G_w)" in failed_names(yf22)
+    assert "observer.G" in failed_keys(yf22)
 
 
 def test_q_off_diagonal_changed_fails_symmetry(yf22):
     q = yf22["certificates"]["observer"]["Q"]
     q[0][1] = fifth_digit(q[0][1])
-    assert {"Q symmetric", "G = Q^-1 H' (G_x, G_w)"} <= failed_names(yf22)
+    assert {"observer.Q_symmetric", "observer.G"} <= failed_keys(yf22)
 
 
 def set_c(doc, c):
@@ -57,100 +92,105 @@ def set_c(doc, c):
 
 def test_c_below_c_min_fails(yf22):
     set_c(yf22, 9.0)
-    assert failed_names(yf22) == {"Theorem 6: c >= 2 p_max / r0"}
+    recompute_abscissa(yf22)
+    assert failed_keys(yf22) == {"coupling"}
 
 
 def test_gains_c_must_be_the_specs_c(yf22):
     yf22["gains"]["c"] = 20.0  # certified, but not the problem's c = 10
-    assert failed_names(yf22) == {"gains.c is what the spec gives"}
+    recompute_abscissa(yf22)
+    assert failed_keys(yf22) == {"gains.c"}
 
 
 def test_default_c_must_be_1_1_c_min(docs):
     doc = copy.deepcopy(docs["lemma3_counterexample"])  # design.c omitted
     doc["gains"]["c"] *= 1.01
-    assert failed_names(doc) == {"gains.c is what the spec gives"}
+    recompute_abscissa(doc)
+    assert failed_keys(doc) == {"gains.c"}
 
 
-@pytest.mark.parametrize("edit, name", [
-    (lambda d: d["certificates"]["graph"].__setitem__("c_min", 1.0), "certificates.graph.c_min reproduced"),
-    (lambda d: d["certificates"]["graph"].__setitem__("recipe", "bogus"), "certificates.graph.recipe known"),
-    (lambda d: d["certificates"]["graph"].__setitem__("recipe", "transpose"), "P reproduced from its recipe"),
-    (lambda d: d.pop("margins"), "margins present"),
-    (lambda d: d["provenance"].pop("solver"), "provenance.solver present"),
-    (lambda d: d["gains"]["F"][0].__setitem__(1, 1e-10), "gains.F is the spec's F"),
-    (lambda d: d["gains"]["K"][0].__setitem__(0, 1e-10), "gains.K is what design.K gives"),
+@pytest.mark.parametrize("edit, key", [
+    (lambda d: d["certificates"]["graph"].__setitem__("c_min", 1.0), "graph.c_min"),
+    (lambda d: d["certificates"]["graph"].__setitem__("recipe", "transpose"), "lemma3.P_recipe"),
+    (lambda d: d["certificates"]["graph"].__setitem__("recipe", "transpose"), "lemma3.recipe"),
+    (lambda d: d["gains"]["F"][0].__setitem__(1, 1e-10), "gains.F"),
+    (lambda d: d["gains"]["K"][0].__setitem__(0, 1e-10), "gains.K"),
 ])
-def test_small_or_structural_tampering_fails(yf22, edit, name):
+def test_small_or_structural_tampering_fails(yf22, edit, key):
     edit(yf22)
-    assert name in failed_names(yf22)
+    assert key in failed_keys(yf22)
 
 
 def test_adaptive_c0_must_be_the_specs(docs):
     doc = copy.deepcopy(docs["yf22_adaptive"])
     doc["gains"]["c0"] = 2.0
-    assert failed_names(doc) == {"gains.c0 is design.c0"}
+    assert failed_keys(doc) == {"gains.c0", "graph.c0"}
 
 
-@pytest.mark.parametrize("path, name", [
-    (("gains", "G_x", 1, 2), "G = Q^-1 H' (G_x, G_w)"),
-    (("gains", "G_w", 0, 0), "G = Q^-1 H' (G_x, G_w)"),
-    (("gains", "F", 0, 1), "D = B F (gains.F)"),
-    (("gains", "K", 0, 0), "gains.K is what design.K gives"),
+@pytest.mark.parametrize("path, key", [
+    (("gains", "G_x", 1, 2), "observer.G"),
+    (("gains", "G_w", 0, 0), "observer.G"),
+    (("gains", "F", 0, 1), "gains.F.matched"),
+    (("gains", "K", 0, 0), "gains.K"),
 ])
-def test_edited_gain_fails(yf22, path, name):
+def test_edited_gain_fails(yf22, path, key):
     node = yf22
-    for key in path[:-1]:
-        node = node[key]
+    for part in path[:-1]:
+        node = node[part]
     node[path[-1]] = node[path[-1]] + 0.01
-    assert name in failed_names(yf22)
+    assert key in failed_keys(yf22)
 
 
 @pytest.mark.parametrize("section, key", [("certificates", "observer"), ("gains", "c"),
-                                          ("gains", "G_w"), ("certificates", "graph")])
-def test_missing_key_fails_naming_it(yf22, section, key):
+                                          ("gains", "G_w"), ("certificates", "graph"),
+                                          ("certificates", "error_dynamics"), ("provenance", "solver")])
+def test_missing_key_is_malformed_naming_it(yf22, section, key):
+    """A document without a required key is not a cdr-gains document: exit 2, the field named."""
     del yf22[section][key]
-    names = failed_names(yf22)
-    assert any(n.endswith("present") and key in n for n in names), names
+    err = refusal(yf22)
+    assert err.field == f"{section}.{key}" and err.exit_code == 2
+    assert "required key missing" in err.message
+
+
+def test_unknown_recipe_is_malformed(yf22):
+    yf22["certificates"]["graph"]["recipe"] = "bogus"
+    assert refusal(yf22).field == "certificates.graph.recipe"
 
 
 def test_lowered_p_fails_lemma3(yf22):
     yf22["certificates"]["graph"]["P"][1] *= 0.5
-    assert {"Lemma 3: P Lbar + Lbar' P >= r0 I", "P reproduced from its recipe"} <= failed_names(yf22)
+    assert {"lemma3.inequality", "lemma3.P_recipe"} <= failed_keys(yf22)
 
 
 def test_tightness_r0(yf22):
     graph = yf22["certificates"]["graph"]
     lbar_sym_min = min(t["lambda_min"] for t in graph["tried"] if t["recipe"] == graph["recipe"])
-    def set_r0(r0):  # a consistent edit: c_min follows r0
-        graph["r0"] = r0
-        graph["c_min"] = 2 * max(graph["P"]) / r0
+    def set_r0(r0):  # a consistent edit: c_min and the tried entry follow r0
+        graph["r0"] = graph["tried"][0]["r0"] = r0
+        graph["c_min"] = graph["tried"][0]["c_min"] = 2 * max(graph["P"]) / r0
 
     set_r0(lbar_sym_min * (1 - 1e-9))
-    assert failed_names(yf22) == set()
+    assert failed_keys(yf22) == set()
     set_r0(lbar_sym_min * (1 + 1e-9))
-    assert failed_names(yf22) == {"Lemma 3: P Lbar + Lbar' P >= r0 I"}
+    assert failed_keys(yf22) == {"lemma3.inequality"}
 
 
 def test_tightness_c_leader_follower(yf22):
     graph = yf22["certificates"]["graph"]
     c_min = 2 * max(graph["P"]) / graph["r0"]
-    set_c(yf22, c_min * (1 + 1e-12))
-    assert failed_names(yf22) == set()
-    set_c(yf22, c_min)  # a zero margin is a failure
-    assert failed_names(yf22) == {"Theorem 6: c >= 2 p_max / r0"}
-    set_c(yf22, c_min * (1 - 1e-12))
-    assert failed_names(yf22) == {"Theorem 6: c >= 2 p_max / r0"}
+    for factor, failed in ((1 + 1e-12, set()), (1, {"coupling"}), (1 - 1e-12, {"coupling"})):
+        set_c(yf22, c_min * factor)  # a zero margin (factor 1) is a failure
+        recompute_abscissa(yf22)
+        assert failed_keys(yf22) == failed, factor
 
 
 def test_tightness_c_leaderless(docs):
     doc = copy.deepcopy(docs["yf22_leaderless"])
     alpha = doc["certificates"]["graph"]["alpha"]
-    set_c(doc, (1 + 1e-6) / alpha)
-    assert failed_names(doc) == set()
-    set_c(doc, 1 / alpha)  # a zero margin is a failure
-    assert failed_names(doc) == {"Theorem 4: c alpha >= 1"}
-    set_c(doc, (1 - 1e-6) / alpha)
-    assert failed_names(doc) == {"Theorem 4: c alpha >= 1"}
+    for factor, failed in ((1 + 1e-6, set()), (1, {"coupling"}), (1 - 1e-6, {"coupling"})):
+        set_c(doc, factor / alpha)  # a zero margin (factor 1) is a failure
+        recompute_abscissa(doc)
+        assert failed_keys(doc) == failed, factor
 
 
 def test_tightness_lmi(docs):
@@ -182,18 +222,17 @@ def test_tightness_lmi(docs):
         d["gains"].update(G_x=G[:n].tolist(), G_w=G[n:].tolist())
         return d
 
-    lmi = "LMI (4): Q A_H + A_H' Q - 2 H'H < 0"
-    assert lmi not in failed_names(with_scale(lo * (1 - 1e-6)))
-    assert lmi in failed_names(with_scale(hi * (1 + 1e-6)))
+    assert "observer.lmi" not in failed_keys(with_scale(lo * (1 - 1e-6)))
+    assert "observer.lmi" in failed_keys(with_scale(hi * (1 + 1e-6)))
 
 
 def test_adaptive_c0_must_be_positive(docs):
     doc = copy.deepcopy(docs["yf22_adaptive"])
     doc["gains"]["c0"] = 0.0
-    assert "Theorem 5: c0 > 0" in failed_names(doc)
+    assert "adaptive.c0_positive" in failed_keys(doc)
 
 
 def test_leaderless_alpha_tampered(docs):
     doc = copy.deepcopy(docs["yf22_leaderless"])
     doc["certificates"]["graph"]["alpha"] *= 1.001
-    assert "certificates.graph.alpha reproduced" in failed_names(doc)
+    assert "graph.alpha" in failed_keys(doc)

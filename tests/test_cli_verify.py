@@ -103,7 +103,6 @@ def _tampered(gains_files, tmp_path, edit):
      "G = Q^-1 H'"),
     (lambda d: d["gains"].__setitem__("c", 9.0), "Theorem 6: c >= 2 p_max / r0"),
     (lambda d: d["gains"]["G_x"][0].__setitem__(0, 1.5), "G = Q^-1 H'"),
-    (lambda d: d["certificates"]["observer"].pop("Q"), "certificates.observer.Q present"),
     (lambda d: d["spec"]["system"]["A"][0].__setitem__(0, -0.3), "provenance.spec_sha256"),
 ])
 def test_cli_tampered_file_exits_1_naming_the_check(gains_files, tmp_path, edit, name):

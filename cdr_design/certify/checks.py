@@ -1,4 +1,4 @@
-"""Re-check every certificate of a gains document, without cvxpy.
+"""Re-check every claim of a gains document, without cvxpy.
 
 Everything is rebuilt from the spec embedded in the document (A_H, H, L, Lbar and
 their spectra), never from derived numbers stored beside it; the stored numbers
@@ -6,28 +6,44 @@ are only what is being judged.  Each ``Check`` carries the number it rests on,
 the bound it is compared with and the margin left; a margin that is zero within
 rounding fails.  ``cdr-design`` runs the same checks on its own output before it
 writes it, so the design and the verifier share one judge.
+
+A document is first validated against the schema of :mod:`cdr_design.gains.format`
+(a malformed one raises SpecError, exit 2).  On a well-formed document
+``check_document`` never raises: a numerical failure inside a check is a FAIL check
+naming it, and the graph certificates are skipped (with the reason) when a graph
+assumption they rest on fails.  Sections that the format declares informational
+are listed as ``info:<path>`` entries.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+import scipy.sparse as sp
 
 from cdr_design.certify.evidence import CertificateReport, Check, Status
-from cdr_design.design.assumptions import assumption1, assumption2, graph_assumptions
+from cdr_design.design.assumptions import (AssumptionCheck, assumption1, assumption2, assumption3,
+                                           graph_assumptions, lemma1)
 from cdr_design.design.coupling import DEFAULT_C_FACTOR, c_rtol, default_c, error_abscissa
 from cdr_design.design.feedback import choose_feedback
-from cdr_design.design.graph import DENSE_LIMIT, follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum
-from cdr_design.design.lemma3 import RECIPES, certified_r0, recipe_p
+from cdr_design.design.graph import (DENSE_LIMIT, Spectrum, follower_block, laplacian, nonsingular_spectrum,
+                                     nonzero_spectrum)
+from cdr_design.design.lemma3 import Lemma3Result, certified_r0, lemma3, recipe_p
 from cdr_design.design.observer import augmented, lmi_matrix
 from cdr_design.errors import DesignError
-from cdr_design.gains.format import MODE_KEYS, REQUIRED_KEYS
+from cdr_design.gains.format import INFORMATIONAL, json_safe
+from cdr_design.gains.reader import validate_document
 from cdr_design.rules import (LQR_RTOL, MATCHED_RTOL, RECIPE_RTOL, abscissa_rounding, coupling, digits,
-                              eig_rounding, eigenvalue_rtol, hurwitz, negative_definite,
-                              observer_gain_residual, positive_definite, q_symmetry, stored_eigenvalue,
-                              symmetrise)
+                              eig_rounding, eigenvalue_rtol, hurwitz, negative_definite, no_worse_than,
+                              observer_gain_residual, positive_definite, q_symmetry, reproduced,
+                              stored_eigenvalue, symmetrise)
 from cdr_design.spec import Mode, Recipe
 
-__all__ = ["Check", "CertificateReport", "Status", "check_document"]
+__all__ = ["Check", "CertificateReport", "Status", "check_document", "assumption_list"]
+
+#: Exceptions a numerical step may raise on a well-typed but hostile document.
+_NUMERICAL = (np.linalg.LinAlgError, ValueError, ArithmeticError, RuntimeError, DesignError)
 
 
 def _below(key: str, name: str, value: float, bound: float, detail: str) -> Check:
@@ -40,43 +56,113 @@ def _above(key: str, name: str, value: float, bound: float, detail: str) -> Chec
     return Check.of(key, name, bool(value > bound), value, bound, value - bound, detail)
 
 
-class _Missing(Exception):
-    def __init__(self, check: Check):
-        self.check = check
-
-
-def _get(doc: dict, path: str):
-    node = doc
-    for part in path.split("."):
-        if not isinstance(node, dict) or part not in node:
-            raise _Missing(Check.of(f"present:{path}", f"{path} present", False, None, None, None,
-                                 f"the gains file has no '{path}'"))
-        node = node[part]
-    return node
-
-
-def _array(doc: dict, path: str, shape: tuple[int, ...]) -> np.ndarray:
-    raw = _get(doc, path)
+def _guarded(key: str, name: str, step) -> list[Check]:
+    """Run a step; a numerical failure becomes one FAIL check ``<key>.numerical``."""
     try:
-        arr = np.array(raw, dtype=float)
-    except (TypeError, ValueError):
-        arr = None
-    if arr is None or arr.shape != shape or not np.all(np.isfinite(arr)):
-        found = "non-numeric" if arr is None else ("x".join(map(str, arr.shape)) or "scalar")
-        raise _Missing(Check.of(f"well-formed:{path}", f"{path} well-formed", False, None, None, None,
-                             f"'{path}' must be a finite {' x '.join(map(str, shape))} array, found {found}"))
-    return arr
+        return list(step())
+    except _NUMERICAL as exc:
+        reason = getattr(exc, "message", None) or f"{type(exc).__name__}: {exc}"
+        return [Check.of(f"{key}.numerical", f"{name}: numerical failure", False, None, None, None,
+                         f"the check could not be carried out on the stored numbers: {reason}")]
 
 
-def _scalar(doc: dict, path: str) -> float:
-    raw = _get(doc, path)
-    if isinstance(raw, bool) or not isinstance(raw, (int, float)) or not np.isfinite(raw):
-        raise _Missing(Check.of(f"well-formed:{path}", f"{path} well-formed", False, None, None, None,
-                             f"'{path}' must be a finite number, found {raw!r}"))
-    return float(raw)
+def assumption_list(spec, A_H: np.ndarray, H: np.ndarray, adjacency, alpha: float | None = None
+                    ) -> list[AssumptionCheck]:
+    """The assumptions a document of ``spec`` lists, in order: 1, 2, Lemma 1, then the graph's
+    (6; or 3 with the connectivity ``alpha``, and 5 for adaptive)."""
+    sysm = spec.system
+    return [assumption1(sysm.B, sysm.F, sysm.D), assumption2(sysm.S, sysm.D), lemma1(A_H, H)] + \
+        graph_assumptions(spec.design.mode, adjacency, spec.graph.agents, spec.design.leader, alpha)
 
 
-def _coupling_checks(doc, spec, mode: str, c: float, c_min: float, theorem: str) -> list[Check]:
+@dataclass(frozen=True)
+class _Problem:
+    """What the checks rebuild from the embedded spec."""
+
+    spec: object
+    A_H: np.ndarray
+    H: np.ndarray
+    adjacency: object
+    lap: object
+
+
+# ------------------------------------------------------------------ assumptions
+
+
+def _assumption_scale(spec, key: str, number: str) -> float:
+    """The magnitude a stored assumption number lives on (for :func:`rules.reproduced`)."""
+    if number in ("max_abs_real_part", "min_eigenvalue_separation", "eigenvalues"):
+        return max(1.0, float(np.linalg.norm(spec.system.S, 2)))
+    return 1.0  # the margins are scale-free (relative residuals, PBH margins) or alpha (max(1, |alpha|))
+
+
+def _same_number(stored, expected, scale: float) -> tuple[bool, str]:
+    if stored is None or expected is None:
+        return stored is expected, f"stored {stored!r}, recomputed {expected!r}"
+    if isinstance(expected, bool) or isinstance(stored, bool):
+        return stored is expected, f"stored {stored!r}, recomputed {expected!r}"
+    if isinstance(expected, int) and isinstance(stored, int):
+        return stored == expected, f"stored {stored}, recomputed {expected}"
+    v = reproduced(stored, expected, scale)
+    return v.holds, f"stored {digits(stored)}, recomputed {digits(expected)} (tolerance {v.bound:.2g})"
+
+
+def _same_eigenvalues(stored: list, expected: list, scale: float) -> tuple[bool, str]:
+    a = sorted((complex(*p) for p in stored), key=lambda z: (z.imag, z.real))
+    b = sorted((complex(*p) for p in expected), key=lambda z: (z.imag, z.real))
+    if len(a) != len(b):
+        return False, f"stored {len(a)} eigenvalues, recomputed {len(b)}"
+    for x, y in zip(a, b):
+        if not (reproduced(x.real, y.real, scale).holds and reproduced(x.imag, y.imag, scale).holds):
+            return False, f"stored eigenvalue {x:.9g}, recomputed {y:.9g}"
+    return True, "eigenvalues of S reproduced"
+
+
+def _entry_check(spec, stored: dict, expected: AssumptionCheck) -> Check:
+    """One stored ``assumptions[k]`` entry against the recomputed assumption."""
+    want = json_safe(expected.to_json())
+    key = f"assumptions.{expected.key}"
+    name = f"assumptions entry {expected.key} reproduced"
+    problems = []
+    if set(stored) != set(want):
+        problems.append(f"keys {sorted(stored)} differ from {sorted(want)}")
+    for field in ("title", "holds"):
+        if stored.get(field) != want[field] or type(stored.get(field)) is not type(want[field]):
+            problems.append(f"{field}: stored {stored.get(field)!r}, recomputed {want[field]!r}")
+    for field, value in want.items():
+        if field in ("assumption", "title", "holds", "detail") or field not in stored:
+            continue
+        scale = _assumption_scale(spec, expected.key, field)
+        if field == "eigenvalues":
+            same, why = _same_eigenvalues(stored[field], value, scale)
+        else:
+            same, why = _same_number(stored[field], value, scale)
+        if not same:
+            problems.append(f"{field}: {why}")
+    return Check.of(key, name, not problems, None, None, None,
+                    "; ".join(problems) if problems else
+                    "assumption, title, holds, margin and numbers as recomputed (detail is prose: informational)")
+
+
+def _assumption_checks(doc: dict, problem: _Problem, expected: list[AssumptionCheck]) -> list[Check]:
+    checks = [Check.of(f"assumption:{a.key}", f"Assumption {a.key}", a.holds, a.margin, None, None, a.detail)
+              for a in expected]
+    stored = doc["assumptions"]
+    stored_keys = [e["assumption"] for e in stored]
+    want_keys = [a.key for a in expected]
+    checks.append(Check.of("assumptions", "assumptions listed are the mode's", stored_keys == want_keys,
+                           None, None, None, f"stored {stored_keys}, the mode lists {want_keys}"))
+    by_key = {e["assumption"]: e for e in reversed(stored)}  # the first entry of a key
+    for a in expected:
+        if a.key in by_key:
+            checks.append(_entry_check(problem.spec, by_key[a.key], a))
+    return checks
+
+
+# ------------------------------------------------------------------ gains and observer
+
+
+def _coupling_checks(doc, spec, mode: Mode, c: float, c_min: float, theorem: str) -> list[Check]:
     required = c_rtol(mode)
     v = coupling(c, c_min, required)
     checks = [Check.of("coupling", theorem, v.holds, v.value, required, v.margin,
@@ -87,20 +173,17 @@ def _coupling_checks(doc, spec, mode: str, c: float, c_min: float, theorem: str)
     gap = abs(c - want) / want
     tol = 0.0 if spec.design.c is not None else required
     checks.append(Check.of("gains.c", "gains.c is what the spec gives", gap <= tol, gap, tol, tol - gap,
-                        f"gains.c = {c:.9g}, {source} = {want:.9g}"))
-    stored = _scalar(doc, "certificates.graph.c_min")
+                           f"gains.c = {c:.9g}, {source} = {want:.9g}"))
+    stored = float(doc["certificates"]["graph"]["c_min"])
     gap = abs(stored - c_min) / c_min
-    tol = required
-    checks.append(Check.of("graph.c_min", "certificates.graph.c_min reproduced", gap <= tol, stored, c_min, tol - gap,
-                        f"stored {stored:.9g}, recomputed {c_min:.9g}"))
+    checks.append(Check.of("graph.c_min", "certificates.graph.c_min reproduced", gap <= required, stored, c_min,
+                           required - gap, f"stored {stored:.9g}, recomputed {c_min:.9g}"))
     return checks
 
 
-def _observer_checks(doc: dict, A_H: np.ndarray, H: np.ndarray, n: int, s: int) -> list[Check]:
-    k = n + s
-    Q = _array(doc, "certificates.observer.Q", (k, k))
-    G_x = _array(doc, "gains.G_x", (n, n))
-    G_w = _array(doc, "gains.G_w", (s, n))
+def _observer_checks(doc: dict, A_H: np.ndarray, H: np.ndarray) -> list[Check]:
+    Q = np.array(doc["certificates"]["observer"]["Q"], dtype=float)
+    G = np.vstack([np.array(doc["gains"]["G_x"], dtype=float), np.array(doc["gains"]["G_w"], dtype=float)])
     checks = []
     v = q_symmetry(Q)
     checks.append(Check.of("observer.Q_symmetric", "Q symmetric", v.holds, v.value, v.bound, v.margin,
@@ -113,30 +196,29 @@ def _observer_checks(doc: dict, A_H: np.ndarray, H: np.ndarray, n: int, s: int) 
     nd = negative_definite(M)
     checks.append(Check.of("observer.lmi", "LMI (4): Q A_H + A_H' Q - 2 H'H < 0", nd.holds, nd.value, nd.bound,
                            nd.margin, f"lambda_max = {nd.value:.6g} (must be below {nd.bound:.2g})"))
-    G = np.vstack([G_x, G_w])
     v = observer_gain_residual(Q, G, H)
     checks.append(Check.of("observer.G", "G = Q^-1 H' (G_x, G_w)", v.holds, v.value, v.bound, v.margin,
                            f"||Q G - H'|| / (||Q|| ||G||) = {v.value:.3e} (rounding allows {v.bound:.1e})"))
     stored = {"lmi_max_eig": (nd.value, eig_rounding(M)), "Q_min_eig": (pd.value, eig_rounding(Qs))}
     for key, (recomputed, rounding) in stored.items():
-        value = _scalar(doc, f"certificates.observer.{key}")
+        value = float(doc["certificates"]["observer"][key])
         v = stored_eigenvalue(value, recomputed, rounding)
         checks.append(Check.of(f"observer.{key}", f"certificates.observer.{key} reproduced", v.holds, value,
                                recomputed, v.margin, f"stored {digits(value)}, recomputed {digits(recomputed)}"))
     return checks
 
 
-def _feedback_checks(doc: dict, spec) -> tuple[list[Check], np.ndarray]:
+def _feedback_checks(doc: dict, spec) -> list[Check]:
     sysm = spec.system
-    K = _array(doc, "gains.K", (sysm.m, sysm.n))
-    F = _array(doc, "gains.F", (sysm.m, sysm.s))
+    K = np.array(doc["gains"]["K"], dtype=float)
+    F = np.array(doc["gains"]["F"], dtype=float)
     checks = []
     gap_f = float(np.abs(F - sysm.F).max())
     checks.append(Check.of("gains.F", "gains.F is the spec's F", gap_f == 0.0, gap_f, 0.0, -gap_f,
-                        f"max |gains.F - system.F| = {gap_f:.3e} (F is copied, so exactly 0)"))
+                           f"max |gains.F - system.F| = {gap_f:.3e} (F is copied, so exactly 0)"))
     a1 = assumption1(sysm.B, F, sysm.D)
     checks.append(Check.of("gains.F.matched", "D = B F (gains.F)", a1.holds, a1.margin, MATCHED_RTOL,
-                        MATCHED_RTOL - a1.margin, f"relative residual ||D - B F|| = {a1.margin:.3e}"))
+                           MATCHED_RTOL - a1.margin, f"relative residual ||D - B F|| = {a1.margin:.3e}"))
     v = hurwitz(sysm.A - sysm.B @ K)
     checks.append(Check.of("feedback.hurwitz", "A - BK Hurwitz", v.holds, v.value, v.bound, v.margin,
                            f"spectral abscissa of A - BK = {v.value:.6g} (must be below {v.bound:.2g})"))
@@ -144,123 +226,244 @@ def _feedback_checks(doc: dict, spec) -> tuple[list[Check], np.ndarray]:
         want = choose_feedback(sysm.A, sysm.B, spec.design.K).K
     except DesignError as exc:
         checks.append(Check.of("gains.K", "gains.K is what design.K gives", False, None, None, None, str(exc)))
-        return checks, K
+        return checks
     gap = float(np.abs(K - want).max() / max(1.0, float(np.abs(want).max())))
     # zero and given K are copied (exactly 0); LQR is recomputed: a few hundred ulps
     tol = 0.0 if isinstance(spec.design.K, np.ndarray) or np.all(want == 0) else LQR_RTOL
+    label = "matrix" if isinstance(spec.design.K, np.ndarray) else str(spec.design.K)
     checks.append(Check.of("gains.K", "gains.K is what design.K gives", gap <= tol, gap, tol, tol - gap,
-                        f"max |K - K(design.K = {_k_label(spec.design.K)})| / max(1, |K|) = {gap:.3e}"))
-    return checks, K
+                           f"max |K - K(design.K = {label})| / max(1, |K|) = {gap:.3e}"))
+    return checks
 
 
-def _k_label(choice) -> str:
-    return "matrix" if isinstance(choice, np.ndarray) else str(choice)
+# ------------------------------------------------------------------ error dynamics
 
 
-def _assumption_checks(spec, adjacency, names) -> list[Check]:
-    listed = [assumption2(spec.system.S, spec.system.D)] + graph_assumptions(
-        spec.design.mode, adjacency, names, spec.design.leader)
-    return [Check.of(f"assumption:{a.key}", f"Assumption {a.key}", a.holds, a.margin, None, None, a.detail) for a in listed]
+def _error_dynamics_checks(doc, A_H, G, H, c, spectrum: Spectrum, name: str, scope: str) -> list[Check]:
+    ea = error_abscissa(A_H, G, H, c, spectrum.eigenvalues)
+    rounding = abscissa_rounding(A_H, G, H, c, spectrum.eigenvalues)
+    checks = [_below("error_dynamics", name, ea, -rounding,
+                     f"max spectral abscissa of A_H - c lambda G H over {scope} = {ea:.6g}")]
+    stored = doc["certificates"]["error_dynamics"]
+    value = float(stored["spectral_abscissa"])
+    v = stored_eigenvalue(value, ea, rounding)
+    checks.append(Check.of("error_dynamics.spectral_abscissa",
+                           "certificates.error_dynamics.spectral_abscissa reproduced", v.holds, value, ea,
+                           v.margin, f"stored {digits(value)}, recomputed {digits(ea)} "
+                                     f"(tolerance {v.bound:.2g}: 1e-9 relative plus the abscissa's rounding bound)"))
+    used, exact = stored["eigenvalues_used"], stored["exact"]
+    same = used == spectrum.eigenvalues.size and exact is bool(spectrum.complete)
+    checks.append(Check.of("error_dynamics.scope", "certificates.error_dynamics scope reproduced", same, None, None,
+                           None, f"stored exact = {exact}, eigenvalues_used = {used}; recomputed exact = "
+                                 f"{bool(spectrum.complete)}, {spectrum.eigenvalues.size} eigenvalues"))
+    return checks
 
 
-def _leaderless_checks(doc, spec, lap, A_H, G, H) -> list[Check]:
-    spec_ = nonzero_spectrum(lap)
-    alpha = spec_.least_real_part
-    c = _scalar(doc, "gains.c")
-    stored_alpha = _scalar(doc, "certificates.graph.alpha")
-    checks = []
-    if not spec_.covered:
+def _gain_matrix(doc) -> np.ndarray:
+    return np.vstack([np.array(doc["gains"]["G_x"], dtype=float), np.array(doc["gains"]["G_w"], dtype=float)])
+
+
+# ------------------------------------------------------------------ leaderless
+
+
+def _leaderless_checks(doc, problem: _Problem, spectrum: Spectrum) -> list[Check]:
+    spec, A_H, H = problem.spec, problem.A_H, problem.H
+    graph = doc["certificates"]["graph"]
+    alpha = spectrum.least_real_part
+    if not spectrum.covered:
         return [Check.of("graph.alpha_certified", "connectivity alpha certified", False, alpha, None, None,
-                      f"ARPACK could not show that the least real part of eig(L) is among the "
-                      f"{spec_.eigenvalues.size} eigenvalues it found")]
+                         f"ARPACK could not show that the least real part of eig(L) is among the "
+                         f"{spectrum.eigenvalues.size} eigenvalues it found")]
+    stored_alpha = float(graph["alpha"])
     gap = abs(stored_alpha - alpha)
     tol = eigenvalue_rtol(alpha)
-    checks.append(Check.of("graph.alpha", "certificates.graph.alpha reproduced", gap <= tol, stored_alpha, alpha, tol - gap,
-                        f"stored {stored_alpha:.9g}, recomputed {alpha:.9g} ({spec_.method})"))
+    checks = [Check.of("graph.alpha", "certificates.graph.alpha reproduced", gap <= tol, stored_alpha, alpha,
+                       tol - gap, f"stored {stored_alpha:.9g}, recomputed {alpha:.9g} ({spectrum.method})"),
+              Check.of("graph.method", "certificates.graph.method reproduced", graph["method"] == spectrum.method,
+                       None, None, None, f"stored {graph['method']!r}, recomputed {spectrum.method!r}")]
+    c = float(doc["gains"]["c"])
     checks.extend(_coupling_checks(doc, spec, Mode.LEADERLESS, c, 1.0 / alpha, "Theorem 4: c alpha >= 1"))
-    ea = error_abscissa(A_H, G, H, c, spec_.eigenvalues)
-    if spec_.complete:
+    if spectrum.complete:
         name, scope = "error dynamics Hurwitz (exact)", "all nonzero eigenvalues of L"
     else:
         name = "error dynamics Hurwitz (partial)"
-        scope = f"the {spec_.eigenvalues.size} eigenvalues of L nearest 0 only (Theorem 4 covers the rest)"
-    checks.append(_below("error_dynamics", name, ea, -abscissa_rounding(A_H, G, H, c, spec_.eigenvalues),
-                         f"max spectral abscissa of A_H - c lambda G H over {scope} = {ea:.6g}"))
+        scope = f"the {spectrum.eigenvalues.size} eigenvalues of L nearest 0 only (Theorem 4 covers the rest)"
+    checks.extend(_guarded("error_dynamics", "error dynamics",
+                           lambda: _error_dynamics_checks(doc, A_H, _gain_matrix(doc), H, c, spectrum, name, scope)))
     return checks
 
 
-def _leader_follower_checks(doc, spec, lap, A_H, G, H) -> list[Check]:
-    lbar, _ = follower_block(lap, spec.design.leader)
-    nf = lbar.shape[0]
-    p = _array(doc, "certificates.graph.P", (nf,))
-    r0 = _scalar(doc, "certificates.graph.r0")
-    c = _scalar(doc, "gains.c")
-    checks = [_above("lemma3.P_positive", "P diagonal positive", float(p.min()), 0.0, f"min p_i = {p.min():.6g}")]
-    checks.append(_above("lemma3.r0_positive", "r0 > 0", r0, 0.0, f"r0 = {r0:.6g}"))
-    if p.min() > 0:
-        bound, method, lam = certified_r0(lbar, p)
-        shown = f"lambda_min = {lam:.9g}, " if lam is not None else ""
-        checks.append(Check.of("lemma3.inequality", "Lemma 3: P Lbar + Lbar' P >= r0 I", bool(bound >= r0), bound, r0, bound - r0,
-                            f"{shown}certified lower bound {bound:.9g} ({method}) >= stored r0 = {r0:.9g}"))
-    checks.extend(_recipe_checks(doc, spec, lbar, p))
-    if r0 > 0:
-        c_min = 2.0 * float(p.max()) / r0
-        checks.extend(_coupling_checks(doc, spec, Mode.LEADER_FOLLOWER, c, c_min, "Theorem 6: c >= 2 p_max / r0"))
-    spec_ = nonsingular_spectrum(lbar)
-    if spec_ is None:
-        checks.append(Check.skipped("error_dynamics", "error dynamics: exact check",
-                            f"not run above {DENSE_LIMIT} followers: {nf} followers: only Theorem 6's Lyapunov certificate (the checks above) "
-                            "stands for the error dynamics"))
-        return checks
-    ea = error_abscissa(A_H, G, H, c, spec_.eigenvalues)
-    checks.append(_below("error_dynamics", "error dynamics Hurwitz (exact)", ea, -abscissa_rounding(A_H, G, H, c, spec_.eigenvalues),
-                         f"max spectral abscissa of A_H - c lambda G H over all eigenvalues of "
-                         f"Lbar = {ea:.6g}"))
-    return checks
+# ------------------------------------------------------------------ leader-follower
 
 
-def _recipe_checks(doc, spec, lbar, p) -> list[Check]:
-    """The stored recipe is a known one, and (unless 'optimal', an SDP) reproduces P."""
-    raw = _get(doc, "certificates.graph.recipe")
-    names = [r.value for r in RECIPES]
-    if raw not in names:
-        return [Check.of("lemma3.recipe_known", "certificates.graph.recipe known", False, None, None, None,
-                      f"recipe {raw!r} is not one of {', '.join(names)}")]
-    recipe = Recipe(raw)
+def _sym_scale(lbar: sp.csr_array, p: np.ndarray) -> float:
+    """An upper bound on ||P Lbar + Lbar' P||_2: 2 p_max ||Lbar||_1 ... (for reproduced r0)."""
+    col_sums = np.asarray(abs(lbar).sum(axis=0)).ravel()
+    row_sums = np.asarray(abs(lbar).sum(axis=1)).ravel()
+    return 2.0 * float(np.abs(p).max()) * float(max(col_sums.max(), row_sums.max()))
+
+
+def _tried_expected(spec, lbar, p_stored) -> tuple[Recipe, list[tuple]]:
+    """The recipe the spec's design.recipe chooses and the entries ``tried`` must hold, as
+    (recipe, r0, c_min, valid, lambda_min).  DesignError when the requested closed-form
+    recipe is not valid on this graph."""
     wanted = spec.design.recipe
+    if wanted is Recipe.OPTIMAL:  # an SDP: the stored P is evaluated, not re-derived
+        bound, _, lam = certified_r0(lbar, p_stored)
+        c_min = 2.0 * float(p_stored.max()) / bound if bound > 0 else None
+        return Recipe.OPTIMAL, [(Recipe.OPTIMAL, bound, c_min, bool(bound > 0), lam)]
+    chosen, tried = lemma3(lbar, wanted)
+    rows = [(t.recipe, t.r0, t.c_min if np.isfinite(t.c_min) else None, t.valid, t.lambda_min) for t in tried]
+    return chosen.recipe, rows
+
+
+def _tried_checks(graph: dict, rows: list[tuple], scale: float) -> list[Check]:
+    stored = graph["tried"]
+    names = [e["recipe"] for e in stored]
+    want = [r[0].value for r in rows]
+    checks = [Check.of("lemma3.tried", "certificates.graph.tried lists the recipes evaluated", names == want,
+                       None, None, None, f"stored {names}, design.recipe evaluates {want}")]
+    if names != want:
+        return checks
+    for entry, (recipe, r0, c_min, valid, lam) in zip(stored, rows):
+        problems = []
+        for field, value, sc in (("r0", r0, scale), ("lambda_min", lam, scale),
+                                 ("c_min", c_min, abs(c_min) if c_min else 1.0)):
+            same, why = _same_number(entry[field], json_safe(value), sc)
+            if not same:
+                problems.append(f"{field}: {why}")
+        if entry["valid"] is not bool(valid):
+            problems.append(f"valid: stored {entry['valid']}, recomputed {bool(valid)}")
+        checks.append(Check.of(f"lemma3.tried.{recipe.value}", f"tried recipe {recipe.value} re-derived",
+                               not problems, None, None, None, "; ".join(problems) or
+                               "r0, c_min, valid and lambda_min re-derived from the recipe"))
+    return checks
+
+
+def _closed_forms(lbar) -> list[Lemma3Result]:
+    """Every closed-form recipe that is valid on this graph, re-derived in numpy."""
+    out = []
+    for recipe in (Recipe.PAPER, Recipe.TRANSPOSE, Recipe.QU):
+        try:
+            out.append(lemma3(lbar, recipe)[0])
+        except DesignError:
+            continue  # not valid here (paper, on some digraphs)
+    return out
+
+
+def _recipe_checks(doc, spec, lbar, p, r0) -> list[Check]:
+    """The stored recipe is the one design.recipe chooses, and it reproduces P (closed forms)
+    or beats every valid closed form (``optimal``, an SDP: no solver here)."""
+    graph = doc["certificates"]["graph"]
+    recipe = Recipe(graph["recipe"])
     checks = []
-    if wanted is not Recipe.AUTO and recipe is not wanted:
-        checks.append(Check.of("lemma3.recipe_is_design", "certificates.graph.recipe is design.recipe", False, None, None, None,
-                            f"stored {recipe.value!r}, design.recipe {wanted.value!r}"))
+    try:
+        expected, rows = _tried_expected(spec, lbar, p)
+    except DesignError as exc:
+        return [Check.of("lemma3.recipe", "certificates.graph.recipe is what design.recipe chooses", False,
+                         None, None, None, exc.message)]
+    checks.append(Check.of("lemma3.recipe", "certificates.graph.recipe is what design.recipe chooses",
+                           recipe is expected, None, None, None,
+                           f"stored {recipe.value!r}; design.recipe {spec.design.recipe.value!r} "
+                           f"chooses {expected.value!r}"))
+    checks.extend(_tried_checks(graph, rows, _sym_scale(lbar, p)))
     if recipe is Recipe.OPTIMAL:
-        checks.append(Check.of("lemma3.P_recipe", "P reproduced from its recipe", True, None, None, None,
-                            "'optimal' is an SDP solution: not re-derived (no solver here); "
-                            "the Lemma 3 inequality above is what certifies it"))
+        if not r0 > 0:
+            return checks
+        c_min = 2.0 * float(p.max()) / r0
+        worse = []
+        shown = []
+        for t in _closed_forms(lbar):
+            v = no_worse_than(c_min, t.c_min)
+            shown.append(f"{t.recipe.value} {t.c_min:.6g}")
+            if not v.holds:
+                worse.append(t.recipe.value)
+        detail = (f"'optimal' is an SDP, not re-derived here; its c_min = 2 p_max / r0 = {c_min:.6g} must not "
+                  f"exceed any valid closed-form recipe's (re-derived: {', '.join(shown)})"
+                  + (f"; it exceeds {', '.join(worse)}'s" if worse else ""))
+        checks.append(Check.of("lemma3.P_recipe", "P is as good as its recipe ('optimal') claims", not worse,
+                               c_min, None, None, detail))
         return checks
     want = recipe_p(recipe, lbar)
     gap = float(np.abs(p - want).max() / np.abs(want).max())
     tol = RECIPE_RTOL
     checks.append(Check.of("lemma3.P_recipe", "P reproduced from its recipe", gap <= tol, gap, tol, tol - gap,
-                        f"max |P - P({recipe.value})| / max P = {gap:.3e}"))
+                           f"max |P - P({recipe.value})| / max P = {gap:.3e}"))
     return checks
 
 
-def _adaptive_checks(doc, spec) -> list[Check]:
-    c0 = _scalar(doc, "gains.c0")
+def _lemma3_checks(doc, spec, lbar) -> list[Check]:
+    graph = doc["certificates"]["graph"]
+    p = np.array(graph["P"], dtype=float)
+    r0 = float(graph["r0"])
+    checks = [_above("lemma3.P_positive", "P diagonal positive", float(p.min()), 0.0, f"min p_i = {p.min():.6g}"),
+              _above("lemma3.r0_positive", "r0 > 0", r0, 0.0, f"r0 = {r0:.6g}")]
+    if p.min() > 0:
+        bound, method, lam = certified_r0(lbar, p)
+        shown = f"lambda_min = {lam:.9g}, " if lam is not None else ""
+        checks.append(Check.of("lemma3.inequality", "Lemma 3: P Lbar + Lbar' P >= r0 I", bool(bound >= r0), bound,
+                               r0, bound - r0,
+                               f"{shown}certified lower bound {bound:.9g} ({method}) >= stored r0 = {r0:.9g}"))
+        checks.append(Check.of("lemma3.r0_method", "certificates.graph.r0_method reproduced",
+                               graph["r0_method"] == method, None, None, None,
+                               f"stored {graph['r0_method']!r}, certified by {method!r}"))
+        checks.extend(_guarded("lemma3.recipe", "Lemma 3 recipe", lambda: _recipe_checks(doc, spec, lbar, p, r0)))
+    return checks
+
+
+def _leader_follower_checks(doc, problem: _Problem) -> list[Check]:
+    spec, A_H, H = problem.spec, problem.A_H, problem.H
+    lbar, followers = follower_block(problem.lap, spec.design.leader)
+    graph = doc["certificates"]["graph"]
+    names = [spec.graph.agents[i] for i in followers]
+    checks = [Check.of("graph.followers", "certificates.graph.followers are the spec's", graph["followers"] == names,
+                       None, None, None, f"stored {graph['followers'][:8]}, the spec's followers {names[:8]}")]
+    checks.extend(_guarded("lemma3", "Lemma 3", lambda: _lemma3_checks(doc, spec, lbar)))
+    c, r0 = float(doc["gains"]["c"]), float(graph["r0"])
+    if r0 > 0:
+        c_min = 2.0 * float(max(graph["P"])) / r0
+        checks.extend(_coupling_checks(doc, spec, Mode.LEADER_FOLLOWER, c, c_min, "Theorem 6: c >= 2 p_max / r0"))
+    nf = lbar.shape[0]
+    spectrum = nonsingular_spectrum(lbar)
+    if spectrum is None:
+        checks.append(Check.skipped("error_dynamics", "error dynamics: exact check",
+                                    f"not run above {DENSE_LIMIT} followers: {nf} followers: only Theorem 6's "
+                                    "Lyapunov certificate (the checks above) stands for the error dynamics"))
+        return checks
+    checks.extend(_guarded("error_dynamics", "error dynamics", lambda: _error_dynamics_checks(
+        doc, A_H, _gain_matrix(doc), H, c, spectrum, "error dynamics Hurwitz (exact)", "all eigenvalues of Lbar")))
+    return checks
+
+
+# ------------------------------------------------------------------ adaptive
+
+
+def _adaptive_checks(doc, spec, spectrum: Spectrum | None) -> list[Check]:
+    c0 = float(doc["gains"]["c0"])
     want = spec.design.c0
-    return [_above("adaptive.c0_positive", "Theorem 5: c0 > 0", c0, 0.0, f"c0 = {c0:.6g}"),
-            Check.of("gains.c0", "gains.c0 is design.c0", c0 == want, c0, want, None,
-                  f"gains.c0 = {c0:.9g}, design.c0 = {want:.9g}")]
+    graph = doc["certificates"]["graph"]
+    checks = [_above("adaptive.c0_positive", "Theorem 5: c0 > 0", c0, 0.0, f"c0 = {c0:.6g}"),
+              Check.of("gains.c0", "gains.c0 is design.c0", c0 == want, c0, want, None,
+                       f"gains.c0 = {c0:.9g}, design.c0 = {want:.9g}"),
+              Check.of("graph.c0", "certificates.graph.c0 is gains.c0", graph["c0"] == c0, graph["c0"], c0, None,
+                       f"certificates.graph.c0 = {graph['c0']!r}, gains.c0 = {c0!r}")]
+    alpha = None if spectrum is None else spectrum.least_real_part
+    stored = graph["alpha"]
+    if stored is None or alpha is None:
+        same = stored is None and alpha is None
+    else:
+        same = abs(stored - alpha) <= eigenvalue_rtol(alpha)
+    checks.append(Check.of("graph.alpha", "certificates.graph.alpha reproduced (informs 1 / alpha)", same,
+                           stored, alpha, None, f"stored {stored!r}, recomputed {alpha!r}"))
+    return checks
 
 
-def _presence_checks(doc: dict, mode: str) -> list[Check]:
-    out = []
-    for path in REQUIRED_KEYS + MODE_KEYS[mode]:
-        try:
-            _get(doc, path)
-        except _Missing as missing:
-            out.append(missing.check)
-    return out
+# ------------------------------------------------------------------ the judge
+
+
+def _info_checks() -> list[Check]:
+    return [Check.info(f"info:{path}", f"{path} (informational)", None,
+                       f"not a claim, not re-checked: {why}") for path, why in INFORMATIONAL.items()]
 
 
 def check_document(doc: dict, spec) -> CertificateReport:
@@ -272,37 +475,51 @@ def check_document(doc: dict, spec) -> CertificateReport:
         The parsed ``gains.json``.
     spec : cdr_design.spec.Spec
         Parsed from ``doc["spec"]``.
+
+    Raises
+    ------
+    SpecError
+        The document breaks the schema of :mod:`cdr_design.gains.format` (exit 2).
+        A well-formed document never raises: every failure is a FAIL check.
     """
+    validate_document(doc, spec)
     sysm = spec.system
     A_H, H = augmented(sysm.A, sysm.D, sysm.S)
     adjacency = spec.graph.adjacency()
-    names = spec.graph.agents
-    lap = laplacian(adjacency)
+    problem = _Problem(spec, A_H, H, adjacency, laplacian(adjacency))
     mode = spec.design.mode
-    checks: list[Check] = _presence_checks(doc, mode.value)
-    checks.extend(_assumption_checks(spec, adjacency, names))
-    steps = [
-        lambda: _feedback_checks(doc, spec)[0],
-        lambda: _observer_checks(doc, A_H, H, sysm.n, sysm.s),
-    ]
+    checks: list[Check] = [Check.of("mode", "mode matches the spec", doc["mode"] == mode.value, None, None, None,
+                                    f"document mode {doc['mode']!r}, spec design.mode {mode.value!r}")]
 
-    def graph_checks():
-        G = np.vstack([_array(doc, "gains.G_x", (sysm.n, sysm.n)),
-                       _array(doc, "gains.G_w", (sysm.s, sysm.n))])
-        if mode is Mode.LEADERLESS:
-            return _leaderless_checks(doc, spec, lap, A_H, G, H)
-        if mode is Mode.LEADER_FOLLOWER:
-            return _leader_follower_checks(doc, spec, lap, A_H, G, H)
-        return _adaptive_checks(doc, spec)
+    state: dict = {}
 
-    steps.append(graph_checks)
-    for step in steps:
-        try:
-            checks.extend(step())
-        except _Missing as missing:
-            if missing.check.name not in {c.name for c in checks}:
-                checks.append(missing.check)
-    if doc.get("mode") != mode.value:
-        checks.append(Check.of("mode", "mode matches the spec", False, None, None, None,
-                            f"document mode {doc.get('mode')!r}, spec design.mode {mode.value!r}"))
+    def assumptions():
+        expected = assumption_list(spec, A_H, H, adjacency)
+        graph_ok = all(a.holds for a in expected[3:])
+        spectrum = None
+        if graph_ok and mode is not Mode.LEADER_FOLLOWER:
+            spectrum = nonzero_spectrum(problem.lap, symmetric=True if mode is Mode.ADAPTIVE else None)
+            expected = [assumption3(adjacency, spec.graph.agents, spectrum.least_real_part) if a.key == "3" else a
+                        for a in expected]
+        state.update(graph_ok=graph_ok, spectrum=spectrum, failed=[a for a in expected[3:] if not a.holds])
+        return _assumption_checks(doc, problem, expected)
+
+    checks.extend(_guarded("assumptions", "assumptions", assumptions))
+    checks.extend(_guarded("feedback", "feedback", lambda: _feedback_checks(doc, spec)))
+    checks.extend(_guarded("observer", "observer", lambda: _observer_checks(doc, A_H, H)))
+
+    if doc["mode"] != mode.value:
+        checks.append(Check.skipped("graph", "graph certificates",
+                                    f"not run: the document is for mode {doc['mode']!r}, its spec for {mode.value!r}"))
+    elif not state.get("graph_ok", False):
+        why = "; ".join(f"Assumption {a.key} fails" for a in state.get("failed", [])) or "the assumptions could not be checked"
+        checks.append(Check.skipped("graph", "graph certificates",
+                                    f"not run: {why}, and the graph certificates rest on it"))
+    elif mode is Mode.LEADERLESS:
+        checks.extend(_guarded("graph", "leaderless graph", lambda: _leaderless_checks(doc, problem, state["spectrum"])))
+    elif mode is Mode.LEADER_FOLLOWER:
+        checks.extend(_guarded("graph", "leader-follower graph", lambda: _leader_follower_checks(doc, problem)))
+    else:
+        checks.extend(_guarded("graph", "adaptive graph", lambda: _adaptive_checks(doc, spec, state["spectrum"])))
+    checks.extend(_info_checks())
     return CertificateReport(tuple(checks))

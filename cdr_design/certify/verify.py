@@ -15,7 +15,7 @@ from pathlib import Path
 from cdr_design.certify.checks import check_document
 from cdr_design.certify.evidence import CertificateReport, Check
 from cdr_design.errors import SpecError
-from cdr_design.gains.reader import read_gains
+from cdr_design.gains.reader import read_gains, validate_document
 from cdr_design.spec import Spec, load_spec, parse_spec, spec_sha256
 
 __all__ = ["Verification", "check_gains"]
@@ -37,7 +37,8 @@ class Verification:
 
     @property
     def ok(self) -> bool:
-        return all(c.holds for c in self.checks)
+        """No check failed (a skipped check or an informational entry is not a failure)."""
+        return not any(c.failed for c in self.checks)
 
 
 def _embedded_spec(doc: dict, where: str) -> Spec:
@@ -60,8 +61,7 @@ def _differing_sections(a: dict, b: dict) -> list[str]:
 
 def _spec_checks(doc: dict, spec: Spec, spec_path: Path | None) -> list[Check]:
     embedded_hash = spec_sha256(spec)
-    provenance = doc.get("provenance")
-    stored = provenance.get("spec_sha256") if isinstance(provenance, dict) else None
+    stored = doc["provenance"]["spec_sha256"]
     checks = [Check.of("provenance.spec_sha256", "provenance.spec_sha256 is the embedded spec's", stored == embedded_hash, None, None, None,
                     f"stored {stored}, embedded spec hashes to {embedded_hash}")]
     if spec_path is not None:
@@ -83,10 +83,13 @@ def check_gains(gains_path: str | Path, spec_path: str | Path | None = None) -> 
     Raises
     ------
     SpecError
-        The file is unreadable or malformed, or its embedded spec (or ``spec_path``)
-        is not a valid spec (exit 2).  Failed checks do not raise: see ``ok``.
+        The file is unreadable, not strict JSON, breaks the schema of
+        :mod:`cdr_design.gains.format` (a missing required key included), or its
+        embedded spec (or ``spec_path``) is not a valid spec (exit 2).  Failed
+        checks do not raise: see ``ok``.
     """
     doc = read_gains(gains_path)
     spec = _embedded_spec(doc, str(gains_path))
+    validate_document(doc, spec)
     spec_checks = _spec_checks(doc, spec, Path(spec_path) if spec_path is not None else None)
     return Verification(doc, spec, tuple(spec_checks), check_document(doc, spec))

@@ -1,24 +1,228 @@
-"""The gains.json format: its version string and the keys every document must carry.
+"""The gains.json format: its version, the declarative schema of every field, and which
+sections are informational.
 
-One home for the format: :mod:`cdr_design.gains.reader` reads it, :mod:`cdr_design.gains.writer` writes it,
-:mod:`cdr_design.pipeline` builds documents, :mod:`cdr_design.certify.checks` judges them.
+One home for the format: :mod:`cdr_design.gains.reader` reads and validates against it,
+:mod:`cdr_design.gains.writer` writes it, :mod:`cdr_design.pipeline` builds documents,
+:mod:`cdr_design.certify.checks` judges them.
+
+The schema is data: each field is a node (:class:`Number`, :class:`Matrix`, :class:`Record`,
+...) whose shape is named by the embedded spec's dimensions (``m``, ``n``, ``s``,
+``n+s``, ``followers`` = N - 1).  Every key of a record is required unless wrapped in
+:class:`Optional`; a key the schema does not list is refused.  A document that breaks
+the schema (a missing required key included) is not a cdr-gains document: the reader
+refuses it with exit 2, naming the field.  Every field is either re-checked by
+:mod:`cdr_design.certify.checks` or listed in :data:`INFORMATIONAL`.
 """
 
 from __future__ import annotations
 
-__all__ = ["FORMAT", "REQUIRED_KEYS", "MODE_KEYS"]
+from dataclasses import dataclass, field
+
+from cdr_design.design.graph import DENSE_LIMIT
+from cdr_design.spec import Mode
+
+__all__ = ["FORMAT", "KNOWN_FORMATS", "MAX_DEPTH", "INFORMATIONAL", "Number", "Integer",
+           "Boolean", "Text", "Matrix", "Vector", "ListOf", "Mapping", "Json", "Record", "Optional",
+           "document_schema", "error_dynamics_written", "ASSUMPTION_KEYS", "json_safe"]
 
 #: The format this release writes.
 FORMAT = "cdr-gains/1"
+#: Every format this release reads.
+KNOWN_FORMATS = (FORMAT,)
+#: Deepest nesting of JSON arrays and objects read (a cdr-gains/1 document nests 5 deep).
+MAX_DEPTH = 64
 
-#: Keys of the cdr-gains/1 format that every document must carry.
-REQUIRED_KEYS = ("format", "mode", "spec", "gains", "certificates.observer.Q",
-                 "certificates.observer.lmi_max_eig", "certificates.observer.Q_min_eig",
-                 "certificates.graph", "assumptions", "margins", "notes", "provenance.versions",
-                 "provenance.solver", "provenance.solver_status", "provenance.spec_sha256")
-MODE_KEYS = {
-    "leaderless": ("gains.c", "certificates.graph.alpha", "certificates.graph.c_min"),
-    "leader-follower": ("gains.c", "certificates.graph.P", "certificates.graph.r0",
-                        "certificates.graph.c_min", "certificates.graph.recipe"),
-    "adaptive": ("gains.c0",),
+
+# ------------------------------------------------------------------ node types
+
+
+@dataclass(frozen=True)
+class Number:
+    """A finite real number (not a boolean, not a string); ``null`` too when ``nullable``."""
+
+    nullable: bool = False
+
+
+@dataclass(frozen=True)
+class Integer:
+    """An integer >= ``minimum`` (not a boolean)."""
+
+    minimum: int = 0
+
+
+@dataclass(frozen=True)
+class Boolean:
+    """``true`` or ``false``."""
+
+
+@dataclass(frozen=True)
+class Text:
+    """A string, one of ``choices`` when given; ``null`` too when ``nullable``."""
+
+    choices: tuple[str, ...] | None = None
+    nullable: bool = False
+
+
+@dataclass(frozen=True)
+class Matrix:
+    """A list of ``rows`` rows of ``cols`` finite numbers (dimension names or ints)."""
+
+    rows: str | int
+    cols: str | int
+
+
+@dataclass(frozen=True)
+class Vector:
+    """A list of ``length`` finite numbers."""
+
+    length: str | int
+
+
+@dataclass(frozen=True)
+class ListOf:
+    """A list whose items all follow ``item`` (of ``length`` items when given)."""
+
+    item: object
+    length: str | int | None = None
+
+
+@dataclass(frozen=True)
+class Mapping:
+    """An object with free string keys whose values all follow ``values``."""
+
+    values: object
+
+
+@dataclass(frozen=True)
+class Json:
+    """Any JSON value (still finite numbers only, like the whole document)."""
+
+
+@dataclass(frozen=True)
+class Optional:
+    """A record key that may be absent (it may not be ``null`` unless its node says so)."""
+
+    node: object
+
+
+@dataclass(frozen=True)
+class Record:
+    """An object with exactly these keys (those wrapped in :class:`Optional` may be absent)."""
+
+    fields: dict = field(default_factory=dict)
+    #: Extra keys allowed by the value of a discriminating key (``assumptions`` entries).
+    by: str | None = None
+    extras: dict = field(default_factory=dict)
+
+
+# ---------------------------------------------------------------------- schema
+
+_RECIPES = ("paper", "transpose", "qu", "optimal")
+
+_GAINS_FIXED = {"K": Matrix("m", "n"), "F": Matrix("m", "s"), "G_x": Matrix("n", "n"),
+                "G_w": Matrix("s", "n"), "c": Number()}
+_GAINS_ADAPTIVE = {**{k: v for k, v in _GAINS_FIXED.items() if k != "c"}, "c0": Number()}
+
+_OBSERVER = Record({"Q": Matrix("n+s", "n+s"), "lmi_max_eig": Number(), "Q_min_eig": Number(),
+                    "method": Text()})
+
+_TRIED = Record({"recipe": Text(_RECIPES), "r0": Number(nullable=True),
+                 "c_min": Number(nullable=True), "valid": Boolean(),
+                 "lambda_min": Number(nullable=True)})
+
+_GRAPH = {
+    Mode.LEADERLESS: Record({"kind": Text(("connectivity",)), "alpha": Number(), "c_min": Number(),
+                             "method": Text()}),
+    Mode.LEADER_FOLLOWER: Record({"kind": Text(("lemma3",)), "P": Vector("followers"), "r0": Number(),
+                                  "r0_method": Text(), "c_min": Number(), "recipe": Text(_RECIPES),
+                                  "followers": ListOf(Text(), "followers"),
+                                  "tried": ListOf(_TRIED)}),
+    Mode.ADAPTIVE: Record({"kind": Text(("adaptive",)), "c0": Number(), "alpha": Number(nullable=True)}),
 }
+
+_ERROR_DYNAMICS = Record({"spectral_abscissa": Number(), "exact": Boolean(),
+                          "eigenvalues_used": Integer(0)})
+
+#: The assumptions a document may list (``assumption`` key), see design/assumptions.py.
+ASSUMPTION_KEYS = ("1", "2", "lemma1", "3", "5", "6")
+
+_ASSUMPTION = Record(
+    {"assumption": Text(ASSUMPTION_KEYS), "title": Text(), "holds": Boolean(),
+     "margin": Number(nullable=True), "detail": Text()},
+    by="assumption",
+    extras={"2": {"max_abs_real_part": Number(), "min_eigenvalue_separation": Number(nullable=True),
+                  "pbh_relative_margin": Number(), "eigenvalues": Matrix("s", 2)},
+            "3": {"source_groups": Integer(0)},
+            "6": {"unreached": Optional(Integer(0))}},
+)
+
+_PROVENANCE = Record({
+    "package": Optional(Text()),
+    "versions": Mapping(Text(nullable=True)),
+    "solver": Text(),
+    "solver_status": Text(),
+    "observer_method": Optional(Text()),
+    "sdp_margin_mu": Optional(Number(nullable=True)),
+    "spec_sha256": Text(),
+    "source": Optional(Text(nullable=True)),
+})
+
+#: Parts of a document that are reports, not claims: cdr-verify does not re-check them
+#: and lists each as an ``info:<path>`` entry saying so.  Path -> why.
+INFORMATIONAL = {
+    "margins": "the margin report's numbers, a copy for readers; every certificate they "
+               "summarise is re-checked from its own section",
+    "notes": "free-text remarks of the design",
+    "assumptions[].detail": "prose rendering of each assumption's numbers, which are re-checked",
+    "certificates.observer.method": "how Q was found; Q itself is re-checked",
+    "provenance.package": "who wrote the file",
+    "provenance.versions": "the package versions that wrote the file",
+    "provenance.solver": "the SDP solver used; its answer (Q) is re-checked, not trusted",
+    "provenance.solver_status": "the solver's raw status; a status is a hint, not a proof",
+    "provenance.observer_method": "how Q was found; Q itself is re-checked",
+    "provenance.sdp_margin_mu": "the SDP's own margin target; lambda_min(Q) is re-checked",
+    "provenance.source": "where the spec was read from",
+}
+
+
+def error_dynamics_written(mode: Mode, followers: int) -> bool:
+    """Whether a design writes ``certificates.error_dynamics`` (then it is required).
+
+    Leaderless: always.  Leader-follower: up to ``DENSE_LIMIT`` followers (above, the
+    spectrum of Lbar is not computed).  Adaptive: never (no fixed c).
+    """
+    mode = Mode(mode)
+    return mode is Mode.LEADERLESS or (mode is Mode.LEADER_FOLLOWER and followers <= DENSE_LIMIT)
+
+
+def document_schema(mode: Mode, followers: int) -> Record:
+    """The schema of a cdr-gains/1 document of ``mode`` with ``followers`` = N - 1 (everything
+    below ``format`` and ``spec``, which the reader checks first)."""
+    mode = Mode(mode)
+    certificates = {"observer": _OBSERVER, "graph": _GRAPH[mode]}
+    if error_dynamics_written(mode, followers):
+        certificates["error_dynamics"] = _ERROR_DYNAMICS
+    return Record({
+        "format": Text(KNOWN_FORMATS),
+        "mode": Text(tuple(m.value for m in Mode)),
+        "spec": Json(),
+        "gains": Record(_GAINS_ADAPTIVE if mode is Mode.ADAPTIVE else _GAINS_FIXED),
+        "certificates": Record(certificates),
+        "assumptions": ListOf(_ASSUMPTION),
+        "margins": Mapping(Json()),
+        "notes": ListOf(Text()),
+        "provenance": _PROVENANCE,
+    })
+
+
+def json_safe(value):
+    """``value`` with every non-finite float (inf, nan) as ``None``: JSON has no infinity,
+    and the format writes "not finite" as ``null`` (e.g. a rejected recipe's c_min, the
+    eigenvalue separation of a 1 x 1 S)."""
+    if isinstance(value, float):
+        return value if value == value and abs(value) != float("inf") else None
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    return value

@@ -1,35 +1,284 @@
-"""Read ``gains.json``: every failure is a SpecError (exit 2) naming the field."""
+"""Read ``gains.json`` strictly: every failure is a SpecError (exit 2) naming the field.
+
+Two stages.  :func:`read_gains` turns bytes into a document: a regular file within the
+size limit, UTF-8, JSON nested at most ``MAX_DEPTH`` deep (checked on the text before
+the parser can recurse), no repeated key, no NaN or Infinity, no number outside the
+float range, a known ``format`` and an embedded ``spec`` object.  :func:`validate_document`
+then checks the type and shape of every field against the schema of
+:mod:`cdr_design.gains.format`, with shapes taken from the (parsed) embedded spec.
+Field names are dotted JSON paths: ``gains.K[0][1]``, ``certificates.observer.Q``.
+"""
 
 from __future__ import annotations
 
 import json
+import math
+import numbers
 import os
-from pathlib import Path
+import re
+
+import numpy as np
 
 from cdr_design.errors import SpecError
-from cdr_design.gains.format import FORMAT
+from cdr_design.files import read_input_file
+from cdr_design.gains.format import (KNOWN_FORMATS, MAX_DEPTH, Boolean, Integer, Json, ListOf, Mapping,
+                                     Matrix, Number, Optional, Record, Text, Vector, document_schema)
+from cdr_design.spec.fields import describe
 
-__all__ = ["read_gains"]
+__all__ = ["read_gains", "parse_gains_text", "validate_document"]
+
+
+class _Refused:
+    """A JSON token the parser must not turn into a value; reported with its path later."""
+
+    def __init__(self, why: str):
+        self.why = why
+
+
+class _Duplicated(dict):
+    """An object that repeated a key (the first repeated key is in ``duplicate``)."""
+
+    duplicate: str = ""
+
+
+def _pairs(pairs):
+    out = _Duplicated() if len({k for k, _ in pairs}) < len(pairs) else {}
+    for key, value in pairs:
+        if key in out and isinstance(out, _Duplicated) and not out.duplicate:
+            out.duplicate = key
+        out[key] = value
+    return out
+
+
+def _parse_int(text: str):
+    digits = len(text.lstrip("-"))
+    if digits > 309:  # beyond 1.8e308 whatever the digits; also Python's int-digit limit
+        return _Refused(f"an integer of {digits} digits, beyond the float range")
+    value = int(text)
+    try:
+        float(value)
+    except OverflowError:
+        return _Refused(f"an integer of {digits} digits, beyond the float range")
+    return value
+
+
+def _parse_float(text: str):
+    value = float(text)
+    if not math.isfinite(value):
+        return _Refused(f"the number {text}, beyond the float range")
+    return value
+
+
+def _parse_constant(text: str):
+    return _Refused(f"{text}, which is not a finite number (JSON has no NaN or Infinity)")
+
+
+_STRINGS = re.compile(r'"(?:[^"\\]|\\.)*"', re.DOTALL)
+
+
+def _depth(text: str) -> int:
+    """Deepest nesting of [ and { in ``text``, brackets inside strings ignored."""
+    bare = _STRINGS.sub('""', text).encode("utf-8", "replace")
+    codes = np.frombuffer(bare, dtype=np.uint8)
+    step = np.zeros(codes.size, dtype=np.int64)
+    step[(codes == ord("[")) | (codes == ord("{"))] = 1
+    step[(codes == ord("]")) | (codes == ord("}"))] = -1
+    return int(np.cumsum(step).max()) if step.size else 0
+
+
+def _path(parent: str, key) -> str:
+    if isinstance(key, int):
+        return f"{parent}[{key}]"
+    return f"{parent}.{key}" if parent else str(key)
+
+
+def _scan(doc) -> None:
+    """Report the first refused token, repeated key or lone surrogate, with its path."""
+    stack = [(doc, "")]
+    while stack:
+        node, where = stack.pop()
+        if isinstance(node, _Refused):
+            raise SpecError(where, f"expected a finite number, found {node.why}")
+        if isinstance(node, dict):
+            if isinstance(node, _Duplicated):
+                raise SpecError(_path(where, node.duplicate),
+                                f"duplicate key '{node.duplicate}': each key may appear only once in an object")
+            for key, value in node.items():
+                _text_ok(key, _path(where, key))
+                stack.append((value, _path(where, key)))
+        elif isinstance(node, list):
+            if not set(map(type, node)) <= {float, int}:  # a row of plain numbers needs no look
+                stack.extend((value, _path(where, i)) for i, value in enumerate(node))
+        elif isinstance(node, str):
+            _text_ok(node, where)
+
+
+def _text_ok(text: str, where: str) -> None:
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        raise SpecError(where, "a string holds an unpaired UTF-16 surrogate (\\ud800-\\udfff); "
+                               "expected valid Unicode text") from None
+
+
+def parse_gains_text(text: str, source: str) -> dict:
+    """A gains document from its text; SpecError (field ``source`` or a JSON path) when not."""
+    depth = _depth(text)
+    if depth > MAX_DEPTH:
+        raise SpecError(source, f"JSON nested {depth} deep, more than the limit of {MAX_DEPTH} "
+                                "(a gains file nests about 5 deep)")
+    try:
+        doc = json.loads(text, object_pairs_hook=_pairs, parse_int=_parse_int,
+                         parse_float=_parse_float, parse_constant=_parse_constant)
+    except json.JSONDecodeError as exc:
+        raise SpecError(source, f"not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") from None
+    except RecursionError:  # the depth scan should have caught it; be safe anyway
+        raise SpecError(source, f"JSON nested more deeply than the limit of {MAX_DEPTH}") from None
+    _scan(doc)
+    if not isinstance(doc, dict):
+        raise SpecError(source, f"expected a JSON object (a gains file), found {describe(doc)}")
+    fmt = doc.get("format")
+    if fmt not in KNOWN_FORMATS:
+        raise SpecError("format", f"expected one of the known formats {', '.join(map(repr, KNOWN_FORMATS))}, "
+                                  f"found {describe(fmt) if 'format' in doc else 'no format key'}")
+    if not isinstance(doc.get("spec"), dict):
+        raise SpecError("spec", "the gains file has no embedded spec (an object under 'spec'), found "
+                                f"{describe(doc['spec']) if 'spec' in doc else 'no spec key'}")
+    return doc
 
 
 def read_gains(path: str | os.PathLike) -> dict:
-    """Parse a gains file; SpecError (exit 2) when it is not readable JSON of the right format."""
-    path = Path(path)
+    """Parse a gains file (JSON-level checks only; see :func:`validate_document`).
+
+    Raises
+    ------
+    SpecError
+        Unreadable, not UTF-8, not strict JSON, an unknown format, no embedded spec (exit 2).
+    """
+    data = read_input_file(path, "gains file")
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise SpecError(str(path), "no such gains file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SpecError(str(path), f"cannot read the gains file ({exc})") from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise SpecError(str(path), f"not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") from None
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SpecError(str(path), f"the gains file is not UTF-8 text (byte {exc.start})") from None
+    return parse_gains_text(text, str(path))
+
+
+# ------------------------------------------------------------------ validation
+
+
+def _dims(spec) -> dict:
+    sysm = spec.system
+    return {"m": sysm.m, "n": sysm.n, "s": sysm.s, "n+s": sysm.n + sysm.s, "followers": spec.graph.N - 1}
+
+
+def _size(dim, dims: dict) -> int:
+    return dim if isinstance(dim, int) else dims[dim]
+
+
+def _is_real(x) -> bool:
+    return isinstance(x, numbers.Real) and not isinstance(x, bool)
+
+
+def _number(value, where: str, nullable: bool = False) -> None:
+    if value is None and nullable:
+        return
+    if not _is_real(value):
+        hint = "; write numbers without quotes" if isinstance(value, str) else ""
+        raise SpecError(where, f"expected a number{' or null' if nullable else ''}, found {describe(value)}{hint}")
+
+
+def _numbers(row: list, where: str) -> None:
+    if set(map(type, row)) <= {float, int}:  # the fast path for large documents
+        return
+    for j, x in enumerate(row):
+        _number(x, _path(where, j))
+
+
+def _list(value, where: str, length: int | None, what: str) -> list:
+    if not isinstance(value, list):
+        raise SpecError(where, f"expected {what}, found {describe(value)}")
+    if length is not None and len(value) != length:
+        raise SpecError(where, f"expected {what} with {length} entries, found {len(value)}")
+    return value
+
+
+def _validate(node, value, where: str, dims: dict) -> None:
+    if isinstance(node, Number):
+        _number(value, where, node.nullable)
+    elif isinstance(node, Integer):
+        if not isinstance(value, int) or isinstance(value, bool) or value < node.minimum:
+            raise SpecError(where, f"expected an integer >= {node.minimum}, found {describe(value)}")
+    elif isinstance(node, Boolean):
+        if not isinstance(value, bool):
+            raise SpecError(where, f"expected true or false, found {describe(value)}")
+    elif isinstance(node, Text):
+        if value is None and node.nullable:
+            return
+        if not isinstance(value, str):
+            raise SpecError(where, f"expected a string, found {describe(value)}")
+        if node.choices is not None and value not in node.choices:
+            raise SpecError(where, f"expected one of {', '.join(node.choices)}, found {describe(value)}")
+    elif isinstance(node, Matrix):
+        rows, cols = _size(node.rows, dims), _size(node.cols, dims)
+        shape = f"a {rows} x {cols} matrix (a list of {rows} rows)"
+        for i, row in enumerate(_list(value, where, rows, shape)):
+            _numbers(_list(row, _path(where, i), cols, f"a row of {cols} numbers ({shape})"), _path(where, i))
+    elif isinstance(node, Vector):
+        length = _size(node.length, dims)
+        _numbers(_list(value, where, length, f"a list of {length} numbers"), where)
+    elif isinstance(node, ListOf):
+        length = None if node.length is None else _size(node.length, dims)
+        for i, item in enumerate(_list(value, where, length, "a list")):
+            _validate(node.item, item, _path(where, i), dims)
+    elif isinstance(node, Mapping):
+        if not isinstance(value, dict):
+            raise SpecError(where, f"expected an object, found {describe(value)}")
+        for key, item in value.items():
+            _validate(node.values, item, _path(where, key), dims)
+    elif isinstance(node, Record):
+        _record(node, value, where, dims)
+    elif isinstance(node, Json):
+        pass  # _scan has already refused non-finite numbers everywhere
+    else:  # pragma: no cover - a schema bug
+        raise TypeError(f"unknown schema node {node!r}")
+
+
+def _record(node: Record, value, where: str, dims: dict) -> None:
+    fields = dict(node.fields)
+    if not isinstance(value, dict):
+        raise SpecError(where, f"expected an object with keys {', '.join(fields)}, found {describe(value)}")
+    if node.by is not None and node.by in value:  # the discriminator first: it decides the extras
+        _validate(fields[node.by], value[node.by], _path(where, node.by), dims)
+        fields.update(node.extras.get(value[node.by], {}))
+    for key in value:
+        if key not in fields:
+            raise SpecError(_path(where, key), f"unknown key '{key}'; allowed keys are {', '.join(fields)}")
+    for key, child in fields.items():
+        optional = isinstance(child, Optional)
+        child = child.node if optional else child
+        if key not in value:
+            if not optional:
+                raise SpecError(_path(where, key), "required key missing")
+            continue
+        _validate(child, value[key], _path(where, key), dims)
+
+
+def validate_document(doc: dict, spec) -> None:
+    """Check every field of ``doc`` against the schema for the document's own ``mode``,
+    with shapes from ``spec`` (the parsed embedded spec).
+
+    Raises
+    ------
+    SpecError
+        The first field of the wrong type or shape, a missing required key or an
+        unknown one (exit 2).
+    """
     if not isinstance(doc, dict):
-        raise SpecError(str(path), f"expected a JSON object (a gains file), found {type(doc).__name__}")
-    fmt = doc.get("format")
-    if fmt != FORMAT:
-        raise SpecError(f"{path}: format", f"expected {FORMAT!r}, found {fmt!r}")
-    if not isinstance(doc.get("spec"), dict):
-        raise SpecError(f"{path}: spec", "the gains file has no embedded spec (an object under 'spec')")
-    return doc
+        raise SpecError("", f"expected a JSON object (a gains file), found {describe(doc)}")
+    mode = doc.get("mode")
+    modes = ("leaderless", "leader-follower", "adaptive")
+    if mode not in modes:
+        raise SpecError("mode", f"expected one of {', '.join(modes)}, found "
+                                f"{describe(mode) if 'mode' in doc else 'no mode key'}")
+    dims = _dims(spec)
+    _record(document_schema(mode, dims["followers"]), doc, "", dims)
