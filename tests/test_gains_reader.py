@@ -1,0 +1,164 @@
+"""The strict gains.json reader: malformed is exit 2 naming the JSON path, never VERIFIED."""
+
+import copy
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+from cdr_design.certify.verify import check_gains
+from cdr_design.cli.verify import app
+from cdr_design.errors import SpecError
+from cdr_design.gains.format import KNOWN_FORMATS, MAX_DEPTH
+from cdr_design.gains.reader import parse_gains_text
+
+runner = CliRunner()
+BIG = int("9" * 400)  # far beyond the float range
+
+
+@pytest.fixture(scope="module")
+def honest(yf22_design):
+    return yf22_design.document()
+
+
+@pytest.fixture
+def doc(honest):
+    return copy.deepcopy(honest)
+
+
+def refused(doc_or_text, tmp_path):
+    """Write the document, run the reader and the CLI; return the SpecError."""
+    text = doc_or_text if isinstance(doc_or_text, str) else json.dumps(doc_or_text)
+    path = tmp_path / "gains.json"
+    path.write_text(text)
+    result = runner.invoke(app, [str(path), "--certificates-only"])
+    assert result.exit_code == 2, result.output
+    assert "VERIFIED" not in result.output and "Traceback" not in result.output
+    with pytest.raises(SpecError) as err:
+        check_gains(path)
+    assert err.value.exit_code == 2
+    return err.value
+
+
+def _set(path):
+    def edit(doc, value):
+        node = doc
+        for part in path[:-1]:
+            node = node[part]
+        node[path[-1]] = value
+    return edit
+
+
+@pytest.mark.parametrize("path, value, field", [
+    (("gains", "F"), [["1", "0"]], "gains.F[0][0]"),
+    (("gains", "K"), [[False, False, False, False]], "gains.K[0][0]"),
+    (("certificates", "observer", "Q", 2, 3), "0.1", "certificates.observer.Q[2][3]"),
+    (("gains", "G_x", 1, 0), "8.4", "gains.G_x[1][0]"),
+    (("gains", "c"), True, "gains.c"),
+    (("notes",), None, "notes"),
+    (("assumptions",), None, "assumptions"),
+    (("margins",), None, "margins"),
+    (("assumptions", 0, "holds"), "true", "assumptions[0].holds"),
+    (("certificates", "graph", "tried", 0, "valid"), 1, "certificates.graph.tried[0].valid"),
+    (("certificates", "error_dynamics", "spectral_abscissa"), None, "certificates.error_dynamics.spectral_abscissa"),
+    (("gains", "K"), [[0.0, 0.0, 0.0]], "gains.K[0]"),           # m x n = 1 x 4
+    (("gains", "F"), [[1.0, 0.0], [0.0, 1.0]], "gains.F"),      # m x s = 1 x 2
+    (("gains", "G_x"), [[1.0] * 4] * 3, "gains.G_x"),           # n x n
+    (("gains", "G_w"), [[1.0] * 3] * 2, "gains.G_w[0]"),        # s x n
+    (("certificates", "observer", "Q"), [[1.0] * 5] * 5, "certificates.observer.Q"),  # n + s = 6
+    (("certificates", "graph", "P"), [0.25, 0.2, 0.1], "certificates.graph.P"),       # N - 1 = 4
+    (("certificates", "graph", "kind"), "connectivity", "certificates.graph.kind"),
+    (("gains", "c0"), 1.0, "gains.c0"),                          # not a key of leader-follower gains
+    (("certificates", "observer", "Q", 0, 0), BIG, "certificates.observer.Q[0][0]"),
+    (("certificates", "observer", "Q_min_eig"), BIG, "certificates.observer.Q_min_eig"),
+    (("certificates", "graph", "P", 1), BIG, "certificates.graph.P[1]"),
+    (("certificates", "graph", "r0"), -BIG, "certificates.graph.r0"),
+    (("gains", "K", 0, 2), BIG, "gains.K[0][2]"),
+])
+def test_wrong_type_or_shape_is_exit_2_naming_the_field(doc, tmp_path, path, value, field):
+    _set(path)(doc, value)
+    err = refused(doc, tmp_path)
+    assert err.field == field, str(err)
+
+
+@pytest.mark.parametrize("path", [("certificates", "observer", "Q"), ("provenance", "spec_sha256"),
+                                  ("certificates", "error_dynamics"), ("gains", "c")])
+def test_missing_required_key_is_exit_2(doc, tmp_path, path):
+    node = doc
+    for part in path[:-1]:
+        node = node[part]
+    del node[path[-1]]
+    err = refused(doc, tmp_path)
+    assert err.field == ".".join(path) and "required key missing" in err.message
+
+
+def test_nan_and_infinity_are_refused_with_their_path(doc, tmp_path):
+    doc["gains"]["c"] = float("nan")
+    assert refused(json.dumps(doc), tmp_path).field == "gains.c"  # json.dumps writes NaN
+    doc["gains"]["c"] = 10.0
+    text = json.dumps(doc).replace('"r0": ', '"r0": -Infinity, "x": ', 1)
+    err = refused(text, tmp_path)
+    assert err.field == "certificates.graph.r0" and "Infinity" in err.message
+
+
+def gains_c_text(doc, replacement):
+    """The document's text with gains.c (only) written as ``replacement``."""
+    doc["gains"]["c"] = 10.000123
+    return json.dumps(doc).replace('"c": 10.000123', replacement)
+
+
+def test_float_beyond_range_is_refused(doc, tmp_path):
+    text = gains_c_text(doc, '"c": 1e400')
+    assert refused(text, tmp_path).field == "gains.c"
+
+
+def test_integer_of_5000_digits_is_refused_not_an_int_limit_crash(doc, tmp_path):
+    text = gains_c_text(doc, '"c": ' + "7" * 5000)
+    err = refused(text, tmp_path)
+    assert err.field == "gains.c" and "5000 digits" in err.message
+
+
+def test_duplicate_key_is_refused_with_its_path(doc, tmp_path):
+    text = gains_c_text(doc, '"c": 10.0, "c": 20.0')
+    err = refused(text, tmp_path)
+    assert err.field == "gains.c" and "duplicate key" in err.message
+
+
+def test_deep_nesting_is_refused_before_the_parser_recurses(doc, tmp_path):
+    for depth in (MAX_DEPTH + 1, 200_000):  # the second would be a RecursionError in json
+        doc["notes"] = "@"
+        text = json.dumps(doc).replace('"@"', "[" * depth + "]" * depth)
+        err = refused(text, tmp_path)
+        assert str(MAX_DEPTH) in err.message
+
+
+def test_brackets_inside_strings_do_not_count_as_depth(doc):
+    doc["notes"] = ["[" * 500 + "{" * 500]
+    assert parse_gains_text(json.dumps(doc), "x")["notes"] == doc["notes"]
+
+
+def test_unknown_format_lists_the_known_ones(doc, tmp_path):
+    doc["format"] = "cdr-gains/9"
+    err = refused(doc, tmp_path)
+    assert err.field == "format" and all(f in err.message for f in KNOWN_FORMATS)
+
+
+def test_unknown_key_is_refused(doc, tmp_path):
+    doc["certificates"]["graph"]["bonus"] = 1
+    err = refused(doc, tmp_path)
+    assert err.field == "certificates.graph.bonus" and "allowed keys" in err.message
+
+
+def test_error_dynamics_refused_in_adaptive_mode(config_designs, tmp_path):
+    doc = config_designs["yf22_adaptive"].document()
+    doc["certificates"]["error_dynamics"] = {"spectral_abscissa": -1.0, "exact": True, "eigenvalues_used": 5}
+    assert refused(doc, tmp_path).field == "certificates.error_dynamics"
+
+
+def test_not_a_regular_file_is_exit_2(tmp_path):
+    with pytest.raises(SpecError, match="directory"):
+        check_gains(tmp_path)
+    with pytest.raises(SpecError, match="not UTF-8"):
+        path = tmp_path / "g.json"
+        path.write_bytes(b'{"format": "\xff"}')
+        check_gains(path)
