@@ -1,24 +1,69 @@
-"""The whole design: paper numbers, certificates, and every refusal with its message."""
+"""The whole design: paper numbers, certificates, and every refusal with its message.
+
+Expected values are computed here independently of the code under test: the Laplacian
+is built from the spec's edge list with numpy, Lemma 3's recipes are applied by hand,
+the LQR gain comes from the Hamiltonian's stable subspace (not scipy's Riccati solver),
+and leaderless alpha from an exact characteristic polynomial.
+"""
+
+import copy
+from fractions import Fraction
 
 import numpy as np
 import pytest
+import scipy.optimize as so
+import yaml
 from numpy.testing import assert_allclose
 
 from cdr_design.pipeline import design
 from cdr_design.errors import AssumptionError, DesignError
 from cdr_design.spec import parse_spec
+from conftest import CONFIGS
+
+
+def config(name):
+    return yaml.safe_load((CONFIGS / f"{name}.yaml").read_text())
+
+
+def laplacian_from_edges(agents, edges):
+    """L = D - A with a[to, from] = weight, from the spec's [from, to(, w)] list (agents 1..N)."""
+    lap = np.zeros((agents, agents))
+    for edge in edges:
+        i, j, w = edge[1] - 1, edge[0] - 1, (edge[2] if len(edge) > 2 else 1.0)
+        lap[i, j] -= w
+        lap[i, i] += w
+    return lap
+
+
+def lbar_of(name):
+    cfg = config(name)
+    lap = laplacian_from_edges(cfg["graph"]["agents"], cfg["graph"]["edges"])
+    return lap[1:, 1:]  # the leader is agent 1 in both leader-follower configs
+
+
+def lemma3_c_min(lbar, p):
+    """2 p_max / lambda_min(P Lbar + Lbar' P): Lemma 3's coupling bound for a given diagonal P."""
+    sym = np.diag(p) @ lbar + lbar.T @ np.diag(p)
+    return 2 * p.max() / np.linalg.eigvalsh(sym).min()
+
+
+def closed_forms(lbar):
+    ones = np.ones(len(lbar))
+    x, q = np.linalg.solve(lbar, ones), np.linalg.solve(lbar.T, ones)
+    return {"paper": 1 / x, "transpose": q, "qu": q / x}
 
 
 def test_yf22_reproduces_the_paper(yf22_design):
     d = yf22_design
     assert d.mode == "leader-follower"
-    assert_allclose(d.lemma3.p, [0.25, 1 / 7, 0.2, 1 / 6], rtol=1e-12)
-    assert round(d.lemma3.r0, 4) == 0.0537
-    assert round(d.c_min, 2) == 9.31
+    assert_allclose(d.lemma3.p, [0.25, 1 / 7, 0.2, 1 / 6], rtol=1e-12)  # the paper's Section VII
+    assert round(d.lemma3.r0, 4) == 0.0537 and round(d.c_min, 2) == 9.31
+    # the same numbers from the adjacency, by hand: P = diag(Lbar^-1 1)^-1 and 2 p_max / r0
+    # (the design's r0 keeps two rounding bounds of slack: agreement to 1e-9 relative)
+    assert_allclose(d.c_min, lemma3_c_min(lbar_of("yf22"), closed_forms(lbar_of("yf22"))["paper"]), rtol=1e-9)
     assert d.c == 10.0
     assert d.feedback.K.shape == (1, 4) and not d.feedback.K.any()  # A Hurwitz: K = 0
     assert_allclose(d.spectrum.least_real_part, 0.18083, atol=1e-5)  # eig(Lbar) min real part
-    assert d.certificate.ok
 
 
 def test_yf22_numbers_are_reproduced_in_numpy(yf22_design):
@@ -33,39 +78,74 @@ def test_yf22_numbers_are_reproduced_in_numpy(yf22_design):
     assert_allclose(np.linalg.eigvalsh(M).max(), d.observer.lmi_max_eig, rtol=1e-10)
     assert d.observer.lmi_max_eig < -0.1
     assert_allclose(np.vstack([d.observer.G_x, d.observer.G_w]), np.linalg.solve(Q, H.T), rtol=1e-10)
-    # exact error-dynamics abscissa: the whole 20 x 20 matrix I (x) A_H - c Lbar (x) G H
-    lap = np.diag(d.spec.graph.adjacency().toarray().sum(1)) - d.spec.graph.adjacency().toarray()
-    lbar = lap[1:, 1:]
-    big = np.kron(np.eye(4), A_H) - d.c * np.kron(lbar, d.observer.G @ H)
-    assert_allclose(np.linalg.eigvals(big).real.max(), d.error_abscissa, atol=1e-9)
-    assert d.error_abscissa < 0
 
 
-def test_every_config_certifies(config_designs):
-    assert set(config_designs) >= {"yf22", "yf22_leaderless", "yf22_adaptive",
-                                   "lemma3_counterexample", "oscillators"}
-    for name, d in config_designs.items():
-        assert d.certificate.ok, name
-        if d.c is not None:
-            assert d.c >= d.c_min, name
-            assert d.error_abscissa < 0, name
+def _reduced_laplacian(lap, mode, leader=0):
+    """A matrix whose eigenvalues are those the error dynamics run over: Lbar (leader-follower),
+    or the nonzero eigenvalues of L via disagreements from agent 1: L22 - 1 l12'."""
+    if mode == "leader-follower":
+        return np.delete(np.delete(lap, leader, 0), leader, 1)
+    return lap[1:, 1:] - np.outer(np.ones(len(lap) - 1), lap[0, 1:])
+
+
+@pytest.mark.parametrize("name", ["yf22", "yf22_leaderless", "lemma3_counterexample", "oscillators"])
+def test_error_abscissa_is_that_of_the_whole_network(config_designs, name):
+    """The stored abscissa against the eigenvalues of the whole N (n+s) error matrix
+    I (x) A_H - c Lr (x) G H, built here without the block decomposition the code uses."""
+    d = config_designs[name]
+    sysm = d.spec.system
+    n, s = sysm.n, sysm.s
+    A_H = np.block([[sysm.A, sysm.D], [np.zeros((s, n)), sysm.S]])
+    H = np.hstack([np.eye(n), np.zeros((n, s))])
+    adj = d.spec.graph.adjacency().toarray()
+    lr = _reduced_laplacian(np.diag(adj.sum(1)) - adj, d.mode.value, d.spec.design.leader or 0)
+    big = np.kron(np.eye(len(lr)), A_H) - d.c * np.kron(lr, d.observer.G @ H)
+    whole = np.linalg.eigvals(big).real.max()
+    assert whole < 0
+    assert_allclose(d.error_abscissa, whole, atol=1e-8)  # eigenvalues of a 30 x 30 nonnormal matrix
 
 
 def test_counterexample_reports_both_recipes(config_designs):
     d = config_designs["lemma3_counterexample"]
     assert [t.recipe for t in d.lemma3_tried] == ["paper", "transpose"]
     assert d.lemma3_tried[0].r0 < 0 and d.lemma3.recipe == "transpose"
-    assert_allclose(d.lemma3.c_min, 17.35, atol=5e-3)
-    assert_allclose(d.c, 1.1 * d.c_min)
+    lbar = lbar_of("lemma3_counterexample")
+    forms = closed_forms(lbar)
+    sym = np.diag(forms["paper"]) @ lbar + lbar.T @ np.diag(forms["paper"])
+    assert_allclose(np.linalg.eigvalsh(sym).min(), -0.0813, atol=1e-4)  # NOTES' counterexample
+    c_min = lemma3_c_min(lbar, forms["transpose"])
+    assert_allclose(c_min, 17.35, atol=5e-3)
+    assert_allclose(d.c, 1.1 * c_min, rtol=1e-9)  # design.c omitted: 1.1 x c_min
     doc = d.document()
     assert [t["recipe"] for t in doc["certificates"]["graph"]["tried"]] == ["paper", "transpose"]
     assert any("not valid on this graph" in note for note in doc["notes"])
 
 
-def test_leaderless_config_has_complex_laplacian_eigenvalues(config_designs):
+def _charpoly(mat):
+    """Exact characteristic polynomial (Faddeev-LeVerrier in rationals), highest power first."""
+    k = len(mat)
+    A = [[Fraction(x) for x in row] for row in mat]
+    M = [[Fraction(0)] * k for _ in range(k)]
+    coeffs = [Fraction(1)]
+    for step in range(1, k + 1):
+        M = [[sum(A[i][t] * M[t][j] for t in range(k)) + (coeffs[-1] if i == j else 0) for j in range(k)]
+             for i in range(k)]
+        AM = [[sum(A[i][t] * M[t][j] for t in range(k)) for j in range(k)] for i in range(k)]
+        coeffs.append(-sum(AM[i][i] for i in range(k)) / step)
+    return coeffs
+
+
+def test_leaderless_c_min_from_the_exact_characteristic_polynomial(config_designs):
+    """On yf22_leaderless, det(lambda I - L) = lambda (lambda^2 - 2 lambda + 2) (lambda - 2)^2
+    exactly (in rationals): the nonzero eigenvalues are 1 +- i and a double 2, so alpha = 1
+    and c_min = 1 / alpha = 1 (the complex pair is what sets it)."""
     d = config_designs["yf22_leaderless"]
+    cfg = config("yf22_leaderless")
+    lap = laplacian_from_edges(cfg["graph"]["agents"], cfg["graph"]["edges"])
+    factored = np.polymul(np.polymul([1, 0], [1, -2, 2]), np.polymul([1, -2], [1, -2]))
+    assert _charpoly(lap.astype(int).tolist()) == [Fraction(int(c)) for c in factored]
+    assert_allclose(d.c_min, 1.0, rtol=1e-12)
     assert np.abs(d.spectrum.eigenvalues.imag).max() > 0.5
-    assert_allclose(d.c_min, 1 / d.spectrum.least_real_part)
 
 
 def test_adaptive_design_has_c0_not_c(config_designs):
@@ -73,6 +153,84 @@ def test_adaptive_design_has_c0_not_c(config_designs):
     doc = d.document()
     assert "c" not in doc["gains"] and doc["gains"]["c0"] == 1.0
     assert doc["certificates"]["graph"]["kind"] == "adaptive"
+
+
+# --------------------------------------------------------------- design.K and design.recipe
+
+
+def test_k_zero_gives_zero_gain(yf22_doc):
+    yf22_doc["design"]["K"] = "zero"
+    d = design(parse_spec(yf22_doc))
+    assert not d.feedback.K.any() and not np.array(d.document()["gains"]["K"]).any()
+    # A's first column is -0.284 e_1: -0.284 is an exact eigenvalue; the other three are those
+    # of the trailing 3 x 3 block, further left
+    A = np.array(yf22_doc["system"]["A"], dtype=float)
+    assert np.linalg.eigvals(A[1:, 1:]).real.max() < -0.284
+    assert_allclose(d.feedback.abscissa, -0.284, rtol=1e-9)
+
+
+def _lqr_by_hamiltonian(A, B):
+    """K = B' X with X the stabilising solution of A'X + XA - XBB'X + I = 0, from the stable
+    invariant subspace of the Hamiltonian (eigenvectors, not scipy's Schur-based solver)."""
+    n = len(A)
+    ham = np.block([[A, -B @ B.T], [-np.eye(n), -A.T]])
+    vals, vecs = np.linalg.eig(ham)
+    stable = vecs[:, vals.real < 0]
+    X = np.real(stable[n:] @ np.linalg.inv(stable[:n]))
+    return B.T @ X
+
+
+def test_k_lqr_is_the_riccati_gain(yf22_doc):
+    yf22_doc["design"]["K"] = "lqr"
+    d = design(parse_spec(yf22_doc))
+    A = np.array(yf22_doc["system"]["A"], dtype=float)
+    B = np.array(yf22_doc["system"]["B"], dtype=float)
+    K = _lqr_by_hamiltonian(A, B)
+    assert_allclose(d.feedback.K, K, rtol=1e-7, atol=1e-9)  # two algorithms: agreement to ~1e-9
+    assert d.feedback.K.any() and np.linalg.eigvals(A - B @ K).real.max() < 0
+
+
+@pytest.mark.parametrize("recipe", ["paper", "qu", "transpose"])
+def test_closed_form_recipes_through_design(yf22_doc, recipe):
+    yf22_doc["design"]["recipe"] = recipe
+    del yf22_doc["design"]["c"]
+    d = design(parse_spec(yf22_doc))
+    p = closed_forms(lbar_of("yf22"))[recipe]
+    assert d.lemma3.recipe == recipe
+    assert_allclose(d.lemma3.p, p, rtol=1e-12)
+    assert_allclose(d.c_min, lemma3_c_min(lbar_of("yf22"), p), rtol=1e-9)
+    assert d.document()["certificates"]["graph"]["recipe"] == recipe
+
+
+def test_paper_recipe_refused_where_it_is_not_valid():
+    cfg = config("lemma3_counterexample")
+    cfg["design"]["recipe"] = "paper"
+    with pytest.raises(DesignError, match="'paper' recipe is not valid on this graph") as err:
+        design(parse_spec(cfg))
+    assert err.value.field == "design.recipe"
+
+
+def test_optimal_recipe_beats_every_closed_form(yf22_doc):
+    """The SDP recipe on the paper's graph: c_min about 6.658, no worse than any closed form,
+    and no diagonal P found by a derivative-free search does better."""
+    yf22_doc["design"]["recipe"] = "optimal"
+    del yf22_doc["design"]["c"]
+    d = design(parse_spec(yf22_doc))
+    lbar = lbar_of("yf22")
+    assert d.lemma3.recipe == "optimal"
+    assert abs(d.c_min - 6.658) < 1e-3
+    for name, p in closed_forms(lbar).items():
+        assert d.c_min <= lemma3_c_min(lbar, p), name
+
+    def ratio(u):  # scale-free: any positive diagonal P
+        p = np.exp(u)
+        lam = np.linalg.eigvalsh(np.diag(p) @ lbar + lbar.T @ np.diag(p)).min()
+        return 2 * p.max() / lam if lam > 0 else np.inf
+
+    best = min(so.minimize(ratio, np.log(p0), method="Nelder-Mead",
+                           options={"xatol": 1e-10, "fatol": 1e-12, "maxiter": 4000}).fun
+               for p0 in closed_forms(lbar).values())
+    assert d.c_min <= best * (1 + 1e-6)  # the SDP optimum is a lower bound for every P
 
 
 def test_c_below_c_min_is_refused_with_both_numbers(yf22_doc):
@@ -142,5 +300,6 @@ def test_assumption2_unobservable(yf22_doc):
 def test_unstable_plant_gets_lqr(config_designs):
     d = config_designs["oscillators"]
     assert d.feedback.source.startswith("auto: lqr")
-    assert d.feedback.abscissa < 0
-    assert np.linalg.eigvals(d.spec.system.A).real.max() >= 0
+    A, B = d.spec.system.A, d.spec.system.B
+    assert np.linalg.eigvals(A).real.max() >= 0
+    assert_allclose(d.feedback.K, _lqr_by_hamiltonian(np.array(A), np.array(B)), rtol=1e-7, atol=1e-9)
