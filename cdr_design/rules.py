@@ -29,7 +29,7 @@ __all__ = [
     "Q_SYMMETRY_SPACINGS", "q_symmetry", "observer_gain_residual",
     "STORED_RTOL", "stored_eigenvalue", "LQR_RTOL", "RECIPE_RTOL",
     "digits",
-    "REPRODUCED_RTOL", "reproduced", "OPTIMAL_RECIPE_RTOL", "no_worse_than",
+    "REPRODUCED_RTOL", "reproduced", "OPTIMAL_RECIPE_RTOL", "no_worse_than", "stored_abscissa",
 ]
 
 EPS = float(np.finfo(float).eps)
@@ -381,3 +381,21 @@ def no_worse_than(c_min: float, closed_form_c_min: float) -> Verdict:
     optimality that needs no solver)."""
     bound = closed_form_c_min * (1.0 + OPTIMAL_RECIPE_RTOL)
     return Verdict(bool(c_min <= bound), c_min, bound, bound - c_min)
+
+
+def stored_abscissa(stored: float, recomputed: float, A_H: np.ndarray, G: np.ndarray, H: np.ndarray,
+                    c: float, eigenvalues) -> Verdict:
+    """A stored error-dynamics spectral abscissa against the recomputed one:
+    ``|stored - recomputed| <= sqrt(eps) max(1, ||A_H||_1 + c max|lambda| ||G H||_1)``.
+
+    The scale is that of :func:`abscissa_rounding`, at sqrt(eps) instead of 1e3 eps:
+    the eigenvalues lambda of L are recomputed on the verifier's machine, and a
+    defective one (yf22_leaderless has a double eigenvalue 2) is only accurate to
+    about sqrt(eps), which moves the abscissa by up to c ||G H|| times that.  Whether
+    the error dynamics are Hurwitz is decided from the recomputed abscissa by
+    :func:`abscissa_rounding`; this only exposes an edited stored number.
+    """
+    scale = abscissa_rounding(A_H, G, H, c, eigenvalues) / (1e3 * EPS)  # max(1, the norm sum)
+    gap = abs(float(stored) - float(recomputed))
+    tol = SQRT_EPS * scale
+    return Verdict(bool(gap <= tol), gap, tol, tol - gap)

@@ -6,7 +6,6 @@ the LQR gain comes from the Hamiltonian's stable subspace (not scipy's Riccati s
 and leaderless alpha from an exact characteristic polynomial.
 """
 
-import copy
 from fractions import Fraction
 
 import numpy as np
@@ -303,3 +302,21 @@ def test_unstable_plant_gets_lqr(config_designs):
     A, B = d.spec.system.A, d.spec.system.B
     assert np.linalg.eigvals(A).real.max() >= 0
     assert_allclose(d.feedback.K, _lqr_by_hamiltonian(np.array(A), np.array(B)), rtol=1e-7, atol=1e-9)
+
+
+def test_constant_disturbance_s1_writes_and_verifies(yf22_doc, tmp_path):
+    """s = 1 (S = 0, a constant disturbance): S has one eigenvalue, so its 'separation' is
+    infinite; the document writes it as null (JSON has no infinity) and verifies."""
+    from cdr_design.certify.verify import check_gains
+    from cdr_design.gains.writer import write_json_atomic
+
+    yf22_doc["system"]["S"] = [[0]]
+    yf22_doc["system"]["F"] = [[1]]
+    doc = design(parse_spec(yf22_doc)).document()
+    entry = next(a for a in doc["assumptions"] if a["assumption"] == "2")
+    assert entry["min_eigenvalue_separation"] is None
+    ver = check_gains(write_json_atomic(tmp_path / "s1.json", doc))
+    assert ver.ok
+    doc["assumptions"][1]["min_eigenvalue_separation"] = 1.0  # a finite claim for an infinite number
+    ver = check_gains(write_json_atomic(tmp_path / "s1.json", doc))
+    assert [c.key for c in ver.checks if c.failed] == ["assumptions.2"]

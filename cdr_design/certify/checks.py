@@ -37,7 +37,7 @@ from cdr_design.gains.reader import validate_document
 from cdr_design.rules import (LQR_RTOL, MATCHED_RTOL, RECIPE_RTOL, abscissa_rounding, coupling, digits,
                               eig_rounding, eigenvalue_rtol, hurwitz, negative_definite, no_worse_than,
                               observer_gain_residual, positive_definite, q_symmetry, reproduced,
-                              stored_eigenvalue, symmetrise)
+                              stored_abscissa, stored_eigenvalue, symmetrise)
 from cdr_design.spec import Mode, Recipe
 
 __all__ = ["Check", "CertificateReport", "Status", "check_document", "assumption_list"]
@@ -246,11 +246,11 @@ def _error_dynamics_checks(doc, A_H, G, H, c, spectrum: Spectrum, name: str, sco
                      f"max spectral abscissa of A_H - c lambda G H over {scope} = {ea:.6g}")]
     stored = doc["certificates"]["error_dynamics"]
     value = float(stored["spectral_abscissa"])
-    v = stored_eigenvalue(value, ea, rounding)
+    v = stored_abscissa(value, ea, A_H, G, H, c, spectrum.eigenvalues)
     checks.append(Check.of("error_dynamics.spectral_abscissa",
                            "certificates.error_dynamics.spectral_abscissa reproduced", v.holds, value, ea,
-                           v.margin, f"stored {digits(value)}, recomputed {digits(ea)} "
-                                     f"(tolerance {v.bound:.2g}: 1e-9 relative plus the abscissa's rounding bound)"))
+                           v.margin, f"stored {digits(value)}, recomputed {digits(ea)} (tolerance {v.bound:.2g}: "
+                                     "sqrt(eps) of the scale of A_H - c lambda G H)"))
     used, exact = stored["eigenvalues_used"], stored["exact"]
     same = used == spectrum.eigenvalues.size and exact is bool(spectrum.complete)
     checks.append(Check.of("error_dynamics.scope", "certificates.error_dynamics scope reproduced", same, None, None,
