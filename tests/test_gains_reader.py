@@ -162,3 +162,55 @@ def test_not_a_regular_file_is_exit_2(tmp_path):
         path = tmp_path / "g.json"
         path.write_bytes(b'{"format": "\xff"}')
         check_gains(path)
+
+
+# --------------------------------------------------------------- compatibility and fuzzing
+
+DATA = __import__("pathlib").Path(__file__).parent / "data"
+
+
+@pytest.mark.parametrize("name", ["yf22", "lemma3_counterexample", "yf22_leaderless"])
+def test_files_written_by_the_released_cdr_gains_1_writer_still_verify(name):
+    """Written by the previous release (commit 1614541 of main) before this reader existed."""
+    ver = check_gains(DATA / f"release1_{name}.json")
+    assert ver.ok, [c.key for c in ver.checks if c.failed]
+
+
+from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402
+
+_json = st.recursive(st.none() | st.booleans() | st.integers(-10**400, 10**400)
+                     | st.floats(allow_nan=False, allow_infinity=False) | st.text(max_size=5),
+                     lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=4), inner, max_size=3),
+                     max_leaves=8)
+
+
+def _paths(node, path=()):
+    yield path
+    if isinstance(node, dict):
+        for key, value in node.items():
+            yield from _paths(value, path + (key,))
+    elif isinstance(node, list):
+        for i, value in enumerate(node):
+            yield from _paths(value, path + (i,))
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_any_replaced_value_is_exit_2_or_a_verdict_never_a_crash(honest, tmp_path, data):
+    """Replace any one value of a real document (outside the embedded spec, whose reader is
+    tested on its own) by any JSON value: the verifier refuses it (SpecError, exit 2) or
+    judges it; it never raises anything else."""
+    doc = copy.deepcopy(honest)
+    paths = [p for p in _paths({k: v for k, v in doc.items() if k != "spec"}) if p]
+    path = data.draw(st.sampled_from(paths))
+    node = doc
+    for part in path[:-1]:
+        node = node[part]
+    node[path[-1]] = data.draw(_json)
+    file = tmp_path / "fuzz.json"
+    file.write_text(json.dumps(doc))
+    try:
+        ver = check_gains(file)
+    except SpecError:
+        return
+    assert isinstance(ver.ok, bool)
