@@ -13,7 +13,7 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from cdr_design.certify.checks import check_document
+from cdr_design.certify.checks import check_document, info_sections
 from cdr_design.certify.evidence import Status
 from cdr_design.certify.verify import check_gains
 from cdr_design.cli.verify import app
@@ -155,6 +155,7 @@ def test_margins_and_notes_are_informational_and_said_so(yf22, tmp_path):
     info = {c.key: c for c in ver.checks if c.status is Status.INFO}
     assert {"info:margins", "info:notes"} <= set(info)
     assert "not re-checked" in info["info:margins"].detail
+    assert "provenance.solver_status" in info["info:provenance"].detail
 
 
 def _leaves(node, path=""):
@@ -305,7 +306,7 @@ def test_report_counts_skipped_and_informational_apart():
     d = design(parse_spec(spec))
     statuses = [c.status for c in d.certificate.checks]
     skipped, info = statuses.count(Status.SKIP), statuses.count(Status.INFO)
-    assert skipped == 1 and info == len(INFORMATIONAL)
+    assert skipped == 1 and info == len(info_sections()) == 5  # margins, notes, assumptions, certificates, provenance
     assert next(c for c in d.certificate.checks if c.status is Status.SKIP).key == "error_dynamics"
     last = format_report(d).splitlines()[-1]
     held = statuses.count(Status.PASS)

@@ -40,7 +40,7 @@ from cdr_design.rules import (LQR_RTOL, MATCHED_RTOL, RECIPE_RTOL, abscissa_roun
                               stored_abscissa, stored_eigenvalue, symmetrise)
 from cdr_design.spec import Mode, Recipe
 
-__all__ = ["Check", "CertificateReport", "Status", "check_document", "assumption_list"]
+__all__ = ["Check", "CertificateReport", "Status", "check_document", "assumption_list", "info_sections"]
 
 #: Exceptions a numerical step may raise on a well-typed but hostile document.
 _NUMERICAL = (np.linalg.LinAlgError, ValueError, ArithmeticError, RuntimeError, DesignError)
@@ -461,9 +461,22 @@ def _adaptive_checks(doc, spec, spectrum: Spectrum | None) -> list[Check]:
 # ------------------------------------------------------------------ the judge
 
 
+def info_sections() -> dict[str, list[str]]:
+    """The informational fields of :data:`INFORMATIONAL`, grouped by top-level section."""
+    groups: dict[str, list[str]] = {}
+    for path in INFORMATIONAL:
+        groups.setdefault(path.split(".")[0].split("[")[0], []).append(path)
+    return groups
+
+
 def _info_checks() -> list[Check]:
-    return [Check.info(f"info:{path}", f"{path} (informational)", None,
-                       f"not a claim, not re-checked: {why}") for path, why in INFORMATIONAL.items()]
+    """One ``info:<section>`` entry per section holding informational fields."""
+    out = []
+    for section, paths in info_sections().items():
+        what = "; ".join(f"{p}: {INFORMATIONAL[p]}" for p in paths)
+        out.append(Check.info(f"info:{section}", f"{', '.join(paths)} (informational)", None,
+                              f"not claims, not re-checked: {what}"))
+    return out
 
 
 def check_document(doc: dict, spec) -> CertificateReport:
