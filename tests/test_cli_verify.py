@@ -144,7 +144,7 @@ def test_cli_wrong_spec_exits_1(gains_files):
     # the fields that differ, named (both configs share the plant and the mode)
     assert ("differing fields: description, design.c, graph.agents, graph.edges, name, "
             "simulation.seed") in result.output
-    assert re.search(r"FAILED: \d+ certificate checks hold, 1 failed: the gains are for "
+    assert re.search(r"FAILED: \d+ certificate checks hold, 1 failed, 5 informational: the gains are for "
                      r"\S*lemma3_counterexample.yaml", result.output)
 
 
@@ -198,7 +198,7 @@ def test_status_words_and_counts_apart(gains_files):
     assert result.exit_code == 0, result.output
     assert _row(result.output, "error dynamics Hurwitz (exact)").startswith("ok ")
     assert _row(result.output, "leader's disturbance not rejected (reported)").startswith("info ")
-    assert re.search(r"VERIFIED: \d+ certificate checks hold; 3 simulation checks hold, 1 informational; "
+    assert re.search(r"VERIFIED: \d+ certificate checks hold, 5 informational; 3 simulation checks hold, 1 informational; "
                      r"the network reached consensus\.", result.output)
 
 
@@ -209,7 +209,7 @@ def test_skipped_check_is_printed_as_skipped_and_does_not_fail(gains_files, monk
     result = run([gains_files["yf22"], "--certificates-only"])
     assert result.exit_code == 0, result.output
     assert _row(result.output, "error dynamics: exact check").startswith("skipped ")
-    assert re.search(r"VERIFIED: \d+ certificate checks hold, 1 skipped \(see above\)\.", result.output)
+    assert re.search(r"VERIFIED: \d+ certificate checks hold, 1 skipped \(see above\), 5 informational\.", result.output)
 
 
 # ------------------------------------------------------- a certified but slow design
@@ -230,7 +230,7 @@ def test_slow_chain_fails_the_verdict_explains_it_and_a_longer_horizon_reaches_c
     assert result.exit_code == 1, result.output
     out = " ".join(result.output.split())
     assert "every certificate check holds: the design is certified, and slow" in out
-    assert re.search(r"FAILED: \d+ certificate checks hold; 1 simulation check holds, 2 failed, "
+    assert re.search(r"FAILED: \d+ certificate checks hold, 5 informational; 1 simulation check holds, 2 failed, "
                      r"1 informational: consensus reached; observer error decayed\.", out)
     rate = float(re.search(r"decays at the exact rate (\S+) 1/s", out).group(1))
     predicted = float(re.search(r"after about ln\(1/0\.001\) / \S+ = (\S+) s", out).group(1))

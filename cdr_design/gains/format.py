@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from cdr_design.design.graph import DENSE_LIMIT
+from cdr_design.rules import DENSE_LIMIT
 from cdr_design.spec import Mode
 
 __all__ = ["FORMAT", "KNOWN_FORMATS", "MAX_DEPTH", "INFORMATIONAL", "Number", "Integer",
