@@ -436,3 +436,30 @@ def stored_abscissa(stored: float, recomputed: float, A_H: np.ndarray, G: np.nda
     gap = abs(float(stored) - float(recomputed))
     tol = SQRT_EPS * scale
     return Verdict(bool(gap <= tol), gap, tol, tol - gap)
+
+
+# ------------------------------------------------------- simulation verdicts
+# The simulator is not a proof; these say how closely a trajectory must show what the
+# certificates claim.  They are relative to the integrator's own accuracy.
+
+#: The leader's simulated (x, w) must match an independent expm of its open-loop
+#: dynamics to this, relative to max(1, max |state|).  The exact routes (dense expm,
+#: expm_multiply) agree to about 1e-12; BDF at rtol 1e-8 accumulates a few 1e-8 over
+#: a 40 s horizon, so 1e-6 leaves two orders of room without hiding a leader that moves.
+LEADER_RTOL = 1e-6
+#: Adaptive gains are "settled" when they change by less than GAIN_SETTLE_RTOL
+#: (relative to max(1, max c_ij)) over the last SETTLE_FRACTION of the horizon: c_ij'
+#: = |rho_i - rho_j|^2 decays like the squared disagreement, so a gain still moving by
+#: 0.1 % is not yet at its limit.
+SETTLE_FRACTION = 0.1
+GAIN_SETTLE_RTOL = 1e-3
+
+
+def nondecreasing_slack(gains_max: float, integrator_rtol: float) -> float:
+    """How far below zero a step-to-step change of an adaptive gain may be: ``10 rtol max(1, |c|)``.
+
+    c_ij' = |rho_i - rho_j|^2 >= 0 exactly, so every decrease is integrator error,
+    which is controlled to ``rtol`` relative to the gain; ten times that is noise.
+    """
+    return 10.0 * integrator_rtol * max(1.0, abs(gains_max))
+

@@ -111,7 +111,7 @@ def test_counterexample_reports_both_recipes(config_designs):
     lbar = lbar_of("lemma3_counterexample")
     forms = closed_forms(lbar)
     sym = np.diag(forms["paper"]) @ lbar + lbar.T @ np.diag(forms["paper"])
-    assert_allclose(np.linalg.eigvalsh(sym).min(), -0.0813, atol=1e-4)  # NOTES' counterexample
+    assert_allclose(np.linalg.eigvalsh(sym).min(), -0.0813, atol=1e-4)  # the counterexample of docs/maths.md, M5
     c_min = lemma3_c_min(lbar, forms["transpose"])
     assert_allclose(c_min, 17.35, atol=5e-3)
     assert_allclose(d.c, 1.1 * c_min, rtol=1e-9)  # design.c omitted: 1.1 x c_min

@@ -151,9 +151,11 @@ def _sparse_spectrum(mat: sp.sparray, symmetric: bool, drop_zero: bool) -> Spect
     Symmetric (undirected) L: the two eigenvalues nearest zero are 0 and alpha.
     Directed: every eigenvalue of a matrix with nonnegative diagonal d_i and
     off-diagonal absolute row sums at most d_i lies in the disc |lambda - d| <= d,
-    d = max d_i, so Re(lambda) >= |lambda|^2 / (2 d).  Hence once the k-th
-    eigenvalue nearest zero has modulus above sqrt(2 d alpha_found), no unseen
-    eigenvalue has a smaller real part.  ``covered`` is False when that could not
+    d = max d_i, so Re(lambda) >= |lambda|^2 / (2 d).  Shift-invert at sigma < 0
+    returns the k eigenvalues nearest sigma; with R the farthest of them from sigma,
+    every unseen eigenvalue has Re(mu) >= (R^2 - sigma^2) / (2 (d + |sigma|)), so once
+    that exceeds alpha_found no unseen eigenvalue has a smaller real part
+    (docs/maths.md, M6(b)).  A run that did not converge covers nothing.  ``covered`` is False when that could not
     be shown with ``MAX_ARPACK_K`` eigenvalues (or ARPACK did not converge).
     """
     n = mat.shape[0]
@@ -162,18 +164,27 @@ def _sparse_spectrum(mat: sp.sparray, symmetric: bool, drop_zero: bool) -> Spect
         kept = vals[1:] if drop_zero else vals
         return Spectrum(kept, float(kept.real.min()), False, "arpack-shift-invert", True)
     d = float(mat.diagonal().max())
+    sigma = shift(mat)
     k = min(8, n - 2)
     while True:
+        converged = True
         try:
             vals = _nearest_zero(mat, k, symmetric)
         except spla.ArpackNoConvergence as exc:
+            # partial results need not be the nearest eigenvalues: never "covered"
+            converged = False
             vals = np.asarray(exc.eigenvalues, dtype=complex)
             if vals.size < 2:
                 return Spectrum(vals, float("nan"), False, "arpack-shift-invert", False)
         vals = vals[np.argsort(np.abs(vals))]
         kept = vals[1:] if drop_zero else vals
         alpha = float(kept.real.min())
-        covered = abs(vals[-1]) > np.sqrt(2.0 * d * max(alpha, 0.0))
+        # every unseen mu has |mu - sigma| >= R (ARPACK returns those nearest sigma), and
+        # |mu - sigma|^2 <= 2 (d + |sigma|) Re(mu) + sigma^2 by the disc argument
+        # (docs/maths.md, M6(b)): Re(mu) >= (R^2 - sigma^2) / (2 (d + |sigma|)).
+        R = float(np.abs(vals - sigma).max())
+        unseen_floor = (R * R - sigma * sigma) / (2.0 * (d + abs(sigma)))
+        covered = converged and unseen_floor > alpha
         if covered or k >= min(MAX_ARPACK_K, n - 2):
             return Spectrum(kept, alpha, False, "arpack-shift-invert", bool(covered))
         k = min(2 * k, MAX_ARPACK_K, n - 2)

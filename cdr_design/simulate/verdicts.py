@@ -16,7 +16,9 @@ import numpy as np
 
 from cdr_design.certify.evidence import Check, Status
 from cdr_design.errors import InputError, SimulationError
+from cdr_design.rules import GAIN_SETTLE_RTOL, LEADER_RTOL, SETTLE_FRACTION, nondecreasing_slack
 from cdr_design.simulate.initial import initial_states
+from cdr_design.simulate.simulator import ADAPTIVE_RTOL
 from cdr_design.spec import Mode, Spec
 
 if TYPE_CHECKING:
@@ -29,10 +31,6 @@ __all__ = ["run_simulation", "check_method", "with_horizon", "DECAY_KEYS", "verd
 #: The verdicts that a slow (certified) decay fails, and that ``explain`` explains.
 DECAY_KEYS = ("sim.consensus", "sim.observer_error")
 
-#: Adaptive gains are "settled" when they change by less than GAIN_SETTLE_RTOL (relative)
-#: over the last SETTLE_FRACTION of the horizon.
-SETTLE_FRACTION = 0.1
-GAIN_SETTLE_RTOL = 1e-3
 
 
 def with_horizon(spec: Spec, horizon: float | None) -> Spec:
@@ -86,10 +84,6 @@ def run_simulation(ver: Verification, method: str = "auto", spec: Spec | None = 
 def _ratio(series: np.ndarray) -> tuple[float, float, float]:
     first, last = float(series[0]), float(series[-1])
     return first, last, (last / first if first > 0 else (0.0 if last == 0 else np.inf))
-
-
-#: The leader's simulated trajectory must match its open-loop one to this (relative).
-LEADER_RTOL = 1e-6
 
 
 def _leader_open_loop(spec: Spec, sim) -> Check:
@@ -146,8 +140,10 @@ def verdicts(spec: Spec, sim) -> tuple[Check, ...]:
                          f"{g.shape[1]} edges; relative change over the last {SETTLE_FRACTION:.0%} of "
                          f"the horizon {change:.2e}"))
         decreasing = float(np.diff(g, axis=0).min()) if g.shape[0] > 1 else 0.0
-        out.append(Check.of("sim.adaptive_nondecreasing", "adaptive gains nondecreasing", decreasing >= -1e-9 * max(1.0, float(np.abs(g).max())),
-                         decreasing, 0.0, decreasing, f"least step-to-step change {decreasing:.3e}"))
+        slack = nondecreasing_slack(float(np.abs(g).max()) if finite else np.inf, ADAPTIVE_RTOL)
+        out.append(Check.of("sim.adaptive_nondecreasing", "adaptive gains nondecreasing", decreasing >= -slack,
+                            decreasing, -slack, decreasing + slack,
+                            f"least step-to-step change {decreasing:.3e} (integrator noise allows -{slack:.1e})"))
     return tuple(out)
 
 

@@ -34,8 +34,7 @@ from cdr_design.spec.model import (DEFAULT_C0, DEFAULT_HORIZON, DEFAULT_SAMPLES,
                                    SimulationSpec, Spec, System)
 from cdr_design.spec.limits import check_memory
 from cdr_design.spec.yamlio import load_yaml_file
-
-_BF_RTOL = 1e-9
+from cdr_design.rules import MATCHED_RTOL, matched_residual
 
 # ----------------------------------------------------------------------- parts
 
@@ -75,14 +74,13 @@ def _parse_system(sec: Any) -> System:
         rows(D, "system.D", n, f"to match A ({n} x {n})")
         cols(D, "system.D", s, f"to match S ({s} x {s})")
     if F is not None and D is not None:
-        resid = float(np.linalg.norm(D - B @ F))
-        allowed = _BF_RTOL * max(1.0, float(np.linalg.norm(B)) * float(np.linalg.norm(F)))
-        if resid > allowed:
+        matched = matched_residual(B, F, D)
+        if not matched.holds:
             raise SpecError(
                 "system.D",
-                f"does not equal B F: ||D - B F|| = {resid:.3g} > {allowed:.3g} "
-                f"(1e-9 * max(1, ||B|| ||F||)); give only F (then D = B F), only D, "
-                "or make them agree",
+                f"does not equal B F: ||D - B F||_F / max(||D||_F, ||B||_F ||F||_F) = "
+                f"{matched.value:.3g}, more than {MATCHED_RTOL:g}; give only F (then D = B F), "
+                "only D, or make them agree",
             )
     elif F is None:
         F = np.linalg.lstsq(B, D, rcond=None)[0]
