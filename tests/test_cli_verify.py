@@ -313,3 +313,31 @@ def test_plots_under_a_file_exits_2_naming_the_option(gains_files, tmp_path):
     assert result.exit_code == 2, result.output
     assert "cdr-verify: error: --plots: cannot create the folder" in result.output
     assert "Simulation (" not in result.output  # refused before simulating
+
+
+def test_simulation_memory_is_judged_only_when_simulating(gains_files, monkeypatch):
+    """A document made on a larger machine: its certificates can be re-checked on this
+    one, but the simulation it asks for is refused up front (exit 2), not a MemoryError."""
+    from cdr_design.spec import limits
+
+    # the yf22 design needs well under 1 MB; its 401-sample simulation about 0.1 MB more
+    est = limits.estimate_memory(5, 5, 4, 2, 401)
+    monkeypatch.setattr(limits, "available_memory", lambda: est.design + est.simulation // 2)
+    only = run([gains_files["yf22"], "--certificates-only"])
+    assert only.exit_code == 0, only.output
+    full = run([gains_files["yf22"]])
+    assert full.exit_code == 2, full.output
+    assert "cdr-verify: error: spec.graph.agents: 5 agents and 5 edges need an estimated" in full.output
+    assert "for the simulation that cdr-verify runs" in full.output
+
+
+def test_plots_go_through_the_output_path_rule(gains_files, tmp_path):
+    figs = tmp_path / "figs"
+    figs.mkdir()
+    target = tmp_path / "elsewhere.png"
+    target.write_bytes(b"keep")
+    (figs / "fig1_first_state.png").symlink_to(target)
+    result = run([gains_files["yf22"], "--plots", figs])
+    assert result.exit_code == 2, result.output
+    assert "--plots" in result.output and "symbolic link" in result.output
+    assert target.read_bytes() == b"keep"

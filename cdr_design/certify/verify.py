@@ -43,7 +43,9 @@ class Verification:
 
 def _embedded_spec(doc: dict, where: str) -> Spec:
     try:
-        return parse_spec(doc["spec"], source=f"{where} (embedded spec)")
+        # the certificate needs the design's memory only; the simulation's is judged
+        # before cdr-verify simulates (simulate.outputs.simulate_verified)
+        return parse_spec(doc["spec"], source=f"{where} (embedded spec)", simulation_memory=False)
     except SpecError as exc:
         raise exc.under("spec") from None
 

@@ -56,14 +56,10 @@ def check_horizon(value: float, option: str = "--horizon") -> float:
 
 
 def _require_folder(path: Path, option: str) -> None:
-    # TODO(merge): gains.writer.check_output_path(path, option) (refuses devices,
-    # symlinks, FIFOs) belongs here once it lands; require_folder only checks the folder.
+    """The output-path rule of :func:`cdr_design.gains.writer.check_output_path`."""
     from cdr_design.gains.writer import require_folder
 
-    try:
-        require_folder(path, option)
-    except SpecError as exc:  # writer's own class for it; an output path is an OutputError
-        raise OutputError(exc.field, exc.message) from None
+    require_folder(path, option)  # OutputError naming the option
 
 
 def prepare_outputs(plots: Path | None, save: Path | None) -> None:
@@ -97,10 +93,23 @@ def write_outputs(spec, sim, plots: Path | None, save: Path | None) -> tuple[Pat
         if sim.gains is not None:
             arrays.update(gains=sim.gains, edges=sim.edges)
         try:  # a file object keeps the exact path (np.savez appends .npz to a bare name)
-            written.append(write_bytes_atomic(save, lambda fh: np.savez(fh, **arrays)))
+            written.append(write_bytes_atomic(save, lambda fh: np.savez(fh, **arrays), "--save"))
         except OSError as exc:
             raise OutputError("--save", f"cannot write {exc.filename or save} ({exc.strerror or exc})") from None
     return tuple(written)
+
+
+def _check_simulation_memory(spec) -> None:
+    """The memory check the embedded spec skipped: refused before simulating (exit 2)."""
+    from cdr_design.spec.limits import check_memory
+    from cdr_design.spec.model import DEFAULT_SAMPLES
+
+    g, sy, sim = spec.graph, spec.system, spec.simulation
+    try:
+        check_memory(g.N, g.E, sy.n, sy.s, sim.samples, samples_given=True,
+                     default_samples=DEFAULT_SAMPLES)
+    except SpecError as exc:
+        raise exc.under("spec") from None
 
 
 def simulate_verified(ver: Verification, method: str = "auto", horizon: float | None = None,
@@ -120,6 +129,7 @@ def simulate_verified(ver: Verification, method: str = "auto", horizon: float | 
     from cdr_design.simulate.verdicts import DECAY_KEYS, check_method, explain, run_simulation, verdicts, with_horizon
 
     spec = with_horizon(ver.spec, None if horizon is None else check_horizon(horizon))
+    _check_simulation_memory(spec)
     check_method(spec, method)
     prepare_outputs(plots, save)
     sim = run_simulation(ver, method, spec)

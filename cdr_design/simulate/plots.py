@@ -9,7 +9,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -44,13 +43,15 @@ def write_figures(spec, sim, folder: str | Path) -> list[Path]:
     paths = []
 
     def save(fig, name):
+        """Through the writer: the output-path rule, and never a half-written PNG."""
+        from cdr_design.gains.writer import check_output_path, write_bytes_atomic
+
         fig.tight_layout()
-        path, tmp = folder / name, folder / f".{name}.tmp"
-        try:  # write beside, then rename: never a half-written PNG
-            fig.savefig(tmp, dpi=110, format="png")
-            os.replace(tmp, path)
+        path = folder / name
+        try:
+            check_output_path(path, "--plots")
+            write_bytes_atomic(path, lambda fh: fig.savefig(fh, dpi=110, format="png"), "--plots")
         finally:
-            tmp.unlink(missing_ok=True)
             plt.close(fig)
         paths.append(path)
 

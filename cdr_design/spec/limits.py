@@ -155,7 +155,7 @@ def available_memory() -> int | None:
 
 def check_memory(agents: int, edges: int, n: int, s: int, samples: int, *,
                  samples_given: bool, default_samples: int,
-                 available: int | None = None) -> MemoryEstimate:
+                 available: int | None = None, simulation: bool = True) -> MemoryEstimate:
     """Refuse a problem whose design, or whose simulation as its spec sets it, cannot fit.
 
     Parameters
@@ -169,6 +169,10 @@ def check_memory(agents: int, edges: int, n: int, s: int, samples: int, *,
         The default of ``simulation.samples``.
     available : int or None
         Bytes available; default :func:`available_memory`.  Unknown: no refusal.
+    simulation : bool
+        Also refuse what the spec's simulation would need (cdr-design, and cdr-verify
+        before it simulates); False judges the design and its certificate only
+        (``cdr-verify --certificates-only`` on a document made on a larger machine).
 
     Returns
     -------
@@ -196,7 +200,7 @@ def check_memory(agents: int, edges: int, n: int, s: int, samples: int, *,
                         f"certificate alone {have}; the design needs O(N + E) memory: use a smaller "
                         "network or a machine with more memory")
     total = est.design + est.simulation
-    if total <= available:
+    if not simulation or total <= available:
         return est
     what = (f"need an estimated {format_bytes(total)} for the simulation that cdr-verify runs "
             f"with this spec's own settings ({samples:,} samples x {agents:,} agents x "

@@ -406,7 +406,7 @@ def _parse_simulation(sec: Any, system: System, graph: Graph) -> SimulationSpec:
 # ------------------------------------------------------------------------ entry
 
 
-def parse_spec(doc: object, source: str = "<spec>") -> Spec:
+def parse_spec(doc: object, source: str = "<spec>", *, simulation_memory: bool = True) -> Spec:
     """Validate a spec document (as loaded from YAML) into a :class:`Spec`.
 
     Parameters
@@ -442,7 +442,7 @@ def parse_spec(doc: object, source: str = "<spec>") -> Spec:
 
     def limit(agents: int, edges: int) -> None:
         check_memory(agents, edges, system.n, system.s, samples, samples_given=samples_given,
-                     default_samples=DEFAULT_SAMPLES)
+                     default_samples=DEFAULT_SAMPLES, simulation=simulation_memory)
 
     graph = _parse_graph(doc["graph"], limit)
     design = _parse_design(doc["design"], system, graph)
