@@ -463,3 +463,18 @@ def nondecreasing_slack(gains_max: float, integrator_rtol: float) -> float:
     """
     return 10.0 * integrator_rtol * max(1.0, abs(gains_max))
 
+
+def resolvable_growth(tolerance: float, integrator_rtol: float) -> float:
+    """How much the states may grow before a simulated disagreement stops meaning anything.
+
+    An integrator with relative accuracy ``rtol`` makes errors of ``rtol max |y|`` in
+    every state, and a disagreement is a difference of states: once ``max |y|`` is
+    ``G`` times its initial size, a disagreement below ``rtol G`` of the initial scale
+    is noise.  The verdict compares with ``tolerance`` times the initial disagreement,
+    so the trajectory is trusted while ``rtol G <= tolerance / 10``:
+    ``G = tolerance / (10 rtol)``.  A network whose common mode diverges (an unstable
+    A under a protocol that feeds back relative states only) passes that bound in
+    finite time; the simulator stops there instead of grinding on.
+    """
+    return float(tolerance) / (10.0 * float(integrator_rtol))
+

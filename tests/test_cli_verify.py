@@ -341,3 +341,29 @@ def test_plots_go_through_the_output_path_rule(gains_files, tmp_path):
     assert result.exit_code == 2, result.output
     assert "--plots" in result.output and "symbolic link" in result.output
     assert target.read_bytes() == b"keep"
+
+
+def test_a_diverging_common_mode_stops_the_adaptive_simulation_with_a_reason(tmp_path):
+    """Found by the property tests: an unstable A under the adaptive protocol (relative
+    feedback only) diverges together; RK45 then ground on for minutes.  Now it stops
+    where the disagreement can no longer be resolved, and says why (exit 1)."""
+    from cdr_design.cli.design import app as design_app
+
+    spec = tmp_path / "unstable.yaml"
+    spec.write_text("""name: unstable-adaptive
+system: {A: [[1.147]], B: [[0.2, 0.319]], S: [[0, 1.882], [-1.882, 0]],
+         D: [[0.292204, 0.745153]]}
+graph: {agents: 4, edges: [[3, 1], [1, 3], [2, 4], [4, 1], [1, 4], [4, 2]]}
+design: {mode: adaptive}
+""")
+    made = runner.invoke(design_app, [str(spec), "-o", str(tmp_path / "g.json"), "-q"])
+    assert made.exit_code == 0, made.output
+    result = run([tmp_path / "g.json"])
+    assert result.exit_code == 1, result.output
+    msg = " ".join(result.output.split())
+    found = re.search(r"simulation: the states grew to 10000 times their initial size by t = ([0-9.]+) s", msg)
+    assert found is not None, msg
+    # the mean grows like exp(1.147 t) from a standard-normal start: 1e4 is reached near
+    # t = ln(1e4) / 1.147 = 8.0 s, give or take the initial transient
+    assert 5.0 < float(found.group(1)) < 12.0
+    assert "spectral abscissa 1.15" in msg

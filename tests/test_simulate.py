@@ -648,6 +648,7 @@ def test_adaptive_rejects_lti_methods(method):
 
 class _Failed:
     success = False
+    status = -1  # solve_ivp's "integration step failed"
     message = "Required step size is less than spacing between numbers."
 
 

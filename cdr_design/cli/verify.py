@@ -110,6 +110,9 @@ def verify_command(
                    + (" ..." if sim.gains.shape[1] > 12 else ""))
     for path in run.written:
         typer.echo(f"wrote {path}")
+    if run.withheld:
+        typer.echo(f"not written: {', '.join(map(str, run.withheld))} (outputs are written only when "
+                   "every verdict holds; rerun with --horizon, or without the outputs to see the numbers)")
     if run.explanation:
         typer.echo(run.explanation)
     summary = f"{tally(ver.checks, 'certificate')}; {tally(run.checks, 'simulation')}"

@@ -37,6 +37,7 @@ class SimulationRun:
     decay: DecayRate | None
     explanation: str | None
     written: tuple[Path, ...]
+    withheld: tuple[Path, ...] = ()
 
     @property
     def failed(self) -> tuple[Check, ...]:
@@ -137,4 +138,9 @@ def simulate_verified(ver: Verification, method: str = "auto", horizon: float | 
     slow = any(c.failed and c.key in DECAY_KEYS for c in judged)
     decay = decay_rate(spec, ver.document["gains"]) if slow else None
     explanation = explain(spec, ver.checks, judged, decay)
+    if any(c.failed for c in judged):
+        # outputs are written only when every verdict holds (exit 0): a figure of a failed
+        # run must not be mistaken for the record of a verified one
+        asked = tuple(p for p in (plots, save) if p is not None)
+        return SimulationRun(sim, judged, decay, explanation, (), asked)
     return SimulationRun(sim, judged, decay, explanation, write_outputs(spec, sim, plots, save))

@@ -84,7 +84,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg
 
 from cdr_design.errors import SimulationError, SpecError
-from cdr_design.rules import edge_asymmetry
+from cdr_design.rules import edge_asymmetry, resolvable_growth, spectral_abscissa
 
 __all__ = [
     "MODES",
@@ -571,18 +571,43 @@ def _make_adaptive_rhs(
     return rhs
 
 
-def _simulate_adaptive(p: _Problem) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
-    """Adaptive design: (x, w, chi, z) as (T, N, d), gains (T, E), edges (E, 2), label."""
+def _simulate_adaptive(p: _Problem, tolerance: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
+    """Adaptive design: (x, w, chi, z) as (T, N, d), gains (T, E), edges (E, 2), label.
+
+    The integration stops, with a SimulationError, once the states have grown past
+    :func:`cdr_design.rules.resolvable_growth` times their initial size: beyond it
+    the disagreement is below the integrator's noise (and RK45 grinds on tiny steps).
+    """
     edges, weights = _undirected_edges(p.adjacency)
     rhs = _make_adaptive_rhs(p.A, p.B, p.D, p.S, p.K, p.F, p.G_x, p.G_w, edges, weights, p.N)
     N, n, s = p.N, p.n, p.s
     y0 = np.concatenate(
         [p.x0.ravel(), p.w0.ravel(), np.zeros(N * (n + s)), np.full(edges.shape[0], p.c0)]
     )
+    states_end = 2 * N * (n + s)
+    growth = resolvable_growth(tolerance, ADAPTIVE_RTOL)
+    limit = growth * max(1.0, float(np.abs(y0[:states_end]).max()))
+
+    def grown(_t: float, y: np.ndarray) -> float:
+        return limit - float(np.abs(y[:states_end]).max())
+
+    grown.terminal = True
     with _numerical_failures(f"adaptive ({ADAPTIVE_METHOD})"):
         sol = scipy.integrate.solve_ivp(
             rhs, (p.t[0], p.t[-1]), y0, method=ADAPTIVE_METHOD, t_eval=p.t, rtol=ADAPTIVE_RTOL,
-            atol=ADAPTIVE_ATOL
+            atol=ADAPTIVE_ATOL, events=grown,
+        )
+    if sol.status == 1:
+        t_stop = float(sol.t_events[0][0])
+        absc = spectral_abscissa(p.A)
+        raise SimulationError(
+            "simulation",
+            f"the states grew to {growth:g} times their initial size by t = {t_stop:.3g} s, beyond "
+            f"which the integrator's relative accuracy {ADAPTIVE_RTOL:g} cannot resolve a disagreement "
+            f"of {tolerance:g} of the initial one. The network's mean follows A (spectral abscissa "
+            f"{absc:.3g}): the adaptive protocol feeds back relative states only, so it does not "
+            "stabilise the common trajectory of an unstable plant. Shorten simulation.horizon, or "
+            "stabilise A in the plant model.",
         )
     if not sol.success:
         raise SimulationError("simulation", f"adaptive integration failed: {sol.message}")
@@ -629,6 +654,7 @@ def simulate(
     samples: int,
     method: str = "auto",
     D=None,
+    tolerance: float = 1e-3,
 ) -> SimulationResult:
     """Simulate the true closed-loop network of one design.
 
@@ -668,6 +694,10 @@ def simulate(
     D : array_like, shape (n, s), optional
         The plant's disturbance matrix; default ``B F``.  Pass the spec's own D
         when it was given (it equals B F only to the Assumption 1 tolerance).
+    tolerance : float, optional
+        The consensus tolerance the result will be judged against (adaptive design:
+        the integration stops once the states have grown too far to resolve it, see
+        :func:`cdr_design.rules.resolvable_growth`).
     method : {"auto", "expm", "sparse", "bdf"}
         Integrator of the fixed-gain designs: dense ``expm`` of the output step,
         sparse ``expm_multiply``, or BDF with the sparse Jacobian; ``"auto"`` picks
@@ -694,7 +724,7 @@ def simulate(
     if p.mode == "adaptive":
         if method != "auto":
             raise SpecError("method", f"the adaptive design is nonlinear and uses solve_ivp; pass 'auto', found {method!r}")
-        states, gains, edges, label = _simulate_adaptive(p)
+        states, gains, edges, label = _simulate_adaptive(p, tolerance)
     else:
         states, label = _simulate_lti(p, method)
     n, s = p.n, p.s

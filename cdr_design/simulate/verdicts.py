@@ -75,7 +75,7 @@ def run_simulation(ver: Verification, method: str = "auto", spec: Spec | None = 
             c0=gains.get("c0") if mode == "adaptive" else None,
             leader=spec.design.leader if mode == "leader-follower" else None,
             x0=x0, w0=w0, horizon=spec.simulation.horizon, samples=spec.simulation.samples,
-            method=method, D=spec.system.D,
+            method=method, D=spec.system.D, tolerance=spec.simulation.tolerance,
         )
     except RuntimeError as exc:
         raise SimulationError("simulation", f"the integrator failed ({exc})") from None
