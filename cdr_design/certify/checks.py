@@ -230,7 +230,7 @@ def _feedback_checks(doc: dict, spec) -> list[Check]:
     gap = float(np.abs(K - want).max() / max(1.0, float(np.abs(want).max())))
     # zero and given K are copied (exactly 0); LQR is recomputed: a few hundred ulps
     tol = 0.0 if isinstance(spec.design.K, np.ndarray) or np.all(want == 0) else LQR_RTOL
-    label = "matrix" if isinstance(spec.design.K, np.ndarray) else str(spec.design.K)
+    label = "matrix" if isinstance(spec.design.K, np.ndarray) else spec.design.K.value
     checks.append(Check.of("gains.K", "gains.K is what design.K gives", gap <= tol, gap, tol, tol - gap,
                            f"max |K - K(design.K = {label})| / max(1, |K|) = {gap:.3e}"))
     return checks

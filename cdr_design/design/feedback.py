@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
+from cdr_design.spec import KChoice
 from cdr_design.errors import DesignError, SpecError
 from cdr_design.rules import hurwitz
 
@@ -35,7 +36,7 @@ def _lqr(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     return B.T @ X
 
 
-def choose_feedback(A: np.ndarray, B: np.ndarray, choice: str | np.ndarray) -> Feedback:
+def choose_feedback(A: np.ndarray, B: np.ndarray, choice: KChoice | np.ndarray) -> Feedback:
     """K from ``design.K``: ``auto`` (zero when A is Hurwitz, else LQR), ``zero``, ``lqr`` or a matrix.
 
     Raises
@@ -50,17 +51,23 @@ def choose_feedback(A: np.ndarray, B: np.ndarray, choice: str | np.ndarray) -> F
     n, m = B.shape
     if isinstance(choice, np.ndarray):
         K, source = np.array(choice, dtype=float), "given"
-    elif choice == "zero":
+        choice = None
+    else:
+        try:
+            choice = KChoice(choice)
+        except ValueError:
+            raise SpecError("design.K", f"expected auto, zero, lqr or an m x n matrix, found {choice!r}") from None
+    if choice is None:
+        pass
+    elif choice is KChoice.ZERO:
         K, source = np.zeros((m, n)), "zero"
-    elif choice == "lqr":
+    elif choice is KChoice.LQR:
         K, source = _lqr(A, B), "lqr (Q = I, R = I)"
-    elif choice == "auto":
+    else:  # KChoice.AUTO
         if hurwitz(A).holds:  # the same rule as A - BK below
             K, source = np.zeros((m, n)), "auto: zero (A is Hurwitz)"
         else:
             K, source = _lqr(A, B), "auto: lqr (Q = I, R = I), A is not Hurwitz"
-    else:
-        raise SpecError("design.K", f"expected auto, zero, lqr or an m x n matrix, found {choice!r}")
     verdict = hurwitz(A - B @ K)
     if not verdict.holds:
         raise DesignError(

@@ -71,9 +71,10 @@ def run_simulation(ver: Verification, method: str = "auto", spec: Spec | None = 
         return simulate(
             mode=mode, A=spec.system.A, B=spec.system.B, S=spec.system.S, F=np.array(gains["F"]),
             adjacency=spec.graph.adjacency(), K=np.array(gains["K"]), G_x=np.array(gains["G_x"]),
-            G_w=np.array(gains["G_w"]), c=gains.get("c") if mode != "adaptive" else None,
-            c0=gains.get("c0") if mode == "adaptive" else None,
-            leader=spec.design.leader if mode == "leader-follower" else None,
+            G_w=np.array(gains["G_w"]),
+            c=gains.get("c") if spec.design.mode is not Mode.ADAPTIVE else None,
+            c0=gains.get("c0") if spec.design.mode is Mode.ADAPTIVE else None,
+            leader=spec.design.leader if spec.design.mode is Mode.LEADER_FOLLOWER else None,
             x0=x0, w0=w0, horizon=spec.simulation.horizon, samples=spec.simulation.samples,
             method=method, D=spec.system.D, tolerance=spec.simulation.tolerance,
         )

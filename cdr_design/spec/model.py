@@ -23,10 +23,19 @@ import scipy.sparse
 from cdr_design.spec.fields import agents_phrase
 
 __all__ = ["Mode", "Recipe", "System", "Graph", "DesignSpec", "SimulationSpec", "Spec", "spec_sha256",
-           "K_CHOICES", "DEFAULT_HORIZON", "DEFAULT_SEED", "DEFAULT_TOLERANCE", "DEFAULT_SAMPLES",
+           "KChoice", "K_CHOICES", "DEFAULT_HORIZON", "DEFAULT_SEED", "DEFAULT_TOLERANCE", "DEFAULT_SAMPLES",
            "DEFAULT_C0"]
 
-K_CHOICES = ("auto", "zero", "lqr")
+class KChoice(str, Enum):
+    """How the state feedback K is chosen when it is not given as a matrix."""
+
+    AUTO = "auto"
+    ZERO = "zero"
+    LQR = "lqr"
+
+
+#: The names ``design.K`` accepts besides a matrix (one list, for messages).
+K_CHOICES = tuple(k.value for k in KChoice)
 DEFAULT_HORIZON = 40.0
 DEFAULT_SEED = 0
 DEFAULT_TOLERANCE = 1e-3
@@ -218,7 +227,7 @@ class DesignSpec(_ArrayEq):
     leader : int or None
         Index of the leader agent (leader-follower mode only; default 0).
     K : str or ndarray
-        ``"auto"``, ``"zero"``, ``"lqr"`` or a read-only (m, n) feedback gain.
+        A :class:`KChoice` or a read-only (m, n) feedback gain.
     c : float or None
         Coupling gain, if fixed by the user (not in adaptive mode).
     c0 : float or None
@@ -229,7 +238,7 @@ class DesignSpec(_ArrayEq):
 
     mode: Mode
     leader: int | None = None
-    K: str | np.ndarray = "auto"
+    K: KChoice | np.ndarray = KChoice.AUTO
     c: float | None = None
     c0: float | None = None
     recipe: Recipe = Recipe.AUTO
@@ -237,7 +246,9 @@ class DesignSpec(_ArrayEq):
     def __post_init__(self) -> None:
         object.__setattr__(self, "mode", Mode(self.mode))
         object.__setattr__(self, "recipe", Recipe(self.recipe))
-        if not isinstance(self.K, str):
+        if isinstance(self.K, str):
+            object.__setattr__(self, "K", KChoice(self.K))
+        else:
             object.__setattr__(self, "K", _frozen(self.K))
 
 
@@ -322,7 +333,7 @@ class Spec(_ArrayEq):
             "design": {
                 "mode": d.mode.value,
                 "leader": names[d.leader] if d.leader is not None else None,
-                "K": d.K if isinstance(d.K, str) else d.K.tolist(),
+                "K": d.K.value if isinstance(d.K, KChoice) else d.K.tolist(),
                 "c": d.c,
                 "c0": d.c0,
                 "recipe": d.recipe.value if d.mode is Mode.LEADER_FOLLOWER else None,

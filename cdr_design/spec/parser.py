@@ -30,7 +30,7 @@ import numpy as np
 from cdr_design.errors import SpecError
 from cdr_design.spec.fields import (MAX_GAIN, MAX_HORIZON, WEIGHT_RANGE, agents_phrase, at_most, cols, column_hint, describe, fmt, integer, labels, matrix, positive, real, row_hint, rows, section, square, string, weight)
 from cdr_design.spec.model import (DEFAULT_C0, DEFAULT_HORIZON, DEFAULT_SAMPLES, DEFAULT_SEED,
-                                   DEFAULT_TOLERANCE, K_CHOICES, DesignSpec, Graph, Mode, Recipe,
+                                   DEFAULT_TOLERANCE, K_CHOICES, DesignSpec, KChoice, Graph, Mode, Recipe,
                                    SimulationSpec, Spec, System)
 from cdr_design.spec.limits import check_memory
 from cdr_design.spec.yamlio import load_yaml_file
@@ -310,13 +310,13 @@ def _parse_design(sec: Any, system: System, graph: Graph) -> DesignSpec:
         if raw_leader is not None:
             leader = _agent_lookup(graph._index, graph.agents)(raw_leader, "design.leader", "")
 
-    K: str | np.ndarray = "auto"
+    K: KChoice | np.ndarray = KChoice.AUTO
     raw_K = sec.get("K")
     bad_K = f"expected one of {', '.join(K_CHOICES)} or an m x n matrix, found {describe(raw_K)}"
     if isinstance(raw_K, str):
         if raw_K not in K_CHOICES:
             raise SpecError("design.K", bad_K)
-        K = raw_K
+        K = KChoice(raw_K)
     elif raw_K is not None:
         if not isinstance(raw_K, (list, tuple, np.ndarray)):
             raise SpecError("design.K", bad_K)
