@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from cdr_design.certify.evidence import Status
+from cdr_design.certify.evidence import tally
 from cdr_design.pipeline import Design
 from cdr_design.spec import Mode
 
@@ -17,20 +17,8 @@ def short_list(values, digits: int = 6, most: int = 8) -> str:
 
 
 def summary(checks) -> str:
-    """``41 checks: 38 hold, 1 skipped, 2 informational`` (and ``, 1 FAILED`` when any failed).
-
-    A skipped check did not run and an informational entry is not a claim: neither is
-    counted as holding.
-    """
-    counts = {status: sum(1 for c in checks if c.status is status) for status in Status}
-    parts = [f"{counts[Status.PASS]} hold"]
-    if counts[Status.SKIP]:
-        parts.append(f"{counts[Status.SKIP]} skipped")
-    if counts[Status.INFO]:
-        parts.append(f"{counts[Status.INFO]} informational")
-    if counts[Status.FAIL]:
-        parts.append(f"{counts[Status.FAIL]} FAILED")
-    return f"{len(checks)} checks: " + ", ".join(parts)
+    """``41 checks: 38 hold, 1 skipped, 2 informational`` (:func:`evidence.tally`)."""
+    return f"{len(checks)} checks: {tally(checks)}"
 
 
 def _row(label: str, value: str) -> str:

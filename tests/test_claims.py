@@ -310,7 +310,7 @@ def test_report_counts_skipped_and_informational_apart():
     assert next(c for c in d.certificate.checks if c.status is Status.SKIP).key == "error_dynamics"
     last = format_report(d).splitlines()[-1]
     held = statuses.count(Status.PASS)
-    assert last == (f"Certificate re-check: {len(statuses)} checks: {held} hold, 1 skipped, "
+    assert last == (f"Certificate re-check: {len(statuses)} checks: {held} checks hold, 1 skipped, "
                     f"{info} informational")
     assert held == len(statuses) - skipped - info
 
@@ -320,4 +320,4 @@ def test_summary_counts_failures():
 
     checks = [Check.of("a", "a", True), Check.of("b", "b", False), Check.skipped("c", "c", "why"),
               Check.info("d", "d")]
-    assert summary(checks) == "4 checks: 1 hold, 1 skipped, 1 informational, 1 FAILED"
+    assert summary(checks) == "4 checks: 1 check holds, 1 failed, 1 skipped, 1 informational"

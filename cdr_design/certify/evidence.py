@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import Enum
 
-__all__ = ["Status", "Check", "CertificateReport"]
+__all__ = ["Status", "Check", "CertificateReport", "tally"]
 
 
 class Status(str, Enum):
@@ -97,3 +97,24 @@ class CertificateReport:
             if c.key == key:
                 return c
         raise KeyError(key)
+
+
+def tally(checks, what: str = "", skipped_note: str = "") -> str:
+    """``"38 certificate checks hold, 1 failed, 1 skipped, 2 informational"``: statuses apart.
+
+    A skipped check did not run and an informational entry is not a claim: neither is
+    counted as holding.  ``what`` names the kind of check; ``skipped_note`` follows the
+    skipped count (e.g. ``" (see above)"``).
+    """
+    count = {s: sum(c.status is s for c in checks) for s in Status}
+    n = count[Status.PASS]
+    kind = f"{what} check" if what else "check"
+    parts = [f"{n} {kind}{' holds' if n == 1 else 's hold'}"]
+    if count[Status.FAIL]:
+        parts.append(f"{count[Status.FAIL]} failed")
+    if count[Status.SKIP]:
+        parts.append(f"{count[Status.SKIP]} skipped{skipped_note}")
+    if count[Status.INFO]:
+        parts.append(f"{count[Status.INFO]} informational")
+    return ", ".join(parts)
+

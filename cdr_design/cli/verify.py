@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from cdr_design.certify.evidence import Status
+from cdr_design.certify.evidence import tally as _tally
 from cdr_design.errors import CdrError
 from ._common import fail, run_app
 
@@ -39,17 +39,8 @@ def format_checks(title: str, checks) -> str:
 
 
 def tally(checks, what: str) -> str:
-    """``"38 certificate checks hold, 1 skipped (see above), 2 informational"``: statuses counted apart."""
-    count = {s: sum(c.status is s for c in checks) for s in Status}
-    n = count[Status.PASS]
-    parts = [f"{n} {what} check{' holds' if n == 1 else 's hold'}"]
-    if count[Status.FAIL]:
-        parts.append(f"{count[Status.FAIL]} failed")
-    if count[Status.SKIP]:
-        parts.append(f"{count[Status.SKIP]} skipped (see above)")
-    if count[Status.INFO]:
-        parts.append(f"{count[Status.INFO]} informational")
-    return ", ".join(parts)
+    """The summary counts, with skipped checks pointed at (see :func:`evidence.tally`)."""
+    return _tally(checks, what, " (see above)")
 
 
 def _failed(checks) -> str:
