@@ -1,7 +1,7 @@
 """The whole design: assumptions -> observer LMI -> K -> coupling gain -> certified document.
 
 ``design(spec)`` returns a frozen ``Design`` carrying its evidence; ``Design.document()``
-is the ``gains.json`` content, which is re-checked by ``certificate.check_document``
+is the ``gains.json`` content, which is re-checked by ``certify.checks.check_document``
 (the verifier's own judge) before ``design`` returns it.
 """
 

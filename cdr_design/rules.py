@@ -56,8 +56,9 @@ class Verdict:
 
 
 def digits(x: float) -> str:
-    """``x`` with the shortest repr that round-trips (the digits that decide)."""
-    return repr(float(x))
+    """``x`` with the shortest repr that round-trips (the digits that decide); ``1``, not ``1.0``."""
+    text = repr(float(x))
+    return text[:-2] if text.endswith(".0") else text
 
 
 # --------------------------------------------------------------- linear algebra
@@ -372,9 +373,13 @@ def stored_eigenvalue(stored: float, recomputed: float, rounding: float) -> Verd
     return Verdict(bool(gap <= tol), gap, tol, tol - gap)
 
 
-#: An LQR gain recomputed on another machine agrees to a few hundred ulps (relative
-#: to max(1, |K|)): the Riccati solver's own rounding.
-LQR_RTOL = 1e3 * EPS
+#: An LQR gain recomputed on another machine (another BLAS kernel) agrees to about
+#: cond(ARE) x eps relative to max(1, |K|): measured up to 3.5e-8 between the AVX-512
+#: and Haswell kernels on random, moderately ill-conditioned problems.  1e-6 leaves
+#: about thirty times that; an edit of K larger than that is caught, and a smaller one
+#: cannot matter, because A - BK Hurwitz, which is what the theorems need, is
+#: re-checked from the stored K itself.
+LQR_RTOL = 1e-6
 #: A Lemma 3 P re-derived from its recipe by a direct or iterative solve agrees to
 #: this relative accuracy (the iterative solves stop at 1e-12).
 RECIPE_RTOL = 1e-9

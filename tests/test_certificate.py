@@ -236,3 +236,20 @@ def test_leaderless_alpha_tampered(docs):
     doc = copy.deepcopy(docs["yf22_leaderless"])
     doc["certificates"]["graph"]["alpha"] *= 1.001
     assert "graph.alpha" in failed_keys(doc)
+
+
+def test_an_unresolvable_error_abscissa_is_skipped_not_a_veto():
+    """Found in review: weights from 1e-6 to 1e6 need c = 1.3e6, where the abscissa (-0.43)
+    is inside its rounding bound (about 3).  The exact check is a cross-check of the
+    Lyapunov certificate and must not veto it: it is skipped, and the design stands."""
+    from conftest import ROOT
+    from cdr_design.certify.evidence import Status
+    from cdr_design.pipeline import design
+    from cdr_design.spec import load_spec
+
+    d = design(load_spec(ROOT / "tests" / "data" / "wide_weights_lf40.yaml"))
+    check = d.certificate.get("error_dynamics")
+    assert check.status is Status.SKIP
+    assert "not resolvable in floating point at this scale" in check.detail
+    assert d.certificate.get("coupling").status is Status.PASS  # Theorem 6 certifies c
+    assert d.c > 1e5

@@ -6,7 +6,8 @@ certificates re-checked (``cdr-verify --certificates-only``) in a subprocess und
 the other, both ways.  ``OPENBLAS_VERBOSE=2`` makes OpenBLAS print the core it runs,
 so each leg also asserts that the kernel it asked for is the one that ran.
 The SkylakeX leg needs AVX-512 (``avx512f`` in /proc/cpuinfo); without it the
-default kernel stands in; Haswell's kernel runs on every x86-64 machine.
+test is skipped (another kernel standing in could be Haswell itself, and then the
+test would compare a kernel with itself); Haswell's kernel runs on every x86-64 machine.
 """
 
 from __future__ import annotations
@@ -23,7 +24,11 @@ import pytest
 
 from conftest import CONFIGS, ROOT
 
-CONFIG_PATHS = sorted(CONFIGS.glob("*.yaml"))
+#: Every shipped config, plus two that stress a kernel difference: an LQR gain on an
+#: ill-conditioned Riccati equation (K differs between kernels by about 1e-12 relative)
+#: and edge weights from 1e-6 to 1e6 (an error abscissa below its rounding bound).
+CONFIG_PATHS = sorted(CONFIGS.glob("*.yaml")) + [ROOT / "tests" / "data" / "lqr_ill_conditioned.yaml",
+                                                 ROOT / "tests" / "data" / "wide_weights_lf40.yaml"]
 
 pytestmark = pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"),
                                 reason="OpenBLAS core types are x86-64 names")
@@ -83,8 +88,7 @@ LEGS = [
 @pytest.mark.parametrize("design_core, verify_core", LEGS)
 def test_gains_designed_under_one_kernel_verify_under_the_other(tmp_path, design_core, verify_core):
     if "SkylakeX" in (design_core, verify_core) and not _has_avx512():
-        design_core = None if design_core == "SkylakeX" else design_core  # the default kernel stands in
-        verify_core = None if verify_core == "SkylakeX" else verify_core
+        pytest.skip("no AVX-512 here: the SkylakeX kernel cannot run, so there is no second kernel to compare")
     pairs = [[str(p), str(tmp_path / f"{p.stem}.json")] for p in CONFIG_PATHS]
     designed = _run(_DESIGN, pairs, design_core)
     for (spec, _), (code, output) in zip(pairs, designed):
@@ -93,4 +97,4 @@ def test_gains_designed_under_one_kernel_verify_under_the_other(tmp_path, design
     for (spec, out), (code, output) in zip(pairs, verified):
         assert code == 0, f"cdr-verify {out} under {verify_core} (designed under {design_core}): exit {code}: {output}"
         assert "VERIFIED" in output
-    assert len(pairs) == 5
+    assert len(pairs) == len(CONFIG_PATHS) == 7

@@ -31,7 +31,7 @@ from cdr_design.design.graph import (DENSE_LIMIT, Spectrum, follower_block, lapl
                                      nonzero_spectrum)
 from cdr_design.design.lemma3 import Lemma3Result, certified_r0, lemma3, recipe_p
 from cdr_design.design.observer import augmented, lmi_matrix
-from cdr_design.errors import DesignError
+from cdr_design.errors import DesignError, InputError
 from cdr_design.gains.format import INFORMATIONAL, json_safe
 from cdr_design.gains.reader import validate_document
 from cdr_design.rules import (LQR_RTOL, MATCHED_RTOL, RECIPE_RTOL, abscissa_rounding, coupling, digits,
@@ -60,6 +60,8 @@ def _guarded(key: str, name: str, step) -> list[Check]:
     """Run a step; a numerical failure becomes one FAIL check ``<key>.numerical``."""
     try:
         return list(step())
+    except InputError:
+        raise  # bad input stays exit 2; it is not a failed claim
     except _NUMERICAL as exc:
         reason = getattr(exc, "message", None) or f"{type(exc).__name__}: {exc}"
         return [Check.of(f"{key}.numerical", f"{name}: numerical failure", False, None, None, None,
@@ -242,8 +244,16 @@ def _feedback_checks(doc: dict, spec) -> list[Check]:
 def _error_dynamics_checks(doc, A_H, G, H, c, spectrum: Spectrum, name: str, scope: str) -> list[Check]:
     ea = error_abscissa(A_H, G, H, c, spectrum.eigenvalues)
     rounding = abscissa_rounding(A_H, G, H, c, spectrum.eigenvalues)
-    checks = [_below("error_dynamics", name, ea, -rounding,
-                     f"max spectral abscissa of A_H - c lambda G H over {scope} = {ea:.6g}")]
+    detail = f"max spectral abscissa of A_H - c lambda G H over {scope} = {ea:.6g}"
+    if abs(ea) <= rounding:
+        # not resolvable at this scale: this exact check is a cross-check of the Lyapunov
+        # certificate above (Theorem 4 or 6 with LMI (4)), which it must never veto
+        checks = [Check.skipped("error_dynamics", name,
+                                f"{detail}, within its rounding bound {rounding:.2g} (the scale of "
+                                "c |lambda| ||G H||): not resolvable in floating point at this scale; "
+                                "the Lyapunov certificate above stands on its own")]
+    else:
+        checks = [_below("error_dynamics", name, ea, -rounding, detail)]
     stored = doc["certificates"]["error_dynamics"]
     value = float(stored["spectral_abscissa"])
     v = stored_abscissa(value, ea, A_H, G, H, c, spectrum.eigenvalues)

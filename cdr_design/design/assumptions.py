@@ -56,7 +56,7 @@ def assumption1(B: np.ndarray, F: np.ndarray, D: np.ndarray) -> AssumptionCheck:
     """Matched disturbance: D = B F (rule :func:`cdr_design.rules.matched_residual`)."""
     v = matched_residual(B, F, D)
     detail = (f"D = B F with relative residual {v.value:.2e}" if v.holds else
-              f"Assumption 1 fails: the disturbance is not matched: the best F leaves "
+              f"Assumption 1 fails: the disturbance is not matched: F leaves "
               f"||D - B F||_F / max(||D||_F, ||B||_F ||F||_F) = {v.value:.3e} (must be at most "
               f"{MATCHED_RTOL:g}); D must lie in the range of B.")
     return AssumptionCheck("1", "matched disturbance D = B F", v.holds, v.value, detail)

@@ -59,7 +59,7 @@ def choose_c(spec: Spec, c_min: float, what: str) -> float:
     where = "is within rounding of" if abs(verdict.value) <= required else "is below"
     raise DesignError(
         "design.c",
-        f"the coupling gain c = {c:g} {where} the certified minimum c_min = {what} = "
+        f"the coupling gain c = {digits(c)} {where} the certified minimum c_min = {what} = "
         f"{digits(c_min)}: c / c_min - 1 = {verdict.value:.3g}, and the rule demands more than "
         f"{required:.2g}; use c >= {suggest_c(c_min, required):g} "
         f"(or omit c for {DEFAULT_C_FACTOR} x c_min).",

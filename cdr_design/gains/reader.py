@@ -20,6 +20,7 @@ import re
 import numpy as np
 
 from cdr_design.errors import SpecError
+from cdr_design.spec import Mode
 from cdr_design.files import read_input_file
 from cdr_design.gains.format import (KNOWN_FORMATS, MAX_DEPTH, Boolean, Integer, Json, ListOf, Mapping,
                                      Matrix, Number, Optional, Record, Text, Vector, document_schema)
@@ -276,8 +277,8 @@ def validate_document(doc: dict, spec) -> None:
     if not isinstance(doc, dict):
         raise SpecError("", f"expected a JSON object (a gains file), found {describe(doc)}")
     mode = doc.get("mode")
-    modes = ("leaderless", "leader-follower", "adaptive")
-    if mode not in modes:
+    modes = tuple(m.value for m in Mode)
+    if not isinstance(mode, str) or mode not in modes:
         raise SpecError("mode", f"expected one of {', '.join(modes)}, found "
                                 f"{describe(mode) if 'mode' in doc else 'no mode key'}")
     dims = _dims(spec)

@@ -84,7 +84,9 @@ import scipy.sparse as sp
 import scipy.sparse.linalg
 
 from cdr_design.errors import SimulationError, SpecError
+from cdr_design.design.graph import laplacian
 from cdr_design.rules import edge_asymmetry, resolvable_growth, spectral_abscissa
+from cdr_design.spec import Mode
 
 __all__ = [
     "MODES",
@@ -99,7 +101,7 @@ __all__ = [
 ]
 
 #: The three designs: Theorem 4, Theorem 5, Theorem 6.
-MODES: tuple[str, ...] = ("leaderless", "adaptive", "leader-follower")
+MODES: tuple[str, ...] = tuple(m.value for m in Mode)
 #: Integrator choices for the fixed-gain (LTI) designs.
 METHODS: tuple[str, ...] = ("auto", "expm", "sparse", "bdf")
 #: Largest closed-loop state dimension for which ``method="auto"`` uses dense expm.
@@ -285,13 +287,13 @@ def _adjacency(value) -> sp.csr_matrix:
 
 
 def _laplacian(adj: sp.csr_matrix) -> sp.csr_matrix:
-    """``L = diag(adj @ 1) - adj``, CSR."""
-    return (sp.diags(np.asarray(adj.sum(axis=1)).ravel()) - adj).tocsr()
+    """``L = diag(adj @ 1) - adj`` (:func:`cdr_design.design.graph.laplacian`: one home), CSR."""
+    return sp.csr_matrix(laplacian(adj))
 
 
 def _check_mode_parameters(mode: str, adj: sp.csr_matrix, c, c0, leader, N: int):
     """Validate ``c``, ``c0``, ``leader`` and the graph for the chosen design."""
-    if mode == "adaptive":
+    if mode is Mode.ADAPTIVE:
         if c is not None:
             raise SpecError("c", "not used by the adaptive design (pass None; gains start at c0)")
         c0 = _scalar("c0", c0, positive=False)
@@ -308,7 +310,7 @@ def _check_mode_parameters(mode: str, adj: sp.csr_matrix, c, c0, leader, N: int)
         if c0 is not None:
             raise SpecError("c0", f"only used by the adaptive design (pass None for {mode!r})")
         c = _scalar("c", c, positive=True)
-    if mode == "leader-follower":
+    if mode is Mode.LEADER_FOLLOWER:
         if isinstance(leader, bool) or not isinstance(leader, (int, np.integer)) or not 0 <= leader < N:
             raise SpecError("leader", f"expected an agent index in [0, {N}), found {leader!r}")
         leader = int(leader)
@@ -322,7 +324,7 @@ def _check_mode_parameters(mode: str, adj: sp.csr_matrix, c, c0, leader, N: int)
 def _validate(mode, A, B, S, F, adjacency, K, G_x, G_w, c, c0, leader, x0, w0, horizon, samples,
               D=None) -> _Problem:
     """Check shapes and values; every error names the offending argument."""
-    canonical = next((m for m in MODES if isinstance(mode, str) and m == mode), None)
+    canonical = Mode(mode) if isinstance(mode, str) and mode in MODES else None
     if canonical is None:
         raise SpecError("mode", f"expected one of {MODES}, found {mode!r}")
     A = _matrix("A", A, (None, None))
@@ -721,7 +723,7 @@ def simulate(
         raise SpecError("method", f"expected one of {METHODS}, found {method!r}")
     p = _validate(mode, A, B, S, F, adjacency, K, G_x, G_w, c, c0, leader, x0, w0, horizon, samples, D)
     gains = edges = None
-    if p.mode == "adaptive":
+    if p.mode is Mode.ADAPTIVE:
         if method != "auto":
             raise SpecError("method", f"the adaptive design is nonlinear and uses solve_ivp; pass 'auto', found {method!r}")
         states, gains, edges, label = _simulate_adaptive(p, tolerance)
@@ -734,7 +736,7 @@ def simulate(
     if p.leader is not None:
         u[:, p.leader] = 0.0
     return SimulationResult(
-        mode=p.mode,
+        mode=p.mode.value,
         t=_frozen(p.t),
         x=_frozen(x),
         w=_frozen(w),
