@@ -47,28 +47,23 @@ Laplacian, and integrated exactly:
   default for larger networks while ``||A_cl||_1 * horizon`` stays below
   :data:`SPARSE_MAX_NORM_TIME`: its cost grows with that product.
 * ``"bdf"``: ``solve_ivp`` BDF with the sparse ``A_cl`` as Jacobian, rtol
-  :data:`BDF_RTOL`: the default for large stiff networks (a large c).  Measured:
-  100 agents with the design's c = 71 (||A_cl||_1 = 8,340), BDF 3-4 s against
-  expm_multiply 14 s, agreeing to 2e-8; 1,000 agents with c = 745, BDF 30-44 s
-  where expm_multiply would need about 6e6 products.
+  :data:`BDF_RTOL`: the default for large stiff networks (a large c), where
+  expm_multiply would need millions of products; BDF's cost is its sparse LU
+  factorisations and barely grows with stiffness.  At rtol 1e-8 it is accurate to
+  about 1e-6 (relative) over a 40 s horizon on a 1,000-agent network, which is
+  what :data:`cdr_design.rules.LEADER_RTOL` allows for.
 
-Measured on this project's 2-core machine (shared, load average 3-5) for a
-1,000-agent leader-follower network (12,000 kept states, YF-22 plant, ``c = 10``,
-``||G|| = 9.5``, 40 s, 401 samples): ``expm_multiply`` 10-11 s (8 s with
-``||G|| = 6.8``); ``solve_ivp`` BDF with the sparse ``A_cl`` as Jacobian 24 s at
-``rtol = 1e-8`` (then only accurate to 1.6e-6; 53 s at ``rtol = 1e-10``, where it
-is accurate to 5e-8), Radau 85 s at ``rtol = 1e-8``.  BDF's cost is its repeated
-sparse LU factorisations (about 360).  Dense ``expm`` wins for small networks
-(0.4-0.6 s against 1.8 s at 596 states) and loses above :data:`EXPM_MAX_STATES`
-(2.3-4.6 s against 1.9-2.3 s at 800-1,000 states; 10-12 s against 3 s at 2,000),
-partly because threaded BLAS matrix-vector products slow down on a loaded machine.
+Dense ``expm`` wins for small networks and loses above :data:`EXPM_MAX_STATES`,
+partly because threaded BLAS matrix-vector products slow down on a loaded machine;
+``make bench`` times the routes.
 
 The adaptive design is nonlinear and is integrated with ``solve_ivp`` (method
 :data:`ADAPTIVE_METHOD`, tolerances :data:`ADAPTIVE_RTOL`, :data:`ADAPTIVE_ATOL`),
 with a right-hand side vectorised over a sparse edge-by-agent incidence matrix.
 The explicit RK45 was chosen over the stiff LSODA and BDF, which build dense
-finite-difference Jacobians: on a 50-agent network over 30 s it took 4.6 s against
-about 54 s for either (all three agreed to about 1e-6).
+finite-difference Jacobians and were about ten times slower on a 50-agent network
+(all three agreed to about 1e-6).  A network whose common mode diverges is stopped
+where its disagreement can no longer be resolved (:func:`cdr_design.rules.resolvable_growth`).
 """
 
 from __future__ import annotations
