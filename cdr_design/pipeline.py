@@ -20,6 +20,7 @@ from cdr_design.errors import DesignError
 from cdr_design.gains.format import FORMAT, json_safe
 from cdr_design.design.feedback import Feedback, choose_feedback
 from cdr_design.design.graph import DENSE_LIMIT, Spectrum, follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum
+from cdr_design.design.spectrum import follower_bound, laplacian_bound
 from cdr_design.design.lemma3 import Lemma3Result, lemma3
 from cdr_design.design.observer import ObserverDesign, augmented, lmi_observer, riccati_observer
 from cdr_design.spec import Mode, Recipe, Spec, spec_sha256
@@ -95,10 +96,16 @@ class Design:
         if self.spectrum is not None:
             out["alpha"] = self.spectrum.least_real_part
             out["spectrum_complete"] = self.spectrum.complete
-        if self.lemma3 is not None and self.spectrum is not None:
+        if self.mode in (Mode.LEADER_FOLLOWER, Mode.LEADERLESS):
             # c lambda >= 1 for every eigenvalue of Lbar also makes (48) Hurwitz (docs/maths.md, M4):
-            # how conservative Lemma 3's bound is on this graph (reported, not used).
-            out["spectral_c_bound"] = 1.0 / self.spectrum.least_real_part
+            # how conservative Lemma 3's bound is on this graph (reported, not used).  Certified
+            # by components at any N (docs/maths.md, M6 (a)).
+            lap = laplacian(self.spec.graph.adjacency())
+            bound = (follower_bound(follower_block(lap, self.spec.design.leader)[0])
+                     if self.mode is Mode.LEADER_FOLLOWER else laplacian_bound(lap))
+            if bound.c_bound is not None:
+                out["spectral_c_bound"] = bound.c_bound
+            out["spectral_bound_method"] = bound.method if bound.certified else f"not certified: {bound.why}"
         if self.lemma3 is not None:
             p = self.lemma3.p
             out.update({"recipe": self.lemma3.recipe.value, "P": p.tolist(), "p_max": float(p.max()),

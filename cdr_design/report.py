@@ -68,7 +68,7 @@ def format_report(d: Design) -> str:
             _row("c_min = 2 p_max / r0", f"{l3.c_min:.3g} (= {l3.c_min:.6g})"),
         ]
         if "spectral_c_bound" in m:
-            lines.append(_row("1 / min Re eig(Lbar) (spectral bound, info)", f"{m['spectral_c_bound']:.6g}"))
+            lines.append(_row(f"1 / min Re eig(Lbar) (spectral bound, certified by {m['spectral_bound_method']}; info)", f"{m['spectral_c_bound']:.6g}"))
         for t in d.lemma3_tried:
             if t is not l3:
                 lines.append(_row(f"  rejected: {t.recipe.value} recipe", f"r0 = {t.r0:.6g} (not > 0)"))

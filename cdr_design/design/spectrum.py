@@ -1,0 +1,346 @@
+"""Certified lower bounds on the real parts of the eigenvalues of Lbar and L at any N.
+
+docs/maths.md, M6 (a): in the order of its strongly connected components the
+matrix is block lower triangular, so its eigenvalues are those of the diagonal
+blocks (the component-induced principal submatrices).  Each block is bounded on
+its own, with a certificate that never relies on the accuracy of a computed
+eigenvalue (so it stays honest for defective eigenvalues, M6 (c)):
+
+* **singleton** component: the eigenvalue is the diagonal entry itself; only the
+  rounding of the degree sum is accounted for (:func:`_degree_rounding`).  Every
+  DAG (formation, platoon) consists of singletons and is bounded in O(N + E).
+* **non-source** component with two or more agents (every component of Lbar, and
+  every component of L that receives from outside): ``B`` is a Z-matrix, so with
+  ``B = s I - N``, ``N >= 0``, each eigenvalue satisfies ``Re(lambda) >= s - rho(N)
+  = tau(B)``.  For any ``w > 0`` the Collatz-Wielandt bound ``rho(N) <= max_i
+  (N w)_i / w_i`` gives ``tau(B) >= min_i (B w)_i / w_i``: that minimum, less the
+  rounding of ``B w`` (:func:`_collatz_wielandt`), is the certified bound.  ``w`` is
+  the solution of ``(B - a I) w = 1`` with ``a`` just below an estimate of tau
+  (then ``w`` is close to the Perron vector and the bound is within about
+  ``tau - a`` of tau); if that ``w`` is not positive, ``a`` backs off geometrically.
+* **source** component of L (the one that receives from no one; it holds the
+  zero eigenvalue): its other eigenvalues are those of the grounded block
+  ``R_ij = l_ij - l_1j`` (i, j >= 2), because with ``V = [1, e_2, ..., e_m]``,
+  ``V^-1 L_c V = [[0, *], [0, R]]`` (``L_c 1 = 0``).  Unlike an orthonormal basis of
+  ``1``-perp, ``V`` is exact, so R carries one rounding per entry.  ``Re(lambda) > a``
+  for every eigenvalue of R is certified by a Lyapunov matrix: ``X > 0`` with
+  ``X (R - aI) + (R - aI)' X > 0`` (for an eigenpair, ``2 Re(lambda - a) v^*Xv > 0``),
+  checked in floating point beyond the rounding of forming it
+  (:func:`_lyapunov_certifies`).  Dense, so only up to ``DENSE_LIMIT`` agents in that
+  component; a symmetric source block uses ``eigvalsh`` and Weyl's inequality.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.csgraph as csg
+import scipy.sparse.linalg as spla
+
+from cdr_design.rules import DENSE_LIMIT, EPS, eig_rounding, positive_definite, sym_eig_extremes
+
+__all__ = ["SpectralBound", "follower_bound", "laplacian_bound", "BACKOFF_START", "BACKOFF_FACTOR",
+           "BACKOFF_STEPS"]
+
+#: The first shift below the estimated tau: ``a = tau - max(BACKOFF_START |tau|, BACKOFF_START ||B||_F eps^(1/2))``.
+#: Relative to tau because the bound's loss is about ``tau - a``; 1e-9 keeps it far
+#: inside the 1e-6 relative accuracy the report needs, and far above the error of a
+#: simple, reasonably conditioned computed eigenvalue (a few ulps times kappa), which
+#: is what the estimate of a component's least eigenvalue is (tau of an irreducible
+#: Z-matrix is simple).  Not a soundness parameter: the certificate below never uses it.
+BACKOFF_START = 1e-9
+#: Each failed attempt multiplies the distance ``tau - a`` by this.
+BACKOFF_FACTOR = 16.0
+#: Attempts before giving up (``16^12 ~ 3e14``: from 1e-9 |tau| past |tau| itself).
+BACKOFF_STEPS = 12
+
+
+@dataclass(frozen=True)
+class SpectralBound:
+    """A certified lower bound on the real parts of a set of eigenvalues.
+
+    Attributes
+    ----------
+    lower : float
+        Every eigenvalue considered has ``Re(lambda) >= lower`` (when ``certified``;
+        otherwise ``-inf``).
+    method : str
+        How each kind of component was bounded, with counts.
+    components : int
+        Strongly connected components considered.
+    largest : int
+        Agents in the largest one.
+    certified : bool
+        False when some component could not be certified; ``why`` says which.
+    why : str
+        Empty when certified.
+    """
+
+    lower: float
+    method: str
+    components: int
+    largest: int
+    certified: bool
+    why: str = ""
+
+    @property
+    def c_bound(self) -> float | None:
+        """``1 / lower`` when certified with ``lower > 0`` (the spectral coupling bound, M4)."""
+        return 1.0 / self.lower if self.certified and self.lower > 0 else None
+
+
+# ----------------------------------------------------------------- rounding
+
+
+def _degree_rounding(roundings: np.ndarray) -> np.ndarray:
+    """Relative rounding of a stored degree: ``d_exact >= d (1 - 2 r eps)`` for ``r`` additions.
+
+    ``d = fl(sum of k positive weights)`` with ``r = k - 1`` roundings errs by at most
+    ``gamma_r = r u / (1 - r u)`` relatively (Higham, recursive summation; ``u =
+    eps / 2``), so ``d_exact >= d / (1 + gamma_r) >= d (1 - 0.51 r eps)``; the factor
+    ``2 r`` also covers the rounding of the product ``d (1 - 2 r eps)`` itself
+    (``(1 - 2r eps)(1 + u) <= 1 - 0.51 r eps`` for ``r >= 1``).  ``r = 0`` is exact.
+    The bound is relative to the row's own degree, not the matrix's largest.
+    """
+    return 2.0 * EPS * roundings
+
+
+def _roundings(diag: np.ndarray, nnz: np.ndarray, single: np.ndarray) -> np.ndarray:
+    """Additions that produced each degree (an upper bound), from the stored row.
+
+    A row of Lbar with ``k`` off-diagonal entries had ``k`` or ``k + 1`` terms (the
+    leader's edge is not in Lbar), so ``r <= k``.  A row with one off-diagonal entry
+    whose degree equals that entry's weight had one term and is exact: either there
+    is no leader edge, or its weight was absorbed by rounding down, and the stored
+    degree is then below the exact one, which is the safe side.  No entry: exact.
+    """
+    r = nnz.astype(float)
+    r[(nnz == 1) & (diag == single)] = 0.0
+    return r
+
+
+# --------------------------------------------------------- the components
+
+
+@dataclass(frozen=True)
+class _Rows:
+    """Per-row data of the whole matrix, shared by the component bounds."""
+
+    csr: sp.csr_array
+    diag: np.ndarray
+    roundings: np.ndarray   # r_i of _roundings
+    labels: np.ndarray      # strongly connected component of each row
+    fed: np.ndarray         # per component: receives an edge from another component
+
+
+def _rows(mat) -> _Rows:
+    csr = sp.csr_array(mat, dtype=float)
+    csr.eliminate_zeros()
+    n = csr.shape[0]
+    coo = csr.tocoo()
+    off = coo.row != coo.col
+    rows, cols, vals = coo.row[off], coo.col[off], coo.data[off]
+    nnz = np.bincount(rows, minlength=n)
+    single = np.bincount(rows, weights=np.abs(vals), minlength=n)
+    diag = csr.diagonal().astype(float)
+    pattern = sp.csr_array((np.ones(rows.size), (rows, cols)), shape=(n, n))
+    # Strong components are the same for the graph and its reverse: the orientation
+    # (row = receiver) matters only for which component is fed, below.
+    ncomp, labels = csg.connected_components(pattern, directed=True, connection="strong")
+    crossing = labels[rows] != labels[cols]
+    fed = np.zeros(ncomp, dtype=bool)
+    fed[labels[rows[crossing]]] = True
+    if np.any(vals > 0):
+        raise ValueError("not a Z-matrix: positive off-diagonal entry (a negative edge weight)")
+    return _Rows(csr, diag, _roundings(diag, nnz, single), labels, fed)
+
+
+def _collatz_wielandt(B: sp.csr_array, w: np.ndarray, diag: np.ndarray, roundings: np.ndarray) -> float:
+    """``min_i (B w)_i / w_i`` less rounding: a certified lower bound on tau(B) for ``w > 0``.
+
+    Rounding of the sparse product: row i has ``k_i`` stored entries, and a sum of
+    ``k_i`` products errs by at most ``gamma_{k_i} (|B| |w|)_i <= 0.51 k_i eps (|B||w|)_i``;
+    ``(k_i + 3) eps (|B||w|)_i`` covers it, the rounding of forming that allowance,
+    and the subtraction.  The exact matrix's diagonal may exceed the stored one
+    by ``2 r_i eps d_i`` (:func:`_degree_rounding`), which can only lower tau by as
+    much; it is subtracted too.  The final division and subtraction each round by
+    ``u`` relatively; ``(1 - 2 eps)`` (or ``1 + 2 eps`` for a negative result) absorbs them.
+    Each row is judged on its own magnitudes (not the matrix's largest entry).
+    """
+    Bw = B @ w
+    absBw = abs(B) @ w
+    k = np.diff(B.indptr).astype(float)
+    slack = (k + 3.0) * EPS * absBw + _degree_rounding(roundings) * diag * w
+    low = float(np.min((Bw - slack) / w))
+    return low * (1.0 - 2.0 * EPS) if low > 0 else low * (1.0 + 2.0 * EPS)
+
+
+def _tau_estimate(B: sp.csr_array) -> float:
+    """The least real part of eig(B): dense up to ``DENSE_LIMIT``, else ARPACK shift-invert at 0.
+
+    For a Z-matrix tau is also the eigenvalue of least modulus (``|lambda| >= s - |mu|
+    >= tau``), so the eigenvalue nearest 0 is the one wanted.  An estimate only.
+    """
+    if B.shape[0] <= DENSE_LIMIT:
+        return float(np.linalg.eigvals(B.toarray()).real.min())
+    val = spla.eigs(sp.csc_array(B), k=1, sigma=0.0, which="LM", return_eigenvectors=False)
+    return float(val.real.min())
+
+
+def _mmatrix_bound(B: sp.csr_array, diag: np.ndarray, roundings: np.ndarray) -> tuple[float, str]:
+    """Certified tau(B) for a Z-matrix block: (bound, note)."""
+    m = B.shape[0]
+    ones = np.ones(m)
+    fallback = _collatz_wielandt(B, ones, diag, roundings)  # w = 1: the least row sum
+    try:
+        tau = _tau_estimate(B)
+    except (RuntimeError, ValueError, np.linalg.LinAlgError, spla.ArpackError) as exc:
+        return fallback, f"no tau estimate ({type(exc).__name__}); least row sum"
+    delta = max(BACKOFF_START * abs(tau), BACKOFF_START * np.sqrt(EPS) * float(spla.norm(B)))
+    eye = sp.identity(m, format="csc")
+    for _ in range(BACKOFF_STEPS):
+        a = tau - delta
+        try:
+            w = spla.splu(sp.csc_array(B) - a * eye).solve(ones)
+        except RuntimeError:  # exactly singular at this shift
+            w = None
+        if w is not None and np.all(np.isfinite(w)) and np.all(w > 0):
+            return max(fallback, _collatz_wielandt(B, w, diag, roundings)), ""
+        delta *= BACKOFF_FACTOR
+    return fallback, "no positive vector near tau; least row sum"
+
+
+def _lyapunov_certifies(R: np.ndarray, a: float, perturbation: float) -> bool:
+    """True when a Lyapunov matrix proves ``Re(lambda) > a`` for every eigenvalue of R + E, ``||E||_2 <= perturbation``.
+
+    Solve ``(R - aI)' X + X (R - aI) = I``; with ``X`` symmetrised (so exactly
+    symmetric), demand ``X > 0`` beyond ``rules.eig_rounding`` and ``lambda_min(S) >
+    eig_rounding(S) + 2 m eps ||X||_F ||R - aI||_F + 2 ||X||_2 (perturbation + 2 eps
+    max_i |r_ii - a|)`` for the computed ``S = P + P'``, ``P = X (R - aI)``: the middle
+    term is the rounding of the two products (``gamma_m`` each, ``m`` the order), the
+    last the effect of ``E`` and of rounding the shifted diagonal (``||X E + E' X||_2 <=
+    2 ||X||_2 ||E||_2``, then Weyl).  Relative to ``||X||`` and ``||R||``, the sizes of
+    the matrices whose products are rounded.
+    """
+    m = R.shape[0]
+    Ra = R - a * np.eye(m)
+    try:
+        X = sla.solve_continuous_lyapunov(-Ra.T, -np.eye(m))
+    except (np.linalg.LinAlgError, ValueError):
+        return False
+    X = (X + X.T) / 2.0
+    if not np.all(np.isfinite(X)) or not positive_definite(X).holds:
+        return False
+    P = X @ Ra
+    S = P + P.T
+    lo, _ = sym_eig_extremes(S)
+    x2 = float(np.linalg.norm(X, 2))
+    shift_rounding = 2.0 * EPS * float(np.abs(np.diag(Ra)).max(initial=0.0))
+    need = (eig_rounding(S) + 2.0 * m * EPS * float(np.linalg.norm(X, "fro")) * float(np.linalg.norm(Ra, "fro"))
+            + 2.0 * x2 * (perturbation + shift_rounding))
+    return bool(lo > need)
+
+
+def _source_bound(Lc: sp.csr_array, diag: np.ndarray, roundings: np.ndarray) -> tuple[float, str, str]:
+    """Certified lower bound on the nonzero eigenvalues of a source block: (bound, kind, why-not)."""
+    m = Lc.shape[0]
+    if m == 1:
+        return np.inf, "", ""
+    if m > DENSE_LIMIT:
+        return -np.inf, "", (f"the source component has {m} agents, above the dense limit {DENSE_LIMIT} "
+                             "(its nonzero eigenvalues need a dense certificate)")
+    dense = Lc.toarray()
+    diag_err = float((_degree_rounding(roundings) * diag).max(initial=0.0))
+    if (abs(Lc - Lc.T)).nnz == 0:
+        # Symmetric: lambda_2 moves by <= eig_rounding (eigensolver) + diag_err (stored vs exact
+        # diagonal) by Weyl's inequality.
+        lam = sla.eigvalsh(dense)
+        return float(lam[1]) - eig_rounding(dense) - diag_err, "symmetric (eigvalsh + Weyl)", ""
+    R = dense[1:, 1:] - dense[0:1, 1:]
+    # E: one rounding per entry of R (<= eps ||R||_F) and the stored-vs-exact diagonal.
+    perturbation = EPS * float(np.linalg.norm(R, "fro")) + diag_err
+    tau = float(np.linalg.eigvals(R).real.min())
+    delta = max(BACKOFF_START * abs(tau), BACKOFF_START * np.sqrt(EPS) * float(np.linalg.norm(R, "fro")))
+    for _ in range(BACKOFF_STEPS):
+        a = tau - delta
+        if _lyapunov_certifies(R, a, perturbation):
+            return a, "Lyapunov certificate", ""
+        delta *= BACKOFF_FACTOR
+    return -np.inf, "", f"no Lyapunov certificate for the source component ({m} agents)"
+
+
+def _thousands(k: int) -> str:
+    return f"{k:,}"
+
+
+def _bound(mat, leaderless: bool) -> SpectralBound:
+    try:
+        rows = _rows(mat)
+    except ValueError as exc:
+        return SpectralBound(-np.inf, "none", 0, 0, False, str(exc))
+    labels, csr, diag, rnd = rows.labels, rows.csr, rows.diag, rows.roundings
+    n = labels.size
+    if n == 0:
+        return SpectralBound(np.inf, "empty matrix", 0, 0, True)
+    counts = np.bincount(labels)
+    ncomp = counts.size
+    source = ~rows.fed if leaderless else np.zeros(ncomp, dtype=bool)
+    if leaderless and source.sum() != 1:
+        return SpectralBound(-np.inf, "components", ncomp, int(counts.max()), False,
+                             f"{int(source.sum())} source components: L has a "
+                             f"{int(source.sum())}-fold zero eigenvalue (Assumption 3 fails)")
+
+    # Singletons (not the source): the diagonal entry, less the rounding of the degree sum.
+    singleton = (counts[labels] == 1) & ~source[labels]
+    single_low = diag[singleton] * (1.0 - _degree_rounding(rnd[singleton]))
+    lower = float(single_low.min()) if single_low.size else np.inf
+    notes = [f"{_thousands(int(singleton.sum()))} singletons (exact diagonal)"] if singleton.any() else []
+
+    order = np.argsort(labels, kind="stable")
+    starts = np.concatenate(([0], np.cumsum(counts)))
+    kinds: dict[str, list[int]] = {}
+    why = []
+    for k in np.flatnonzero((counts > 1) | source):
+        idx = order[starts[k]:starts[k + 1]]
+        block = sp.csr_array(csr[idx][:, idx])
+        if source[k]:
+            low, kind, whynot = _source_bound(block, diag[idx], rnd[idx])
+            if whynot:
+                why.append(whynot)
+                lower = -np.inf
+                continue
+            if not kind:
+                continue  # a singleton source: only the zero eigenvalue
+            kind = f"source, {kind}"
+        else:
+            low, whynot = _mmatrix_bound(block, diag[idx], rnd[idx])
+            kind = "M-matrix certificate" if not whynot else f"M-matrix, {whynot}"
+        kinds.setdefault(kind, []).append(idx.size)
+        lower = min(lower, low)
+    for kind, sizes in kinds.items():
+        size = f"size {sizes[0]}" if min(sizes) == max(sizes) else f"sizes {min(sizes)}..{max(sizes)}"
+        notes.append(f"{_thousands(len(sizes))} of {size} ({kind})")
+    method = "components: " + ", ".join(notes) if notes else "components: none"
+    certified = not why
+    return SpectralBound(lower if certified else -np.inf, method, ncomp, int(counts.max()), certified,
+                         "; ".join(why))
+
+
+def follower_bound(lbar) -> SpectralBound:
+    """Certified ``min Re eig(Lbar)`` from below (leader-follower; docs/maths.md, M6 (a)).
+
+    Every component is a Z-matrix block; singletons are their diagonal entries.
+    """
+    return _bound(lbar, leaderless=False)
+
+
+def laplacian_bound(lap) -> SpectralBound:
+    """Certified lower bound on the real parts of the nonzero eigenvalues of L (leaderless; M6 (a)).
+
+    Not certified when L has other than one source component, or when the source
+    component has more than ``DENSE_LIMIT`` agents.
+    """
+    return _bound(lap, leaderless=True)

@@ -1,0 +1,229 @@
+"""Certified lower bounds on Re eig(Lbar) and the nonzero eig(L) by components (docs/maths.md, M6 (a))."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from cdr_design.design.graph import DENSE_LIMIT, follower_block, laplacian
+from cdr_design.design.spectrum import follower_bound, laplacian_bound
+from cdr_design.rules import SQRT_EPS
+from cdr_design.spec import load_spec
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "bench"))
+from bench import formation_edges  # noqa: E402
+
+#: A certified bound against a dense reference: below it, and within this relative
+#: distance (the module backs off 1e-9 |tau| from its estimate; 1e-6 leaves room for
+#: a few back-off steps and the eigensolver's error on a simple eigenvalue).
+CLOSE = 1e-6
+
+
+def _adjacency(edges, n: int, weights=None) -> sp.csr_array:
+    """Edges (from, to), 0-based: row = receiver."""
+    e = np.asarray(edges, dtype=int)
+    w = np.ones(len(e)) if weights is None else np.asarray(weights, float)
+    return sp.csr_array((w, (e[:, 1], e[:, 0])), shape=(n, n))
+
+
+def _lbar(adj, leader=0):
+    return follower_block(laplacian(adj), leader)[0]
+
+
+def _dense_min_re(mat) -> float:
+    return float(np.linalg.eigvals(mat.toarray()).real.min())
+
+
+def _config_bound(name: str):
+    spec = load_spec(ROOT / "configs" / f"{name}.yaml")
+    lap = laplacian(spec.graph.adjacency())
+    if spec.design.leader is None:
+        return laplacian_bound(lap)
+    return follower_bound(follower_block(lap, spec.design.leader)[0])
+
+
+def test_predecessor_chain_is_exactly_one():
+    # leader -> 1 -> 2 -> ... -> 40, unit weights: Lbar lower bidiagonal, eigenvalue 1 in one
+    # Jordan block of size 40.  Every degree is a single weight (no rounding), so the
+    # certified bound is the diagonal itself: exactly 1, by construction, not by an eigensolver.
+    b = follower_bound(_lbar(_adjacency([(i, i + 1) for i in range(40)], 41)))
+    assert b.certified and b.lower == 1.0
+    assert b.components == 40 and b.largest == 1
+    assert "40 singletons" in b.method
+
+
+@pytest.mark.parametrize("followers", [1_000, 100_000])
+def test_seeded_formation_bound_is_the_least_in_degree(followers):
+    n = followers + 1
+    edges = [(j - 1, i - 1) for j, i in formation_edges(n, undirected=False)]
+    adj = _adjacency(edges, n)
+    t0 = time.perf_counter()
+    b = follower_bound(_lbar(adj))
+    elapsed = time.perf_counter() - t0
+    print(f"follower_bound, {followers:,} followers: {elapsed:.3f} s ({b.method})")
+    in_degree = np.bincount(np.array(edges)[:, 1], minlength=n)[1:]
+    assert in_degree.min() == 1  # the formation's least in-degree (several agents hear one sender)
+    assert b.certified and b.lower == 1.0  # single-term degrees are exact (see the chain test)
+    assert b.components == followers and b.largest == 1
+
+
+def test_two_strong_components_against_dense_eigenvalues():
+    # followers 1..3 a weighted directed 3-cycle fed by the leader at 1; followers 4, 5 a
+    # 2-cycle fed by 3 (so Lbar is block lower triangular with two non-singleton blocks)
+    edges = [(0, 1), (1, 2), (2, 3), (3, 1), (3, 4), (4, 5), (5, 4)]
+    adj = _adjacency(edges, 6, [1.0, 2.0, 0.5, 3.0, 0.7, 1.3, 0.4])
+    lbar = _lbar(adj)
+    b = follower_bound(lbar)
+    exact = _dense_min_re(lbar)
+    assert b.certified and b.components == 2 and b.largest == 3
+    assert b.lower <= exact and b.lower >= exact * (1 - CLOSE)
+    assert "2 of sizes 2..3 (M-matrix certificate)" in b.method
+
+
+def test_strongly_connected_digraph_against_dense_eigenvalues():
+    rng = np.random.default_rng(7)
+    n = 30  # leader 0 feeds follower 1; followers form a random strongly connected digraph
+    ring = [(i, i % (n - 1) + 1) for i in range(1, n)]
+    extra = [(int(a), int(c)) for a, c in rng.integers(1, n, size=(60, 2)) if a != c]
+    edges = sorted(set([(0, 1)] + ring + extra))
+    adj = _adjacency(edges, n, rng.uniform(0.1, 5.0, len(edges)))
+    lbar = _lbar(adj)
+    b = follower_bound(lbar)
+    exact = _dense_min_re(lbar)
+    assert b.certified and b.components == 1 and b.largest == n - 1
+    assert b.lower <= exact and b.lower >= exact * (1 - CLOSE)
+
+
+def _chained_cycles(k: int) -> sp.csr_array:
+    """k directed 3-cycles, each agent fed (weight 1) by its twin in the previous cycle.
+
+    Every block is ``2 I - C`` (C the cyclic shift), eigenvalues ``1, 2.5 +- (sqrt 3 / 2) i``,
+    and the blocks are coupled by ``-I``: each eigenvalue sits in one Jordan block of
+    size k, which no permutation triangularises (LAPACK's balancing cannot isolate it).
+    """
+    edges = []
+    for c in range(k):
+        base = 1 + 3 * c
+        for i in range(3):
+            edges.append((base + i, base + (i + 1) % 3))
+            edges.append((0 if c == 0 else base - 3 + i, base + i))
+    return _adjacency(edges, 1 + 3 * k)
+
+
+def test_jordan_block_breaks_sqrt_eps_but_not_the_certificate():
+    lbar = _lbar(_chained_cycles(6))
+    perm = np.random.default_rng(3).permutation(lbar.shape[0])  # labels in no useful order
+    lbar = sp.csr_array(lbar[perm][:, perm])
+    exact = np.array([1.0, 2.5 + np.sqrt(3) / 2 * 1j, 2.5 - np.sqrt(3) / 2 * 1j])  # by hand, above
+    vals = np.linalg.eigvals(lbar.toarray())
+    err = np.abs(vals[:, None] - exact[None, :]).min(axis=1).max()
+    # a size-6 Jordan block moves by about eps^(1/6) ~ 2e-3 (M6 (c)); 100 sqrt(eps) = 1.5e-6
+    # is far below that on any BLAS, so a "computed eigenvalue +- sqrt(eps)" bound is unsound here
+    assert err > 100 * SQRT_EPS
+    b = follower_bound(lbar)
+    assert b.certified and b.components == 6 and b.largest == 3
+    assert b.lower <= 1.0 and b.lower >= 1.0 - CLOSE
+
+
+def test_large_strong_component_uses_the_sparse_estimate():
+    # a 2,000-agent directed ring of followers (above DENSE_LIMIT), fed by the leader at one
+    # agent, with chords: one strong component.  Reference: the Collatz-Wielandt upper bound
+    # tau <= max_i (B w)_i / w_i for a positive w from an independent inverse iteration.
+    n = 2001
+    assert n - 1 > DENSE_LIMIT
+    ring = [(i, i % (n - 1) + 1) for i in range(1, n)]
+    chords = [(i, (i + 7) % (n - 1) + 1) for i in range(1, n, 5)]
+    lbar = _lbar(_adjacency([(0, 1)] + ring + chords, n))
+    b = follower_bound(lbar)
+    lu = spla.splu(sp.csc_array(lbar))
+    w = np.ones(n - 1)
+    for _ in range(200):
+        w = lu.solve(w / np.linalg.norm(w))
+    assert np.all(w > 0)
+    upper = float(np.max((lbar @ w) / w))
+    assert b.certified and b.largest == n - 1
+    assert b.lower <= upper and b.lower >= upper * (1 - CLOSE)
+
+
+@pytest.mark.parametrize("name, low, high", [
+    ("yf22", 5.53, 5.54),                   # docs/maths.md, table: 1 / min Re eig(Lbar) = 5.5301
+    ("lemma3_counterexample", 5.045, 5.055),  # M5: 5.049 <= 12.70
+])
+def test_shipped_leader_follower_graphs(name, low, high):
+    b = _config_bound(name)
+    assert b.certified
+    assert low <= b.c_bound <= high
+
+
+def test_shipped_leaderless_graph():
+    # ring 1..5 with chord 1->3: nonzero eigenvalues 1 +- i, 2, 2 (M6 (c)); the source is the
+    # whole graph, certified by the Lyapunov matrix on the grounded block
+    b = _config_bound("yf22_leaderless")
+    assert b.certified and "Lyapunov" in b.method
+    assert 1.0 - CLOSE <= b.lower <= 1.0
+
+
+def test_leaderless_with_downstream_components():
+    # source: undirected pair {0, 1} (eigenvalues 0, 2); 2 hears 1 (singleton, degree 0.5);
+    # {3, 4} a 2-cycle fed by 2: block [[1.5, -1], [-1, 1]] + ..., compare with dense
+    edges = [(0, 1), (1, 0), (1, 2), (2, 3), (3, 4), (4, 3)]
+    adj = _adjacency(edges, 5, [1.0, 1.0, 0.5, 0.5, 1.0, 1.0])
+    lap = laplacian(adj)
+    vals = np.linalg.eigvals(lap.toarray())
+    nonzero = vals[np.abs(vals) > 1e-9]
+    b = laplacian_bound(lap)
+    assert b.certified and b.components == 3
+    assert "source, symmetric" in b.method
+    exact = float(nonzero.real.min())
+    assert b.lower <= exact and b.lower >= exact * (1 - CLOSE)
+
+
+def test_refusals_are_honest():
+    # two source components: a double zero eigenvalue, nothing to bound
+    two = laplacian(_adjacency([(0, 1), (2, 3)], 4))
+    b = laplacian_bound(two)
+    assert not b.certified and b.lower == -np.inf and "2 source components" in b.why
+    # a directed source ring above the dense limit: refused, with the reason
+    n = DENSE_LIMIT + 1
+    ring = laplacian(_adjacency([(i, (i + 1) % n) for i in range(n)], n))
+    b = laplacian_bound(ring)
+    assert not b.certified and b.c_bound is None and "dense limit" in b.why
+
+
+def test_design_reports_the_certified_bound(config_designs):
+    m = config_designs["yf22"].margins()
+    assert 5.53 <= m["spectral_c_bound"] <= 5.54
+    assert "M-matrix certificate" in m["spectral_bound_method"]
+    # never larger than Lemma 3's bound (M5)
+    assert m["spectral_c_bound"] <= m["c_min"]
+
+
+def test_a_degree_rounded_up_is_not_trusted():
+    from fractions import Fraction
+
+    from cdr_design.rules import EPS
+
+    # follower 2 hears the leader (weight 1) and follower 1 (weight 0.75 eps): the stored
+    # degree fl(1 + 0.75 eps) = 1 + eps is above the exact one, so the diagonal alone would
+    # overstate the eigenvalue; follower 1 (degree 2) does not decide the minimum
+    t = 0.75 * EPS
+    adj = _adjacency([(0, 1), (0, 2), (1, 2)], 3, [2.0, 1.0, t])
+    lbar = _lbar(adj)
+    exact = Fraction(1) + Fraction(t)
+    assert Fraction(float(lbar.diagonal()[1])) > exact
+    b = follower_bound(lbar)
+    assert b.certified and Fraction(b.lower) <= exact
+
+
+def test_leaderless_design_reports_the_certified_bound(config_designs):
+    m = config_designs["yf22_leaderless"].margins()
+    assert 1.0 <= m["spectral_c_bound"] <= 1.0 + CLOSE
+    assert m["spectral_c_bound"] >= m["c_min"] * (1 - CLOSE)  # the same alpha, certified
+    assert "Lyapunov" in m["spectral_bound_method"]
