@@ -12,7 +12,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from cdr_design.design.graph import DENSE_LIMIT, follower_block, laplacian
-from cdr_design.design.spectrum import follower_bound, laplacian_bound
+from cdr_design.design.spectrum import SMALL_BLOCK, follower_bound, laplacian_bound
 from cdr_design.rules import SQRT_EPS
 from cdr_design.spec import load_spec
 
@@ -87,16 +87,18 @@ def test_two_strong_components_against_dense_eigenvalues():
     assert "2 of sizes 2..3 (M-matrix certificate)" in b.method
 
 
-def test_strongly_connected_digraph_against_dense_eigenvalues():
+@pytest.mark.parametrize("n", [30, 200])  # below and above SMALL_BLOCK (dense / ARPACK + sparse LU)
+def test_strongly_connected_digraph_against_dense_eigenvalues(n):
     rng = np.random.default_rng(7)
-    n = 30  # leader 0 feeds follower 1; followers form a random strongly connected digraph
+    # leader 0 feeds follower 1; followers form a random strongly connected digraph
     ring = [(i, i % (n - 1) + 1) for i in range(1, n)]
-    extra = [(int(a), int(c)) for a, c in rng.integers(1, n, size=(60, 2)) if a != c]
+    extra = [(int(a), int(c)) for a, c in rng.integers(1, n, size=(2 * n, 2)) if a != c]
     edges = sorted(set([(0, 1)] + ring + extra))
     adj = _adjacency(edges, n, rng.uniform(0.1, 5.0, len(edges)))
     lbar = _lbar(adj)
     b = follower_bound(lbar)
     exact = _dense_min_re(lbar)
+    assert (n - 1 > SMALL_BLOCK) == (n == 200)
     assert b.certified and b.components == 1 and b.largest == n - 1
     assert b.lower <= exact and b.lower >= exact * (1 - CLOSE)
 

@@ -43,7 +43,7 @@ import scipy.sparse.linalg as spla
 from cdr_design.rules import DENSE_LIMIT, EPS, eig_rounding, positive_definite, sym_eig_extremes
 
 __all__ = ["SpectralBound", "follower_bound", "laplacian_bound", "BACKOFF_START", "BACKOFF_FACTOR",
-           "BACKOFF_STEPS"]
+           "BACKOFF_STEPS", "SMALL_BLOCK"]
 
 #: The first shift below the estimated tau: ``a = tau - max(BACKOFF_START |tau|, BACKOFF_START ||B||_F eps^(1/2))``.
 #: Relative to tau because the bound's loss is about ``tau - a``; 1e-9 keeps it far
@@ -56,6 +56,10 @@ BACKOFF_START = 1e-9
 BACKOFF_FACTOR = 16.0
 #: Attempts before giving up (``16^12 ~ 3e14``: from 1e-9 |tau| past |tau| itself).
 BACKOFF_STEPS = 12
+#: Blocks up to this order get a dense tau estimate and a dense solve; larger ones ARPACK
+#: and sparse LU.  Speed only (a dense eigvals at 1,500 costs ~0.6 s, ARPACK ~0.1 s):
+#: the certificate is the same Collatz-Wielandt bound either way.
+SMALL_BLOCK = 64
 
 
 @dataclass(frozen=True)
@@ -88,8 +92,8 @@ class SpectralBound:
 
     @property
     def c_bound(self) -> float | None:
-        """``1 / lower`` when certified with ``lower > 0`` (the spectral coupling bound, M4)."""
-        return 1.0 / self.lower if self.certified and self.lower > 0 else None
+        """``1 / lower`` when certified with ``0 < lower < inf`` (the spectral coupling bound, M4)."""
+        return 1.0 / self.lower if self.certified and 0 < self.lower < np.inf else None
 
 
 # ----------------------------------------------------------------- rounding
@@ -179,35 +183,49 @@ def _collatz_wielandt(B: sp.csr_array, w: np.ndarray, diag: np.ndarray, rounding
 
 
 def _tau_estimate(B: sp.csr_array) -> float:
-    """The least real part of eig(B): dense up to ``DENSE_LIMIT``, else ARPACK shift-invert at 0.
+    """The least real part of eig(B): dense up to ``SMALL_BLOCK`` agents, else ARPACK shift-invert at 0.
 
     For a Z-matrix tau is also the eigenvalue of least modulus (``|lambda| >= s - |mu|
-    >= tau``), so the eigenvalue nearest 0 is the one wanted.  An estimate only.
+    >= tau``), so the eigenvalue nearest 0 is the one wanted.  An estimate only; if
+    ARPACK fails, dense up to ``DENSE_LIMIT``.
     """
-    if B.shape[0] <= DENSE_LIMIT:
+    m = B.shape[0]
+    if m <= SMALL_BLOCK:
         return float(np.linalg.eigvals(B.toarray()).real.min())
-    val = spla.eigs(sp.csc_array(B), k=1, sigma=0.0, which="LM", return_eigenvectors=False)
-    return float(val.real.min())
+    try:
+        val = spla.eigs(sp.csc_array(B), k=1, sigma=0.0, which="LM", return_eigenvectors=False)
+        return float(val.real.min())
+    except (RuntimeError, ValueError, spla.ArpackError):
+        if m > DENSE_LIMIT:
+            raise
+        return float(np.linalg.eigvals(B.toarray()).real.min())
+
+
+def _positive_solution(B: sp.csr_array, a: float) -> np.ndarray | None:
+    """``w = (B - a I)^-1 1`` (dense for small blocks, sparse LU otherwise), or None if singular."""
+    m = B.shape[0]
+    try:
+        if m <= SMALL_BLOCK:
+            w = np.linalg.solve(B.toarray() - a * np.eye(m), np.ones(m))
+        else:
+            w = spla.splu(sp.csc_array(B - a * sp.identity(m, format="csr"))).solve(np.ones(m))
+    except (RuntimeError, np.linalg.LinAlgError):  # exactly singular at this shift
+        return None
+    return w if np.all(np.isfinite(w)) and np.all(w > 0) else None
 
 
 def _mmatrix_bound(B: sp.csr_array, diag: np.ndarray, roundings: np.ndarray) -> tuple[float, str]:
     """Certified tau(B) for a Z-matrix block: (bound, note)."""
     m = B.shape[0]
-    ones = np.ones(m)
-    fallback = _collatz_wielandt(B, ones, diag, roundings)  # w = 1: the least row sum
+    fallback = _collatz_wielandt(B, np.ones(m), diag, roundings)  # w = 1: the least row sum
     try:
         tau = _tau_estimate(B)
     except (RuntimeError, ValueError, np.linalg.LinAlgError, spla.ArpackError) as exc:
         return fallback, f"no tau estimate ({type(exc).__name__}); least row sum"
     delta = max(BACKOFF_START * abs(tau), BACKOFF_START * np.sqrt(EPS) * float(spla.norm(B)))
-    eye = sp.identity(m, format="csc")
     for _ in range(BACKOFF_STEPS):
-        a = tau - delta
-        try:
-            w = spla.splu(sp.csc_array(B) - a * eye).solve(ones)
-        except RuntimeError:  # exactly singular at this shift
-            w = None
-        if w is not None and np.all(np.isfinite(w)) and np.all(w > 0):
+        w = _positive_solution(B, tau - delta)
+        if w is not None:
             return max(fallback, _collatz_wielandt(B, w, diag, roundings)), ""
         delta *= BACKOFF_FACTOR
     return fallback, "no positive vector near tau; least row sum"
@@ -301,11 +319,13 @@ def _bound(mat, leaderless: bool) -> SpectralBound:
 
     order = np.argsort(labels, kind="stable")
     starts = np.concatenate(([0], np.cumsum(counts)))
+    todo = np.flatnonzero((counts > 1) | source)
+    permuted = sp.csr_array(csr[order][:, order]) if todo.size else csr  # components contiguous
     kinds: dict[str, list[int]] = {}
     why = []
-    for k in np.flatnonzero((counts > 1) | source):
+    for k in todo:
         idx = order[starts[k]:starts[k + 1]]
-        block = sp.csr_array(csr[idx][:, idx])
+        block = sp.csr_array(permuted[starts[k]:starts[k + 1], starts[k]:starts[k + 1]])
         if source[k]:
             low, kind, whynot = _source_bound(block, diag[idx], rnd[idx])
             if whynot:
