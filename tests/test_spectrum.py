@@ -205,6 +205,11 @@ def test_design_reports_the_certified_bound(config_designs):
     assert "M-matrix certificate" in m["spectral_bound_method"]
     # never larger than Lemma 3's bound (M5)
     assert m["spectral_c_bound"] <= m["c_min"]
+    from cdr_design.report import format_report
+
+    line = next(x for x in format_report(config_designs["yf22"]).splitlines() if "spectral bound" in x)
+    assert "certified by components: 1 of size 4 (M-matrix certificate)" in line
+    assert float(line.split()[-1]) == pytest.approx(5.5301, abs=1e-4)  # printed to 6 digits
 
 
 def test_a_degree_rounded_up_is_not_trusted():
@@ -229,3 +234,9 @@ def test_leaderless_design_reports_the_certified_bound(config_designs):
     assert 1.0 <= m["spectral_c_bound"] <= 1.0 + CLOSE
     assert m["spectral_c_bound"] >= m["c_min"] * (1 - CLOSE)  # the same alpha, certified
     assert "Lyapunov" in m["spectral_bound_method"]
+
+
+def test_a_negative_weight_is_not_a_z_matrix():
+    # the component certificates need l_ij <= 0 off the diagonal; a negative edge weight breaks it
+    b = follower_bound(_lbar(_adjacency([(0, 1), (1, 2), (2, 1)], 3, [1.0, 1.0, -0.5])))
+    assert not b.certified and b.c_bound is None and "Z-matrix" in b.why
