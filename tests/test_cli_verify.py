@@ -367,3 +367,42 @@ design: {mode: adaptive}
     # t = ln(1e4) / 1.147 = 8.0 s, give or take the initial transient
     assert 5.0 < float(found.group(1)) < 12.0
     assert "spectral abscissa 1.15" in msg
+
+
+def test_certificates_only_refuses_outputs_it_would_not_write(gains_files, tmp_path):
+    result = run([gains_files["yf22"], "--certificates-only", "--save", tmp_path / "t.npz"])
+    assert result.exit_code == 2, result.output
+    assert "--save: needs the simulation, which --certificates-only skips" in " ".join(result.output.split())
+    assert not (tmp_path / "t.npz").exists()
+
+
+def _one_state(tmp_path, A, extra=None):
+    from cdr_design.cli.design import app as design_app
+
+    doc = {"name": "one-state", "system": {"A": [[A]], "B": [[1.0]], "S": [[0.0]], "F": [[1.0]]},
+           "graph": {"agents": 2, "edges": [[1, 2]]}, "design": {"mode": "leader-follower"}}
+    doc.update(extra or {})
+    spec = tmp_path / "s.yaml"
+    spec.write_text(json.dumps(doc))  # JSON is YAML
+    made = runner.invoke(design_app, [str(spec), "-o", str(tmp_path / "g.json"), "-q"])
+    assert made.exit_code == 0, made.output
+    return run([tmp_path / "g.json"])
+
+
+def test_a_network_that_starts_at_consensus_reaches_it(tmp_path):
+    """Identical initial states: the disagreement is 0 throughout (up to rounding); a 0 / 0
+    ratio must not fail the verdict (found by an adversarial test)."""
+    result = _one_state(tmp_path, -1.0, {"simulation": {"x0": [[1.0], [1.0]], "w0": [[1.0], [1.0]]}})
+    assert result.exit_code == 0, result.output
+
+
+def test_an_unstable_common_trajectory_is_said_to_be_unresolvable(tmp_path):
+    """An unstable A with a leader that takes no control: the states grow like e^t, and the
+    disagreement at 40 s is below the simulation's noise.  The verdict fails (the network is
+    not shown to reach consensus) and says why, instead of calling the design slow."""
+    result = _one_state(tmp_path, 1.0)
+    assert result.exit_code == 1, result.output
+    out = " ".join(result.output.split())
+    assert re.search(r"not resolvable: the states grew [0-9.e+]+ times over the run", out)
+    assert "the simulation cannot show the disagreement decay" in out
+    assert "certified, and slow" not in out

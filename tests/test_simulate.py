@@ -726,3 +726,41 @@ def test_thousand_agent_leader_follower_runs_fast():
     assert res.method.startswith("sparse")
     assert res.disagreement()[-1] / res.disagreement()[0] < 1e-3
     print(f"1,000-agent leader-follower, 40 s: {elapsed:.1f} s ({res.method})")
+
+
+@pytest.mark.numerics
+def test_adaptive_jacobian_matches_central_differences():
+    """The stiff route's exact sparse Jacobian, against central differences of the rhs."""
+    rng = np.random.default_rng(1)
+    N, n, s, m = 4, 2, 3, 2
+    A, B, D, S = (rng.standard_normal(shape) for shape in [(n, n), (n, m), (n, s), (s, s)])
+    K, F, Gx, Gw = (rng.standard_normal(shape) for shape in [(m, n), (m, s), (n, n), (s, n)])
+    edges = np.array([[0, 1], [1, 2], [2, 3], [0, 3], [1, 3]])
+    w = rng.uniform(0.5, 2.0, 5)
+    rhs = sim._make_adaptive_rhs(A, B, D, S, K, F, Gx, Gw, edges, w, N)
+    jac = sim._make_adaptive_jacobian(A, B, D, S, K, F, Gx, Gw, edges, w, N)
+    y = rng.standard_normal(N * (2 * n + 2 * s) + 5)
+    h = 1e-6
+    fd = np.column_stack([(rhs(0, y + h * e) - rhs(0, y - h * e)) / (2 * h) for e in np.eye(y.size)])
+    # central differences are exact for the bilinear terms up to rounding: eps / h ~ 1e-10
+    assert_allclose(jac(0, y).toarray(), fd, atol=1e-7 * np.abs(fd).max())
+
+
+def test_a_large_c0_takes_the_stiff_route_and_agrees_with_rk45():
+    """Found by an adversarial test: c0 = 1e3 made RK45 crawl (a minute and more); the
+    stiffness estimate sends it to BDF with the exact Jacobian, which agrees with RK45
+    where both are cheap."""
+    kw = _sym_base()
+    kw.update(c0=50.0, horizon=5.0, samples=11)
+    old = sim.ADAPTIVE_STIFF_NORM_TIME
+    try:
+        sim.ADAPTIVE_STIFF_NORM_TIME = np.inf  # force RK45
+        ref = simulate(**kw)
+        sim.ADAPTIVE_STIFF_NORM_TIME = 0.0  # force BDF
+        stiff = simulate(**kw)
+    finally:
+        sim.ADAPTIVE_STIFF_NORM_TIME = old
+    assert "RK45" in ref.method and "BDF, exact sparse Jacobian" in stiff.method
+    scale = np.abs(ref.x).max()
+    assert_allclose(stiff.x, ref.x, atol=1e-5 * scale)
+    assert_allclose(stiff.gains, ref.gains, rtol=1e-5)

@@ -786,3 +786,19 @@ def test_errors_keep_field_and_message_apart():
     moved = err.under("spec")
     assert type(moved) is SpecError
     assert moved.field == "spec.graph.adjacency" and moved.message == err.message
+
+
+@pytest.mark.parametrize("where, value", [("agents", 10**308), ("samples", 10**400), ("seed", 2**64)])
+def test_integers_beyond_int64_are_refused_naming_the_field(yf22_doc, where, value):
+    """Found by an adversarial test: 10^308 agents overflowed the memory estimate (exit 3),
+    and a seed of 10^400 was accepted by cdr-design but refused by cdr-verify."""
+    if where == "agents":
+        yf22_doc["graph"]["agents"] = value
+        field = "graph.agents"
+    else:
+        yf22_doc.setdefault("simulation", {})[where] = value
+        field = f"simulation.{where}"
+    with pytest.raises(SpecError) as err:
+        parse_spec(yf22_doc)
+    assert err.value.field == field
+    assert "expected an integer of at most 9,223,372,036,854,775,807" in err.value.message

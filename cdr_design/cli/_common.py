@@ -28,8 +28,13 @@ def fail(prog: str, exc: CdrError) -> typer.Exit:
 
 def run_app(prog: str, app: Callable[..., object]) -> None:
     """Run a Typer app; an unexpected exception is reported without a traceback (exit 3)."""
+    import numpy as np
+
     try:
-        app(prog_name=prog)
+        # overflow in a hostile document's numbers is judged by the checks (a FAIL or a
+        # refusal naming the field), not announced as a RuntimeWarning on stderr
+        with np.errstate(all="ignore"):
+            app(prog_name=prog)
     except SystemExit:
         raise
     except CdrError as exc:  # raised outside a command body

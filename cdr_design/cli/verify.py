@@ -9,7 +9,7 @@ from typing import Annotated
 import typer
 
 from cdr_design.certify.evidence import tally as _tally
-from cdr_design.errors import CdrError
+from cdr_design.errors import CdrError, InputError
 from ._common import fail, run_app
 
 __all__ = ["app", "main", "format_checks", "tally"]
@@ -71,10 +71,17 @@ def verify_command(
     from cdr_design.certify.verify import check_gains
 
     try:
-        if horizon is not None:  # bad input first, before any work
-            from cdr_design.simulate.outputs import check_horizon
+        if certificates_only:  # bad input first, before any work
+            given = [name for name, v in (("--save", save), ("--plots", plots), ("--horizon", horizon))
+                     if v is not None]
+            if given:
+                raise InputError(given[0], "needs the simulation, which --certificates-only skips: "
+                                           f"drop {' and '.join(given)} or --certificates-only")
+        else:
+            from cdr_design.simulate.outputs import check_horizon, check_outputs
 
-            horizon = check_horizon(horizon)
+            horizon = None if horizon is None else check_horizon(horizon)
+            check_outputs(plots, save)
         ver = check_gains(gains, spec)
     except CdrError as exc:
         raise fail("cdr-verify", exc) from None

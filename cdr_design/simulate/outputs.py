@@ -63,6 +63,14 @@ def _require_folder(path: Path, option: str) -> None:
     require_folder(path, option)  # OutputError naming the option
 
 
+def check_outputs(plots: Path | None, save: Path | None) -> None:
+    """Refuse unusable output paths before any work, creating nothing (exit 2)."""
+    if save is not None:
+        _require_folder(Path(save), "--save")
+    if plots is not None and Path(plots).exists() and not Path(plots).is_dir():
+        raise OutputError("--plots", f"{str(plots)!r} exists and is not a folder")
+
+
 def prepare_outputs(plots: Path | None, save: Path | None) -> None:
     """Fail now, not after a long simulation: the folder of ``save`` exists, ``plots`` is made."""
     if save is not None:

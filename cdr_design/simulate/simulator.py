@@ -148,6 +148,9 @@ class SimulationResult:
         Index of the leader (leader-follower design only).
     method : str
         The integrator used, with its tolerances.
+    rtol : float
+        The route's relative accuracy (:data:`ROUTE_RTOL`): a disagreement smaller than
+        ``rtol`` times the largest state is below its noise.
     """
 
     mode: str
@@ -161,6 +164,7 @@ class SimulationResult:
     edges: np.ndarray | None
     leader: int | None
     method: str
+    rtol: float = 0.0
 
     def disagreement(self) -> np.ndarray:
         """Consensus error over time.
@@ -482,7 +486,12 @@ def _auto_method(A_cl: sp.csr_matrix, states: int, horizon: float) -> str:
     return "sparse" if norm1 * horizon <= SPARSE_MAX_NORM_TIME else "bdf"
 
 
-def _simulate_lti(p: _Problem, method: str) -> tuple[np.ndarray, str]:
+#: Relative accuracy of each route.  The exact routes are accurate to rounding,
+#: accumulated over a few hundred steps (1e-12); BDF and the adaptive RK45 to their rtol.
+ROUTE_RTOL = {"expm": 1e-12, "sparse": 1e-12, "bdf": BDF_RTOL, "adaptive": ADAPTIVE_RTOL}
+
+
+def _simulate_lti(p: _Problem, method: str) -> tuple[np.ndarray, str, str]:
     """Fixed-gain designs: trajectories in the agent-major layout, shape (T, N, d)."""
     A_cl = _closed_loop_matrix(p)
     y0 = _initial_state(p)
@@ -494,7 +503,7 @@ def _simulate_lti(p: _Problem, method: str) -> tuple[np.ndarray, str]:
     d = 2 * (p.n + p.s)
     full = np.zeros((p.t.size, p.N * d))
     full[:, _kept_states(p)] = kept
-    return full.reshape(p.t.size, p.N, d), label
+    return full.reshape(p.t.size, p.N, d), label, method
 
 
 # ------------------------------------------------------------------------- adaptive
@@ -568,6 +577,68 @@ def _make_adaptive_rhs(
     return rhs
 
 
+def _make_adaptive_jacobian(
+    A: np.ndarray, B: np.ndarray, D: np.ndarray, S: np.ndarray, K: np.ndarray, F: np.ndarray,
+    G_x: np.ndarray, G_w: np.ndarray, edges: np.ndarray, weights: np.ndarray, N: int,
+) -> Callable[[float, np.ndarray], sp.csc_matrix]:
+    """The exact sparse Jacobian of :func:`_make_adaptive_rhs`, for the stiff route.
+
+    With ``L_c = inc' diag(c a) inc`` (the gain-weighted Laplacian) and
+    ``diff = inc (x - chi)``: ``d chi'/dx = L_c (x) G_x = -d chi'/d chi`` (plus
+    ``I (x) (A - BK)``), likewise for z with G_w; ``d chi_i'/dc_e = inc_ei a_e G_x diff_e``;
+    ``d c_e'/dx_j = 2 inc_ej diff_e' = -d c_e'/d chi_j``.  The plant and exosystem
+    blocks are constant.
+    """
+    n, s = A.shape[0], S.shape[0]
+    E = edges.shape[0]
+    inc = _incidence(edges, N).tocoo()
+    inc_csr = inc.tocsr()
+    eye = sp.identity(N, format="csr")
+    P, Q = N * n, N * s
+    Z = lambda r, c: sp.csr_matrix((r, c))  # noqa: E731
+    const = sp.bmat([
+        [sp.kron(eye, A), sp.kron(eye, D), sp.kron(eye, -B @ K), sp.kron(eye, -B @ F), Z(P, E)],
+        [Z(Q, P), sp.kron(eye, S), Z(Q, P), Z(Q, Q), Z(Q, E)],
+        [Z(P, P), Z(P, Q), sp.kron(eye, A - B @ K), Z(P, Q), Z(P, E)],
+        [Z(Q, P), Z(Q, Q), Z(Q, P), sp.kron(eye, S), Z(Q, E)],
+        [Z(E, P), Z(E, Q), Z(E, P), Z(E, Q), Z(E, E)],
+    ], format="csr")
+    er, ag, sign = inc.row, inc.col, inc.data  # one entry per (edge, agent) incidence
+
+    def per_edge(values: np.ndarray, width: int) -> sp.csr_matrix:
+        """(N * width) x E: entry (agent i, k), e = inc_ei values[e, k]."""
+        rows = (ag[:, None] * width + np.arange(width)[None, :]).ravel()
+        data = (sign[:, None] * values[er]).ravel()
+        return sp.csr_matrix((data, (rows, np.repeat(er, width))), shape=(N * width, E))
+
+    def jac(_t: float, y: np.ndarray) -> sp.csc_matrix:
+        x = y[:P].reshape(N, n)
+        chi = y[P + Q:2 * P + Q].reshape(N, n)
+        c = y[2 * (P + Q):]
+        diff = inc_csr @ (x - chi)  # (E, n)
+        lap = (inc_csr.T @ sp.diags(c * weights) @ inc_csr).tocsr()
+        lx, lw = sp.kron(lap, G_x), sp.kron(lap, G_w)
+        cols = (ag[:, None] * n + np.arange(n)[None, :]).ravel()
+        dc_dx = sp.csr_matrix(((2.0 * sign[:, None] * diff[er]).ravel(), (np.repeat(er, n), cols)),
+                              shape=(E, P))
+        varying = sp.bmat([
+            [Z(P, P), Z(P, Q), Z(P, P), Z(P, Q), Z(P, E)],
+            [Z(Q, P), Z(Q, Q), Z(Q, P), Z(Q, Q), Z(Q, E)],
+            [lx, Z(P, Q), -lx, Z(P, Q), per_edge((diff @ G_x.T) * weights[:, None], n)],
+            [lw, Z(Q, Q), -lw, Z(Q, Q), per_edge((diff @ G_w.T) * weights[:, None], s)],
+            [dc_dx, Z(E, Q), -dc_dx, Z(E, Q), Z(E, E)],
+        ], format="csr")
+        return (const + varying).tocsc()
+
+    return jac
+
+
+#: Above this ``c0 ||G H|| 2 max_i sum_j a_ij x horizon`` (about the number of RK45 steps
+#: the coupling's stiffness forces, since the gains only grow from c0), the adaptive
+#: design is integrated by BDF with its exact sparse Jacobian instead of RK45.
+ADAPTIVE_STIFF_NORM_TIME: float = 2e4
+
+
 def _simulate_adaptive(p: _Problem, tolerance: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
     """Adaptive design: (x, w, chi, z) as (T, N, d), gains (T, E), edges (E, 2), label.
 
@@ -589,10 +660,17 @@ def _simulate_adaptive(p: _Problem, tolerance: float) -> tuple[np.ndarray, np.nd
         return limit - float(np.abs(y[:states_end]).max())
 
     grown.terminal = True
-    with _numerical_failures(f"adaptive ({ADAPTIVE_METHOD})"):
+    degree = float(np.asarray(abs(p.adjacency).sum(axis=1)).max())
+    stiffness = p.c0 * float(np.linalg.norm(np.vstack([p.G_x, p.G_w]), 2)) * 2.0 * degree
+    method, extra = ADAPTIVE_METHOD, {}
+    if stiffness * float(p.t[-1] - p.t[0]) > ADAPTIVE_STIFF_NORM_TIME:
+        method = "BDF"
+        extra = {"jac": _make_adaptive_jacobian(p.A, p.B, p.D, p.S, p.K, p.F, p.G_x, p.G_w, edges,
+                                                weights, p.N)}
+    with _numerical_failures(f"adaptive ({method})"):
         sol = scipy.integrate.solve_ivp(
-            rhs, (p.t[0], p.t[-1]), y0, method=ADAPTIVE_METHOD, t_eval=p.t, rtol=ADAPTIVE_RTOL,
-            atol=ADAPTIVE_ATOL, events=grown,
+            rhs, (p.t[0], p.t[-1]), y0, method=method, t_eval=p.t, rtol=ADAPTIVE_RTOL,
+            atol=ADAPTIVE_ATOL, events=grown, **extra,
         )
     if sol.status == 1:
         t_stop = float(sol.t_events[0][0])
@@ -615,7 +693,8 @@ def _simulate_adaptive(p: _Problem, tolerance: float) -> tuple[np.ndarray, np.nd
     states = np.concatenate(
         [x.reshape(T, N, n), w.reshape(T, N, s), chi.reshape(T, N, n), z.reshape(T, N, s)], axis=2
     )
-    label = f"adaptive: solve_ivp {ADAPTIVE_METHOD}, rtol={ADAPTIVE_RTOL:g}, atol={ADAPTIVE_ATOL:g}"
+    label = f"adaptive: solve_ivp {method}" + (", exact sparse Jacobian" if extra else "") + \
+        f", rtol={ADAPTIVE_RTOL:g}, atol={ADAPTIVE_ATOL:g}"
     return states, gains, edges, label
 
 
@@ -722,8 +801,9 @@ def simulate(
         if method != "auto":
             raise SpecError("method", f"the adaptive design is nonlinear and uses solve_ivp; pass 'auto', found {method!r}")
         states, gains, edges, label = _simulate_adaptive(p, tolerance)
+        route = "adaptive"
     else:
-        states, label = _simulate_lti(p, method)
+        states, label, route = _simulate_lti(p, method)
     n, s = p.n, p.s
     x, w = states[..., :n], states[..., n : n + s]
     chi, z = states[..., n + s : 2 * n + s], states[..., 2 * n + s :]
@@ -742,4 +822,5 @@ def simulate(
         edges=_frozen(edges),
         leader=p.leader,
         method=label,
+        rtol=ROUTE_RTOL[route],
     )

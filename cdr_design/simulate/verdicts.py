@@ -16,7 +16,8 @@ import numpy as np
 
 from cdr_design.certify.evidence import Check, Status
 from cdr_design.errors import InputError, SimulationError
-from cdr_design.rules import GAIN_SETTLE_RTOL, LEADER_RTOL, SETTLE_FRACTION, nondecreasing_slack
+from cdr_design.rules import (GAIN_SETTLE_RTOL, LEADER_RTOL, SETTLE_FRACTION, nondecreasing_slack,
+                              resolvable_growth, spectral_abscissa)
 from cdr_design.simulate.initial import initial_states
 from cdr_design.simulate.simulator import ADAPTIVE_RTOL
 from cdr_design.spec import Mode, Spec
@@ -82,9 +83,35 @@ def run_simulation(ver: Verification, method: str = "auto", spec: Spec | None = 
         raise SimulationError("simulation", f"the integrator failed ({exc})") from None
 
 
-def _ratio(series: np.ndarray) -> tuple[float, float, float]:
+def _ratio(series: np.ndarray, floor: float) -> tuple[float, float, float]:
+    """``(reference, last, last / reference)``: the reference is the value at t = 0, or
+    the peak over the run when that is 0 (a network that starts at consensus and is
+    pushed apart by its observers' transient).  A series that never rises above
+    ``floor`` (the route's accuracy times the largest state) is zero within that
+    accuracy: ratio 0."""
     first, last = float(series[0]), float(series[-1])
-    return first, last, (last / first if first > 0 else (0.0 if last == 0 else np.inf))
+    ref = first if first > floor else float(np.max(series))
+    if ref <= floor:
+        return ref, last, 0.0
+    return ref, last, last / ref
+
+
+def _floor(sim) -> float:
+    """What a disagreement is indistinguishable from 0 below: rtol x the largest state."""
+    return sim.rtol * max(float(np.abs(sim.x).max()), float(np.abs(sim.w).max()))
+
+
+def _resolution(spec: Spec, sim) -> str:
+    """Why a failed ratio may be noise: the states grew past what the route resolves."""
+    start = max(float(np.abs(sim.x[0]).max()), float(np.abs(sim.w[0]).max()), 1e-300)
+    growth = max(float(np.abs(sim.x).max()), float(np.abs(sim.w).max())) / start
+    limit = resolvable_growth(spec.simulation.tolerance, sim.rtol) if sim.rtol > 0 else np.inf
+    if growth <= limit:
+        return ""
+    return (f"; not resolvable: the states grew {growth:.3g} times over the run (the common "
+            f"trajectory follows A, spectral abscissa {spectral_abscissa(spec.system.A):.3g}), so a "
+            f"disagreement below {sim.rtol:g} x that of the initial scale is the integrator's noise; "
+            "shorten simulation.horizon (or --horizon)")
 
 
 def _leader_open_loop(spec: Spec, sim) -> Check:
@@ -114,15 +141,24 @@ def verdicts(spec: Spec, sim) -> tuple[Check, ...]:
     tol = spec.simulation.tolerance
     names = spec.graph.agents
     out = []
-    first, last, ratio = _ratio(sim.disagreement())
+    noise = _resolution(spec, sim)
+    # an unresolvable run shows nothing either way: both decay verdicts fail, with the reason
+    floor = 0.0 if noise else _floor(sim)
+    first, last, ratio = _ratio(sim.disagreement(), floor)
     ref = f"leader (agent {names[sim.leader]})" if sim.leader is not None else "network mean"
-    out.append(Check.of("sim.consensus", "consensus reached", ratio <= tol, ratio, tol, tol - ratio,
-                     f"max distance to the {ref}: {first:.4g} at t = 0, {last:.4g} at t = "
-                     f"{sim.t[-1]:g} s; ratio {ratio:.3e} against tolerance {tol:g}"))
-    first, last, ratio = _ratio(sim.observer_error())
-    out.append(Check.of("sim.observer_error", "observer error decayed", ratio <= tol, ratio, tol, tol - ratio,
-                     f"max observer-error disagreement {first:.4g} at t = 0, {last:.4g} at the horizon; "
-                     f"ratio {ratio:.3e}"))
+    ok = ratio <= tol and not noise
+    out.append(Check.of("sim.consensus", "consensus reached", ok, ratio, tol, tol - ratio,
+                        f"max distance to the {ref}: {first:.4g} at the start (or its peak, if 0 at "
+                        f"t = 0), {last:.4g} at t = {sim.t[-1]:g} s; ratio {ratio:.3e} against tolerance "
+                        f"{tol:g}" + ("" if ok else noise)))
+    first, last, ratio = _ratio(sim.observer_error(), floor)
+    ok = ratio <= tol and not noise
+    out.append(Check.of("sim.observer_error", "observer error decayed", ok, ratio, tol, tol - ratio,
+                        f"max observer-error disagreement {first:.4g} at the start, {last:.4g} at the "
+                        f"horizon; ratio {ratio:.3e}" + ("" if ok else noise)))
+    if noise:
+        out.append(Check.info("sim.resolution", "states outgrew the integrator's resolution", None,
+                              noise.removeprefix("; ")))
     if sim.leader is not None:
         out.append(_leader_open_loop(spec, sim))
         lead = sim.leader
@@ -170,6 +206,11 @@ def explain(spec: Spec, certificates: tuple[Check, ...], judged: tuple[Check, ..
     slow = [c for c in judged if c.failed and c.key in DECAY_KEYS]
     if not slow or any(c.failed for c in certificates):
         return None
+    if any(c.key == "sim.resolution" for c in judged):
+        return ("The simulated verdict failed, yet every certificate check holds: the states grew "
+                "past what the integrator resolves (see 'states outgrew the integrator's resolution' "
+                "above), so the simulation cannot show the disagreement decay; a longer horizon "
+                "makes it worse. Shorten simulation.horizon (or --horizon).")
     sim, tol = spec.simulation, spec.simulation.tolerance
     skipped = sum(c.status is Status.SKIP for c in certificates)
     holds = ("every certificate check that ran holds "

@@ -16,7 +16,7 @@ import numpy as np
 
 from cdr_design.errors import SpecError
 
-__all__ = ["describe", "plural", "agents_phrase", "fmt", "is_real", "real", "positive", "at_most", "weight", "integer", "string", "section", "column_hint", "row_hint", "matrix", "rows", "cols", "square", "labels", "MAX_ENTRY", "WEIGHT_RANGE", "MAX_GAIN", "MAX_HORIZON"]
+__all__ = ["describe", "plural", "agents_phrase", "fmt", "is_real", "real", "positive", "at_most", "weight", "integer", "string", "section", "column_hint", "row_hint", "matrix", "rows", "cols", "square", "labels", "MAX_ENTRY", "WEIGHT_RANGE", "MAX_GAIN", "MAX_HORIZON", "MAX_INTEGER"]
 
 # --------------------------------------------------------------------- messages
 
@@ -114,11 +114,19 @@ def weight(value: Any, where: str) -> float:
     return out
 
 
-def integer(value: Any, where: str, minimum: int) -> int:
+#: Largest integer a count or a seed may be: int64, which numpy's generators and the
+#: memory estimate take without overflow (and far beyond any memory limit).
+MAX_INTEGER = 2**63 - 1
+
+
+def integer(value: Any, where: str, minimum: int, maximum: int = MAX_INTEGER) -> int:
     if not isinstance(value, numbers.Integral) or isinstance(value, (bool, np.bool_)):
         raise SpecError(where, f"expected an integer >= {minimum}, found {describe(value)}")
     if value < minimum:
         raise SpecError(where, f"expected an integer >= {minimum}, found {value}")
+    if value > maximum:
+        raise SpecError(where, f"expected an integer of at most {maximum:,}, found one of "
+                               f"{len(str(int(value)))} digits")
     return int(value)
 
 

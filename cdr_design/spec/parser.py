@@ -28,7 +28,7 @@ from typing import Any, Callable
 import numpy as np
 
 from cdr_design.errors import SpecError
-from cdr_design.spec.fields import (MAX_GAIN, MAX_HORIZON, WEIGHT_RANGE, agents_phrase, at_most, cols, column_hint, describe, fmt, integer, labels, matrix, positive, real, row_hint, rows, section, square, string, weight)
+from cdr_design.spec.fields import (MAX_INTEGER, MAX_GAIN, MAX_HORIZON, WEIGHT_RANGE, agents_phrase, at_most, cols, column_hint, describe, fmt, integer, labels, matrix, positive, real, row_hint, rows, section, square, string, weight)
 from cdr_design.spec.model import (DEFAULT_C0, DEFAULT_HORIZON, DEFAULT_SAMPLES, DEFAULT_SEED,
                                    DEFAULT_TOLERANCE, K_CHOICES, DesignSpec, KChoice, Graph, Mode, Recipe,
                                    SimulationSpec, Spec, System)
@@ -248,6 +248,8 @@ _Limit = Callable[[int, int], None]
 def _agent_count(value: Any) -> int | None:
     """The number of agents ``graph.agents`` asks for, if it is well-formed enough to say."""
     if isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_)):
+        if value > MAX_INTEGER:
+            integer(value, "graph.agents", 2)  # refused, naming the limit
         return int(value)
     if isinstance(value, (list, tuple)):
         return len(value)
@@ -364,7 +366,7 @@ def _peek_samples(sec: Any) -> tuple[int, bool]:
     (which runs before the simulation section is parsed; a bad value is reported then)."""
     raw = sec.get("samples") if isinstance(sec, dict) else None
     if isinstance(raw, numbers.Integral) and not isinstance(raw, (bool, np.bool_)) and raw >= 2:
-        return int(raw), True
+        return integer(raw, "simulation.samples", 2), True
     return DEFAULT_SAMPLES, False
 
 
