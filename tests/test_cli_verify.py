@@ -105,7 +105,8 @@ def test_cli_honest_file_verifies_with_plots_and_save(gains_files, tmp_path):
     pngs = sorted(p.name for p in figs.glob("*.png"))
     assert pngs == ["fig1_first_state.png", "fig2_states.png", "fig3_inputs.png", "fig4_disagreement.png"]
     assert all((figs / p).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
-    data = np.load(save)
+    with np.load(save) as npz:
+        data = dict(npz)
     assert data["x"].shape == (401, 5, 4) and data["u"].shape == (401, 5, 1)
     assert data["t"][-1] == 40.0
 
@@ -244,7 +245,8 @@ def test_slow_chain_fails_the_verdict_explains_it_and_a_longer_horizon_reaches_c
     result = run([chain_gains, "--horizon", horizon, "--save", save])
     assert result.exit_code == 0, result.output
     assert "the network reached consensus" in result.output
-    data = np.load(save)
+    with np.load(save) as npz:
+        data = dict(npz)
     assert data["t"][-1] == pytest.approx(horizon)
     # The prediction is optimistic, as the message warns: the chain's Lbar is one 7 x 7
     # Jordan block, but its polynomial factor sits in the error dynamics (rate 0.547),
@@ -274,7 +276,8 @@ def test_method_expm_and_sparse_agree(gains_files, tmp_path):
         result = run([gains_files["yf22_leaderless"], "--method", method, "--save", tmp_path / f"{method}.npz"])
         assert result.exit_code == 0, result.output
         assert f"Simulation ({method}: " in result.output  # the integrator asked for was used
-        data[method] = np.load(tmp_path / f"{method}.npz")
+        with np.load(tmp_path / f"{method}.npz") as npz:
+            data[method] = dict(npz)
     # both are exact up to rounding (expm of the step, then 400 products; expm_multiply's
     # error control to double precision): 1e-9 relative to the largest state is generous
     scale = np.abs(data["expm"]["x"]).max()
