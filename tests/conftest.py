@@ -37,3 +37,16 @@ def config_designs():
     from cdr_design.spec import load_spec
 
     return {p.stem: design(load_spec(p)) for p in sorted(CONFIGS.glob("*.yaml"))}
+
+
+@pytest.fixture(scope="module")
+def docs(config_designs):
+    """Every shipped config's gains document: {name: dict} (deep-copy before editing)."""
+    return {name: d.document() for name, d in config_designs.items()}
+
+
+@pytest.fixture
+def yf22(docs):
+    """The paper's example's gains document, a fresh copy to tamper with."""
+    return copy.deepcopy(docs["yf22"])
+

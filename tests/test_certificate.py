@@ -27,14 +27,6 @@ def refusal(doc):
     return err.value
 
 
-@pytest.fixture(scope="module")
-def docs(config_designs):
-    return {name: d.document() for name, d in config_designs.items()}
-
-
-@pytest.fixture
-def yf22(docs):
-    return copy.deepcopy(docs["yf22"])
 
 
 def recompute_abscissa(doc):

@@ -28,14 +28,6 @@ from conftest import CONFIGS
 runner = CliRunner()
 
 
-@pytest.fixture(scope="module")
-def docs(config_designs):
-    return {name: d.document() for name, d in config_designs.items()}
-
-
-@pytest.fixture
-def yf22(docs):
-    return copy.deepcopy(docs["yf22"])
 
 
 def verify(doc, tmp_path):
