@@ -209,3 +209,20 @@ def test_a_young_temporary_is_reported_once_and_kept(tmp_path):
     assert result.exit_code == 0, result.output
     assert result.output.count(f"note: {young} exists") == 1
     assert young.exists() and out.is_file()
+
+
+def test_a_temporary_dated_in_the_future_is_left_alone_and_said_so(tmp_path):
+    import os
+    import time
+
+    from cdr_design.gains.writer import check_output_path
+
+    target = tmp_path / "gains.json"
+    tmp = tmp_path / ".gains.json.abcd1234.tmp"
+    tmp.write_text("partial")
+    future = time.time() + 3600
+    os.utime(tmp, (future, future))
+    said = []
+    check_output_path(target, "-o", say=said.append)
+    assert tmp.exists()
+    assert len(said) == 1 and "dated in the future" in said[0] and "-" not in said[0].split("(")[-1]

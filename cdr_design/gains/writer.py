@@ -137,8 +137,9 @@ def check_output_path(path: str | os.PathLike, option: str,
                 say(f"note: removed {tmp}, a temporary file left by an interrupted write of {path}")
             elif tmp not in _REPORTED:
                 _REPORTED.add(tmp)
+                when = f"{age:.0f} s old" if age >= 0 else "dated in the future"
                 say(f"note: {tmp} exists, a temporary file of a write of {path} that may still be "
-                    f"in progress ({age:.0f} s old); left alone")
+                    f"in progress ({when}); left alone")
         except OSError:
             continue
     return path
