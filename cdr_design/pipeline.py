@@ -20,7 +20,7 @@ from cdr_design.errors import DesignError
 from cdr_design.gains.format import FORMAT, json_safe
 from cdr_design.design.feedback import Feedback, choose_feedback
 from cdr_design.design.graph import DENSE_LIMIT, Spectrum, follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum
-from cdr_design.design.spectrum import follower_bound, laplacian_bound
+from cdr_design.design.spectrum import SpectralBound, follower_bound, laplacian_bound
 from cdr_design.design.lemma3 import Lemma3Result, lemma3
 from cdr_design.design.observer import ObserverDesign, augmented, lmi_observer, riccati_observer
 from cdr_design.spec import Mode, Recipe, Spec, spec_sha256
@@ -68,6 +68,7 @@ class Design:
     c0: float | None
     error_abscissa: float | None
     notes: tuple[str, ...]
+    spectral_bound: SpectralBound | None = None
     certificate: CertificateReport | None = None
 
     @property
@@ -96,13 +97,8 @@ class Design:
         if self.spectrum is not None:
             out["alpha"] = self.spectrum.least_real_part
             out["spectrum_complete"] = self.spectrum.complete
-        if self.mode in (Mode.LEADER_FOLLOWER, Mode.LEADERLESS):
-            # c lambda >= 1 for every eigenvalue of Lbar also makes (48) Hurwitz (docs/maths.md, M4):
-            # how conservative Lemma 3's bound is on this graph (reported, not used).  Certified
-            # by components at any N (docs/maths.md, M6 (a)).
-            lap = laplacian(self.spec.graph.adjacency())
-            bound = (follower_bound(follower_block(lap, self.spec.design.leader)[0])
-                     if self.mode is Mode.LEADER_FOLLOWER else laplacian_bound(lap))
+        bound = self.spectral_bound
+        if bound is not None:
             if bound.c_bound is not None:
                 out["spectral_c_bound"] = bound.c_bound
             out["spectral_bound_method"] = bound.method if bound.certified else f"not certified: {bound.why}"
@@ -291,9 +287,18 @@ def _design(spec: Spec, cross_check: bool) -> Design:
                 "eigenvalues nearest 0 only (network above the dense limit); the Lyapunov "
                 "certificate covers the rest.")
 
+    # c lambda >= 1 for every eigenvalue of Lbar (or L) also makes the error dynamics Hurwitz
+    # (docs/maths.md, M4): how conservative Lemma 3's bound is on this graph (reported, not
+    # used).  Certified by components at any N (docs/maths.md, M6 (a)); computed once here.
+    bound = None
+    if mode is Mode.LEADER_FOLLOWER:
+        bound = follower_bound(follower_block(lap, spec.design.leader)[0])
+    elif mode is Mode.LEADERLESS:
+        bound = laplacian_bound(lap)
     result = Design(spec=spec, assumptions=tuple(checks), observer=observer, riccati=riccati,
                     feedback=feedback, spectrum=spectrum, lemma3=l3, lemma3_tried=tuple(tried),
-                    c_min=c_min, c=c, c0=c0, error_abscissa=ea, notes=tuple(notes))
+                    c_min=c_min, c=c, c0=c0, error_abscissa=ea, notes=tuple(notes),
+                    spectral_bound=bound)
     report = check_document(result.document(), spec)
     if not report.ok:
         failed = "; ".join(f"{ch.name}: {ch.detail}" for ch in report.failed)

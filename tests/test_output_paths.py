@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 from cdr_design.cli.design import app
 from cdr_design.errors import OutputError
 from cdr_design.gains import writer
-from cdr_design.gains.writer import (STALE_TEMP_SECONDS, check_output_path, require_folder,
+from cdr_design.gains.writer import (STALE_TEMP_SECONDS, check_output_path,
                                      stale_temporaries, write_bytes_atomic, write_json_atomic)
 from conftest import CONFIGS
 
@@ -86,16 +86,16 @@ def test_a_regular_file_is_replaced(tmp_path):
     assert json.loads(out.read_text())["format"] == "cdr-gains/1"
 
 
-def test_require_folder_applies_the_same_rule_for_other_options(tmp_path):
+def test_the_output_path_rule_applies_to_other_options(tmp_path):
     link = tmp_path / "run.npz"
     link.symlink_to(tmp_path / "elsewhere.npz")
     with pytest.raises(OutputError) as info:
-        require_folder(link, "--save")
+        check_output_path(link, "--save")
     assert info.value.field == "--save" and "symbolic link" in info.value.message
     with pytest.raises(OutputError) as info:
-        require_folder(tmp_path / "no" / "run.npz", "--save")
+        check_output_path(tmp_path / "no" / "run.npz", "--save")
     assert info.value.field == "--save" and "does not exist" in info.value.message
-    require_folder(tmp_path / "run2.npz", "--save")  # a new path is fine
+    check_output_path(tmp_path / "run2.npz", "--save")  # a new path is fine
 
 
 # ------------------------------------------------------------------- write failures

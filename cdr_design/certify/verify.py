@@ -15,7 +15,7 @@ from pathlib import Path
 from cdr_design.certify.checks import check_document
 from cdr_design.certify.evidence import CertificateReport, Check
 from cdr_design.errors import SpecError
-from cdr_design.gains.reader import read_gains, validate_document
+from cdr_design.gains.reader import read_gains
 from cdr_design.spec import Spec, load_spec, parse_spec, spec_sha256
 
 __all__ = ["Verification", "check_gains"]
@@ -92,6 +92,6 @@ def check_gains(gains_path: str | Path, spec_path: str | Path | None = None) -> 
     """
     doc = read_gains(gains_path)
     spec = _embedded_spec(doc, str(gains_path))
-    validate_document(doc, spec)
+    report = check_document(doc, spec)  # validates the schema first (exit 2), then judges
     spec_checks = _spec_checks(doc, spec, Path(spec_path) if spec_path is not None else None)
-    return Verification(doc, spec, tuple(spec_checks), check_document(doc, spec))
+    return Verification(doc, spec, tuple(spec_checks), report)

@@ -33,7 +33,7 @@ from pathlib import Path
 from cdr_design.errors import OutputError
 from cdr_design.files import file_kind
 
-__all__ = ["write_json_atomic", "write_bytes_atomic", "require_folder", "check_output_path",
+__all__ = ["write_json_atomic", "write_bytes_atomic", "check_output_path",
            "stale_temporaries", "STALE_TEMP_SECONDS"]
 
 #: A temporary file of ours older than this (seconds since its last write) belongs to a
@@ -143,11 +143,6 @@ def check_output_path(path: str | os.PathLike, option: str,
         except OSError:
             continue
     return path
-
-
-def require_folder(path: str | os.PathLike, option: str) -> None:
-    """OutputError naming ``option`` unless ``path`` may be written: :func:`check_output_path`."""
-    check_output_path(path, option)
 
 
 def _umask() -> int:

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 
 from cdr_design.certify.evidence import Check
 from cdr_design.errors import InputError, OutputError, SpecError
+from cdr_design.gains.writer import check_output_path
 
 if TYPE_CHECKING:
     from cdr_design.certify.verify import Verification
@@ -56,17 +57,10 @@ def check_horizon(value: float, option: str = "--horizon") -> float:
     return float(value)
 
 
-def _require_folder(path: Path, option: str) -> None:
-    """The output-path rule of :func:`cdr_design.gains.writer.check_output_path`."""
-    from cdr_design.gains.writer import require_folder
-
-    require_folder(path, option)  # OutputError naming the option
-
-
 def check_outputs(plots: Path | None, save: Path | None) -> None:
     """Refuse unusable output paths before any work, creating nothing (exit 2)."""
     if save is not None:
-        _require_folder(Path(save), "--save")
+        check_output_path(Path(save), "--save")
     if plots is not None and Path(plots).exists() and not Path(plots).is_dir():
         raise OutputError("--plots", f"{str(plots)!r} exists and is not a folder")
 
@@ -74,7 +68,7 @@ def check_outputs(plots: Path | None, save: Path | None) -> None:
 def prepare_outputs(plots: Path | None, save: Path | None) -> None:
     """Fail now, not after a long simulation: the folder of ``save`` exists, ``plots`` is made."""
     if save is not None:
-        _require_folder(Path(save), "--save")
+        check_output_path(Path(save), "--save")
     if plots is not None:
         try:
             Path(plots).mkdir(parents=True, exist_ok=True)

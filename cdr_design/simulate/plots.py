@@ -44,12 +44,11 @@ def write_figures(spec, sim, folder: str | Path) -> list[Path]:
 
     def save(fig, name):
         """Through the writer: the output-path rule, and never a half-written PNG."""
-        from cdr_design.gains.writer import check_output_path, write_bytes_atomic
+        from cdr_design.gains.writer import write_bytes_atomic
 
         fig.tight_layout()
         path = folder / name
         try:
-            check_output_path(path, "--plots")
             write_bytes_atomic(path, lambda fh: fig.savefig(fh, dpi=110, format="png"), "--plots")
         finally:
             plt.close(fig)
