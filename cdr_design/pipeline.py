@@ -15,15 +15,18 @@ import numpy as np
 
 from cdr_design.design.assumptions import AssumptionCheck, assumption3, require
 from cdr_design.certify.checks import CertificateReport, assumption_list, check_document
-from cdr_design.design.coupling import DEFAULT_C_FACTOR, choose_c, error_abscissa
+from cdr_design.design.conservatism import Conservatism, conservatism_report
+from cdr_design.design.coupling import DEFAULT_C_FACTOR
+from cdr_design.design.routes import CouplingResult, certify_coupling
 from cdr_design.errors import DesignError
 from cdr_design.gains.format import FORMAT, json_safe
 from cdr_design.design.feedback import Feedback, choose_feedback
-from cdr_design.design.graph import DENSE_LIMIT, Spectrum, follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum
-from cdr_design.design.spectrum import SpectralBound, follower_bound, laplacian_bound
+from cdr_design.design.graph import Spectrum, follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum
+from cdr_design.design.spectrum import SpectralBound
 from cdr_design.design.lemma3 import Lemma3Result, lemma3
 from cdr_design.design.observer import ObserverDesign, augmented, lmi_observer, riccati_observer
-from cdr_design.spec import Mode, Recipe, Spec, spec_sha256
+from cdr_design.rules import digits
+from cdr_design.spec import Coupling, Mode, Recipe, Spec, spec_sha256
 
 __all__ = ["Design", "design", "DEFAULT_C_FACTOR"]
 
@@ -37,20 +40,20 @@ class Design:
     spec : Spec
     assumptions : tuple of AssumptionCheck
     observer : ObserverDesign
-        The design's Q and G (from the LMI).
+        The design's Q and G (from the LMI, on ``A_H + beta I`` when a decay rate is set).
     riccati : ObserverDesign or None
         The solver-free Riccati cross-check of (4) (docs/maths.md, M3).
     feedback : Feedback
     spectrum : Spectrum or None
-        Nonzero eigenvalues of L (leaderless, adaptive) or of Lbar (leader-follower).
+        Nonzero eigenvalues of L (leaderless, adaptive) or of Lbar (leader-follower, dense only).
     lemma3 : Lemma3Result or None
         The chosen recipe (leader-follower).
     lemma3_tried : tuple of Lemma3Result
-    c_min : float or None
-    c : float or None
+    coupling : CouplingResult or None
+        The chosen c, the route that certifies it and every route's evidence (fixed-gain modes).
     c0 : float or None
-    error_abscissa : float or None
-        Exact spectral abscissa of the observer-error dynamics (fixed-gain modes).
+    conservatism : Conservatism or None
+        Every route's c_min side by side, with decay rates (docs/maths.md, M12).
     certificate : CertificateReport
         The verifier's checks, run on ``document()``.
     """
@@ -63,17 +66,49 @@ class Design:
     spectrum: Spectrum | None
     lemma3: Lemma3Result | None
     lemma3_tried: tuple[Lemma3Result, ...]
-    c_min: float | None
-    c: float | None
+    coupling: CouplingResult | None
     c0: float | None
-    error_abscissa: float | None
     notes: tuple[str, ...]
-    spectral_bound: SpectralBound | None = None
+    conservatism: Conservatism | None = None
     certificate: CertificateReport | None = None
 
     @property
     def mode(self) -> Mode:
         return self.spec.design.mode
+
+    @property
+    def c(self) -> float | None:
+        return self.coupling.c if self.coupling is not None else None
+
+    @property
+    def c_min(self) -> float | None:
+        """The chosen route's c_min (exact: the grid threshold, a grid result)."""
+        return self.coupling.c_min if self.coupling is not None else None
+
+    @property
+    def route(self) -> Coupling | None:
+        return self.coupling.route if self.coupling is not None else None
+
+    @property
+    def spectral_bound(self) -> SpectralBound | None:
+        return self.coupling.spectral if self.coupling is not None else None
+
+    @property
+    def error_abscissa(self) -> float | None:
+        """The numeric error-dynamics abscissa over the certified enclosure's centres (exact route)."""
+        ex = self.coupling.exact if self.coupling is not None else None
+        return ex.abscissa if ex is not None else None
+
+    @property
+    def decay(self) -> dict | None:
+        """The certified decay rates (fixed-gain modes): the error dynamics' (best claim), A - BK's,
+        and the slower of the two, which bounds every disagreement (docs/maths.md, M9)."""
+        if self.coupling is None:
+            return None
+        error = self.coupling.error_rate
+        best = max(self.coupling.claims, key=lambda r: self.coupling.of(r).rate)
+        return {"required": self.spec.design.decay_rate, "error_rate": error, "error_route": best.value,
+                "feedback_rate": self.feedback.rate, "rate": min(error, self.feedback.rate)}
 
     def margins(self) -> dict:
         """The margin report's numbers (also stored under ``margins``)."""
@@ -84,10 +119,12 @@ class Design:
             "Q_cond": ob.cond,
             "lmi_max_eig": ob.lmi_max_eig,
             "decay_rate": ob.decay_rate,
+            "observer_rate": ob.rate,
             "unit_observer_abscissa": ob.unit_abscissa,
             "A_minus_BK_abscissa": self.feedback.abscissa,
             "norm_K": float(np.linalg.norm(self.feedback.K, 2)),
             "norm_F": float(np.linalg.norm(self.spec.system.F, 2)),
+            "norm_G": ob.norm_G,
             "norm_G_x": float(np.linalg.norm(ob.G_x, 2)),
             "norm_G_w": float(np.linalg.norm(ob.G_w, 2)),
         }
@@ -106,19 +143,22 @@ class Design:
             p = self.lemma3.p
             out.update({"recipe": self.lemma3.recipe.value, "P": p.tolist(), "p_max": float(p.max()),
                         "r0": self.lemma3.r0, "r0_method": self.lemma3.r0_method})
-        if self.c is not None:
-            out.update({"c": self.c, "c_min": self.c_min, "c_over_c_min": self.c / self.c_min})
+        if self.coupling is not None:
+            out.update({"c": self.c, "route": self.route.value, "c_min": self.c_min,
+                        "c_over_c_min": self.c / self.c_min if self.c_min else None})
+            out["decay"] = self.decay
         if self.c0 is not None:
             out["c0"] = self.c0
             if self.spectrum is not None:
                 out["ideal_gain_1_over_alpha"] = 1.0 / self.spectrum.least_real_part
         if self.error_abscissa is not None:
             out["error_abscissa"] = self.error_abscissa
-            out["error_abscissa_exact"] = bool(self.spectrum is not None and self.spectrum.complete)
-        return out
+        if self.conservatism is not None:
+            out["conservatism"] = self.conservatism.to_json()
+        return json_safe(out)
 
     def document(self) -> dict:
-        """The ``gains.json`` content (JSON-able)."""
+        """The ``gains.json`` content (JSON-able, format cdr-gains/2)."""
         ob, sysm = self.observer, self.spec.system
         gains = {"K": self.feedback.K.tolist(), "F": sysm.F.tolist(),
                  "G_x": ob.G_x.tolist(), "G_w": ob.G_w.tolist()}
@@ -129,7 +169,7 @@ class Design:
         graph: dict = {}
         if self.mode is Mode.LEADERLESS:
             graph = {"kind": "connectivity", "alpha": self.spectrum.least_real_part,
-                     "c_min": self.c_min, "method": self.spectrum.method}
+                     "c_min": 1.0 / self.spectrum.least_real_part, "method": self.spectrum.method}
         elif self.mode is Mode.LEADER_FOLLOWER:
             l3 = self.lemma3
             graph = {"kind": "lemma3", "P": l3.p.tolist(), "r0": l3.r0, "r0_method": l3.r0_method,
@@ -142,15 +182,14 @@ class Design:
                      "alpha": self.spectrum.least_real_part if self.spectrum is not None else None}
         certificates = {
             "observer": {"Q": ob.Q.tolist(), "lmi_max_eig": ob.lmi_max_eig, "Q_min_eig": ob.Q_min_eig,
-                         "method": ob.method},
+                         "method": ob.method, "decay_target": ob.decay_target, "rate": ob.rate},
             "graph": graph,
         }
-        if self.error_abscissa is not None:
-            certificates["error_dynamics"] = {
-                "spectral_abscissa": self.error_abscissa,
-                "exact": bool(self.spectrum.complete),
-                "eigenvalues_used": int(self.spectrum.eigenvalues.size),
-            }
+        if self.coupling is not None:
+            certificates["coupling"] = coupling_section(self.coupling)
+            certificates["decay"] = self.decay
+        if self.spec.design.gain_bound is not None:
+            certificates["gain"] = {"bound": self.spec.design.gain_bound, "norm_G": ob.norm_G}
         return {
             "format": FORMAT,
             "mode": self.mode.value,
@@ -166,6 +205,27 @@ class Design:
     def _followers(self) -> list[int]:
         leader = self.spec.design.leader
         return [i for i in range(self.spec.graph.N) if i != leader]
+
+
+def coupling_section(cr: CouplingResult) -> dict:
+    """``certificates.coupling``: the route, what was requested, and each claimed certificate."""
+    claims: dict = {}
+    for route in cr.claims:
+        e = cr.of(route)
+        if route is Coupling.LEMMA3:
+            claims["lemma3"] = {"c_min": e.c_min}
+        elif route is Coupling.SPECTRAL:
+            b = cr.spectral
+            claims["spectral"] = {"lower": cr.spectral_lower, "c_min": e.c_min, "method": b.method,
+                                  "components": b.components, "largest": b.largest}
+        else:
+            ex, enc = cr.exact, cr.enclosure
+            claims["exact"] = {"rate": ex.rate, "abscissa": ex.abscissa, "discs": ex.discs,
+                               "method": enc.method, "components": enc.components, "largest": enc.largest}
+    out = {"route": cr.route.value, "requested": cr.requested.value, "claims": claims}
+    if cr.fastest is not None:
+        out["fastest"] = {"lo": cr.fastest.lo, "hi": cr.fastest.hi, "rate": cr.exact.rate}
+    return out
 
 
 def _finite(x: float) -> float | None:
@@ -221,13 +281,15 @@ def _design(spec: Spec, cross_check: bool) -> Design:
     names = graph.agents
     adjacency = graph.adjacency()
     A_H, H = augmented(sysm.A, sysm.D, sysm.S)
+    beta = spec.design.decay_rate if spec.design.decay_rate is not None else 0.0
 
     checks = assumption_list(spec, A_H, H, adjacency)
     require(checks)
 
     lap = laplacian(adjacency)
     notes: list[str] = []
-    spectrum, l3, tried, c_min, c, c0 = None, None, (), None, None, None
+    spectrum, l3, tried, c0 = None, None, (), None
+    matrix, lemma3_c_min, lemma3_what = None, None, ""
     if mode is Mode.LEADER_FOLLOWER:
         lbar, _ = follower_block(lap, spec.design.leader)
         l3, tried = lemma3(lbar, spec.design.recipe)
@@ -239,8 +301,7 @@ def _design(spec: Spec, cross_check: bool) -> Design:
                 f"r0 = {l3.r0:.6g}, c_min = {l3.c_min:.6g}.")
         elif l3.recipe is Recipe.PAPER:
             notes.append("Lemma 3: the paper's recipe P = diag(Lbar^-1 1)^-1 is valid on this graph.")
-        c_min = l3.c_min
-        c = choose_c(spec, c_min, "2 p_max / r0")
+        matrix, lemma3_c_min, lemma3_what = lbar, l3.c_min, "2 p_max / r0"
         spectrum = nonsingular_spectrum(lbar)
         notes.append(
             f"Leader-follower: the leader (agent {names[spec.design.leader]}) takes no control "
@@ -255,8 +316,7 @@ def _design(spec: Spec, cross_check: bool) -> Design:
                 f"certified: ARPACK did not show that the least real part of eig(L) is among the "
                 f"{spectrum.eigenvalues.size} eigenvalues nearest 0 that it found. Use mode "
                 "leader-follower (Lemma 3 needs no spectrum) or a smaller network.")
-        c_min = 1.0 / spectrum.least_real_part
-        c = choose_c(spec, c_min, "1 / alpha")
+        matrix, lemma3_c_min, lemma3_what = lap, 1.0 / spectrum.least_real_part, "1 / alpha"
         checks = _with_alpha(checks, adjacency, names, spectrum.least_real_part)
     else:
         c0 = float(spec.design.c0)
@@ -265,42 +325,43 @@ def _design(spec: Spec, cross_check: bool) -> Design:
 
     if mode is not Mode.ADAPTIVE and spec.design.c0 is not None:
         notes.append(f"design.c0 = {spec.design.c0:g} is read in adaptive mode only; ignored here.")
-    feedback = choose_feedback(sysm.A, sysm.B, spec.design.K)
-    observer = lmi_observer(A_H, H)
+    feedback = choose_feedback(sysm.A, sysm.B, spec.design.K, decay_rate=beta)
+    observer = lmi_observer(A_H, H, decay_rate=beta, gain_bound=spec.design.gain_bound)
     riccati = None
     if cross_check:  # a cross-check may warn; it never vetoes a certified design
         try:
-            riccati = riccati_observer(A_H, H)
+            riccati = riccati_observer(A_H, H, decay_rate=beta)
         except DesignError as exc:
             notes.append(f"warning: the Riccati cross-check of (4) (docs/maths.md, M3) did not "
                          f"certify: {exc.message} The LMI's Q above is certified on its own.")
 
-    ea = None
-    if c is not None and spectrum is None:
-        notes.append(f"The exact error-dynamics abscissa is not computed above {DENSE_LIMIT} "
-                     "followers; Theorem 6's Lyapunov certificate covers it.")
-    elif c is not None:
-        ea = error_abscissa(A_H, observer.G, H, c, spectrum.eigenvalues)
-        if not spectrum.complete:
-            notes.append(
-                f"The error-dynamics spectral abscissa is over the {spectrum.eigenvalues.size} "
-                "eigenvalues nearest 0 only (network above the dense limit); the Lyapunov "
-                "certificate covers the rest.")
-
-    # c lambda >= 1 for every eigenvalue of Lbar (or L) also makes the error dynamics Hurwitz
-    # (docs/maths.md, M4): how conservative Lemma 3's bound is on this graph (reported, not
-    # used).  Certified by components at any N (docs/maths.md, M6 (a)); computed once here.
-    bound = None
-    if mode is Mode.LEADER_FOLLOWER:
-        bound = follower_bound(follower_block(lap, spec.design.leader)[0])
-    elif mode is Mode.LEADERLESS:
-        bound = laplacian_bound(lap)
+    coupling, conservatism = None, None
+    if mode is not Mode.ADAPTIVE:
+        coupling = certify_coupling(spec, A_H, H, observer.G, observer.rate, matrix, lemma3_c_min,
+                                    lemma3_what)
+        _require_rate(spec, coupling, feedback)
+        conservatism = conservatism_report(spec, A_H, H, observer, coupling, l3, tried, matrix)
     result = Design(spec=spec, assumptions=tuple(checks), observer=observer, riccati=riccati,
                     feedback=feedback, spectrum=spectrum, lemma3=l3, lemma3_tried=tuple(tried),
-                    c_min=c_min, c=c, c0=c0, error_abscissa=ea, notes=tuple(notes),
-                    spectral_bound=bound)
+                    coupling=coupling, c0=c0, notes=tuple(notes), conservatism=conservatism)
     report = check_document(result.document(), spec)
     if not report.ok:
         failed = "; ".join(f"{ch.name}: {ch.detail}" for ch in report.failed)
         raise DesignError("", f"the design did not pass its own certificate re-check: {failed}")
     return Design(**{**result.__dict__, "certificate": report})
+
+
+def _require_rate(spec: Spec, cr: CouplingResult, feedback: Feedback) -> None:
+    """``design.decay_rate``: the certified error rate of some claim must exceed beta (the
+    feedback's rate is enforced by :func:`choose_feedback`)."""
+    beta = spec.design.decay_rate
+    if beta is None or cr.error_rate > beta:
+        return
+    sp = cr.of(Coupling.SPECTRAL)
+    l3 = cr.of(Coupling.LEMMA3)
+    bounds = [e for e in (sp, l3) if e.c_min is not None]
+    advice = (f"; c >= {min(e.c_min for e in bounds) * 1.1:.6g} ({DEFAULT_C_FACTOR} x the least certified "
+              "c_min, where the LMI on A_H + beta I guarantees the rate) meets it" if bounds else "")
+    raise DesignError("design.decay_rate",
+                      f"decay rate {beta:g} is not met at c = {digits(cr.c)}: the error dynamics' certified "
+                      f"rate there is {cr.error_rate:.6g} (route {cr.route.value}){advice}.")

@@ -25,6 +25,58 @@ def _row(label: str, value: str) -> str:
     return f"  {label:<44} {value}"
 
 
+def _g(x, digits: int = 6) -> str:
+    return "-" if x is None else f"{x:.{digits}g}"
+
+
+def _coupling_lines(d: Design, m: dict) -> list[str]:
+    cr = d.coupling
+    lines = [f"Coupling (design.coupling {cr.requested.value}; c certified by the {cr.route.value} route)"]
+    if d.mode is Mode.LEADER_FOLLOWER:
+        l3 = d.lemma3
+        lines += [
+            _row("Lemma 3 recipe", l3.recipe.value),
+            _row("P = diag(...)", f"diag({short_list(l3.p)})"),
+            _row(f"r0 = lambda_min(P Lbar + Lbar' P) ({l3.r0_method})", f"{l3.r0:.3g} (= {l3.r0:.6g})"),
+            _row("c_min = 2 p_max / r0", f"{l3.c_min:.3g} (= {l3.c_min:.6g})"),
+        ]
+        for t in d.lemma3_tried:
+            if t is not l3:
+                lines.append(_row(f"  rejected: {t.recipe.value} recipe", f"r0 = {t.r0:.6g} (not > 0)"))
+    if d.spectrum is not None:
+        which = "Lbar" if d.mode is Mode.LEADER_FOLLOWER else "L"
+        lines.append(_row(f"least real part of eig({which}) ({d.spectrum.method})",
+                          f"{d.spectrum.least_real_part:.6g}"))
+    for e in cr.evidence:
+        state = "claimed" if e.route in cr.claims else ("holds" if e.holds else "does not hold")
+        if not e.available:
+            state = "not available"
+        lines.append(_row(f"{e.route.value} route: {state}", ""))
+        lines.append(f"         {e.detail}")
+    if cr.fastest is not None:
+        lines.append(_row("c: fastest, searched over", f"[{cr.fastest.lo:.4g}, {cr.fastest.hi:.4g}]"))
+    lines.append(_row("c", f"{d.c:.6g}"))
+    decay = d.decay
+    lines.append(_row("certified decay rate: error dynamics", f"{decay['error_rate']:.6g} ({decay['error_route']})"))
+    lines.append(_row("certified decay rate: A - BK", f"{decay['feedback_rate']:.6g}"))
+    req = "" if decay["required"] is None else f" (design.decay_rate {decay['required']:g})"
+    lines.append(_row("certified decay rate of every disagreement", f"{decay['rate']:.6g}{req}"))
+    if d.spec.design.gain_bound is not None:
+        lines.append(_row("||G||_2 (design.gain_bound)", f"{d.observer.norm_G:.6g} (<= {d.spec.design.gain_bound:g})"))
+    if d.conservatism is not None:
+        lines += ["", "Conservatism: every bound on c for this G (rates are numeric, per second)",
+                  f"  {'bound':<52} {'c_min':>10} {'rate at 1.1 c_min':>18}"]
+        for r in d.conservatism.rows:
+            label = r.label + (" [grid, not a certificate]" if r.kind == "grid" else "")
+            note = f"  ({r.note})" if r.note else ""
+            lines.append(f"  {label:<52} {_g(r.c_min):>10} {_g(r.rate_at_default):>18}{note}")
+        cons = d.conservatism
+        ratio = _g(d.c / cons.c_min) if cons.c_min else "-"
+        lines.append(f"  chosen: c = {d.c:.6g} ({cr.route.value} route), c / c_min = {ratio}, rate at c = "
+                     f"{_g(cons.rate_at_c)} (certified {cons.certified_rate:.6g})")
+    return lines
+
+
 def format_report(d: Design) -> str:
     """A plain-text margin report for a certified design."""
     m = d.margins()
@@ -57,36 +109,15 @@ def format_report(d: Design) -> str:
         _row("||K||, ||F||", f"{m['norm_K']:.6g}, {m['norm_F']:.6g}"),
         _row("||G_x||, ||G_w||", f"{m['norm_G_x']:.6g}, {m['norm_G_w']:.6g}"),
         "",
-        "Coupling",
     ]
-    if d.mode is Mode.LEADER_FOLLOWER:
-        l3 = d.lemma3
-        lines += [
-            _row("Lemma 3 recipe", l3.recipe.value),
-            _row("P = diag(...)", f"diag({short_list(l3.p)})"),
-            _row(f"r0 = lambda_min(P Lbar + Lbar' P) ({l3.r0_method})", f"{l3.r0:.3g} (= {l3.r0:.6g})"),
-            _row("c_min = 2 p_max / r0", f"{l3.c_min:.3g} (= {l3.c_min:.6g})"),
-        ]
-        if "spectral_c_bound" in m:
-            lines.append(_row(f"1 / min Re eig(Lbar) (spectral bound, certified by {m['spectral_bound_method']}; info)", f"{m['spectral_c_bound']:.6g}"))
-        for t in d.lemma3_tried:
-            if t is not l3:
-                lines.append(_row(f"  rejected: {t.recipe.value} recipe", f"r0 = {t.r0:.6g} (not > 0)"))
-    if d.spectrum is not None:
-        which = "Lbar" if d.mode is Mode.LEADER_FOLLOWER else "L"
-        lines.append(_row(f"least real part of eig({which}) ({d.spectrum.method})",
-                          f"{d.spectrum.least_real_part:.6g}"))
-    if d.mode is Mode.LEADERLESS:
-        lines.append(_row("c_min = 1 / alpha", f"{d.c_min:.6g}"))
-    if d.c is not None:
-        lines.append(_row("c, c / c_min", f"{d.c:.6g}, {d.c / d.c_min:.6g}"))
+    if d.coupling is not None:
+        lines += _coupling_lines(d, m)
+    else:
+        lines.append("Coupling")
     if d.c0 is not None:
         lines.append(_row("c0 (initial c_ij; fully distributed)", f"{d.c0:.6g}"))
         if "ideal_gain_1_over_alpha" in m:
             lines.append(_row("1 / alpha (what the c_ij need not know)", f"{m['ideal_gain_1_over_alpha']:.6g}"))
-    if d.error_abscissa is not None:
-        exact = "exact" if m["error_abscissa_exact"] else "over the eigenvalues nearest 0"
-        lines.append(_row(f"error-dynamics spectral abscissa ({exact})", f"{d.error_abscissa:.6g}"))
     if d.notes:
         lines += ["", "Notes"] + [f"  - {note}" for note in d.notes]
     if d.certificate is not None:

@@ -284,6 +284,39 @@ def coupling(c: float, c_min: float, required: float) -> Verdict:
     return Verdict(bool(margin > required), margin, required, margin - required)
 
 
+#: A stored spectral lower bound on min Re(lambda) is the certified one times
+#: ``1 - SPECTRAL_STORE_RTOL``.  The verifier re-derives the certified bound on its own
+#: machine (another LU, another BLAS kernel: the Collatz-Wielandt vector and the
+#: Lyapunov matrix differ in their last bits, which moves the bound by far less than
+#: 1e-9 relatively, spectrum.BACKOFF_START) and demands that it is at least the stored
+#: one.  Storing a bound lower than proven is always sound; 1e-6 costs a c_min one
+#: millionth larger and leaves a thousand times the cross-machine difference.
+SPECTRAL_STORE_RTOL = 1e-6
+
+
+def spectral_lower_stored(lower: float) -> float:
+    """The lower bound a document stores for a certified ``lower > 0`` (``SPECTRAL_STORE_RTOL``)."""
+    return float(lower) * (1.0 - SPECTRAL_STORE_RTOL)
+
+
+#: ``design.c: fastest``: the certified rate at the stored c must reach a fresh search's
+#: best numeric rate to this relative accuracy.  The search ends on a bracket of
+#: relative width far below 1e-6 in log c, and the certified rate sits below the numeric
+#: one by the Lyapunov test's back-off (a relative 1e-6 or less); 1e-3 leaves room for
+#: both and for another machine's rounding, and still exposes a c moved by a few
+#: percent off a peak of the rate.
+FASTEST_RTOL = 1e-3
+
+
+def stored_rate(stored: float, proven: "Verdict") -> "Verdict":
+    """A stored decay rate against the rate the verifier proves from the stored numbers:
+    ``stored <= proven.value + proven.bound``, where ``proven.bound`` is the rounding the
+    proven value was already reduced by (so a stored rate that another machine computed
+    one rounding higher still passes, and one beyond what the numbers prove fails)."""
+    tol = proven.bound
+    return Verdict(bool(stored <= proven.value + tol), stored, proven.value + tol, proven.value + tol - stored)
+
+
 def suggest_c(c_min: float, required: float) -> float:
     """A round number (6 significant digits) that passes :func:`coupling` with room."""
     target = c_min * (1.0 + 4.0 * required) * (1.0 + 1e-6)

@@ -32,7 +32,8 @@ from cdr_design.design.graph import (DENSE_LIMIT, Spectrum, follower_block, lapl
 from cdr_design.design.lemma3 import Lemma3Result, certified_r0, lemma3, recipe_p
 from cdr_design.design.observer import augmented, lmi_matrix
 from cdr_design.errors import DesignError, InputError
-from cdr_design.gains.format import INFORMATIONAL, json_safe
+from cdr_design.certify.coupling_checks import coupling_checks, gain_checks, observer_rate_checks
+from cdr_design.gains.format import INFORMATIONAL, LEGACY_FORMAT, json_safe
 from cdr_design.gains.reader import validate_document
 from cdr_design.rules import (LQR_RTOL, MATCHED_RTOL, RECIPE_RTOL, abscissa_rounding, coupling, digits,
                               eig_rounding, eigenvalue_rtol, hurwitz, negative_definite, no_worse_than,
@@ -183,7 +184,7 @@ def _coupling_checks(doc, spec, mode: Mode, c: float, c_min: float, theorem: str
     return checks
 
 
-def _observer_checks(doc: dict, A_H: np.ndarray, H: np.ndarray) -> list[Check]:
+def _observer_checks(doc: dict, A_H: np.ndarray, H: np.ndarray, beta: float, release2: bool) -> list[Check]:
     Q = np.array(doc["certificates"]["observer"]["Q"], dtype=float)
     G = np.vstack([np.array(doc["gains"]["G_x"], dtype=float), np.array(doc["gains"]["G_w"], dtype=float)])
     checks = []
@@ -194,10 +195,14 @@ def _observer_checks(doc: dict, A_H: np.ndarray, H: np.ndarray) -> list[Check]:
     pd = positive_definite(Qs)
     checks.append(Check.of("observer.Q_positive", "Q > 0", pd.holds, pd.value, pd.bound, pd.margin,
                            f"lambda_min(Q) = {pd.value:.6g} (must exceed the rounding bound {pd.bound:.2g})"))
-    M = lmi_matrix(Qs, A_H, H)
+    M = lmi_matrix(Qs, A_H, H, beta)
     nd = negative_definite(M)
-    checks.append(Check.of("observer.lmi", "LMI (4): Q A_H + A_H' Q - 2 H'H < 0", nd.holds, nd.value, nd.bound,
+    lmi = "LMI (4): Q A_H + A_H' Q - 2 H'H < 0" if beta == 0 else \
+        f"LMI (4) at beta = {beta:g}: Q (A_H + beta I) + (A_H + beta I)' Q - 2 H'H < 0"
+    checks.append(Check.of("observer.lmi", lmi, nd.holds, nd.value, nd.bound,
                            nd.margin, f"lambda_max = {nd.value:.6g} (must be below {nd.bound:.2g})"))
+    if release2:
+        checks.extend(observer_rate_checks(doc, Qs, A_H, H, beta))
     v = observer_gain_residual(Q, G, H)
     checks.append(Check.of("observer.G", "G = Q^-1 H' (G_x, G_w)", v.holds, v.value, v.bound, v.margin,
                            f"||Q G - H'|| / (||Q|| ||G||) = {v.value:.3e} (rounding allows {v.bound:.1e})"))
@@ -210,7 +215,7 @@ def _observer_checks(doc: dict, A_H: np.ndarray, H: np.ndarray) -> list[Check]:
     return checks
 
 
-def _feedback_checks(doc: dict, spec) -> list[Check]:
+def _feedback_checks(doc: dict, spec, beta: float) -> list[Check]:
     sysm = spec.system
     K = np.array(doc["gains"]["K"], dtype=float)
     F = np.array(doc["gains"]["F"], dtype=float)
@@ -225,7 +230,7 @@ def _feedback_checks(doc: dict, spec) -> list[Check]:
     checks.append(Check.of("feedback.hurwitz", "A - BK Hurwitz", v.holds, v.value, v.bound, v.margin,
                            f"spectral abscissa of A - BK = {v.value:.6g} (must be below {v.bound:.2g})"))
     try:
-        want = choose_feedback(sysm.A, sysm.B, spec.design.K).K
+        want = choose_feedback(sysm.A, sysm.B, spec.design.K, decay_rate=beta).K
     except DesignError as exc:
         checks.append(Check.of("gains.K", "gains.K is what design.K gives", False, None, None, None, str(exc)))
         return checks
@@ -276,8 +281,8 @@ def _gain_matrix(doc) -> np.ndarray:
 # ------------------------------------------------------------------ leaderless
 
 
-def _leaderless_checks(doc, problem: _Problem, spectrum: Spectrum) -> list[Check]:
-    spec, A_H, H = problem.spec, problem.A_H, problem.H
+def _alpha_checks(doc, spectrum: Spectrum) -> list[Check]:
+    """certificates.graph (leaderless): the connectivity alpha and how it was found."""
     graph = doc["certificates"]["graph"]
     alpha = spectrum.least_real_part
     if not spectrum.covered:
@@ -287,10 +292,19 @@ def _leaderless_checks(doc, problem: _Problem, spectrum: Spectrum) -> list[Check
     stored_alpha = float(graph["alpha"])
     gap = abs(stored_alpha - alpha)
     tol = eigenvalue_rtol(alpha)
-    checks = [Check.of("graph.alpha", "certificates.graph.alpha reproduced", gap <= tol, stored_alpha, alpha,
-                       tol - gap, f"stored {stored_alpha:.9g}, recomputed {alpha:.9g} ({spectrum.method})"),
-              Check.of("graph.method", "certificates.graph.method reproduced", graph["method"] == spectrum.method,
-                       None, None, None, f"stored {graph['method']!r}, recomputed {spectrum.method!r}")]
+    return [Check.of("graph.alpha", "certificates.graph.alpha reproduced", gap <= tol, stored_alpha, alpha,
+                     tol - gap, f"stored {stored_alpha:.9g}, recomputed {alpha:.9g} ({spectrum.method})"),
+            Check.of("graph.method", "certificates.graph.method reproduced", graph["method"] == spectrum.method,
+                     None, None, None, f"stored {graph['method']!r}, recomputed {spectrum.method!r}")]
+
+
+def _leaderless_checks(doc, problem: _Problem, spectrum: Spectrum) -> list[Check]:
+    """cdr-gains/1: Theorem 4 certifies c, and the exact error abscissa is a claim."""
+    spec, A_H, H = problem.spec, problem.A_H, problem.H
+    checks = _alpha_checks(doc, spectrum)
+    if not spectrum.covered:
+        return checks
+    alpha = spectrum.least_real_part
     c = float(doc["gains"]["c"])
     checks.extend(_coupling_checks(doc, spec, Mode.LEADERLESS, c, 1.0 / alpha, "Theorem 4: c alpha >= 1"))
     if spectrum.complete:
@@ -421,14 +435,23 @@ def _lemma3_checks(doc, spec, lbar) -> list[Check]:
     return checks
 
 
-def _leader_follower_checks(doc, problem: _Problem) -> list[Check]:
-    spec, A_H, H = problem.spec, problem.A_H, problem.H
-    lbar, followers = follower_block(problem.lap, spec.design.leader)
+def _lemma3_graph_checks(doc, problem: _Problem, lbar, followers) -> list[Check]:
+    """certificates.graph (leader-follower): the followers and Lemma 3's P, r0 and recipe."""
+    spec = problem.spec
     graph = doc["certificates"]["graph"]
     names = [spec.graph.agents[i] for i in followers]
     checks = [Check.of("graph.followers", "certificates.graph.followers are the spec's", graph["followers"] == names,
                        None, None, None, f"stored {graph['followers'][:8]}, the spec's followers {names[:8]}")]
     checks.extend(_guarded("lemma3", "Lemma 3", lambda: _lemma3_checks(doc, spec, lbar)))
+    return checks
+
+
+def _leader_follower_checks(doc, problem: _Problem) -> list[Check]:
+    """cdr-gains/1: Theorem 6 with Lemma 3 certifies c, and the exact error abscissa is a claim."""
+    spec, A_H, H = problem.spec, problem.A_H, problem.H
+    lbar, followers = follower_block(problem.lap, spec.design.leader)
+    graph = doc["certificates"]["graph"]
+    checks = _lemma3_graph_checks(doc, problem, lbar, followers)
     c, r0 = float(doc["gains"]["c"]), float(graph["r0"])
     if r0 > 0:
         c_min = 2.0 * float(max(graph["P"])) / r0
@@ -442,6 +465,25 @@ def _leader_follower_checks(doc, problem: _Problem) -> list[Check]:
         return checks
     checks.extend(_guarded("error_dynamics", "error dynamics", lambda: _error_dynamics_checks(
         doc, A_H, _gain_matrix(doc), H, c, spectrum, "error dynamics Hurwitz (exact)", "all eigenvalues of Lbar")))
+    return checks
+
+
+def _fixed_gain_checks(doc, problem: _Problem, spectrum: Spectrum | None) -> list[Check]:
+    """cdr-gains/2: the lemma3 evidence in certificates.graph, then every coupling claim."""
+    spec = problem.spec
+    if spec.design.mode is Mode.LEADER_FOLLOWER:
+        lbar, followers = follower_block(problem.lap, spec.design.leader)
+        checks = _lemma3_graph_checks(doc, problem, lbar, followers)
+        graph = doc["certificates"]["graph"]
+        r0 = float(graph["r0"])
+        lemma3_c_min = 2.0 * float(max(graph["P"])) / r0 if r0 > 0 else None
+        matrix = lbar
+    else:
+        checks = _alpha_checks(doc, spectrum)
+        lemma3_c_min = 1.0 / spectrum.least_real_part if spectrum.covered else None
+        matrix = problem.lap
+    checks.extend(_guarded("coupling", "coupling", lambda: coupling_checks(
+        doc, spec, problem.A_H, problem.H, _gain_matrix(doc), matrix, lemma3_c_min)))
     return checks
 
 
@@ -506,6 +548,8 @@ def check_document(doc: dict, spec) -> CertificateReport:
         A well-formed document never raises: every failure is a FAIL check.
     """
     validate_document(doc, spec)
+    release2 = doc["format"] != LEGACY_FORMAT
+    beta = spec.design.decay_rate or 0.0
     sysm = spec.system
     A_H, H = augmented(sysm.A, sysm.D, sysm.S)
     adjacency = spec.graph.adjacency()
@@ -528,8 +572,10 @@ def check_document(doc: dict, spec) -> CertificateReport:
         return _assumption_checks(doc, problem, expected)
 
     checks.extend(_guarded("assumptions", "assumptions", assumptions))
-    checks.extend(_guarded("feedback", "feedback", lambda: _feedback_checks(doc, spec)))
-    checks.extend(_guarded("observer", "observer", lambda: _observer_checks(doc, A_H, H)))
+    checks.extend(_guarded("feedback", "feedback", lambda: _feedback_checks(doc, spec, beta)))
+    checks.extend(_guarded("observer", "observer", lambda: _observer_checks(doc, A_H, H, beta, release2)))
+    if release2 and spec.design.gain_bound is not None:
+        checks.extend(_guarded("gain", "gain bound", lambda: gain_checks(doc, spec, _gain_matrix(doc))))
 
     if doc["mode"] != mode.value:
         checks.append(Check.skipped("graph", "graph certificates",
@@ -538,6 +584,8 @@ def check_document(doc: dict, spec) -> CertificateReport:
         why = "; ".join(f"Assumption {a.key} fails" for a in state.get("failed", [])) or "the assumptions could not be checked"
         checks.append(Check.skipped("graph", "graph certificates",
                                     f"not run: {why}, and the graph certificates rest on it"))
+    elif mode is not Mode.ADAPTIVE and release2:
+        checks.extend(_guarded("graph", f"{mode.value} graph", lambda: _fixed_gain_checks(doc, problem, state["spectrum"])))
     elif mode is Mode.LEADERLESS:
         checks.extend(_guarded("graph", "leaderless graph", lambda: _leaderless_checks(doc, problem, state["spectrum"])))
     elif mode is Mode.LEADER_FOLLOWER:

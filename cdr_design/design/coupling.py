@@ -12,7 +12,7 @@ import numpy as np
 from cdr_design.errors import DesignError
 from cdr_design.rules import (LEADER_FOLLOWER_C_RTOL, LEADERLESS_C_RTOL, coupling, digits,
                               suggest_c)
-from cdr_design.spec import Mode, Spec
+from cdr_design.spec import Coupling, Mode, Spec
 
 __all__ = ["DEFAULT_C_FACTOR", "default_c", "c_rtol", "choose_c", "error_abscissa"]
 
@@ -25,12 +25,16 @@ def default_c(c_min: float) -> float:
     return DEFAULT_C_FACTOR * c_min
 
 
-def c_rtol(mode: Mode) -> float:
-    """How far beyond c_min (relative) c must be: sqrt(eps) leaderless, 16 eps leader-follower.
+def c_rtol(mode: Mode, route: Coupling = Coupling.LEMMA3) -> float:
+    """How far beyond c_min (relative) c must be.
 
-    Leaderless c_min is 1/alpha with alpha an eigenvalue (accurate to about sqrt(eps)
-    when L is defective); leader-follower c_min is two flops from stored P and r0.
+    lemma3 route: sqrt(eps) leaderless (c_min = 1/alpha with alpha a computed
+    eigenvalue, accurate to about sqrt(eps) when L is defective), 16 eps
+    leader-follower (two flops from stored P and r0).  spectral route: 16 eps (c_min
+    is the reciprocal of a stored, certified lower bound: one division).
     """
+    if Coupling(route) is Coupling.SPECTRAL:
+        return LEADER_FOLLOWER_C_RTOL
     return LEADERLESS_C_RTOL if Mode(mode) is Mode.LEADERLESS else LEADER_FOLLOWER_C_RTOL
 
 

@@ -21,14 +21,19 @@ from dataclasses import dataclass, field
 from cdr_design.rules import DENSE_LIMIT
 from cdr_design.spec import Mode
 
-__all__ = ["FORMAT", "KNOWN_FORMATS", "MAX_DEPTH", "INFORMATIONAL", "Number", "Integer",
+__all__ = ["FORMAT", "LEGACY_FORMAT", "KNOWN_FORMATS", "ROUTE_NAMES", "MAX_DEPTH", "INFORMATIONAL", "Number", "Integer",
            "Boolean", "Text", "Matrix", "Vector", "ListOf", "Mapping", "Json", "Record", "Optional",
            "document_schema", "error_dynamics_written", "ASSUMPTION_KEYS", "json_safe"]
 
-#: The format this release writes.
-FORMAT = "cdr-gains/1"
+#: The format this release writes.  /2 (docs/maths.md, M12): c may be certified by the
+#: spectral or exact route instead of Lemma 3 / Theorem 4, so ``certificates.graph.c_min``
+#: is now lemma3's c_min only, ``gains.c`` defaults to 1.1 x the chosen route's c_min,
+#: and the new ``coupling``, ``decay`` and ``gain`` sections hold the claims.
+FORMAT = "cdr-gains/2"
+#: The first release's format: still read and verified, with its own meaning.
+LEGACY_FORMAT = "cdr-gains/1"
 #: Every format this release reads.
-KNOWN_FORMATS = (FORMAT,)
+KNOWN_FORMATS = (FORMAT, LEGACY_FORMAT)
 #: Deepest nesting of JSON arrays and objects read (a cdr-gains/1 document nests 5 deep).
 MAX_DEPTH = 64
 
@@ -140,6 +145,28 @@ _GRAPH = {
     Mode.ADAPTIVE: Record({"kind": Text(("adaptive",)), "c0": Number(), "alpha": Number(nullable=True)}),
 }
 
+#: The routes a coupling claim may name (``design.coupling`` less ``auto``).
+ROUTE_NAMES = ("lemma3", "spectral", "exact")
+
+_OBSERVER_2 = Record({**_OBSERVER.fields, "decay_target": Number(), "rate": Number()})
+
+_CLAIMS = Record({
+    "lemma3": Optional(Record({"c_min": Number()})),
+    "spectral": Optional(Record({"lower": Number(), "c_min": Number(), "method": Text(),
+                                 "components": Integer(0), "largest": Integer(0)})),
+    "exact": Optional(Record({"rate": Number(), "abscissa": Number(), "discs": Integer(0),
+                              "method": Text(), "components": Integer(0), "largest": Integer(0)})),
+})
+
+_COUPLING = Record({"route": Text(ROUTE_NAMES), "requested": Text(("auto",) + ROUTE_NAMES),
+                    "claims": _CLAIMS,
+                    "fastest": Optional(Record({"lo": Number(), "hi": Number(), "rate": Number()}))})
+
+_DECAY = Record({"required": Number(nullable=True), "error_rate": Number(), "error_route": Text(ROUTE_NAMES),
+                 "feedback_rate": Number(), "rate": Number()})
+
+_GAIN = Record({"bound": Number(), "norm_G": Number()})
+
 _ERROR_DYNAMICS = Record({"spectral_abscissa": Number(), "exact": Boolean(),
                           "eigenvalues_used": Integer(0)})
 
@@ -186,7 +213,7 @@ INFORMATIONAL = {
 
 
 def error_dynamics_written(mode: Mode, followers: int) -> bool:
-    """Whether a design writes ``certificates.error_dynamics`` (then it is required).
+    """Whether a cdr-gains/1 design wrote ``certificates.error_dynamics`` (then it is required).
 
     Leaderless: always.  Leader-follower: up to ``DENSE_LIMIT`` followers (above, the
     spectrum of Lbar is not computed).  Adaptive: never (no fixed c).
@@ -195,13 +222,21 @@ def error_dynamics_written(mode: Mode, followers: int) -> bool:
     return mode is Mode.LEADERLESS or (mode is Mode.LEADER_FOLLOWER and followers <= DENSE_LIMIT)
 
 
-def document_schema(mode: Mode, followers: int) -> Record:
-    """The schema of a cdr-gains/1 document of ``mode`` with ``followers`` = N - 1 (everything
-    below ``format`` and ``spec``, which the reader checks first)."""
+def document_schema(mode: Mode, followers: int, fmt: str = FORMAT, gain_bound: bool = False) -> Record:
+    """The schema of a document of format ``fmt`` and ``mode`` with ``followers`` = N - 1
+    (everything below ``format`` and ``spec``, which the reader checks first).
+    ``gain_bound``: the embedded spec sets ``design.gain_bound`` (then /2 has ``gain``)."""
     mode = Mode(mode)
-    certificates = {"observer": _OBSERVER, "graph": _GRAPH[mode]}
-    if error_dynamics_written(mode, followers):
-        certificates["error_dynamics"] = _ERROR_DYNAMICS
+    if fmt == LEGACY_FORMAT:
+        certificates = {"observer": _OBSERVER, "graph": _GRAPH[mode]}
+        if error_dynamics_written(mode, followers):
+            certificates["error_dynamics"] = _ERROR_DYNAMICS
+    else:
+        certificates = {"observer": _OBSERVER_2, "graph": _GRAPH[mode]}
+        if mode is not Mode.ADAPTIVE:
+            certificates.update(coupling=_COUPLING, decay=_DECAY)
+        if gain_bound:
+            certificates["gain"] = _GAIN
     return Record({
         "format": Text(KNOWN_FORMATS),
         "mode": Text(tuple(m.value for m in Mode)),

@@ -22,7 +22,7 @@ import numpy as np
 from cdr_design.errors import SpecError
 from cdr_design.spec import Mode
 from cdr_design.files import read_input_file
-from cdr_design.gains.format import (KNOWN_FORMATS, MAX_DEPTH, Boolean, Integer, Json, ListOf, Mapping,
+from cdr_design.gains.format import (FORMAT, KNOWN_FORMATS, LEGACY_FORMAT, MAX_DEPTH, Boolean, Integer, Json, ListOf, Mapping,
                                      Matrix, Number, Optional, Record, Text, Vector, document_schema)
 from cdr_design.spec.fields import describe
 
@@ -282,4 +282,9 @@ def validate_document(doc: dict, spec) -> None:
         raise SpecError("mode", f"expected one of {', '.join(modes)}, found "
                                 f"{describe(mode) if 'mode' in doc else 'no mode key'}")
     dims = _dims(spec)
-    _record(document_schema(mode, dims["followers"]), doc, "", dims)
+    fmt = doc.get("format")
+    if fmt == LEGACY_FORMAT and spec.design.uses_release2:
+        raise SpecError("spec.design", f"a {LEGACY_FORMAT} document's spec uses design.coupling, "
+                                       "design.decay_rate, design.gain_bound or c: fastest, which "
+                                       f"{LEGACY_FORMAT} did not have; expected {FORMAT}")
+    _record(document_schema(mode, dims["followers"], fmt, spec.design.gain_bound is not None), doc, "", dims)

@@ -98,6 +98,12 @@ MAX_ENTRY = 1e12
 WEIGHT_RANGE = (1e-9, 1e9)
 MAX_GAIN = 1e12
 MAX_HORIZON = 1e6
+#: ``design.decay_rate`` (1/s): beyond this the LQR on A + beta I and the LMI on
+#: A_H + beta I ask for gains of order beta, far outside any plant's scale.
+MAX_DECAY_RATE = 1e6
+#: ``design.gain_bound``: between 1 / MAX_GAIN and MAX_GAIN (the LMI's Q >= I / g
+#: then stays within floating-point range).
+GAIN_BOUND_RANGE = (1.0 / MAX_GAIN, MAX_GAIN)
 
 
 def at_most(value: float, where: str, what: str, limit: float) -> float:

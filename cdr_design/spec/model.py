@@ -22,7 +22,7 @@ import scipy.sparse
 
 from cdr_design.spec.fields import agents_phrase
 
-__all__ = ["Mode", "Recipe", "System", "Graph", "DesignSpec", "SimulationSpec", "Spec", "spec_sha256",
+__all__ = ["Mode", "Recipe", "Coupling", "CChoice", "System", "Graph", "DesignSpec", "SimulationSpec", "Spec", "spec_sha256",
            "KChoice", "K_CHOICES", "DEFAULT_HORIZON", "DEFAULT_SEED", "DEFAULT_TOLERANCE", "DEFAULT_SAMPLES",
            "DEFAULT_C0"]
 
@@ -49,6 +49,24 @@ class Mode(str, Enum):
     LEADERLESS = "leaderless"
     ADAPTIVE = "adaptive"
     LEADER_FOLLOWER = "leader-follower"
+
+
+class Coupling(str, Enum):
+    """Which certificate the coupling gain c is held to (``design.coupling``; docs/maths.md, M12).
+
+    ``auto`` evaluates every route the graph allows and claims each that certifies c.
+    """
+
+    AUTO = "auto"
+    LEMMA3 = "lemma3"
+    SPECTRAL = "spectral"
+    EXACT = "exact"
+
+
+class CChoice(str, Enum):
+    """``design.c`` given as a word instead of a number."""
+
+    FASTEST = "fastest"
 
 
 class Recipe(str, Enum):
@@ -228,24 +246,53 @@ class DesignSpec(_ArrayEq):
         Index of the leader agent (leader-follower mode only; default 0).
     K : str or ndarray
         A :class:`KChoice` or a read-only (m, n) feedback gain.
-    c : float or None
-        Coupling gain, if fixed by the user (not in adaptive mode).
+    c : float, CChoice or None
+        Coupling gain, if fixed by the user (not in adaptive mode); ``CChoice.FASTEST``
+        asks for the c that maximises the certified decay rate.
     c0 : float or None
         Adaptive mode only (default 1.0).
     recipe : Recipe
         Leader-follower observer recipe; ``AUTO`` in the other modes.
+    coupling : Coupling
+        The route that certifies c (``AUTO`` in adaptive mode, where it is not read).
+    decay_rate : float or None
+        beta >= 0: every observer error and disagreement must decay like exp(-beta t).
+    gain_bound : float or None
+        g > 0: ``||G||_2 <= g``.
     """
 
     mode: Mode
     leader: int | None = None
     K: KChoice | np.ndarray = KChoice.AUTO
-    c: float | None = None
+    c: float | CChoice | None = None
     c0: float | None = None
     recipe: Recipe = Recipe.AUTO
+    coupling: Coupling = Coupling.AUTO
+    decay_rate: float | None = None
+    gain_bound: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "mode", Mode(self.mode))
         object.__setattr__(self, "recipe", Recipe(self.recipe))
+        object.__setattr__(self, "coupling", Coupling(self.coupling))
+        if isinstance(self.c, str):
+            object.__setattr__(self, "c", CChoice(self.c))
+
+    @property
+    def fastest(self) -> bool:
+        """``design.c: fastest``."""
+        return self.c is CChoice.FASTEST
+
+    @property
+    def c_value(self) -> float | None:
+        """``design.c`` when it is a number, else None."""
+        return None if self.c is None or isinstance(self.c, CChoice) else float(self.c)
+
+    @property
+    def uses_release2(self) -> bool:
+        """Whether the spec uses a design key that cdr-gains/1 did not have."""
+        return (self.coupling is not Coupling.AUTO or self.decay_rate is not None
+                or self.gain_bound is not None or isinstance(self.c, CChoice))
         if isinstance(self.K, str):
             object.__setattr__(self, "K", KChoice(self.K))
         else:
@@ -309,7 +356,10 @@ class Spec(_ArrayEq):
             of floats.  ``system.F`` / ``system.D`` are ``null`` unless the user
             gave them; the graph is ``agents`` (names) plus ``edges``
             ``[from, to, weight]`` in (receiver, sender) order; ``design.leader``
-            is a name; keys that do not belong to the mode are ``null``.
+            is a name; keys that do not belong to the mode are ``null``.  The design
+            keys added with cdr-gains/2 (``coupling``, ``decay_rate``, ``gain_bound``)
+            appear only when set, so a spec that does not use them normalises (and
+            hashes) exactly as it did in cdr-gains/1.
         """
         sy, g, d, sim = self.system, self.graph, self.design, self.simulation
         names = g.agents
@@ -317,6 +367,20 @@ class Spec(_ArrayEq):
             [names[j], names[i], w]
             for j, i, w in zip(g.senders.tolist(), g.receivers.tolist(), g.weights.tolist())
         ]
+        design = {
+            "mode": d.mode.value,
+            "leader": names[d.leader] if d.leader is not None else None,
+            "K": d.K.value if isinstance(d.K, KChoice) else d.K.tolist(),
+            "c": d.c.value if isinstance(d.c, CChoice) else d.c,
+            "c0": d.c0,
+            "recipe": d.recipe.value if d.mode is Mode.LEADER_FOLLOWER else None,
+        }
+        if d.coupling is not Coupling.AUTO:
+            design["coupling"] = d.coupling.value
+        if d.decay_rate is not None:
+            design["decay_rate"] = d.decay_rate
+        if d.gain_bound is not None:
+            design["gain_bound"] = d.gain_bound
         return {
             "name": self.name,
             "description": self.description,
@@ -330,14 +394,7 @@ class Spec(_ArrayEq):
                 "inputs": list(sy.inputs) if sy.inputs is not None else None,
             },
             "graph": {"agents": list(names), "edges": edges},
-            "design": {
-                "mode": d.mode.value,
-                "leader": names[d.leader] if d.leader is not None else None,
-                "K": d.K.value if isinstance(d.K, KChoice) else d.K.tolist(),
-                "c": d.c,
-                "c0": d.c0,
-                "recipe": d.recipe.value if d.mode is Mode.LEADER_FOLLOWER else None,
-            },
+            "design": design,
             "simulation": {
                 "horizon": sim.horizon,
                 "seed": sim.seed,

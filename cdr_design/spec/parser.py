@@ -28,9 +28,9 @@ from typing import Any, Callable
 import numpy as np
 
 from cdr_design.errors import SpecError
-from cdr_design.spec.fields import (MAX_INTEGER, MAX_GAIN, MAX_HORIZON, WEIGHT_RANGE, agents_phrase, at_most, cols, column_hint, describe, fmt, integer, labels, matrix, positive, real, row_hint, rows, section, square, string, weight)
+from cdr_design.spec.fields import (GAIN_BOUND_RANGE, MAX_DECAY_RATE, MAX_INTEGER, MAX_GAIN, MAX_HORIZON, WEIGHT_RANGE, agents_phrase, at_most, cols, column_hint, describe, fmt, integer, labels, matrix, positive, real, row_hint, rows, section, square, string, weight)
 from cdr_design.spec.model import (DEFAULT_C0, DEFAULT_HORIZON, DEFAULT_SAMPLES, DEFAULT_SEED,
-                                   DEFAULT_TOLERANCE, K_CHOICES, DesignSpec, KChoice, Graph, Mode, Recipe,
+                                   DEFAULT_TOLERANCE, K_CHOICES, CChoice, Coupling, DesignSpec, KChoice, Graph, Mode, Recipe,
                                    SimulationSpec, Spec, System)
 from cdr_design.spec.limits import check_memory
 from cdr_design.spec.yamlio import load_yaml_file
@@ -41,7 +41,7 @@ from cdr_design.rules import MATCHED_RTOL, matched_residual
 _TOP = ("name", "description", "system", "graph", "design", "simulation")
 _SYSTEM = ("A", "B", "S", "F", "D", "states", "inputs")
 _GRAPH = ("agents", "edges", "adjacency")
-_DESIGN = ("mode", "leader", "K", "c", "c0", "recipe")
+_DESIGN = ("mode", "leader", "K", "c", "c0", "recipe", "coupling", "decay_rate", "gain_bound")
 _SIMULATION = ("horizon", "seed", "x0", "w0", "tolerance", "samples")
 
 
@@ -327,16 +327,56 @@ def _parse_design(sec: Any, system: System, graph: Graph) -> DesignSpec:
         rows(K, "design.K", m, f"(one per input: K is m x n = {m} x {n})")
         cols(K, "design.K", n, f"(one per state: K is m x n = {m} x {n})")
 
-    c = sec.get("c")
-    if c is not None:
-        if mode is Mode.ADAPTIVE:
+    fixed = ", ".join(m.value for m in Mode if m is not Mode.ADAPTIVE)
+
+    def fixed_gain_only(key: str, why: str) -> Any:
+        value = sec.get(key)
+        if value is not None and mode is Mode.ADAPTIVE:
+            raise SpecError(f"design.{key}", f"not allowed in adaptive mode: {why}")
+        return value
+
+    coupling = Coupling.AUTO
+    raw_coupling = fixed_gain_only("coupling", "there is no fixed c to certify (the coupling gains "
+                                   f"adapt); it is read in {fixed} mode")
+    if raw_coupling is not None:
+        if not isinstance(raw_coupling, str) or raw_coupling not in {k.value for k in Coupling}:
+            raise SpecError("design.coupling",
+                            f"expected one of {', '.join(k.value for k in Coupling)} (the route that "
+                            f"certifies c), found {describe(raw_coupling)}")
+        coupling = Coupling(raw_coupling)
+
+    c = fixed_gain_only("c", "the coupling gains adapt on their own; c0 is the adaptive-mode knob")
+    words = ", ".join(w.value for w in CChoice)
+    if isinstance(c, str):
+        if c not in {w.value for w in CChoice}:
+            raise SpecError("design.c", f"expected a coupling gain > 0 or {words}, found {describe(c)}")
+        c = CChoice(c)
+        if coupling in (Coupling.LEMMA3, Coupling.SPECTRAL):
             raise SpecError(
                 "design.c",
-                "not allowed in adaptive mode: the coupling gains adapt on their own; "
-                "c0 is the adaptive-mode knob",
-            )
-        c = at_most(positive(c, "design.c", "a coupling gain > 0"), "design.c", "a coupling gain",
-                     MAX_GAIN)
+                f"'fastest' searches c for the best certified decay rate, which only the exact route "
+                f"certifies at each c; design.coupling {coupling.value} certifies a lower bound on c, "
+                "not a rate at each c. Use design.coupling auto or exact, or give c as a number")
+    elif c is not None:
+        c = at_most(positive(c, "design.c", f"a coupling gain > 0 or {words}"), "design.c",
+                    "a coupling gain", MAX_GAIN)
+
+    decay_rate = fixed_gain_only("decay_rate", "Theorem 5 certifies convergence, not a rate; "
+                                 f"it is read in {fixed} mode")
+    if decay_rate is not None:
+        decay_rate = real(decay_rate, "design.decay_rate", "a decay rate beta >= 0 (1/s)")
+        if decay_rate < 0:
+            raise SpecError("design.decay_rate",
+                            f"expected a decay rate beta >= 0 (1/s), found {fmt(decay_rate)}")
+        decay_rate = at_most(decay_rate, "design.decay_rate", "a decay rate", MAX_DECAY_RATE)
+
+    gain_bound = sec.get("gain_bound")
+    if gain_bound is not None:
+        lo, hi = GAIN_BOUND_RANGE
+        gain_bound = positive(gain_bound, "design.gain_bound", "a bound g > 0 on ||G||_2")
+        if not lo <= gain_bound <= hi:
+            raise SpecError("design.gain_bound",
+                            f"expected a bound on ||G||_2 between {lo:g} and {hi:g}, found {gain_bound:g}")
 
     # c0 is read in adaptive mode only, but accepted (and validated) in every mode:
     # the spec contract's own example carries it in a leader-follower spec.
@@ -358,7 +398,8 @@ def _parse_design(sec: Any, system: System, graph: Graph) -> DesignSpec:
             )
         recipe = Recipe(raw_recipe)
 
-    return DesignSpec(mode=mode, leader=leader, K=K, c=c, c0=c0, recipe=recipe)
+    return DesignSpec(mode=mode, leader=leader, K=K, c=c, c0=c0, recipe=recipe, coupling=coupling,
+                      decay_rate=decay_rate, gain_bound=gain_bound)
 
 
 def _peek_samples(sec: Any) -> tuple[int, bool]:

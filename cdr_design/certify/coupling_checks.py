@@ -1,0 +1,275 @@
+"""Re-check a cdr-gains/2 document's coupling claims, decay rate and gain bound (docs/maths.md, M12).
+
+Every claimed route is judged on its own, from the embedded spec and the stored
+gains, never trusting another route: a claim that does not hold fails even when
+another route would certify c.
+
+* ``lemma3``: its c_min is ``certificates.graph``'s (re-checked there) and c beats it.
+* ``spectral``: the verifier re-derives the certified lower bound on min Re(lambda)
+  (:mod:`cdr_design.design.spectrum`) and demands that it is at least the stored one
+  (which the design stores a little lower, ``rules.spectral_lower_stored``), then
+  ``c lower > 1`` beyond rounding.
+* ``exact``: the verifier re-derives the certified eigenvalue enclosure and proves,
+  by the robust Lyapunov test of :mod:`cdr_design.design.exact`, that every block
+  ``A_H - c lambda G H`` has abscissa ``<= -rate`` over it, at the stored rate.
+* the route is the requested one, or (``auto``) the least conservative claim;
+  ``gains.c`` is what ``design.c`` gives (a number, 1.1 x the route's c_min, or the
+  fastest c, whose certified rate must match a fresh search's).
+* ``decay``: the error rate is the best claim's, the feedback rate is proven from the
+  stored K (A - BK + r I Hurwitz), and the rate meets ``design.decay_rate``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cdr_design.certify.evidence import Check
+from cdr_design.design.coupling import DEFAULT_C_FACTOR, c_rtol, default_c
+from cdr_design.design.enclosure import follower_enclosure, laplacian_enclosure
+from cdr_design.design.exact import certified_rate, fastest_c, grid_threshold
+from cdr_design.design.routes import least_conservative, spectral_evidence
+from cdr_design.rules import (EPS, FASTEST_RTOL, SPECTRAL_STORE_RTOL, coupling, digits, gain_norm, hurwitz,
+                              lmi_rate, reproduced, stored_rate)
+from cdr_design.spec import Coupling, Mode
+
+__all__ = ["coupling_checks", "gain_checks", "observer_rate_checks"]
+
+
+def observer_rate_checks(doc: dict, Q: np.ndarray, A_H: np.ndarray, H: np.ndarray, beta: float) -> list[Check]:
+    """``certificates.observer``: decay_target is the spec's beta, and the stored rate is proven by Q."""
+    ob = doc["certificates"]["observer"]
+    target = float(ob["decay_target"])
+    checks = [Check.of("observer.decay_target", "certificates.observer.decay_target is design.decay_rate",
+                       target == beta, target, beta, None,
+                       f"stored {target!r}, design.decay_rate {beta!r} (0 when not set)")]
+    proven = lmi_rate(Q, A_H, H, beta)
+    stored = float(ob["rate"])
+    v = stored_rate(stored, proven)
+    checks.append(Check.of("observer.rate", "certificates.observer.rate proven by Q", v.holds, stored, proven.value,
+                           v.margin, f"stored rate {digits(stored)}; Q proves every error mode with c Re(lambda) >= 1 "
+                                     f"decays at least at {digits(proven.value)} (beta + -lambda_max(M_beta) / "
+                                     "(2 lambda_max(Q)), less rounding)"))
+    return checks
+
+
+def gain_checks(doc: dict, spec, G: np.ndarray) -> list[Check]:
+    """``certificates.gain``: the bound is the spec's, ||G||_2 <= g is proven, norm_G reproduced."""
+    gain = doc["certificates"]["gain"]
+    g = spec.design.gain_bound
+    checks = [Check.of("gain.bound", "certificates.gain.bound is design.gain_bound", float(gain["bound"]) == g,
+                       gain["bound"], g, None, f"stored {gain['bound']!r}, design.gain_bound {g!r}")]
+    v = gain_norm(G, g)
+    checks.append(Check.of("gain.norm", "||G||_2 <= design.gain_bound", v.holds, v.value, v.bound, v.margin,
+                           f"||G||_2 = {v.value:.6g} (with its rounding) against g = {g:g}"))
+    r = reproduced(float(gain["norm_G"]), float(np.linalg.norm(G, 2)))
+    checks.append(Check.of("gain.norm_G", "certificates.gain.norm_G reproduced", r.holds, gain["norm_G"],
+                           None, r.margin, f"stored {gain['norm_G']!r}, recomputed {np.linalg.norm(G, 2):.9g}"))
+    return checks
+
+
+def _c_check(c: float, c_min: float, mode: Mode, route: Coupling, what: str) -> Check:
+    required = c_rtol(mode, route)
+    v = coupling(c, c_min, required)
+    return Check.of(f"coupling.{route.value}.c", f"{route.value} route: c > c_min = {what}", v.holds, v.value,
+                    required, v.margin, f"c = {digits(c)}, c_min = {digits(c_min)}, c / c_min - 1 = {v.value:.3e} "
+                                        f"(must exceed {required:.2g})")
+
+
+def _lemma3_claim(claim, c, mode, lemma3_c_min, stored_graph_c_min) -> list[Check]:
+    if lemma3_c_min is None:
+        return [Check.of("coupling.lemma3", "lemma3 claim", False, None, None, None,
+                         "claimed, but Lemma 3 / Theorem 4 gives no c_min on this graph")]
+    stored = float(claim["c_min"])
+    same = stored == float(stored_graph_c_min)
+    what = "2 p_max / r0" if mode is Mode.LEADER_FOLLOWER else "1 / alpha"
+    return [Check.of("coupling.lemma3.c_min", "coupling claim lemma3: c_min is certificates.graph.c_min", same,
+                     stored, stored_graph_c_min, None, f"stored {stored!r}, certificates.graph.c_min "
+                                                       f"{stored_graph_c_min!r}"),
+            _c_check(c, lemma3_c_min, mode, Coupling.LEMMA3, what)]
+
+
+def _spectral_claim(claim, c, mode, matrix) -> list[Check]:
+    bound, _ = spectral_evidence(mode, matrix)
+    stored = float(claim["lower"])
+    if not bound.certified:
+        return [Check.of("coupling.spectral.lower", "coupling claim spectral: min Re(lambda) >= lower", False,
+                         stored, None, None, f"the bound could not be certified here: {bound.why}")]
+    checks = [Check.of("coupling.spectral.lower", "coupling claim spectral: min Re(lambda) >= lower",
+                       bool(0 < stored <= bound.lower), stored, bound.lower, bound.lower - stored,
+                       f"stored lower {digits(stored)}; re-derived certified bound {digits(bound.lower)} ({bound.method})")]
+    # The design stores the certified bound times (1 - SPECTRAL_STORE_RTOL): a stored bound far lower is
+    # sound but not the design's number.
+    near = stored >= bound.lower * (1.0 - 10.0 * SPECTRAL_STORE_RTOL)
+    checks.append(Check.of("coupling.spectral.reproduced", "coupling claim spectral: lower reproduced", near,
+                           stored, bound.lower, None, f"stored {digits(stored)}, re-derived {digits(bound.lower)} "
+                                                      f"(the design stores it {SPECTRAL_STORE_RTOL:g} lower)"))
+    c_min = float(claim["c_min"])
+    gap = abs(c_min * stored - 1.0)
+    checks.append(Check.of("coupling.spectral.c_min", "coupling claim spectral: c_min = 1 / lower", gap <= 4.0 * EPS,
+                           c_min, 1.0 / stored, None, f"c_min x lower - 1 = {gap:.2e}"))
+    same = (claim["method"], claim["components"], claim["largest"]) == (bound.method, bound.components, bound.largest)
+    checks.append(Check.of("coupling.spectral.method", "coupling claim spectral: components and method reproduced",
+                           same, None, None, None, f"stored {claim['method']!r} ({claim['components']} components, "
+                                                   f"largest {claim['largest']}); re-derived {bound.method!r} "
+                                                   f"({bound.components}, largest {bound.largest})"))
+    checks.append(_c_check(c, 1.0 / stored, mode, Coupling.SPECTRAL, "1 / lower"))
+    return checks
+
+
+def _enclosure(mode, matrix):
+    return follower_enclosure(matrix) if mode is Mode.LEADER_FOLLOWER else laplacian_enclosure(matrix)
+
+
+def _exact_claim(claim, c, mode, A_H, H, G, enc) -> list[Check]:
+    rate = float(claim["rate"])
+    if not enc.certified:
+        return [Check.of("coupling.exact", "coupling claim exact", False, rate, None, None,
+                         f"the eigenvalue enclosure could not be certified here: {enc.why}")]
+    cert = certified_rate(A_H, G, H, c, enc, target=rate)
+    checks = [Check.of("coupling.exact.rate", "coupling claim exact: every block has abscissa <= -rate",
+                       bool(cert.certified and rate > 0), rate, None, None,
+                       f"rate {digits(rate)} over {cert.discs} certified discs ({enc.method}): "
+                       + ("proven by the robust Lyapunov test" if cert.certified else f"NOT proven: {cert.why}"))]
+    same = (claim["method"], claim["components"], claim["largest"]) == (enc.method, enc.components, enc.largest)
+    checks.append(Check.of("coupling.exact.method", "coupling claim exact: enclosure reproduced", same, None, None,
+                           None, f"stored {claim['method']!r} ({claim['components']} components, largest "
+                                 f"{claim['largest']}); re-derived {enc.method!r} ({enc.components}, largest {enc.largest})"))
+    r = reproduced(float(claim["abscissa"]), cert.abscissa, max(1.0, abs(cert.abscissa)))
+    checks.append(Check.of("coupling.exact.abscissa", "coupling claim exact: numeric abscissa reproduced", r.holds,
+                           claim["abscissa"], cert.abscissa, r.margin,
+                           f"stored {digits(float(claim['abscissa']))}, recomputed {digits(cert.abscissa)}"))
+    return checks
+
+
+def _default_c_checks(doc, spec, c, route, lemma3_c_min, matrix, A_H, H, G, enc) -> list[Check]:
+    """``gains.c`` is what ``design.c`` gives."""
+    d = spec.design
+    claims = doc["certificates"]["coupling"]["claims"]
+    if d.c_value is not None:
+        return [Check.of("gains.c", "gains.c is design.c", c == d.c_value, c, d.c_value, None,
+                         f"gains.c = {c!r}, design.c = {d.c_value!r}")]
+    sp_c_min = None
+    bound, lower = spectral_evidence(d.mode, matrix)
+    if lower is not None:
+        sp_c_min = 1.0 / lower
+    mins = [m for m in (sp_c_min, lemma3_c_min) if m is not None]
+    grid = None
+    if enc.certified and mins:
+        grid = grid_threshold(A_H, G, H, enc.centers, min(mins))
+    if d.fastest:
+        fast = doc["certificates"]["coupling"].get("fastest")
+        if fast is None or "exact" not in claims or grid is None:
+            return [Check.of("gains.c", "gains.c is the fastest c", False, c, None, None,
+                             "design.c is 'fastest' but the document has no fastest search with an exact claim"
+                             if grid is not None else "no certified spectrum to search on here")]
+        best_c, best = fastest_c(A_H, G, H, enc.centers, grid.threshold, grid.hi)
+        rate = float(claims["exact"]["rate"])
+        ok = rate >= best * (1.0 - FASTEST_RTOL) and grid.threshold <= c <= grid.hi
+        return [Check.of("gains.c", "gains.c is the fastest c (design.c: fastest)", ok, rate, best, None,
+                         f"certified rate {digits(rate)} at c = {digits(c)}; a fresh search over "
+                         f"[{grid.threshold:.6g}, {grid.hi:.6g}] finds {digits(best)} at c = {digits(best_c)} "
+                         f"(the stored c must reach it to {FASTEST_RTOL:g})"),
+                Check.of("coupling.fastest.rate", "coupling.fastest.rate is the exact claim's",
+                         float(fast["rate"]) == rate, fast["rate"], rate, None,
+                         f"stored {fast['rate']!r}, exact claim {rate!r}")]
+    requested = d.coupling
+    if requested is Coupling.AUTO:
+        base, what = (min(mins) if mins else None), "the least certified c_min"
+    elif requested is Coupling.EXACT:
+        base, what = (grid.threshold if grid is not None else None), "the exact grid threshold"
+        if grid is not None:
+            # a grid point whose verdict is within rounding may flip on another machine: accept a neighbour
+            step = (grid.hi / grid.lo) ** (1.0 / max(1, grid.points - 1))
+            alternatives = [grid.threshold * f for f in (1.0, step, 1.0 / step)]
+            best = min(alternatives, key=lambda b: abs(c - default_c(b)))
+            base = best
+    elif requested is Coupling.SPECTRAL:
+        base, what = sp_c_min, "the spectral c_min"
+    else:
+        base, what = lemma3_c_min, "lemma3's c_min"
+    if base is None:
+        return [Check.of("gains.c", "gains.c is what design.c gives", False, c, None, None,
+                         f"design.c omitted and {what} is not available here")]
+    want = default_c(base)
+    r = reproduced(c, want)
+    return [Check.of("gains.c", "gains.c is what design.c gives", r.holds, c, want, r.margin,
+                     f"gains.c = {c:.9g}, {DEFAULT_C_FACTOR} x {what} = {want:.9g} (design.c omitted)")]
+
+
+def _decay_checks(doc, spec, claims_rates: dict) -> list[Check]:
+    decay = doc["certificates"]["decay"]
+    sysm = spec.system
+    K = np.array(doc["gains"]["K"], dtype=float)
+    checks = []
+    best_route = max(claims_rates, key=claims_rates.get) if claims_rates else None
+    error = float(decay["error_rate"])
+    ok = best_route is not None and error == claims_rates[best_route] and decay["error_route"] in claims_rates \
+        and claims_rates[decay["error_route"]] == error
+    checks.append(Check.of("decay.error_rate", "certificates.decay.error_rate is the best claim's", ok, error,
+                           claims_rates.get(best_route), None,
+                           f"stored {error!r} ({decay['error_route']}); claims: "
+                           + ", ".join(f"{k} {v!r}" for k, v in claims_rates.items())))
+    fr = float(decay["feedback_rate"])
+    v = hurwitz(sysm.A - sysm.B @ K + fr * np.eye(sysm.n))
+    checks.append(Check.of("decay.feedback_rate", "certificates.decay.feedback_rate proven: A - BK + r I Hurwitz",
+                           v.holds, fr, None, v.margin,
+                           f"spectral abscissa of A - BK + {fr:.6g} I = {v.value:.6g} (must be below {v.bound:.2g})"))
+    rate = float(decay["rate"])
+    checks.append(Check.of("decay.rate", "certificates.decay.rate = min(error_rate, feedback_rate)",
+                           rate == min(error, fr), rate, min(error, fr), None,
+                           f"stored {rate!r}, min({error!r}, {fr!r})"))
+    beta = spec.design.decay_rate
+    stored_req = decay["required"]
+    checks.append(Check.of("decay.required", "certificates.decay.required is design.decay_rate",
+                           stored_req == beta, stored_req, beta, None, f"stored {stored_req!r}, design.decay_rate {beta!r}"))
+    if beta is not None:
+        checks.append(Check.of("decay.meets", "the certified decay rate exceeds design.decay_rate",
+                               bool(rate > beta), rate, beta, rate - beta,
+                               f"certified rate {digits(rate)} (error {digits(error)}, feedback {digits(fr)}) "
+                               f"against decay_rate {beta:g}"))
+    return checks
+
+
+def coupling_checks(doc: dict, spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarray, matrix,
+                    lemma3_c_min: float | None) -> list[Check]:
+    """Every claim of ``certificates.coupling`` and ``certificates.decay`` (module docstring)."""
+    d = spec.design
+    mode = d.mode
+    section = doc["certificates"]["coupling"]
+    claims = section["claims"]
+    c = float(doc["gains"]["c"])
+    route = Coupling(section["route"])
+    names = [Coupling(k) for k in claims]
+    checks = []
+    requested = Coupling(section["requested"])
+    checks.append(Check.of("coupling.requested", "certificates.coupling.requested is design.coupling",
+                           requested is d.coupling, None, None, None,
+                           f"stored {requested.value!r}, design.coupling {d.coupling.value!r}"))
+    if d.coupling is Coupling.AUTO:
+        ok = bool(names) and route is least_conservative(names)
+        why = (f"route {route.value!r}; claims {[n.value for n in names]}: auto names the least conservative "
+               "(exact, spectral, lemma3)")
+    else:
+        ok = names == [d.coupling] and route is d.coupling
+        why = f"route {route.value!r}, claims {[n.value for n in names]}; design.coupling {d.coupling.value!r}"
+    checks.append(Check.of("coupling.route", "certificates.coupling.route is what design.coupling chooses", ok,
+                           None, None, None, why))
+    if "fastest" in section and not d.fastest:
+        checks.append(Check.of("coupling.fastest", "certificates.coupling.fastest only with design.c: fastest",
+                               False, None, None, None, "a fastest search is recorded but design.c is not 'fastest'"))
+
+    enc = _enclosure(mode, matrix)
+    rates: dict = {}
+    lmi = float(doc["certificates"]["observer"]["rate"])
+    if "lemma3" in claims:
+        checks.extend(_lemma3_claim(claims["lemma3"], c, mode, lemma3_c_min, doc["certificates"]["graph"]["c_min"]))
+        rates["lemma3"] = lmi
+    if "spectral" in claims:
+        checks.extend(_spectral_claim(claims["spectral"], c, mode, matrix))
+        rates["spectral"] = lmi
+    if "exact" in claims:
+        checks.extend(_exact_claim(claims["exact"], c, mode, A_H, H, G, enc))
+        rates["exact"] = float(claims["exact"]["rate"])
+    checks.extend(_default_c_checks(doc, spec, c, route, lemma3_c_min, matrix, A_H, H, G, enc))
+    checks.extend(_decay_checks(doc, spec, rates))
+    return checks

@@ -1,0 +1,259 @@
+"""The coupling gain c and the three routes that certify it (docs/maths.md, M12).
+
+Each route rests on the identity ``Q G = H'`` (M4):
+
+``lemma3``
+    Leader-follower: Lemma 3's P and r0, ``c >= 2 p_max / r0`` (Theorem 6).
+    Leaderless: ``c alpha >= 1`` with alpha the least real part of the nonzero
+    eigenvalues of L (Theorem 4).
+``spectral``
+    ``c min Re(lambda) >= 1`` over the eigenvalues of Lbar (or the nonzero ones of L),
+    with min Re(lambda) bounded from below by a certificate per strongly connected
+    component (:mod:`cdr_design.design.spectrum`, M6).
+``exact``
+    No bound on c: the chosen c itself, with every block ``A_H - c lambda G H`` proven
+    to have abscissa ``<= -rate < 0`` for every lambda in certified enclosures of the
+    spectrum (:mod:`cdr_design.design.enclosure`, :mod:`cdr_design.design.exact`).
+
+``auto`` evaluates every route the graph allows, claims each that certifies c and
+names the least conservative (exact, then spectral, then lemma3).  The certified
+error rate of a lemma3 or spectral claim is the LMI's (``ObserverDesign.rate``,
+independent of c); that of an exact claim is its own.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cdr_design.design.coupling import DEFAULT_C_FACTOR, c_rtol, default_c
+from cdr_design.design.enclosure import Enclosure, follower_enclosure, laplacian_enclosure
+from cdr_design.design.exact import GridThreshold, RateCertificate, certified_rate, fastest_c, grid_threshold
+from cdr_design.design.spectrum import SpectralBound, follower_bound, laplacian_bound
+from cdr_design.errors import DesignError
+from cdr_design.rules import coupling, digits, spectral_lower_stored, suggest_c
+from cdr_design.spec import CChoice, Coupling, Mode
+
+__all__ = ["ROUTES", "RouteEvidence", "CouplingResult", "certify_coupling", "spectral_evidence",
+           "least_conservative", "FastestSearch"]
+
+#: The routes, least conservative first: the order ``auto`` prefers them in.
+ROUTES = (Coupling.EXACT, Coupling.SPECTRAL, Coupling.LEMMA3)
+
+
+def least_conservative(routes) -> Coupling:
+    """The first of ``routes`` in :data:`ROUTES` order."""
+    routes = set(routes)
+    return next(r for r in ROUTES if r in routes)
+
+
+@dataclass(frozen=True)
+class RouteEvidence:
+    """One route evaluated at the chosen c.
+
+    Attributes
+    ----------
+    route : Coupling
+    available : bool
+        Whether the route could be evaluated on this graph at all.
+    c_min : float or None
+        The certified lower bound on c (lemma3, spectral); None for exact, which has none.
+    holds : bool
+        The route certifies c.
+    rate : float or None
+        The certified exponent of the error dynamics when it holds.
+    detail : str
+        What the route showed, or why it does not hold or is not available.
+    """
+
+    route: Coupling
+    available: bool
+    c_min: float | None
+    holds: bool
+    rate: float | None
+    detail: str
+
+
+@dataclass(frozen=True)
+class FastestSearch:
+    """``design.c: fastest``: the bounded search over c and what it found (numeric)."""
+
+    lo: float
+    hi: float
+    c: float
+    estimate: float
+
+
+@dataclass(frozen=True)
+class CouplingResult:
+    """The chosen c, the route that certifies it and every route's evidence."""
+
+    c: float
+    route: Coupling
+    requested: Coupling
+    evidence: tuple[RouteEvidence, ...]
+    spectral: SpectralBound | None
+    spectral_lower: float | None
+    enclosure: Enclosure | None
+    exact: RateCertificate | None
+    grid: GridThreshold | None
+    fastest: FastestSearch | None
+
+    def of(self, route: Coupling) -> RouteEvidence:
+        return next(e for e in self.evidence if e.route is route)
+
+    @property
+    def claims(self) -> tuple[Coupling, ...]:
+        """The routes the document claims: every one that holds (``auto``), else the requested one."""
+        if self.requested is Coupling.AUTO:
+            return tuple(e.route for e in self.evidence if e.holds)
+        return (self.requested,)
+
+    @property
+    def error_rate(self) -> float:
+        """The best certified error-dynamics exponent among the claims."""
+        return max(self.of(r).rate for r in self.claims)
+
+    @property
+    def c_min(self) -> float | None:
+        """The chosen route's c_min (exact: the grid threshold, a grid result)."""
+        if self.route is Coupling.EXACT:
+            return self.grid.threshold if self.grid is not None else None
+        return self.of(self.route).c_min
+
+
+def spectral_evidence(mode: Mode, matrix) -> tuple[SpectralBound, float | None]:
+    """The certified bound on min Re(lambda), and the lower bound a document stores
+    (``rules.spectral_lower_stored``: a little below it, so that a re-check on another
+    machine, which re-derives the bound, still finds it at least as large)."""
+    bound = follower_bound(matrix) if mode is Mode.LEADER_FOLLOWER else laplacian_bound(matrix)
+    if not bound.certified or not 0 < bound.lower < np.inf:
+        return bound, None
+    return bound, spectral_lower_stored(bound.lower)
+
+
+def _refusal(c: float, evidence: list[RouteEvidence], requested: Coupling, mode: Mode) -> DesignError:
+    parts = []
+    bounds = []
+    for e in evidence:
+        if requested is not Coupling.AUTO and e.route is not requested:
+            continue
+        parts.append(f"{e.route.value}: {e.detail}")
+        if e.c_min is not None and e.available:
+            bounds.append(suggest_c(e.c_min, c_rtol(mode, e.route)))
+    advice = f" Use c >= {min(bounds):g} (or omit c for {DEFAULT_C_FACTOR} x c_min)." if bounds else ""
+    which = "any route" if requested is Coupling.AUTO else f"the {requested.value} route"
+    return DesignError("design.c", f"the coupling gain c = {digits(c)} is not certified by {which}: "
+                                   + "; ".join(parts) + "." + advice)
+
+
+def certify_coupling(spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarray, lmi_rate: float,
+                     matrix, lemma3_c_min: float | None, lemma3_what: str) -> CouplingResult:
+    """Choose c and certify it by every route the graph allows (module docstring).
+
+    Parameters
+    ----------
+    matrix : sparse
+        Lbar (leader-follower) or L (leaderless).
+    lmi_rate : float
+        The observer's certified exponent when ``c Re(lambda) >= 1`` (lemma3, spectral).
+    lemma3_c_min : float or None
+        ``2 p_max / r0`` (leader-follower) or ``1 / alpha`` (leaderless); None when not available.
+    lemma3_what : str
+        How lemma3's c_min reads in messages (``"2 p_max / r0"``, ``"1 / alpha"``).
+
+    Raises
+    ------
+    DesignError
+        ``design.c``: no route (or not the requested one) certifies c; ``design.coupling``:
+        the requested route is not available on this graph, or ``fastest`` cannot search.
+    """
+    d = spec.design
+    mode, requested = d.mode, d.coupling
+    bound, lower = spectral_evidence(mode, matrix)
+    sp_c_min = 1.0 / lower if lower is not None else None
+    enc = follower_enclosure(matrix) if mode is Mode.LEADER_FOLLOWER else laplacian_enclosure(matrix)
+    if not enc.certified:
+        enc_ok = False
+    else:
+        enc_ok = True
+
+    certified_mins = [m for m in (sp_c_min, lemma3_c_min) if m is not None]
+    if requested is Coupling.SPECTRAL and sp_c_min is None:
+        raise DesignError("design.coupling", f"the spectral route is not available on this graph: "
+                                             f"{bound.why or 'min Re eig is not positive'}; use coupling auto or lemma3.")
+    if requested is Coupling.EXACT and not enc_ok:
+        raise DesignError("design.coupling", f"the exact route is not available on this graph: {enc.why}; "
+                                             "use coupling auto, spectral or lemma3.")
+    c_ref = min(certified_mins) if certified_mins else None
+    grid = None
+    if enc_ok and c_ref is not None:
+        grid = grid_threshold(A_H, G, H, enc.centers, c_ref)
+
+    fastest = None
+    if d.fastest:
+        if not enc_ok or grid is None:
+            raise DesignError("design.c", f"'fastest' needs the exact route's certified spectrum, which is "
+                                          f"not available on this graph: {enc.why or 'no certified bound on c to scale the search'}; "
+                                          "give c as a number.")
+        c, estimate = fastest_c(A_H, G, H, enc.centers, grid.threshold, grid.hi)
+        fastest = FastestSearch(grid.threshold, grid.hi, c, estimate)
+    elif d.c_value is not None:
+        c = d.c_value
+    elif requested is Coupling.LEMMA3:
+        if lemma3_c_min is None:
+            raise DesignError("design.coupling", "the lemma3 route is not available on this graph.")
+        c = default_c(lemma3_c_min)
+    elif requested is Coupling.SPECTRAL:
+        c = default_c(sp_c_min)
+    elif requested is Coupling.EXACT:
+        if grid is None:
+            raise DesignError("design.coupling", "the exact route has no grid threshold to scale c from on "
+                                                 "this graph (no certified bound on c); give c as a number.")
+        c = default_c(grid.threshold)
+    else:
+        if c_ref is None:
+            raise DesignError("design.c", f"no route certifies a c_min on this graph ({bound.why}); "
+                                          "give c as a number to try the exact route.")
+        c = default_c(c_ref)
+
+    evidence: list[RouteEvidence] = []
+    exact = None
+    if enc_ok:
+        exact = certified_rate(A_H, G, H, c, enc)
+        detail = (f"every block A_H - c lambda G H has abscissa <= -{exact.rate:.6g} over {exact.discs} "
+                  f"certified eigenvalue discs ({enc.method})" if exact.certified else
+                  f"not certified at c = {digits(c)}: {exact.why or f'numeric abscissa {exact.abscissa:.6g}'}")
+        evidence.append(RouteEvidence(Coupling.EXACT, True, None, exact.certified,
+                                      exact.rate if exact.certified else None, detail))
+    else:
+        evidence.append(RouteEvidence(Coupling.EXACT, False, None, False, None, f"not available: {enc.why}"))
+    for route, c_min, what, why_not in (
+            (Coupling.SPECTRAL, sp_c_min, "1 / min Re(lambda)", bound.why or "min Re(lambda) not certified positive"),
+            (Coupling.LEMMA3, lemma3_c_min, lemma3_what, "not available on this graph")):
+        if c_min is None:
+            evidence.append(RouteEvidence(route, False, None, False, None, f"not available: {why_not}"))
+            continue
+        required = c_rtol(mode, route)
+        v = coupling(c, c_min, required)
+        if v.holds:
+            detail = f"c = {digits(c)} > c_min = {what} = {digits(c_min)}"
+        elif abs(v.value) <= required:
+            detail = f"c = {digits(c)} is within rounding of c_min = {what} = {digits(c_min)}"
+        else:
+            detail = f"c = {digits(c)} is below c_min = {what} = {digits(c_min)}"
+        evidence.append(RouteEvidence(route, True, c_min, v.holds, lmi_rate if v.holds else None, detail))
+
+    holding = [e.route for e in evidence if e.holds]
+    if requested is Coupling.AUTO:
+        if not holding:
+            raise _refusal(c, evidence, requested, mode)
+        route = least_conservative(holding)
+    else:
+        if requested not in holding:
+            raise _refusal(c, evidence, requested, mode)
+        route = requested
+    return CouplingResult(c=float(c), route=route, requested=requested, evidence=tuple(evidence),
+                          spectral=bound, spectral_lower=lower, enclosure=enc if enc_ok else None,
+                          exact=exact, grid=grid, fastest=fastest)
