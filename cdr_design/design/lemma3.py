@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.csgraph as csg
 import scipy.sparse.linalg as spla
 
 from cdr_design.errors import DesignError
@@ -80,12 +81,53 @@ class Lemma3Result:
     valid: bool
 
 
+def _triangular(mat: sp.csr_array) -> tuple[np.ndarray, bool] | None:
+    """A permutation that makes ``mat`` triangular, and whether lower; None if there is none.
+
+    A digraph whose strongly connected components are all single agents (every
+    formation and platoon) has a triangular Lbar in a topological order of its
+    agents.  The natural order is tried first; then the order of scipy's strong
+    components (Pearce's algorithm numbers them in a topological order of the
+    condensation).  Either is accepted only after checking that every off-diagonal
+    entry lies on one side, so nothing rests on how csgraph numbers components.
+    """
+    n = mat.shape[0]
+    coo = mat.tocoo()
+    off = coo.row != coo.col
+    rows, cols = coo.row[off], coo.col[off]
+    for order in (None, "components"):
+        if order is None:
+            perm, r, c = np.arange(n), rows, cols
+        else:
+            pattern = sp.csr_array((np.ones(rows.size), (rows, cols)), shape=(n, n))
+            ncomp, labels = csg.connected_components(pattern, directed=True, connection="strong")
+            if ncomp != n:
+                return None
+            perm = np.argsort(labels, kind="stable")
+            rank = np.empty(n, dtype=np.int64)
+            rank[perm] = np.arange(n)
+            r, c = rank[rows], rank[cols]
+        if np.all(r > c):
+            return perm, True
+        if np.all(r < c):
+            return perm, False
+    return None
+
+
 def _solve(lbar: sp.csr_array, rhs: np.ndarray, transpose: bool) -> np.ndarray:
-    """Solve Lbar y = rhs (or Lbar' y = rhs): dense LU when small, BiCGSTAB when large."""
+    """Solve Lbar y = rhs (or Lbar' y = rhs): dense LU when small, a triangular solve when a
+    permutation makes Lbar triangular (O(E), :func:`_triangular`), BiCGSTAB otherwise."""
     mat = lbar.T.tocsr() if transpose else lbar
     n = mat.shape[0]
     if n <= DENSE_LIMIT:
         return np.linalg.solve(mat.toarray(), rhs)
+    tri = _triangular(mat)
+    if tri is not None:
+        perm, lower = tri
+        permuted = sp.csr_array(mat[perm][:, perm])
+        y = np.empty(n)
+        y[perm] = spla.spsolve_triangular(permuted, rhs[perm], lower=lower)
+        return y
     inv_diag = 1.0 / mat.diagonal()
     precond = spla.LinearOperator((n, n), matvec=lambda v: inv_diag * v)
     y, info = spla.bicgstab(mat, rhs, rtol=SOLVE_RTOL, atol=0.0, M=precond, maxiter=20 * n)

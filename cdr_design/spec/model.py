@@ -345,6 +345,10 @@ class Spec(_ArrayEq):
     simulation: SimulationSpec
     source: str = field(default="<spec>", compare=False)
 
+    @cached_property
+    def _sha256(self) -> str:
+        return _canonical_sha256(self)
+
     def normalised(self) -> dict[str, Any]:
         """The spec as a JSON-able document that :func:`parse_spec` accepts.
 
@@ -407,7 +411,12 @@ class Spec(_ArrayEq):
 
 
 def spec_sha256(spec: Spec) -> str:
-    """SHA-256 (hex) of the canonical JSON of :meth:`Spec.normalised`."""
+    """SHA-256 (hex) of the canonical JSON of :meth:`Spec.normalised` (computed once per Spec:
+    a Spec is frozen, and at 10^5 edges the canonical text costs a quarter of a second)."""
+    return spec._sha256
+
+
+def _canonical_sha256(spec: Spec) -> str:
     text = json.dumps(spec.normalised(), sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
