@@ -484,3 +484,87 @@ def resolvable_growth(tolerance: float, integrator_rtol: float) -> float:
     """
     return float(tolerance) / (10.0 * float(integrator_rtol))
 
+
+
+# ---- decay-rate and gain-bound objectives
+# Added for design.decay_rate (beta) and design.gain_bound (g): the rules that certify a
+# decay-rate LMI's exponent and an observer gain's norm from the returned numbers
+# (``docs/maths.md``, M2, M4).
+
+__all__ += ["GAIN_SLACK", "RATE_SEARCH_RTOL", "gain_target", "rate_search_margin",
+            "singular_value_rounding", "gain_norm", "lmi_rate"]
+
+#: The observer SDP aims at ``||G||_2 <= g (1 - GAIN_SLACK)`` instead of ``g``: Clarabel
+#: meets its constraints to about 1e-8 (relative), so a Q that meets ``Q >= I / g'`` to
+#: solver accuracy still proves ``||G||_2 < g`` with a margin a thousand times that; the
+#: cost, 1e-5 of the bound, is below anything a user can mean by a gain bound.
+GAIN_SLACK = 1e-5
+#: The least-gain-bound search asks for the decay rate ``beta + delta`` with
+#: ``delta = RATE_SEARCH_RTOL max(1, ||A_H||_1 + beta)``: a small, scale-relative rate
+#: margin, so that the bound it reports is met by a Q with
+#: ``Q (A_H + beta I) + (..)' Q - 2 H'H <= -2 delta Q``, which re-checks beyond rounding.
+RATE_SEARCH_RTOL = 1e-6
+
+
+def gain_target(g: float) -> float:
+    """The bound the SDP aims at for ``design.gain_bound = g``: ``g (1 - GAIN_SLACK)``."""
+    return float(g) * (1.0 - GAIN_SLACK)
+
+
+def rate_search_margin(A_H: np.ndarray, beta: float) -> float:
+    """``delta = RATE_SEARCH_RTOL max(1, ||A_H||_1 + beta)``: the rate margin of the
+    least-gain-bound search, relative to the scale of the rates A_H + beta I can have
+    (its eigenvalues are bounded by ``||A_H||_1 + beta``), with a floor of 1 as in
+    :func:`hurwitz_margin`."""
+    return RATE_SEARCH_RTOL * max(1.0, float(np.linalg.norm(np.asarray(A_H), 1)) + float(beta))
+
+
+def singular_value_rounding(mat: np.ndarray) -> float:
+    """Rounding bound on the computed singular values of ``mat``: ``16 k eps ||M||_F``, k the larger side.
+
+    LAPACK's SVD is backward stable: the computed singular values are exact for
+    ``M + E`` with ``||E||_2 <= p(k) eps ||M||_2``, and by Weyl's inequality for
+    singular values each moves by at most ``||E||_2``; ``16 k`` is a generous
+    ``p(k)`` and ``||M||_2 <= ||M||_F`` (the argument of :func:`eig_rounding`).
+    """
+    mat = np.asarray(mat)
+    return 16.0 * max(max(mat.shape, default=1), 1) * EPS * float(np.linalg.norm(mat, "fro"))
+
+
+def gain_norm(G: np.ndarray, g: float) -> Verdict:
+    """``||G||_2 <= g`` beyond rounding: the computed 2-norm is at most ``g - singular_value_rounding(G)``.
+
+    Judged from G itself (the deployed floating-point gain), not from the Q it came
+    from: the true largest singular value of the stored G is at most the computed
+    one plus the rounding bound, so the claim holds when that sum is at most g.
+    ``value`` is the computed norm, ``bound`` the largest computed norm that proves it.
+    """
+    G = np.asarray(G, dtype=float)
+    norm = float(np.linalg.norm(G, 2)) if G.size else 0.0
+    bound = float(g) - singular_value_rounding(G)
+    return Verdict(bool(norm <= bound), norm, bound, bound - norm)
+
+
+def lmi_rate(Q: np.ndarray, M_beta: np.ndarray, beta: float) -> Verdict:
+    """The certified exponent of ``M_beta = Q (A_H + beta I) + (A_H + beta I)' Q - 2 H'H``:
+    ``rate = beta - m / (2 q)`` with ``m = lambda_max(M_beta) + eig_rounding(M_beta)`` and
+    ``q = lambda_max(Q) + eig_rounding(Q)``, rounded down; holds iff ``m < 0`` (rate > beta).
+
+    Both are upper bounds on the exact eigenvalues (:func:`eig_rounding`).  When
+    ``m < 0``, ``M_beta <= m I <= (m / q) Q`` (because ``Q <= q I`` and ``m < 0``), so
+    ``Q (A_H + gamma I) + (A_H + gamma I)' Q - 2 H'H <= 0`` for ``gamma = rate``, and by
+    the identity of ``docs/maths.md``, M4, every eigenvalue of ``A_H - c lambda G H``
+    with ``c Re(lambda) >= 1`` has real part at most ``-rate`` (V = e'Qe decays at
+    ``2 rate``).  The result is moved down by two ulps so that the floating-point
+    division and sum cannot round it above the exact value.  ``value`` is the rate,
+    ``bound`` beta, ``margin`` the rate beyond beta.
+    """
+    _, q_hi = sym_eig_extremes(symmetrise(Q))
+    _, m_hi = sym_eig_extremes(symmetrise(M_beta))
+    m = m_hi + eig_rounding(M_beta)
+    q = q_hi + eig_rounding(Q)
+    if not (m < 0 and q > 0):
+        return Verdict(False, -np.inf, float(beta), -np.inf)
+    rate = float(beta) + (-m) / (2.0 * q)
+    rate = math.nextafter(math.nextafter(rate, -math.inf), -math.inf)
+    return Verdict(bool(rate > beta), rate, float(beta), rate - float(beta))
