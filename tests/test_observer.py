@@ -5,8 +5,12 @@ import pytest
 import scipy.linalg
 from numpy.testing import assert_allclose
 
-from cdr_design.errors import DesignError
-from cdr_design.design.observer import augmented, lmi_matrix, lmi_observer, riccati_observer
+import re
+
+from cdr_design.errors import DesignError, SpecError
+from cdr_design.design.observer import (augmented, least_gain_bound, lmi_matrix, lmi_observer,
+                                        riccati_observer)
+from cdr_design.rules import EPS, gain_norm, lmi_rate
 
 A = np.array([[-0.284, -23.096, 2.420, 9.913], [0, -4.117, 0.843, 0.272],
               [0, -33.884, -8.263, -19.543], [0, 0, 1, 0]])
@@ -167,3 +171,150 @@ def test_solver_exception_is_a_design_error_naming_the_scale(monkeypatch):
     with pytest.raises(DesignError, match=r"Clarabel failed \(boom\).*ill-conditioned at this scale "
                                           r"\(\|\|A\|\|_2 = 43\.3, \|\|D\|\|_2 = 44, \|\|S\|\|_2 = 2\)"):
         lmi_observer(A_H, H)
+
+
+# ------------------------------------------------ decay-rate target and gain bound
+
+
+def _todays_q(A_H, H):
+    """The margin SDP exactly as it was before the decay-rate and gain-bound objectives."""
+    import cvxpy as cp
+
+    k = A_H.shape[0]
+    Q, mu = cp.Variable((k, k), symmetric=True), cp.Variable()
+    M = Q @ A_H + A_H.T @ Q - 2.0 * H.T @ H
+    cp.Problem(cp.Maximize(mu), [Q >> mu * np.eye(k), Q << np.eye(k),
+                                 (M + M.T) / 2 << -mu * np.eye(k)]).solve(solver=cp.CLARABEL)
+    return Q.value
+
+
+@pytest.mark.numerics
+def test_decay_rate_zero_is_todays_design():
+    """Relative 1e-6: the solver's accuracy (1e-8) with room for another BLAS kernel."""
+    A_H, H = augmented(A, D, S)
+    ref = _todays_q(A_H, H)
+    ob = lmi_observer(A_H, H, decay_rate=0.0)
+    assert np.linalg.norm(ob.Q - ref) <= 1e-6 * np.linalg.norm(ref)
+    assert ob.decay_target == 0.0 and ob.gain_bound is None
+    assert ob.lmi_rate_max_eig == ob.lmi_max_eig
+    # the certified exponent is half V's rate at beta = 0 (less rounding)
+    assert ob.decay_rate / 2 * (1 - 1e-9) < ob.rate < ob.decay_rate / 2
+
+
+@pytest.mark.numerics
+def test_decay_rate_beta_is_the_margin_sdp_on_the_shifted_matrix():
+    A_H, H = augmented(A, D, S)
+    ref = _todays_q(A_H + 1.0 * np.eye(6), H)
+    ob = lmi_observer(A_H, H, decay_rate=1.0)
+    assert np.linalg.norm(ob.Q - ref) <= 1e-6 * np.linalg.norm(ref)
+
+
+@pytest.mark.numerics
+@pytest.mark.parametrize("route", [lmi_observer, riccati_observer])
+@pytest.mark.parametrize("beta", [0.5, 1.0, 2.0])
+def test_every_error_block_decays_faster_than_beta(route, beta):
+    """c lambda in {1, 2, 3 + 4j} all have c Re(lambda) >= 1, so each block
+    A_H - c lambda G H must have abscissa <= -rate < -beta (docs/maths.md, M4).
+    Eigenvalues of these 6 x 6 matrices are accurate to about 1e-12 (relative to
+    their norm, below 100): 1e-9 is slack for rounding only."""
+    A_H, H = augmented(A, D, S)
+    ob = route(A_H, H, decay_rate=beta)
+    assert ob.decay_target == beta and ob.rate > beta
+    for c_lam in (1.0, 2.0, 3.0 + 4.0j):
+        absc = np.linalg.eigvals(A_H - c_lam * ob.G @ H).real.max()
+        assert absc < -beta
+        assert absc <= -ob.rate + 1e-9
+    # the stored (4) numbers keep their meaning: they are of the unshifted M
+    assert_allclose(ob.lmi_max_eig, np.linalg.eigvalsh(lmi_matrix(ob.Q, A_H, H)).max(), rtol=1e-9)
+    assert_allclose(ob.lmi_rate_max_eig, np.linalg.eigvalsh(lmi_matrix(ob.Q, A_H, H, beta)).max(),
+                    rtol=1e-9)
+    assert_allclose(lmi_matrix(ob.Q, A_H, H, beta) - lmi_matrix(ob.Q, A_H, H), 2 * beta * ob.Q,
+                    atol=1e-12 * np.abs(ob.Q).max() * 100)
+    assert_allclose(ob.norm_G, np.linalg.svd(ob.G, compute_uv=False)[0], rtol=1e-12)
+
+
+@pytest.mark.numerics
+def test_a_binding_gain_bound_is_met():
+    """At beta = 1 the unconstrained G has ||G||_2 = 10.9; g = 5 is feasible (the least
+    bound is about 2.9) and binding."""
+    A_H, H = augmented(A, D, S)
+    free = lmi_observer(A_H, H, decay_rate=1.0)
+    assert free.norm_G > 5
+    ob = lmi_observer(A_H, H, decay_rate=1.0, gain_bound=5.0)
+    assert np.linalg.svd(ob.G, compute_uv=False)[0] <= 5.0
+    assert ob.gain_bound == 5.0 and ob.rate > 1.0
+    assert np.linalg.eigvals(A_H - 2.0 * ob.G @ H).real.max() < -1.0
+
+
+def _least_in(message):
+    found = re.search(r"the least bound this formulation certifies at that rate is ([0-9.e+-]+)", message)
+    assert found, message
+    return float(found.group(1))
+
+
+@pytest.mark.numerics
+def test_an_infeasible_gain_bound_names_an_achievable_and_tight_least_bound():
+    A_H, H = augmented(A, D, S)
+    with pytest.raises(DesignError, match=r"\|\|G\|\|_2 <= 1 cannot be met together with decay_rate 2") as info:
+        lmi_observer(A_H, H, decay_rate=2.0, gain_bound=1.0)
+    assert info.value.field == "design.gain_bound"
+    least = _least_in(info.value.message)
+    assert 1.0 < least < 14.11  # below the unconstrained design's ||G||_2 at beta = 2
+    ob = lmi_observer(A_H, H, decay_rate=2.0, gain_bound=1.01 * least)  # achievable
+    assert np.linalg.svd(ob.G, compute_uv=False)[0] <= 1.01 * least and ob.rate > 2.0
+    with pytest.raises(DesignError, match="cannot be met"):  # and not far from tight
+        lmi_observer(A_H, H, decay_rate=2.0, gain_bound=0.9 * least)
+
+
+@pytest.mark.numerics
+def test_least_gain_bound_without_a_rate_says_rate_zero():
+    A_H, H = augmented(A, D, S)
+    least = least_gain_bound(A_H, H)
+    assert 0 < least.norm_G <= least.bound
+    # at rate 0 on a Hurwitz A the least bound is only the one with the search's rate
+    # margin (a slower observer needs less gain); 1e-12 is below anything that certifies
+    with pytest.raises(DesignError, match="together with decay_rate 0: the least bound") as info:
+        lmi_observer(A_H, H, gain_bound=1e-12)
+    assert _least_in(info.value.message) == least.bound
+    ob = lmi_observer(A_H, H, gain_bound=1.01 * least.bound)
+    assert np.linalg.svd(ob.G, compute_uv=False)[0] <= 1.01 * least.bound and ob.rate > 0
+
+
+def test_gain_bound_search_maps_solver_statuses(monkeypatch):
+    import cvxpy as cp
+
+    monkeypatch.setattr(cp.Problem, "solve", _fake_solve("infeasible"))
+    A_H, H = augmented(A, D, S)
+    with pytest.raises(DesignError, match=r"least gain bound at decay rate 1: Clarabel status 'infeasible'") as info:
+        lmi_observer(A_H, H, decay_rate=1.0, gain_bound=3.0)
+    assert info.value.field == "design.gain_bound"
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    ({"decay_rate": -1.0}, "design.decay_rate"), ({"decay_rate": float("nan")}, "design.decay_rate"),
+    ({"gain_bound": 0.0}, "design.gain_bound"), ({"gain_bound": float("inf")}, "design.gain_bound"),
+])
+def test_bad_objectives_are_spec_errors(kwargs, field):
+    A_H, H = augmented(A, D, S)
+    with pytest.raises(SpecError) as info:
+        lmi_observer(A_H, H, **kwargs)
+    assert info.value.field == field
+
+
+def test_gain_norm_rule_demands_the_bound_beyond_rounding():
+    G = np.array([[3.0, 0.0], [0.0, 1.0], [0.0, 0.0]])
+    assert not gain_norm(G, 3.0).holds  # equal is not beyond rounding
+    assert gain_norm(G, 3.0 * (1 + 1e-12)).holds  # rounding is 16 * 3 * eps * sqrt(10) = 3.4e-14
+    assert not gain_norm(G, 2.9).holds
+    assert gain_norm(G, 3.1).margin == pytest.approx(0.1, rel=1e-9)
+
+
+def test_lmi_rate_rule_in_closed_form():
+    """A_H = [[1]], H = [[1]], beta = 0.5, q = 1/2: M_beta = 2 q (1 + beta) - 2 = -1/2 and
+    rate = beta - M_beta / (2 q) = 1, which is exact: G = 1/q = 2, A_H - G H = -1.  The
+    rule must land just below 1 (rounding subtracted), never above."""
+    rate = lmi_rate(np.array([[0.5]]), np.array([[-0.5]]), 0.5)
+    assert rate.holds and 1 - 1e-13 < rate.value < 1 and rate.margin == pytest.approx(0.5)
+    assert not lmi_rate(np.array([[0.5]]), np.array([[1e-3]]), 0.5).holds  # M_beta not < 0
+    # lambda_max = -1e-16 is within the rounding of a matrix of norm 1 (16 * 2 * eps = 7e-15)
+    assert not lmi_rate(np.eye(2) / 2, np.diag([-1.0, -1e-16]), 0.5).holds
