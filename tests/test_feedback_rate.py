@@ -9,9 +9,11 @@ from numpy.testing import assert_allclose
 from cdr_design.design.feedback import choose_feedback
 from cdr_design.errors import DesignError, SpecError
 
-A = np.array([[-0.284, -23.096, 2.420, 9.913], [0, -4.117, 0.843, 0.272],
-              [0, -33.884, -8.263, -19.543], [0, 0, 1, 0]])
-B = np.array([[20.168], [0.544], [-39.085], [0]])
+from conftest import load_config
+
+_SYSTEM = load_config("yf22")["system"]  # the paper's Section VII plant, as shipped
+A = np.array(_SYSTEM["A"], dtype=float)
+B = np.array(_SYSTEM["B"], dtype=float)
 
 
 def _abscissa(mat):
@@ -80,3 +82,10 @@ def test_a_bad_decay_rate_is_a_spec_error(bad):
     with pytest.raises(SpecError) as info:
         choose_feedback(A, B, "auto", decay_rate=bad)
     assert info.value.field == "design.decay_rate"
+
+
+def test_a_given_fast_enough_k_is_kept_with_its_certified_rate():
+    K = choose_feedback(A, B, "lqr", decay_rate=1.0).K  # abscissa below -1
+    fb = choose_feedback(A, B, K, decay_rate=0.5)
+    assert fb.source == "given" and np.array_equal(fb.K, K)
+    assert 1.0 < fb.rate <= -_abscissa(A - B @ K)

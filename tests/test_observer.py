@@ -318,3 +318,19 @@ def test_lmi_rate_rule_in_closed_form():
     assert not lmi_rate(np.array([[0.5]]), np.array([[1e-3]]), 0.5).holds  # M_beta not < 0
     # lambda_max = -1e-16 is within the rounding of a matrix of norm 1 (16 * 2 * eps = 7e-15)
     assert not lmi_rate(np.eye(2) / 2, np.diag([-1.0, -1e-16]), 0.5).holds
+
+
+def test_a_meetable_bound_that_fails_its_recheck_says_so_not_raise_the_bound(monkeypatch):
+    """When g is above the least bound but the re-check of G refuses the design, the
+    error must not tell the user to raise gain_bound: it names both numbers and the cause."""
+    import cdr_design.design.observer as observer
+    from cdr_design.rules import Verdict
+
+    monkeypatch.setattr(observer, "gain_norm", lambda G, g: Verdict(False, 9.0, g, g - 9.0))
+    A_H, H = augmented(A, D, S)
+    with pytest.raises(DesignError) as info:
+        lmi_observer(A_H, H, decay_rate=1.0, gain_bound=5.0)
+    msg = info.value.message
+    assert info.value.field == "design.gain_bound"
+    assert re.search(r"above the least bound this formulation certifies at decay rate 1 \(2\.8\d\d\)", msg), msg
+    assert "does not prove ||G||_2 <= 5 beyond rounding" in msg and "Raise gain_bound" not in msg
