@@ -25,7 +25,7 @@ from cdr_design.design.graph import Spectrum, follower_block, laplacian, nonsing
 from cdr_design.design.spectrum import SpectralBound
 from cdr_design.design.lemma3 import Lemma3Result, lemma3
 from cdr_design.design.observer import ObserverDesign, augmented, lmi_observer, riccati_observer
-from cdr_design.rules import digits
+from cdr_design.rules import digits, stored_feedback_rate
 from cdr_design.spec import Coupling, Mode, Recipe, Spec, spec_sha256
 
 __all__ = ["Design", "design", "DEFAULT_C_FACTOR"]
@@ -107,8 +107,10 @@ class Design:
             return None
         error = self.coupling.error_rate
         best = max(self.coupling.claims, key=lambda r: self.coupling.of(r).rate)
+        sysm = self.spec.system
+        feedback = stored_feedback_rate(sysm.A - sysm.B @ self.feedback.K)
         return {"required": self.spec.design.decay_rate, "error_rate": error, "error_route": best.value,
-                "feedback_rate": self.feedback.rate, "rate": min(error, self.feedback.rate)}
+                "feedback_rate": feedback, "rate": min(error, feedback)}
 
     def margins(self) -> dict:
         """The margin report's numbers (also stored under ``margins``)."""
@@ -355,7 +357,15 @@ def _require_rate(spec: Spec, cr: CouplingResult, feedback: Feedback) -> None:
     """``design.decay_rate``: the certified error rate of some claim must exceed beta (the
     feedback's rate is enforced by :func:`choose_feedback`)."""
     beta = spec.design.decay_rate
-    if beta is None or cr.error_rate > beta:
+    if beta is None:
+        return
+    sysm = spec.system
+    fr = stored_feedback_rate(sysm.A - sysm.B @ feedback.K)
+    if fr <= beta:  # choose_feedback proved A - BK + beta I Hurwitz; the stored rate sits two roundings lower
+        raise DesignError("design.decay_rate",
+                          f"decay rate {beta:g} is within rounding of what K ({feedback.source}) reaches: "
+                          f"A - BK's certified rate is {fr:.9g}; ask for a slightly smaller rate.")
+    if cr.error_rate > beta:
         return
     sp = cr.of(Coupling.SPECTRAL)
     l3 = cr.of(Coupling.LEMMA3)

@@ -308,13 +308,11 @@ def spectral_lower_stored(lower: float) -> float:
 FASTEST_RTOL = 1e-3
 
 
-def stored_rate(stored: float, proven: "Verdict") -> "Verdict":
-    """A stored decay rate against the rate the verifier proves from the stored numbers:
-    ``stored <= proven.value + proven.bound``, where ``proven.bound`` is the rounding the
-    proven value was already reduced by (so a stored rate that another machine computed
-    one rounding higher still passes, and one beyond what the numbers prove fails)."""
-    tol = proven.bound
-    return Verdict(bool(stored <= proven.value + tol), stored, proven.value + tol, proven.value + tol - stored)
+def stored_rate(stored: float, proven: Verdict) -> Verdict:
+    """A stored decay rate against the rate the verifier proves from the stored numbers
+    (``proven``, from :func:`lmi_rate` with one rounding): ``stored <= proven.value``.
+    The design stored it with :data:`STORED_ROUNDINGS` roundings, so it sits below."""
+    return Verdict(bool(stored <= proven.value), stored, proven.value, proven.value - stored)
 
 
 def suggest_c(c_min: float, required: float) -> float:
@@ -524,7 +522,7 @@ def resolvable_growth(tolerance: float, integrator_rtol: float) -> float:
 # decay-rate LMI's exponent and an observer gain's norm from the returned numbers
 # (``docs/maths.md``, M2, M4).
 
-__all__ += ["GAIN_SLACK", "RATE_SEARCH_RTOL", "gain_target", "rate_search_margin",
+__all__ += ["STORED_ROUNDINGS", "stored_feedback_rate", "GAIN_SLACK", "RATE_SEARCH_RTOL", "gain_target", "rate_search_margin",
             "singular_value_rounding", "gain_norm", "lmi_rate"]
 
 #: The observer SDP aims at ``||G||_2 <= g (1 - GAIN_SLACK)`` instead of ``g``: Clarabel
@@ -578,7 +576,25 @@ def gain_norm(G: np.ndarray, g: float) -> Verdict:
     return Verdict(bool(norm <= bound), norm, bound, bound - norm)
 
 
-def lmi_rate(Q: np.ndarray, M_beta: np.ndarray, beta: float) -> Verdict:
+#: Rounding bounds a design subtracts from a rate it stores; the verifier subtracts one
+#: (:func:`lmi_rate`, :func:`stored_feedback_rate`).
+STORED_ROUNDINGS = 2
+
+
+def stored_feedback_rate(closed_loop: np.ndarray) -> float:
+    """The rate a design stores for ``A - BK``: ``-abscissa - 4 hurwitz_margin(A - BK)``.
+
+    The verifier proves a stored rate r by ``hurwitz(A - BK + r I)``: abscissa below
+    ``-hurwitz_margin(A - BK + r I)``, and that margin is at most twice A - BK's (``|r|``
+    is at most the spectral radius, so the shifted 1-norm at most doubles).  Four
+    margins below the computed abscissa leave two for that and two for the verifier's
+    own rounding of the abscissa.
+    """
+    closed_loop = np.asarray(closed_loop, dtype=float)
+    return -spectral_abscissa(closed_loop) - 2 * STORED_ROUNDINGS * hurwitz_margin(closed_loop)
+
+
+def lmi_rate(Q: np.ndarray, M_beta: np.ndarray, beta: float, roundings: int = 1) -> Verdict:
     """The certified exponent of ``M_beta = Q (A_H + beta I) + (A_H + beta I)' Q - 2 H'H``:
     ``rate = beta - m / (2 q)`` with ``m = lambda_max(M_beta) + eig_rounding(M_beta)`` and
     ``q = lambda_max(Q) + eig_rounding(Q)``, rounded down; holds iff ``m < 0`` (rate > beta).
@@ -591,11 +607,16 @@ def lmi_rate(Q: np.ndarray, M_beta: np.ndarray, beta: float) -> Verdict:
     ``2 rate``).  The result is moved down by two ulps so that the floating-point
     division and sum cannot round it above the exact value.  ``value`` is the rate,
     ``bound`` beta, ``margin`` the rate beyond beta.
+
+    ``roundings``: how many rounding bounds are added to each eigenvalue.  A design
+    stores the rate with 2 (:data:`STORED_ROUNDINGS`) and the verifier proves it with 1,
+    so that the verifier's own eigenvalues, computed by another LAPACK, cannot put the
+    stored rate above what it proves (they differ by far less than one rounding bound).
     """
     _, q_hi = sym_eig_extremes(symmetrise(Q))
     _, m_hi = sym_eig_extremes(symmetrise(M_beta))
-    m = m_hi + eig_rounding(M_beta)
-    q = q_hi + eig_rounding(Q)
+    m = m_hi + roundings * eig_rounding(M_beta)
+    q = q_hi + roundings * eig_rounding(Q)
     if not (m < 0 and q > 0):
         return Verdict(False, -np.inf, float(beta), -np.inf)
     rate = float(beta) + (-m) / (2.0 * q)

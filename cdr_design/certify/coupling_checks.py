@@ -26,6 +26,7 @@ import numpy as np
 from cdr_design.certify.evidence import Check
 from cdr_design.design.coupling import DEFAULT_C_FACTOR, c_rtol, default_c
 from cdr_design.design.enclosure import follower_enclosure, laplacian_enclosure
+from cdr_design.design.observer import lmi_matrix
 from cdr_design.design.exact import certified_rate, fastest_c, grid_threshold
 from cdr_design.design.routes import least_conservative, spectral_evidence
 from cdr_design.rules import (EPS, FASTEST_RTOL, SPECTRAL_STORE_RTOL, coupling, digits, gain_norm, hurwitz,
@@ -42,7 +43,7 @@ def observer_rate_checks(doc: dict, Q: np.ndarray, A_H: np.ndarray, H: np.ndarra
     checks = [Check.of("observer.decay_target", "certificates.observer.decay_target is design.decay_rate",
                        target == beta, target, beta, None,
                        f"stored {target!r}, design.decay_rate {beta!r} (0 when not set)")]
-    proven = lmi_rate(Q, A_H, H, beta)
+    proven = lmi_rate(Q, lmi_matrix(Q, A_H, H, beta), beta)
     stored = float(ob["rate"])
     v = stored_rate(stored, proven)
     checks.append(Check.of("observer.rate", "certificates.observer.rate proven by Q", v.holds, stored, proven.value,

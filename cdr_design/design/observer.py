@@ -59,7 +59,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from cdr_design.errors import DesignError, SpecError
-from cdr_design.rules import (gain_norm, gain_target, hurwitz, lmi_rate, negative_definite,
+from cdr_design.rules import (STORED_ROUNDINGS, gain_norm, gain_target, hurwitz, lmi_rate, negative_definite,
                               positive_definite, rate_search_margin, spectral_abscissa,
                               sym_eig_extremes, symmetrise)
 
@@ -238,7 +238,7 @@ def _certify(Q: np.ndarray, A_H: np.ndarray, H: np.ndarray, method: str, solver:
             f"the {method} route{_at(beta)} returned G with ||G||_2 = {norm.value:.6g}, which does not "
             f"prove ||G||_2 <= {gain_bound:g} beyond rounding (at most {norm.bound:.6g})."
         )
-    rate = lmi_rate(Q, M_b, beta)
+    rate = lmi_rate(Q, M_b, beta, roundings=STORED_ROUNDINGS)
     return ObserverDesign(
         Q=Q, G=G, n=n, lmi_max_eig=m_max, Q_min_eig=q_min, Q_max_eig=q_max,
         decay_rate=-m_max / q_max,

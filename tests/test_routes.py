@@ -1,0 +1,253 @@
+"""Coupling routes, objectives and the conservatism report, end to end (docs/maths.md, M12-M15)."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from cdr_design.certify.checks import check_document
+from cdr_design.design.graph import follower_block, laplacian
+from cdr_design.errors import DesignError
+from cdr_design.pipeline import design
+from cdr_design.spec import Coupling, parse_spec
+from conftest import load_config
+
+
+def _design(doc):
+    return design(parse_spec(doc))
+
+
+def _lf(edges, n, leader=1, **design_keys):
+    doc = load_config("yf22")
+    doc["graph"] = {"agents": n, "edges": edges}
+    doc["design"] = {"mode": "leader-follower", "leader": leader, **design_keys}
+    return doc
+
+
+# ------------------------------------------------------------------ the paper's example
+
+
+def test_paper_example_claims_every_route_and_keeps_the_papers_numbers(config_designs):
+    d = config_designs["yf22"]
+    cr = d.coupling
+    assert d.c == 10.0 and set(cr.claims) == {Coupling.LEMMA3, Coupling.SPECTRAL, Coupling.EXACT}
+    assert cr.route is Coupling.EXACT  # auto names the least conservative claim
+    assert d.lemma3.c_min == pytest.approx(9.3130, abs=5e-4)
+    assert np.allclose(d.lemma3.p, [0.25, 1 / 7, 0.2, 1 / 6], rtol=1e-9)
+    # spectral: 1 / min Re eig(Lbar) = 5.53 (the least eigenvalue of Lbar, computed densely)
+    lbar, _ = follower_block(laplacian(d.spec.graph.adjacency()), 0)
+    dense = np.linalg.eigvals(lbar.toarray())
+    assert cr.of(Coupling.SPECTRAL).c_min == pytest.approx(1 / dense.real.min(), rel=1e-5)
+    assert cr.of(Coupling.SPECTRAL).c_min == pytest.approx(5.53, abs=5e-3)
+    # the exact route's rate at c = 10 is the numeric -abscissa to within the Lyapunov back-off
+    assert cr.exact.rate == pytest.approx(-cr.exact.abscissa, rel=1e-3)
+    assert cr.exact.rate == pytest.approx(0.476, abs=2e-3)
+
+
+def test_conservatism_report_puts_every_bound_side_by_side(config_designs):
+    d = config_designs["yf22"]
+    rows = {r.label: r for r in d.conservatism.rows}
+    paper = next(r for r in d.conservatism.rows if "paper recipe" in r.label)
+    transpose = next(r for r in d.conservatism.rows if "transpose recipe" in r.label)
+    qu = next(r for r in d.conservatism.rows if "qu recipe" in r.label)
+    assert paper.c_min == pytest.approx(9.313, abs=1e-3)
+    assert transpose.c_min == pytest.approx(7.780, abs=1e-3) and qu.c_min == pytest.approx(8.148, abs=1e-3)
+    grid = next(r for r in d.conservatism.rows if r.kind == "grid")
+    spectral = next(r for r in d.conservatism.rows if r.route is Coupling.SPECTRAL)
+    # the error dynamics are Hurwitz on the whole grid: the grid threshold is its lower end
+    assert grid.c_min <= 1e-3 * spectral.c_min
+    assert len(rows) == len(d.conservatism.rows)
+    margins = d.document()["margins"]["conservatism"]
+    assert [b["kind"] for b in margins["bounds"]].count("grid") == 1
+    assert margins["c_over_c_min"] == pytest.approx(d.c / d.c_min)
+
+
+def test_fastest_is_at_least_as_fast_as_the_default(config_designs):
+    fast = config_designs["yf22_fastest"]
+    default = _design({**load_config("yf22"), "design": {"mode": "leader-follower", "leader": 1}})
+    assert fast.coupling.route is Coupling.EXACT
+    assert fast.coupling.error_rate >= default.coupling.error_rate
+    assert fast.coupling.error_rate == pytest.approx(0.526, abs=5e-3)  # the issue's peak near c = 5
+    assert 3 < fast.c < 8
+
+
+# ------------------------------------------------------------------ spectral c_min against dense eigenvalues
+
+
+@pytest.mark.parametrize("edges, n, kind", [
+    ([[1, 2], [2, 3], [1, 3], [3, 4], [2, 5], [4, 5, 2.5]], 5, "triangular"),
+    ([[1, 2], [2, 3], [3, 2, 0.5], [3, 4], [4, 5], [5, 4, 3.0], [2, 5]], 5, "two strong components"),
+    ([[1, 2], [2, 3], [3, 4], [4, 2, 0.7], [3, 2, 1.5]], 4, "strongly connected followers"),
+])
+def test_spectral_c_min_matches_dense_eigenvalues(edges, n, kind):
+    d = _design(_lf(edges, n))
+    lbar, _ = follower_block(laplacian(d.spec.graph.adjacency()), 0)
+    least = np.linalg.eigvals(lbar.toarray()).real.min()
+    c_min = d.coupling.of(Coupling.SPECTRAL).c_min
+    assert c_min >= 1 / least  # sound: never below the true bound
+    assert c_min == pytest.approx(1 / least, rel=1e-5), kind
+    assert d.coupling.of(Coupling.SPECTRAL).c_min <= d.lemma3.c_min  # never more conservative (M5)
+
+
+def test_platoon_spectral_bound_is_one_while_lemma3_grows():
+    edges = [[i, i + 1] for i in range(1, 40)]
+    d = _design(_lf(edges, 40))
+    assert d.coupling.of(Coupling.SPECTRAL).c_min == pytest.approx(1.0, rel=1e-5)
+    assert d.lemma3.c_min > 1000  # 1146 in the issue
+    assert d.c == pytest.approx(1.1, rel=1e-5) and d.coupling.route is Coupling.EXACT
+
+
+# ------------------------------------------------------------------ routes and refusals
+
+
+def test_a_c_below_every_bound_is_certified_by_the_exact_route_only():
+    doc = load_config("yf22")
+    doc["design"]["c"] = 1.0
+    d = _design(doc)
+    assert d.coupling.claims == (Coupling.EXACT,) and d.coupling.route is Coupling.EXACT
+    assert d.coupling.exact.rate > 0
+
+
+@pytest.mark.parametrize("route, field", [("lemma3", "design.c"), ("spectral", "design.c")])
+def test_an_explicit_route_that_does_not_certify_c_is_refused_with_numbers(route, field):
+    doc = load_config("yf22")
+    doc["design"].update(c=5.0, coupling=route)
+    if route == "spectral":
+        doc["design"]["c"] = 5.0  # below 5.53
+    with pytest.raises(DesignError) as info:
+        _design(doc)
+    err = info.value
+    assert err.field == field and "c_min" in err.message and "Use c >=" in err.message
+
+
+def test_explicit_lemma3_route_claims_only_lemma3():
+    doc = load_config("yf22")
+    doc["design"]["coupling"] = "lemma3"
+    d = _design(doc)
+    assert d.coupling.claims == (Coupling.LEMMA3,) and d.coupling.route is Coupling.LEMMA3
+    assert list(d.document()["certificates"]["coupling"]["claims"]) == ["lemma3"]
+
+
+# ------------------------------------------------------------------ objectives
+
+
+def test_decay_rate_unmet_by_zero_k_names_the_slowest_mode():
+    doc = load_config("yf22")
+    doc["design"].update(K="zero", decay_rate=0.5)
+    with pytest.raises(DesignError) as info:
+        _design(doc)
+    assert info.value.field == "design.decay_rate" and "-0.284" in info.value.message
+
+
+def test_decay_rate_is_certified_and_recorded():
+    doc = load_config("yf22")
+    doc["design"].update(decay_rate=0.5)
+    del doc["design"]["c"]
+    d = _design(doc)
+    decay = d.document()["certificates"]["decay"]
+    assert decay["required"] == 0.5 and decay["rate"] > 0.5
+    assert decay["feedback_rate"] > 0.5 and decay["error_rate"] > 0.5
+    A, B = d.spec.system.A, d.spec.system.B
+    assert np.linalg.eigvals(A - B @ d.feedback.K).real.max() < -0.5
+
+
+def test_decay_rate_met_in_simulation():
+    """Fit the slope of log disagreement over the second half of the horizon."""
+    from cdr_design.simulate.initial import initial_states
+    from cdr_design.simulate.simulator import simulate
+
+    doc = load_config("yf22")
+    doc["design"].update(decay_rate=0.8)
+    del doc["design"]["c"]
+    doc["simulation"]["horizon"] = 20
+    d = _design(doc)
+    g = d.document()["gains"]
+    x0, w0 = initial_states(d.spec)
+    sim = simulate(mode="leader-follower", A=d.spec.system.A, B=d.spec.system.B, S=d.spec.system.S,
+                   F=np.array(g["F"]), adjacency=d.spec.graph.adjacency(), K=np.array(g["K"]),
+                   G_x=np.array(g["G_x"]), G_w=np.array(g["G_w"]), c=g["c"], c0=None, leader=0,
+                   x0=x0, w0=w0, horizon=20.0, samples=401)
+    dis = sim.disagreement()
+    keep = (sim.t >= 6.0) & (dis > 1e-9 * dis.max())
+    slope = np.polyfit(sim.t[keep], np.log(dis[keep]), 1)[0]
+    assert slope < -0.8, slope
+
+
+def test_gain_bound_is_met_and_rechecked():
+    doc = load_config("yf22")
+    free = _design(doc).observer.norm_G
+    doc["design"]["gain_bound"] = 0.8 * free
+    d = _design(doc)
+    assert np.linalg.norm(d.observer.G, 2) <= 0.8 * free
+    assert d.document()["certificates"]["gain"]["bound"] == 0.8 * free
+    assert d.certificate.ok
+
+
+def test_gain_bound_infeasible_with_decay_rate_exits_with_the_best_bound():
+    doc = load_config("yf22")
+    doc["design"].update(decay_rate=1.0, gain_bound=1.0)
+    with pytest.raises(DesignError) as info:
+        _design(doc)
+    assert info.value.field == "design.gain_bound" and "2.85" in info.value.message
+
+
+# ------------------------------------------------------------------ the verifier re-checks each claim
+
+
+def _failed(doc, spec):
+    return {c.key for c in check_document(doc, spec).checks if c.failed}
+
+
+@pytest.mark.parametrize("path, value, key", [
+    (("coupling", "claims", "exact", "rate"), lambda v: v * 1.05, "coupling.exact.rate"),
+    (("coupling", "claims", "spectral", "lower"), lambda v: v * 1.01, "coupling.spectral.lower"),
+    (("coupling", "claims", "spectral", "c_min"), lambda v: v * 0.9, "coupling.spectral.c_min"),
+    (("coupling", "claims", "lemma3", "c_min"), lambda v: v * 0.5, "coupling.lemma3.c_min"),
+    (("coupling", "route"), lambda v: "lemma3", "coupling.route"),
+    (("coupling", "requested"), lambda v: "exact", "coupling.requested"),
+    (("decay", "error_rate"), lambda v: v * 1.5, "decay.error_rate"),
+    (("decay", "feedback_rate"), lambda v: v + 1.0, "decay.feedback_rate"),
+    (("decay", "rate"), lambda v: v * 2, "decay.rate"),
+    (("observer", "rate"), lambda v: v * 1.5, "observer.rate"),
+    (("observer", "decay_target"), lambda v: 0.3, "observer.decay_target"),
+])
+def test_each_new_claim_is_rechecked(docs, path, value, key):
+    doc = copy.deepcopy(docs["yf22"])
+    node = doc["certificates"]
+    for p in path[:-1]:
+        node = node[p]
+    node[path[-1]] = value(node[path[-1]])
+    assert key in _failed(doc, parse_spec(doc["spec"]))
+
+
+def test_a_false_exact_claim_fails_even_when_lemma3_certifies_c(docs):
+    doc = copy.deepcopy(docs["yf22"])
+    doc["gains"]["c"] = 10.0
+    doc["certificates"]["coupling"]["claims"]["exact"]["rate"] = 5.0
+    failed = _failed(doc, parse_spec(doc["spec"]))
+    assert "coupling.exact.rate" in failed and "coupling.lemma3.c" not in failed
+
+
+def test_fastest_c_moved_is_caught(docs):
+    doc = copy.deepcopy(docs["yf22_fastest"])
+    spec = parse_spec(doc["spec"])
+    assert not _failed(doc, spec)
+    doc["gains"]["c"] *= 2.0
+    assert "gains.c" in _failed(doc, spec)
+
+
+def test_gain_bound_tamper_is_caught():
+    doc = load_config("yf22")
+    d = _design(doc)
+    doc["design"]["gain_bound"] = 0.9 * d.observer.norm_G
+    d = _design(doc)
+    gains = d.document()
+    spec = parse_spec(gains["spec"])
+    gains["gains"]["G_x"][0][0] *= 1.5
+    assert "gain.norm" in _failed(gains, spec) or "observer.G" in _failed(gains, spec)
+    gains = d.document()
+    gains["certificates"]["gain"]["norm_G"] *= 0.5
+    assert "gain.norm_G" in _failed(gains, spec)
