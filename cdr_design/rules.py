@@ -484,3 +484,138 @@ def resolvable_growth(tolerance: float, integrator_rtol: float) -> float:
     """
     return float(tolerance) / (10.0 * float(integrator_rtol))
 
+
+
+# ---- exact route (enclosures, Lyapunov rate certificates)
+# Rounding bounds and the one acceptance rule of the exact coupling route:
+# cdr_design/design/enclosure.py (certified eigenvalue discs of Lbar and L) and
+# cdr_design/design/exact.py (a certified decay rate of every block A_H - c mu G H,
+# mu in a disc).  docs/maths.md, M6 and M4.  Every bound here is a proof step, not a
+# noise margin: an inequality that these functions accept holds for the exact matrices.
+
+__all__ += ["dot_rounding", "rounded_up", "spectral_norm_up", "affine_rounding",
+            "hermitian_positive_definite", "robust_lyapunov"]
+
+
+def dot_rounding(k: int) -> float:
+    """Relative rounding of a computed sum of ``k`` products, real or complex: ``(k + 2) eps``.
+
+    Higham (2002), Sec. 3.1 and 3.6: a computed inner product of length ``k`` errs by
+    at most ``gamma_k sum_i |x_i| |y_i|`` in real arithmetic, and complex
+    multiplication adds ``sqrt(2) gamma_2``, so the error is below ``(k + 2) u (1 +
+    O(k u)) sum_i |x_i||y_i|`` with ``u = eps / 2``.  ``(k + 2) eps`` is twice that
+    first-order constant; the factor two also absorbs the rounding of forming the
+    bound itself (``|X| |Y|`` in floating point, relative ``(k + 1) u``) while ``k eps
+    << 1``.  Relative to ``|X| |Y|`` entry by entry, the magnitudes actually
+    multiplied, never the largest entry of the whole matrix.  One more term (``k + 1``)
+    covers a subtraction after the product (``B V - V Lambda``, ``I - Y V``).
+    """
+    return (int(k) + 2) * EPS
+
+
+def rounded_up(x, ops: int):
+    """An upper bound on the exact value of a nonnegative quantity computed with ``ops``
+    roundings: ``x (1 + (ops + 1) eps)`` (elementwise for arrays).
+
+    Each correctly rounded operation on nonnegative numbers errs by at most ``u =
+    eps / 2`` relatively, so the exact value is at most ``x (1 + u)^ops <= x (1 +
+    ops eps)`` for ``ops eps << 1``; the extra ``eps`` covers the rounding of this
+    multiplication itself.  Relative to the quantity itself.
+    """
+    factor = 1.0 + (int(ops) + 1) * EPS
+    return np.asarray(x, dtype=float) * factor if isinstance(x, np.ndarray) else float(x) * factor
+
+
+def spectral_norm_up(mat: np.ndarray) -> float:
+    """An upper bound on ``||M||_2``: ``sigma_max + 16 n eps ||M||_F``, rounded up (n = rows).
+
+    LAPACK's SVD is backward stable: the computed singular values are exact for
+    ``M + E`` with ``||E||_2 <= p(n) eps ||M||_2``, and singular values move by at
+    most ``||E||_2`` (Weyl); ``16 n`` is the same generous ``p(n)`` as
+    :func:`eig_rounding`'s, and ``||M||_2 <= ||M||_F``.  Relative to the matrix.
+    """
+    mat = np.asarray(mat)
+    if mat.size == 0:
+        return 0.0
+    sigma = float(np.linalg.norm(mat, 2))
+    return rounded_up(sigma + 16.0 * mat.shape[0] * EPS * float(np.linalg.norm(mat, "fro")), 4)
+
+
+def affine_rounding(a_fro: float, w_abs: float, g_fro: float, beta: float, k: int) -> float:
+    """Rounding of forming ``M = A - w G + beta I`` (k x k, w complex): ``||fl(M) - M||_F`` is at most
+    ``2 eps (||A||_F + |w| ||G||_F + |beta| sqrt(k))``, rounded up.
+
+    Entry by entry: ``w g_ij`` rounds once (complex times real: each component
+    correctly rounded, ``u |w g_ij|``), the subtraction from ``a_ij`` once, the shift
+    of the diagonal once, each relative ``u = eps / 2`` to magnitudes at most
+    ``|a_ij| + |w||g_ij| + |beta|``: under ``4 u = 2 eps`` of those in all (with the
+    product of ``w = c z`` itself, one more ``u |w||g_ij|``).  Relative to the
+    magnitudes of the terms, not of the result (which may cancel).
+    """
+    total = float(a_fro) + float(w_abs) * float(g_fro) + abs(float(beta)) * math.sqrt(int(k))
+    return rounded_up(2.0 * EPS * total, 8)
+
+
+def hermitian_positive_definite(mat: np.ndarray) -> Verdict:
+    """``lambda_min(X) > eig_rounding(X)`` for a Hermitian, possibly complex, ``X``.
+
+    :func:`positive_definite` symmetrises in real arithmetic and would drop an
+    imaginary part; this one reads the matrix as given (it must be exactly
+    Hermitian, as ``(X + X^*) / 2`` is in floating point).  The bound is
+    :func:`eig_rounding`'s: LAPACK's Hermitian eigensolver is backward stable, and
+    Weyl's inequality holds for Hermitian perturbations.
+    """
+    mat = np.asarray(mat)
+    lo = float(np.linalg.eigvalsh(mat)[0]) if mat.size else np.inf
+    bound = eig_rounding(mat)
+    return Verdict(bool(lo > bound), lo, bound, lo - bound)
+
+
+def robust_lyapunov(X: np.ndarray, Ms, perturbations) -> Verdict:
+    """One Lyapunov matrix proves every ``M + P``, ``||P||_2 <= perturbation``, Hurwitz, for each given M.
+
+    ``X`` must be exactly Hermitian (any Hermitian matrix: it need not solve
+    anything); ``Ms`` is one square matrix or a sequence of them, ``perturbations``
+    one bound or one per matrix.  With ``S = -(X M + (X M)^*)`` computed in floating
+    point, the rule holds iff ``X > 0`` beyond rounding
+    (:func:`hermitian_positive_definite`) and, for every M::
+
+        lambda_min(S) > eig_rounding(S) + 2 dot_rounding(k) ||X||_F ||M||_F
+                        + 2 (lambda_max(X) + eig_rounding(X)) perturbation
+
+    Why it is sound: the first term bounds the eigensolver's error on S; the
+    second, the rounding of the product ``X M`` (``dot_rounding(k) |X||M|`` entry by
+    entry, ``|| |X||M| ||_F <= ||X||_F ||M||_F``, twice for ``S = -(P + P^*)`` with
+    its addition); so ``S_exact = -(X M + M^* X) > 2 ||X||_2 perturbation I``.  Then
+    ``-(X (M + P) + (M + P)^* X) >= S_exact - 2 ||X||_2 ||P||_2 I > 0`` (Weyl), and for
+    an eigenpair ``(lambda, v)`` of ``M + P``, ``2 Re(lambda) v^* X v < 0`` with ``v^* X v
+    > 0``: ``Re(lambda) < 0``.  Relative to ``||X||`` and ``||M||``, the matrices whose
+    product is rounded.  ``value`` is ``lambda_min(S)`` and ``bound`` the right side,
+    for the M with the least margin (``bound = inf`` when ``X`` is not positive
+    definite or anything is not finite).
+    """
+    X = np.asarray(X)
+    Ms = [np.asarray(Ms)] if np.ndim(Ms) == 2 else [np.asarray(M) for M in Ms]
+    perts = np.broadcast_to(np.asarray(perturbations, dtype=float), (len(Ms),))
+    if not (np.all(np.isfinite(X)) and all(np.all(np.isfinite(M)) for M in Ms) and np.all(np.isfinite(perts))):
+        return Verdict(False, -np.inf, np.inf, -np.inf)
+    x_eig = np.linalg.eigvalsh(X)
+    x_round = eig_rounding(X)
+    if not x_eig[0] > x_round:
+        return Verdict(False, -np.inf, np.inf, -np.inf)
+    x2 = float(x_eig[-1]) + x_round
+    x_fro = float(np.linalg.norm(X, "fro"))
+    k = X.shape[0]
+    worst = None
+    for M, pert in zip(Ms, perts):
+        P = X @ M
+        S = -(P + P.conj().T)
+        lo = float(np.linalg.eigvalsh(S)[0])
+        need = rounded_up(eig_rounding(S) + 2.0 * dot_rounding(k) * x_fro * float(np.linalg.norm(M, "fro"))
+                          + 2.0 * x2 * float(pert), 6)
+        verdict = Verdict(bool(lo > need), lo, need, lo - need)
+        if worst is None or verdict.margin < worst.margin:
+            worst = verdict
+        if not verdict.holds:
+            break
+    return worst

@@ -1,0 +1,491 @@
+"""The exact coupling route: a certified decay rate of the error dynamics at a chosen c.
+
+docs/maths.md, M4: the network error dynamics ``I (x) A_H - c L (x) G H`` (over the
+nonzero eigenvalues of L) or ``I (x) A_H - c Lbar (x) G H`` are block triangular in a
+Schur basis of L (Lbar), so their spectrum is exactly the union over the eigenvalues
+lambda of spec(A_H - c lambda G H); Jordan blocks of L do not matter.  Here lambda is
+known only through a certified enclosure (:mod:`cdr_design.design.enclosure`, M6),
+and a rate is certified on each disc ``|mu - z| <= r`` at once, by one robust
+Lyapunov matrix (:func:`cdr_design.rules.robust_lyapunov`):
+
+    M = A_H - c z G H + beta I,   M^* X + X M = -I,   X Hermitian > 0,
+    lambda_min(-(M^* X + X M)) > rounding + 2 ||X||_2 (c r ||G H||_2 + ||Delta M||_2)
+
+proves ``A_H - c mu G H + beta I`` Hurwitz for every mu in the disc, i.e.
+``abscissa(A_H - c mu G H) < -beta``.  ``Delta M`` bounds the rounding of forming M
+(:func:`cdr_design.rules.affine_rounding`) and of the product G H (exact when
+``H = [I_n, 0]``, bounded anyway).  The problem is real (A_H, G, H real), so a disc and
+its mirror image have the same certificate (conjugate every matrix): discs below the
+real axis are reflected and merged with those above, and a real centre gives a real
+Lyapunov problem.
+
+Beside the certificate: :func:`rate_estimate` (numeric), :func:`grid_threshold` (the
+least c on a log grid above which every grid point is Hurwitz: a grid result, not a
+certificate) and :func:`fastest_c` (the c that maximises the numeric rate).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from cdr_design.design.enclosure import Enclosure, clusters
+from cdr_design.rules import (abscissa_rounding, affine_rounding, dot_rounding, robust_lyapunov,
+                              rounded_up)
+
+__all__ = ["RateCertificate", "GridThreshold", "certified_rate", "rate_estimate", "grid_threshold",
+           "fastest_c", "COARSEN_AT", "RATE_GOAL_LOSS", "RATE_TEST_BUDGET", "RATE_BACKOFF_START", "RATE_BACKOFF_FACTOR", "RATE_BACKOFF_STEPS",
+           "RATE_REFINE_STEPS", "GRID_BELOW", "GRID_ABOVE", "GRID_PER_DECADE", "SEARCH_PER_DECADE",
+           "GOLDEN_STEPS"]
+
+#: The enclosure's discs are first grouped into at most this many clusters (the partition
+#: of :func:`enclosure.coarsened`), each tested through one cover disc.  A cost knob, not a
+#: soundness one: a cover contains its members, and a cluster that fails is split.  A
+#: Lyapunov test of a 6 x 6 block costs about 0.1 ms, so 256 clusters take tens of ms.
+COARSEN_AT = 256
+#: Search mode: the goal rate is the numeric rate less this fraction of it.  Clusters that
+#: reach it are not refined further; the certified rate is then within this of the
+#: numeric one (1e-4: far inside any use of a decay rate, and a few halvings of a cover).
+RATE_GOAL_LOSS = 1e-4
+#: Lyapunov tests allowed in one certified_rate call (about 1 s); beyond, not certified.
+RATE_TEST_BUDGET = 8192
+#: The first shift tried on a disc is ``beta = -abscissa(z) - delta`` with ``delta = max(
+#: RATE_BACKOFF_START |abscissa(z)|, c r ||G H||_2)`` (the second term is what a disc of
+#: radius r costs a normal matrix).  Quality only: every beta is proven or refused by the rule.
+RATE_BACKOFF_START = 1e-9
+#: Each failed attempt multiplies delta by this ...
+RATE_BACKOFF_FACTOR = 2.0
+#: ... up to this many times (``2^64`` from 1e-9 |abscissa| is far past any useful rate).
+RATE_BACKOFF_STEPS = 64
+#: After the first success, bisections between the last failed and the successful delta
+#: (each halves the bracket: the loss of rate is then within 1 + 2^-6 of the least delta found).
+RATE_REFINE_STEPS = 6
+#: :func:`grid_threshold`'s default grid: ``c_ref x 10^-4 .. c_ref x 10^2`` ...
+GRID_BELOW = 1e-4
+GRID_ABOVE = 1e2
+#: ... with this many points per decade (25 points): the threshold is known to a
+#: factor ``10^(1/4) = 1.78``, enough to say where c starts to work.
+GRID_PER_DECADE = 4
+#: :func:`fastest_c`: a log grid with this many points per decade, then ...
+SEARCH_PER_DECADE = 8
+#: ... golden-section steps in log c around the best grid point (the bracket of two grid
+#: steps shrinks by 0.618^40 ~ 4e-9: c to about 1e-9 relative, far below any use).
+GOLDEN_STEPS = 40
+#: Blocks per batched eigenvalue call (a stack of ``EIG_CHUNK`` k x k matrices).
+EIG_CHUNK = 512
+
+
+@dataclass(frozen=True)
+class RateCertificate:
+    """A certified decay rate of the error dynamics over an enclosure.
+
+    Attributes
+    ----------
+    rate : float
+        Proven: for every lambda in the enclosure, every eigenvalue of
+        ``A_H - c lambda G H`` has real part ``< -rate``.  May be ``<= 0`` (a proven
+        bound, but no stability); ``-inf`` when nothing was proven; ``inf`` for an
+        empty enclosure (no eigenvalue to consider).
+    abscissa : float
+        Numeric max over the enclosure's centres of ``abscissa(A_H - c z G H)``
+        (informational; ``nan`` when the enclosure is not certified).
+    discs : int
+        Discs certified (after reflection, merging and coarsening).
+    certified : bool
+        ``rate > 0`` was proven (and the enclosure was certified).
+    worst : complex
+        The disc centre that limits the rate (``nan`` when there is none).
+    why : str
+        Empty when certified.
+    """
+
+    rate: float
+    abscissa: float
+    discs: int
+    certified: bool
+    worst: complex
+    why: str = ""
+
+
+@dataclass(frozen=True)
+class GridThreshold:
+    """Where the error dynamics start to be Hurwitz on a log grid of c: a GRID RESULT, not a certificate.
+
+    Attributes
+    ----------
+    threshold : float
+        The least grid c from which on every grid point is Hurwitz (``lo`` when all
+        are; ``inf`` when the top of the grid is not).
+    lo, hi : float
+        The grid's ends.
+    points : int
+    label : str
+        E.g. ``"<= 0.001 (...)"``, ``"in (0.56, 1] (...)"``, ``"> 1000 (...)"``.
+    c_values, abscissae : tuple of float
+        The grid and the numeric max abscissa at each point (the evidence).
+    hurwitz : tuple of bool
+        Each point's verdict: abscissa below ``-rules.abscissa_rounding``.
+    """
+
+    threshold: float
+    lo: float
+    hi: float
+    points: int
+    label: str
+    c_values: tuple
+    abscissae: tuple
+    hurwitz: tuple
+
+
+# ------------------------------------------------------------------- helpers
+
+
+@dataclass(frozen=True)
+class _Problem:
+    A_H: np.ndarray
+    GH: np.ndarray        # fl(G @ H): exact for H = [I_n, 0]
+    real: bool
+    k: int
+    a_fro: float          # ||A_H||_F
+    gh_fro: float         # ||G H||_F
+    gh_error: float       # >= ||fl(G H) - G H||_F
+
+
+def _problem(A_H, G, H) -> _Problem:
+    A_H, G, H = np.asarray(A_H), np.asarray(G), np.asarray(H)
+    GH = G @ H
+    # |fl(G H) - G H| <= dot_rounding(n) |G||H| entrywise (zero in fact for H = [I, 0]).
+    gh_error = rounded_up(dot_rounding(H.shape[0]) * float(np.linalg.norm(np.abs(G) @ np.abs(H), "fro")), 3)
+    return _Problem(A_H, GH, bool(np.isrealobj(A_H) and np.isrealobj(GH)), A_H.shape[0],
+                    float(np.linalg.norm(A_H, "fro")), float(np.linalg.norm(GH, "fro")), gh_error)
+
+
+def _reflected(centers: np.ndarray, radii: np.ndarray | None = None):
+    """Discs below the real axis mirrored above it, and identical centres merged (largest radius).
+
+    Sound for a real problem: ``conj(A_H - c z G H) = A_H - c conj(z) G H``, so the
+    spectra at z and conj(z) are mirror images with the same real parts, and a
+    certificate X for a region gives ``conj(X)`` for its mirror image.
+    """
+    z = np.asarray(centers, dtype=complex)
+    z = np.where(z.imag < 0, z.conj(), z)
+    r = np.zeros(z.size) if radii is None else np.asarray(radii, dtype=float)
+    if z.size == 0:
+        return z, r
+    uniq, inverse = np.unique(z, return_inverse=True)
+    out = np.zeros(uniq.size)
+    np.maximum.at(out, inverse.reshape(-1), r)
+    return uniq, out
+
+
+def _abscissae(p: _Problem, c: float, centers: np.ndarray) -> np.ndarray:
+    """``abscissa(A_H - c z G H)`` for each centre: batched ``np.linalg.eigvals`` on stacks."""
+    out = np.empty(centers.size)
+    for start in range(0, centers.size, EIG_CHUNK):
+        z = centers[start:start + EIG_CHUNK]
+        if p.real and not np.any(z.imag):
+            stack = p.A_H[None] - (c * z.real)[:, None, None] * p.GH[None]
+        else:
+            stack = p.A_H[None] - (c * z)[:, None, None] * p.GH[None]
+        out[start:start + EIG_CHUNK] = np.linalg.eigvals(stack).real.max(axis=1)
+    return out
+
+
+@dataclass(frozen=True)
+class _Box:
+    """A closed rectangle ``[lo_re, hi_re] x [lo_im, hi_im]`` of the complex plane."""
+
+    lo_re: float
+    hi_re: float
+    lo_im: float
+    hi_im: float
+
+    @property
+    def corners(self) -> list[complex]:
+        res = sorted({self.lo_re, self.hi_re})
+        ims = sorted({self.lo_im, self.hi_im})
+        return [complex(x, y) for x in res for y in ims]
+
+    @property
+    def middle(self) -> complex:
+        return complex(self.lo_re + (self.hi_re - self.lo_re) / 2.0, self.lo_im + (self.hi_im - self.lo_im) / 2.0)
+
+    def __str__(self) -> str:
+        if self.lo_im == self.hi_im:
+            return f"[{self.lo_re:.6g}, {self.hi_re:.6g}]{self.lo_im:+.3g}j"
+        return f"[{self.lo_re:.6g}, {self.hi_re:.6g}] x [{self.lo_im:.3g}, {self.hi_im:.3g}]j"
+
+
+def _box(centers: np.ndarray, radii: np.ndarray, real: bool) -> _Box:
+    """The bounding rectangle of the discs, rounded outwards; for a real problem, its upper half only.
+
+    ``fl(x - r)`` is within half an ulp of ``x - r``, so the next float below it is a
+    lower bound (and likewise above for ``x + r``).  A real problem's regions are
+    mirror-symmetric (:func:`_reflected`), so the part below the real axis needs no
+    certificate of its own: ``lo_im`` is clipped at 0 when the rectangle crosses it.
+    """
+    re, im = centers.real, centers.imag
+    box = _Box(float(np.nextafter((re - radii).min(), -np.inf)), float(np.nextafter((re + radii).max(), np.inf)),
+               float(np.nextafter((im - radii).min(), -np.inf)), float(np.nextafter((im + radii).max(), np.inf)))
+    if real and box.lo_im < 0:
+        box = _Box(box.lo_re, box.hi_re, 0.0, max(box.hi_im, 0.0))
+    return box
+
+
+def _shifted(p: _Problem, c: float, w: complex, beta: float) -> tuple[np.ndarray, float]:
+    """``M = A_H - c w G H + beta I`` (real when w is, for a real problem) and a bound on
+    ``||M - M_exact||_2``: the rounding of forming it (:func:`rules.affine_rounding`) and
+    ``c |w| ||fl(G H) - G H||_F``."""
+    cw = c * (w.real if (p.real and w.imag == 0) else w)
+    M = p.A_H - cw * p.GH + beta * np.eye(p.k)
+    error = affine_rounding(p.a_fro, abs(cw), p.gh_fro, beta, p.k) + rounded_up(abs(cw) * p.gh_error, 2)
+    return M, rounded_up(error, 1)
+
+
+def _certifies(p: _Problem, c: float, box: _Box, beta: float) -> bool:
+    """One Lyapunov matrix proves ``abscissa(A_H - c mu G H) < -beta`` for every mu in the box.
+
+    ``X`` solves ``M^* X + X M = -I`` at the box's middle, symmetrised (exactly
+    Hermitian).  For fixed X, ``F(mu) = (A_H - c mu G H + beta I)^* X + X (A_H - c mu G H
+    + beta I)`` is affine in ``(Re mu, Im mu)``, so ``F(mu) < 0`` at the corners of the box
+    gives ``F < 0`` on all of it (a convex combination of negative definite matrices).
+    Each corner is checked by :func:`rules.robust_lyapunov`, with the rounding of that
+    corner's M as its perturbation.  Then every eigenvalue of the block at any mu in
+    the box has real part ``< -beta`` (``2 Re(lambda) v^* X v = v^* F v - 2 beta v^* X v``).
+    """
+    M0, _ = _shifted(p, c, box.middle, beta)
+    try:
+        with warnings.catch_warnings():  # a singular Lyapunov operator (an axis eigenvalue): X fails below
+            warnings.simplefilter("ignore", RuntimeWarning)
+            X = sla.solve_continuous_lyapunov(M0.conj().T, -np.eye(p.k))  # M^* X + X M = -I
+    except (np.linalg.LinAlgError, ValueError):
+        return False
+    X = (X + X.conj().T) / 2.0  # exactly Hermitian in floating point
+    corners = [_shifted(p, c, w, beta) for w in box.corners]
+    return robust_lyapunov(X, [M for M, _ in corners], [e for _, e in corners]).holds
+
+
+def _box_rate(p: _Problem, c: float, box: _Box, absc: float) -> float:
+    """The largest beta certified on one box, by geometric back-off from ``-abscissa`` at
+    its middle, then bisection; ``-inf`` if no beta within ``RATE_BACKOFF_STEPS`` back-offs."""
+    best = -absc
+    delta = RATE_BACKOFF_START * abs(absc)
+    if not delta > 0:
+        delta = RATE_BACKOFF_START * max(1.0, p.a_fro)
+    failed = None
+    for _ in range(RATE_BACKOFF_STEPS):
+        if _certifies(p, c, box, best - delta):
+            break
+        failed, delta = delta, delta * RATE_BACKOFF_FACTOR
+    else:
+        return -np.inf
+    if failed is not None:
+        for _ in range(RATE_REFINE_STEPS):
+            mid = (failed + delta) / 2.0
+            if _certifies(p, c, box, best - mid):
+                delta = mid
+            else:
+                failed = mid
+    return best - delta
+
+
+def _split(centers: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two halves of a cluster (by count), cut across the longer side of its centres' bounding box."""
+    z = centers[idx]
+    coord = z.real if np.ptp(z.real) >= np.ptp(z.imag) else z.imag
+    order = idx[np.argsort(coord, kind="stable")]
+    half = order.size // 2
+    return order[:half], order[half:]
+
+
+def _disc(z: complex, r: float) -> str:
+    return f"|mu - ({z.real:.6g}{z.imag:+.6g}j)| <= {r:.3g}"
+
+
+# --------------------------------------------------------------- public API
+
+
+def certified_rate(A_H, G, H, c: float, enc: Enclosure, target: float | None = None) -> RateCertificate:
+    """Certify a decay rate of every block ``A_H - c lambda G H``, lambda in the enclosure.
+
+    The discs (reflected to the upper half plane and merged, for a real problem) are
+    grouped into at most ``COARSEN_AT`` clusters (:func:`enclosure.clusters`, the
+    partition :func:`enclosure.coarsened` uses).  Each cluster's bounding rectangle
+    (a superset of its discs) is tested at a goal rate by :func:`_certifies`; a
+    cluster that fails is split in two and its halves tested, down to single discs of
+    the enclosure (branch and bound: only the clusters near the limiting eigenvalues
+    are refined).  The certified rate is the least over the leaves.
+
+    * ``target=None``: the goal is ``rho* - RATE_GOAL_LOSS |rho*|`` with ``rho*`` the
+      numeric ``min_z -abscissa(A_H - c z G H)`` over the centres; a single disc that
+      misses it gets its own rate searched (:func:`_box_rate`), so the result is
+      within ``RATE_GOAL_LOSS`` (relative) of the numeric rate, or below it where an
+      enclosure disc is too wide.
+    * ``target`` given: the goal is ``target`` and nothing is searched; a deterministic
+      pass (``rate = target``) or fail (``rate = -inf``, ``why`` names the disc), which is
+      how a stored rate is re-checked.
+
+    More than ``RATE_TEST_BUDGET`` tests: not certified, and ``why`` says so.
+    """
+    c = float(c)
+    if not enc.certified:
+        return RateCertificate(-np.inf, np.nan, enc.discs, False, complex(np.nan),
+                               f"the eigenvalue enclosure is not certified: {enc.why}")
+    p = _problem(A_H, G, H)
+    if p.real:
+        centers, radii = _reflected(enc.centers, enc.radii)
+    else:
+        centers, radii = np.asarray(enc.centers, dtype=complex), np.asarray(enc.radii, dtype=float)
+    if centers.size == 0:
+        return RateCertificate(np.inf, -np.inf, 0, True, complex(np.nan))
+    absc = _abscissae(p, c, centers)
+    abscissa = float(absc.max())
+    goal = float(target) if target is not None else -abscissa - RATE_GOAL_LOSS * abs(abscissa)
+    labels = clusters(centers, COARSEN_AT)
+    order = np.argsort(labels, kind="stable")
+    pending = list(reversed(np.split(order, np.flatnonzero(np.diff(labels[order])) + 1)))
+    leaves: list[tuple[float, complex]] = []
+    tests = 0
+    while pending:
+        idx = pending.pop()
+        box = _box(centers[idx], radii[idx], p.real)
+        tests += 1
+        if _certifies(p, c, box, goal):
+            leaves.append((goal, complex(centers[idx[int(np.argmax(absc[idx]))]])))
+        elif idx.size > 1:
+            low, high = _split(centers, idx)
+            pending += [high, low]
+        else:
+            i = int(idx[0])
+            beta = _box_rate(p, c, box, float(absc[i])) if target is None else -np.inf
+            if beta == -np.inf:
+                what = (f"the rate {goal:.6g} is not certified" if target is not None
+                        else "no Lyapunov certificate at any rate")
+                return RateCertificate(-np.inf, abscissa, len(leaves) + 1, False, complex(centers[i]),
+                                       f"{what} on the disc {_disc(complex(centers[i]), float(radii[i]))} "
+                                       f"(numeric abscissa at its centre {absc[i]:.6g})")
+            leaves.append((beta, complex(centers[i])))
+        if tests > RATE_TEST_BUDGET:
+            return RateCertificate(-np.inf, abscissa, len(leaves), False, box.middle,
+                                   f"gave up after {RATE_TEST_BUDGET:,} Lyapunov tests: too many of the "
+                                   f"{centers.size:,} enclosure discs lie where the rate is decided, or "
+                                   "they are too wide for the goal rate")
+    rate, worst = min(leaves, key=lambda leaf: leaf[0])
+    why = ""
+    if not rate > 0 and abscissa >= 0:
+        why = (f"the certified rate {rate:.6g} is not positive: the error dynamics are not Hurwitz at "
+               f"c = {c:g} (numeric max abscissa {abscissa:.6g})")
+    elif not rate > 0:
+        why = (f"the certified rate {rate:.6g} is not positive although every disc centre is Hurwitz "
+               f"(numeric max abscissa {abscissa:.6g}): the disc around {worst:.6g} is too wide, it reaches "
+               "eigenvalues where the block is not Hurwitz")
+    return RateCertificate(float(rate), abscissa, len(leaves), bool(rate > 0), worst, why)
+
+
+def rate_estimate(A_H, G, H, c: float, centers) -> float:
+    """Numeric: ``min over z of -abscissa(A_H - c z G H)`` (``inf`` with no centres).
+
+    Batched ``np.linalg.eigvals`` on stacks; for a real problem the centres are
+    reflected to the upper half plane first (same spectra up to conjugation).
+    """
+    p = _problem(A_H, G, H)
+    z = _reflected(centers)[0] if p.real else np.asarray(centers, dtype=complex)
+    if z.size == 0:
+        return np.inf
+    return float(-_abscissae(p, float(c), z).max())
+
+
+def _log_grid(lo: float, hi: float, per_decade: int) -> np.ndarray:
+    decades = math.log10(hi / lo)
+    points = max(2, int(round(per_decade * decades)) + 1)
+    grid = np.logspace(math.log10(lo), math.log10(hi), points)
+    grid[0], grid[-1] = lo, hi  # exact ends
+    return grid
+
+
+def grid_threshold(A_H, G, H, centers, c_ref: float, *, below: float = GRID_BELOW,
+                   above: float = GRID_ABOVE, per_decade: int = GRID_PER_DECADE) -> GridThreshold:
+    """The least c on a log grid ``c_ref x below .. c_ref x above`` from which on every grid point is Hurwitz.
+
+    A point is Hurwitz when the numeric max over the centres of ``abscissa(A_H - c z
+    G H)`` is below ``-rules.abscissa_rounding`` (the rounding margin of the report's
+    error-dynamics check).  A GRID RESULT: nothing is claimed between grid points or
+    off the centres.  If every point is Hurwitz the threshold is ``lo`` and the
+    label says ``"<= lo"``; if the top point is not, it is ``inf``.
+    """
+    lo, hi = float(c_ref) * below, float(c_ref) * above
+    if not (0 < lo < hi < np.inf):
+        raise ValueError(f"grid_threshold: need 0 < c_ref x below < c_ref x above, got {lo!r}, {hi!r}")
+    p = _problem(A_H, G, H)
+    z = _reflected(centers)[0] if p.real else np.asarray(centers, dtype=complex)
+    grid = _log_grid(lo, hi, per_decade)
+    absc = np.array([float(_abscissae(p, float(c), z).max()) if z.size else -np.inf for c in grid])
+    ok = np.array([absc[i] < -abscissa_rounding(p.A_H, np.asarray(G), np.asarray(H), float(c), z)
+                   for i, c in enumerate(grid)])
+    n = grid.size
+    where = f"on a {n}-point log grid from {lo:.3g} to {hi:.3g}"
+    if ok.all():
+        threshold, label = lo, f"<= {lo:.3g} (every point Hurwitz {where})"
+    elif not ok[-1]:
+        threshold, label = np.inf, f"> {hi:.3g} (not Hurwitz at the top {where})"
+    else:
+        j = int(np.flatnonzero(~ok)[-1]) + 1
+        threshold, label = float(grid[j]), f"in ({grid[j - 1]:.3g}, {grid[j]:.3g}] ({where})"
+    return GridThreshold(float(threshold), lo, hi, n, label, tuple(float(c) for c in grid),
+                         tuple(float(a) for a in absc), tuple(bool(v) for v in ok))
+
+
+def fastest_c(A_H, G, H, centers, lo: float, hi: float) -> tuple[float, float]:
+    """The c in ``[lo, hi]`` that maximises :func:`rate_estimate`: ``(c, estimated rate)``.
+
+    A log grid of ``SEARCH_PER_DECADE`` points per decade, then ``GOLDEN_STEPS``
+    golden-section steps in log c on the two grid intervals around the best point;
+    the best c evaluated is returned.  Deterministic.  Numeric, not certified: the
+    caller certifies the c it chooses with :func:`certified_rate`.  Finds the best
+    local maximum near the best grid point (the rate is a max-min of eigenvalue
+    branches, unimodal on the paper's example but not in general).
+    """
+    lo, hi = float(lo), float(hi)
+    if not (0 < lo <= hi < np.inf):
+        raise ValueError(f"fastest_c: need 0 < lo <= hi, got {lo!r}, {hi!r}")
+    p = _problem(A_H, G, H)
+    z = _reflected(centers)[0] if p.real else np.asarray(centers, dtype=complex)
+    if z.size == 0:
+        return lo, np.inf
+
+    def at(logc: float) -> float:
+        return min(max(math.exp(logc), lo), hi)
+
+    def rate(logc: float) -> float:
+        return float(-_abscissae(p, at(logc), z).max())
+
+    if lo == hi:
+        return lo, rate(math.log(lo))
+    grid = np.log(_log_grid(lo, hi, SEARCH_PER_DECADE))
+    values = [rate(x) for x in grid]
+    i = int(np.argmax(values))
+    best_x, best = float(grid[i]), values[i]
+    a, b = float(grid[max(i - 1, 0)]), float(grid[min(i + 1, grid.size - 1)])
+    g = (math.sqrt(5.0) - 1.0) / 2.0
+    x1, x2 = b - g * (b - a), a + g * (b - a)
+    f1, f2 = rate(x1), rate(x2)
+    for _ in range(GOLDEN_STEPS):
+        for x, f in ((x1, f1), (x2, f2)):
+            if f > best:
+                best_x, best = x, f
+        if f1 >= f2:
+            b, x2, f2 = x2, x1, f1
+            x1 = b - g * (b - a)
+            f1 = rate(x1)
+        else:
+            a, x1, f1 = x1, x2, f2
+            x2 = a + g * (b - a)
+            f2 = rate(x2)
+    for x, f in ((x1, f1), (x2, f2)):
+        if f > best:
+            best_x, best = x, f
+    return at(best_x), best
