@@ -47,7 +47,7 @@ __all__ = ["Enclosure", "follower_enclosure", "laplacian_enclosure", "coarsened"
 BATCH_ENTRIES = 1 << 20
 
 _BAUER_FIKE = "Bauer-Fike, certified inverse"
-_GERSHGORIN = "Gershgorin: eigenvectors too ill-conditioned for Bauer-Fike"
+_GERSHGORIN = "Gershgorin: eigenvectors too ill-conditioned for a smaller Bauer-Fike radius"
 
 
 @dataclass(frozen=True)
@@ -198,8 +198,10 @@ def bauer_fike(blocks, perturbation) -> tuple[np.ndarray, np.ndarray, np.ndarray
     ||Y|| / (1 - delta)``.  Every norm and the final products are rounded up
     (:func:`rules.rounded_up`).  Nothing assumes the eigenvalues simple: for a Jordan
     block of size m the computed V is ill-conditioned and rho comes out about
-    ``eps^(1/m)``, as large as the true error.  If ``delta >= 1`` (or the
-    decomposition failed), the block's Gershgorin discs (:func:`_gershgorin`).
+    ``eps^(1/m)``, as large as the true error.  If ``delta >= 1``, the
+    decomposition failed, or rho exceeds the largest Gershgorin radius of the
+    block (an exactly defective block: V numerically singular), the block's
+    Gershgorin discs (:func:`_gershgorin`), also sound, are returned instead.
     The radius is relative to the block's own ``V``, ``Y``, ``B`` and ``Lambda``.
     """
     B = np.asarray(blocks)
@@ -220,13 +222,10 @@ def bauer_fike(blocks, perturbation) -> tuple[np.ndarray, np.ndarray, np.ndarray
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         v_inv = rounded_up(_inf_norm_up(np.abs(Y)) / (1.0 - delta), 2)
         rho = rounded_up(v_inv * (r_norm + rounded_up(pert * _inf_norm_up(absV), 1)), 2)
-    ok = usable & (delta < 1.0) & np.isfinite(rho)
-    centers = lam.astype(complex)
-    radii = np.repeat(np.where(ok, rho, 0.0)[:, None], m, axis=1)
-    if not ok.all():
-        g_centers, g_radii = _gershgorin(B[~ok], pert[~ok])
-        centers[~ok] = g_centers
-        radii[~ok] = g_radii
+    g_centers, g_radii = _gershgorin(B, pert)
+    ok = usable & (delta < 1.0) & np.isfinite(rho) & (rho <= g_radii.max(axis=1))
+    centers = np.where(ok[:, None], lam.astype(complex), g_centers)
+    radii = np.where(ok[:, None], np.repeat(np.where(ok, rho, 0.0)[:, None], m, axis=1), g_radii)
     return centers, radii, ok
 
 
