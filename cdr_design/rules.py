@@ -485,7 +485,6 @@ def resolvable_growth(tolerance: float, integrator_rtol: float) -> float:
     return float(tolerance) / (10.0 * float(integrator_rtol))
 
 
-
 # ---- exact route (enclosures, Lyapunov rate certificates)
 # Rounding bounds and the one acceptance rule of the exact coupling route:
 # cdr_design/design/enclosure.py (certified eigenvalue discs of Lbar and L) and
@@ -493,7 +492,7 @@ def resolvable_growth(tolerance: float, integrator_rtol: float) -> float:
 # mu in a disc).  docs/maths.md, M6 and M4.  Every bound here is a proof step, not a
 # noise margin: an inequality that these functions accept holds for the exact matrices.
 
-__all__ += ["dot_rounding", "rounded_up", "spectral_norm_up", "affine_rounding",
+__all__ += ["dot_rounding", "rounded_up", "affine_rounding",
             "hermitian_positive_definite", "robust_lyapunov"]
 
 
@@ -524,21 +523,6 @@ def rounded_up(x, ops: int):
     """
     factor = 1.0 + (int(ops) + 1) * EPS
     return np.asarray(x, dtype=float) * factor if isinstance(x, np.ndarray) else float(x) * factor
-
-
-def spectral_norm_up(mat: np.ndarray) -> float:
-    """An upper bound on ``||M||_2``: ``sigma_max + 16 n eps ||M||_F``, rounded up (n = rows).
-
-    LAPACK's SVD is backward stable: the computed singular values are exact for
-    ``M + E`` with ``||E||_2 <= p(n) eps ||M||_2``, and singular values move by at
-    most ``||E||_2`` (Weyl); ``16 n`` is the same generous ``p(n)`` as
-    :func:`eig_rounding`'s, and ``||M||_2 <= ||M||_F``.  Relative to the matrix.
-    """
-    mat = np.asarray(mat)
-    if mat.size == 0:
-        return 0.0
-    sigma = float(np.linalg.norm(mat, 2))
-    return rounded_up(sigma + 16.0 * mat.shape[0] * EPS * float(np.linalg.norm(mat, "fro")), 4)
 
 
 def affine_rounding(a_fro: float, w_abs: float, g_fro: float, beta: float, k: int) -> float:

@@ -5,19 +5,24 @@ nonzero eigenvalues of L) or ``I (x) A_H - c Lbar (x) G H`` are block triangular
 Schur basis of L (Lbar), so their spectrum is exactly the union over the eigenvalues
 lambda of spec(A_H - c lambda G H); Jordan blocks of L do not matter.  Here lambda is
 known only through a certified enclosure (:mod:`cdr_design.design.enclosure`, M6),
-and a rate is certified on each disc ``|mu - z| <= r`` at once, by one robust
-Lyapunov matrix (:func:`cdr_design.rules.robust_lyapunov`):
+and a rate is certified on a whole rectangle of the plane at once (a disc's or a
+cluster of discs' bounding box) by one Lyapunov matrix:
 
-    M = A_H - c z G H + beta I,   M^* X + X M = -I,   X Hermitian > 0,
-    lambda_min(-(M^* X + X M)) > rounding + 2 ||X||_2 (c r ||G H||_2 + ||Delta M||_2)
+    M = A_H - c z G H + beta I (z the middle),   M^* X + X M = -I,   X Hermitian > 0,
+    F(w) = M_w^* X + X M_w < 0 beyond rounding at each corner w (rules.robust_lyapunov)
 
-proves ``A_H - c mu G H + beta I`` Hurwitz for every mu in the disc, i.e.
-``abscissa(A_H - c mu G H) < -beta``.  ``Delta M`` bounds the rounding of forming M
-(:func:`cdr_design.rules.affine_rounding`) and of the product G H (exact when
-``H = [I_n, 0]``, bounded anyway).  The problem is real (A_H, G, H real), so a disc and
-its mirror image have the same certificate (conjugate every matrix): discs below the
-real axis are reflected and merged with those above, and a real centre gives a real
-Lyapunov problem.
+For fixed X, ``F`` is affine in ``(Re mu, Im mu)``, so negative definiteness at the
+corners holds on the whole rectangle (convex combinations), and then ``A_H - c mu G H
++ beta I`` is Hurwitz for every mu in it: ``abscissa(A_H - c mu G H) < -beta``.  Each
+corner's rounding (forming M, :func:`cdr_design.rules.affine_rounding`, and the
+product G H, exact when ``H = [I_n, 0]``, bounded anyway) enters as the perturbation
+of :func:`cdr_design.rules.robust_lyapunov`.  The corner form replaces the norm form
+``lambda_min(S) > 2 ||X|| c r ||G H||`` (which it implies up to a factor sqrt 2, and
+usually beats by far: on 100,000 followers with random weights the norm form could
+not certify clusters of discs that the corners do).  The problem is real (A_H, G, H
+real), so a region and its mirror image have the same certificate (conjugate every
+matrix): discs below the real axis are reflected, and rectangles are clipped to the
+upper half plane.
 
 Beside the certificate: :func:`rate_estimate` (numeric), :func:`grid_threshold` (the
 least c on a log grid above which every grid point is Hurwitz: a grid result, not a
@@ -38,24 +43,25 @@ from cdr_design.rules import (abscissa_rounding, affine_rounding, dot_rounding, 
                               rounded_up)
 
 __all__ = ["RateCertificate", "GridThreshold", "certified_rate", "rate_estimate", "grid_threshold",
-           "fastest_c", "COARSEN_AT", "RATE_GOAL_LOSS", "RATE_TEST_BUDGET", "RATE_BACKOFF_START", "RATE_BACKOFF_FACTOR", "RATE_BACKOFF_STEPS",
-           "RATE_REFINE_STEPS", "GRID_BELOW", "GRID_ABOVE", "GRID_PER_DECADE", "SEARCH_PER_DECADE",
-           "GOLDEN_STEPS"]
+           "fastest_c", "COARSEN_AT", "RATE_GOAL_LOSS", "RATE_TEST_BUDGET", "RATE_BACKOFF_START",
+           "RATE_BACKOFF_FACTOR", "RATE_BACKOFF_STEPS", "RATE_REFINE_STEPS", "GRID_BELOW", "GRID_ABOVE",
+           "GRID_PER_DECADE", "SEARCH_PER_DECADE", "GOLDEN_STEPS", "EIG_CHUNK"]
 
 #: The enclosure's discs are first grouped into at most this many clusters (the partition
-#: of :func:`enclosure.coarsened`), each tested through one cover disc.  A cost knob, not a
-#: soundness one: a cover contains its members, and a cluster that fails is split.  A
-#: Lyapunov test of a 6 x 6 block costs about 0.1 ms, so 256 clusters take tens of ms.
+#: of :func:`enclosure.coarsened`), each tested through its bounding rectangle.  A cost
+#: knob, not a soundness one: the rectangle contains its members, and a cluster that fails
+#: is split.  A test of a 6 x 6 block costs about 0.15 ms, so 256 clusters take tens of ms.
 COARSEN_AT = 256
 #: Search mode: the goal rate is the numeric rate less this fraction of it.  Clusters that
 #: reach it are not refined further; the certified rate is then within this of the
 #: numeric one (1e-4: far inside any use of a decay rate, and a few halvings of a cover).
 RATE_GOAL_LOSS = 1e-4
-#: Lyapunov tests allowed in one certified_rate call (about 1 s); beyond, not certified.
+#: Rectangle tests allowed in one certified_rate call (about 1.5 s); beyond, not certified.
+#: 100,000 followers with random weights (99,999 distinct eigenvalues) take about 3,000.
 RATE_TEST_BUDGET = 8192
-#: The first shift tried on a disc is ``beta = -abscissa(z) - delta`` with ``delta = max(
-#: RATE_BACKOFF_START |abscissa(z)|, c r ||G H||_2)`` (the second term is what a disc of
-#: radius r costs a normal matrix).  Quality only: every beta is proven or refused by the rule.
+#: A single disc that misses the goal gets its own rate searched: the first shift tried is
+#: ``beta = -abscissa(z) - delta``, ``delta = RATE_BACKOFF_START |abscissa(z)|``.  Quality
+#: only: every beta is proven or refused by the rule.
 RATE_BACKOFF_START = 1e-9
 #: Each failed attempt multiplies delta by this ...
 RATE_BACKOFF_FACTOR = 2.0
@@ -94,7 +100,8 @@ class RateCertificate:
         Numeric max over the enclosure's centres of ``abscissa(A_H - c z G H)``
         (informational; ``nan`` when the enclosure is not certified).
     discs : int
-        Discs certified (after reflection, merging and coarsening).
+        Regions certified (rectangles around single discs or clusters of discs, after
+        reflection to the upper half plane).
     certified : bool
         ``rate > 0`` was proven (and the enclosure was certified).
     worst : complex
