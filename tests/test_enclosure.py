@@ -136,6 +136,37 @@ def test_bauer_fike_on_an_exactly_defective_matrix():
     assert radii.max() < 1e-2  # honest (~eps^(1/3) cond), not absurd
 
 
+def _unimodular(rng: np.random.Generator, m: int) -> np.ndarray:
+    """An integer matrix with determinant 1 (a product of unit triangular integer matrices)."""
+    X = np.eye(m, dtype=np.int64)
+    for _ in range(2):
+        X = X @ (np.triu(rng.integers(-2, 3, (m, m)), 1) + np.eye(m, dtype=np.int64))
+        X = X @ (np.tril(rng.integers(-2, 3, (m, m)), -1) + np.eye(m, dtype=np.int64))
+    return X
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_bauer_fike_encloses_exact_eigenvalues_of_integer_similarities(seed):
+    # B = X J X^-1 exactly (integers), J with random Jordan blocks at integer eigenvalues:
+    # the exact spectrum is known, defective or not, and each must lie in some disc
+    rng = np.random.default_rng(seed)
+    m = int(rng.integers(2, 7))
+    J = np.diag(rng.integers(-3, 6, m)).astype(np.int64)
+    for i in range(m - 1):  # join neighbours with equal eigenvalue into one Jordan block, or force it
+        if rng.random() < 0.5:
+            J[i + 1, i + 1] = J[i, i]
+            J[i, i + 1] = 1
+    X = _unimodular(rng, m)
+    Xinv = np.round(np.linalg.inv(X.astype(float))).astype(np.int64)
+    assert np.array_equal(X @ Xinv, np.eye(m, dtype=np.int64))
+    B = X @ J @ Xinv
+    assert np.abs(B).max() < 2**50  # every entry (and J's product) exact in floating point
+    centers, radii, _ = bauer_fike(B.astype(float), 0.0)
+    exact = np.diag(J).astype(float)
+    gap = (np.abs(exact[:, None] - centers[0][None, :]) - radii[0][None, :]).min(axis=1)
+    assert np.all(gap <= 4 * EPS * np.maximum(1.0, np.abs(exact)))  # the test's own |.| rounds
+
+
 def test_bauer_fike_falls_back_to_gershgorin_when_the_eigenvectors_are_singular():
     J = np.array([[2.0, 1.0, 0.0], [0.0, 2.0, 1.0], [0.0, 0.0, 2.0]])  # V has three parallel columns
     centers, radii, ok = bauer_fike(J, 1e-3)
