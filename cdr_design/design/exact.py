@@ -454,7 +454,10 @@ def fastest_c(A_H, G, H, centers, lo: float, hi: float) -> tuple[float, float]:
     the best c evaluated is returned.  Deterministic.  Numeric, not certified: the
     caller certifies the c it chooses with :func:`certified_rate`.  Finds the best
     local maximum near the best grid point (the rate is a max-min of eigenvalue
-    branches, unimodal on the paper's example but not in general).
+    branches, unimodal on the paper's example but not in general).  Cost: about
+    ``SEARCH_PER_DECADE x decades + 2 GOLDEN_STEPS`` batched eigenvalue calls over all
+    the centres (130 on 1e-4..100), so pass a few thousand centres at most (e.g. those
+    of :func:`enclosure.coarsened`, whose cover centres are then estimates too).
     """
     lo, hi = float(lo), float(hi)
     if not (0 < lo <= hi < np.inf):
