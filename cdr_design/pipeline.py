@@ -183,7 +183,7 @@ class Design:
             graph = {"kind": "adaptive", "c0": self.c0,
                      "alpha": self.spectrum.least_real_part if self.spectrum is not None else None}
         certificates = {
-            "observer": {"Q": ob.Q.tolist(), "lmi_max_eig": ob.lmi_max_eig, "Q_min_eig": ob.Q_min_eig,
+            "observer": {"Q": ob.Q.tolist(), "lmi_max_eig": ob.lmi_rate_max_eig, "Q_min_eig": ob.Q_min_eig,
                          "method": ob.method, "decay_target": ob.decay_target, "rate": ob.rate},
             "graph": graph,
         }

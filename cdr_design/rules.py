@@ -294,6 +294,21 @@ def coupling(c: float, c_min: float, required: float) -> Verdict:
 SPECTRAL_STORE_RTOL = 1e-6
 
 
+#: A stored exact-route rate is the certified one less ``EXACT_STORE_RTOL`` (relative).
+#: The search ends where the Lyapunov test only just passes (a bisection in the rate),
+#: and a test at that very rate on another machine, with a Lyapunov matrix that
+#: differs in its last bits, could fail.  The test's margin grows like the distance
+#: of the rate from the spectral abscissa, which the search leaves at 1e-9 to 1e-4 of
+#: the rate (design/exact.py), so 1e-5 more leaves at least a tenth of it as room; a
+#: rate one part in 10^5 lower is not a loss anyone can measure.
+EXACT_STORE_RTOL = 1e-5
+
+
+def exact_rate_stored(rate: float) -> float:
+    """The rate a document stores for a certified exact-route ``rate > 0``."""
+    return float(rate) * (1.0 - EXACT_STORE_RTOL)
+
+
 def spectral_lower_stored(lower: float) -> float:
     """The lower bound a document stores for a certified ``lower > 0`` (``SPECTRAL_STORE_RTOL``)."""
     return float(lower) * (1.0 - SPECTRAL_STORE_RTOL)

@@ -70,8 +70,10 @@ def test_fastest_is_at_least_as_fast_as_the_default(config_designs):
     default = _design({**load_config("yf22"), "design": {"mode": "leader-follower", "leader": 1}})
     assert fast.coupling.route is Coupling.EXACT
     assert fast.coupling.error_rate >= default.coupling.error_rate
-    assert fast.coupling.error_rate == pytest.approx(0.526, abs=5e-3)  # the issue's peak near c = 5
-    assert 3 < fast.c < 8
+    # the issue read the peak "near c = 5" (rate 0.526) off a coarse grid; the search finds a
+    # kink at c = 2.75 where two eigenvalue branches cross, rate 0.623 (an independent scan agrees)
+    assert fast.coupling.error_rate == pytest.approx(0.623, abs=2e-3)
+    assert 2.5 < fast.c < 3.0
 
 
 # ------------------------------------------------------------------ spectral c_min against dense eigenvalues
@@ -236,7 +238,22 @@ def test_fastest_c_moved_is_caught(docs):
     spec = parse_spec(doc["spec"])
     assert not _failed(doc, spec)
     doc["gains"]["c"] *= 2.0
-    assert "gains.c" in _failed(doc, spec)
+    assert {"coupling.exact.rate", "coupling.exact.abscissa"} <= _failed(doc, spec)
+    # a consistent forgery: the exact claim re-certified at the moved c; only gains.c can catch it
+    from cdr_design.design.enclosure import follower_enclosure
+    from cdr_design.design.exact import certified_rate
+    from cdr_design.design.observer import augmented
+
+    A_H, H = augmented(spec.system.A, spec.system.D, spec.system.S)
+    G = np.vstack([np.array(doc["gains"]["G_x"]), np.array(doc["gains"]["G_w"])])
+    lbar, _ = follower_block(laplacian(spec.graph.adjacency()), 0)
+    cert = certified_rate(A_H, G, H, doc["gains"]["c"], follower_enclosure(lbar))
+    exact = doc["certificates"]["coupling"]["claims"]["exact"]
+    exact.update(rate=cert.rate, abscissa=cert.abscissa)
+    doc["certificates"]["coupling"]["fastest"]["rate"] = cert.rate
+    decay = doc["certificates"]["decay"]
+    decay.update(error_rate=cert.rate, rate=min(cert.rate, decay["feedback_rate"]))
+    assert _failed(doc, spec) == {"gains.c"}
 
 
 def test_gain_bound_tamper_is_caught():

@@ -32,7 +32,7 @@ from cdr_design.design.enclosure import Enclosure, follower_enclosure, laplacian
 from cdr_design.design.exact import GridThreshold, RateCertificate, certified_rate, fastest_c, grid_threshold
 from cdr_design.design.spectrum import SpectralBound, follower_bound, laplacian_bound
 from cdr_design.errors import DesignError
-from cdr_design.rules import coupling, digits, spectral_lower_stored, suggest_c
+from cdr_design.rules import coupling, digits, exact_rate_stored, spectral_lower_stored, suggest_c
 from cdr_design.spec import CChoice, Coupling, Mode
 
 __all__ = ["ROUTES", "RouteEvidence", "CouplingResult", "certify_coupling", "spectral_evidence",
@@ -222,6 +222,9 @@ def certify_coupling(spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarray, lmi_ra
     exact = None
     if enc_ok:
         exact = certified_rate(A_H, G, H, c, enc)
+        if exact.certified:  # store a little less, proven again at exactly that rate
+            stored = certified_rate(A_H, G, H, c, enc, target=exact_rate_stored(exact.rate))
+            exact = stored if stored.certified else exact
         detail = (f"every block A_H - c lambda G H has abscissa <= -{exact.rate:.6g} over {exact.discs} "
                   f"certified eigenvalue discs ({enc.method})" if exact.certified else
                   f"not certified at c = {digits(c)}: {exact.why or f'numeric abscissa {exact.abscissa:.6g}'}")
