@@ -64,16 +64,19 @@ def _coupling_lines(d: Design, m: dict) -> list[str]:
     if d.spec.design.gain_bound is not None:
         lines.append(_row("||G||_2 (design.gain_bound)", f"{d.observer.norm_G:.6g} (<= {d.spec.design.gain_bound:g})"))
     if d.conservatism is not None:
-        lines += ["", "Conservatism: every bound on c for this G (rates are numeric, per second)",
-                  f"  {'bound':<52} {'c_min':>10} {'rate at 1.1 c_min':>18}"]
+        lines += ["", "Conservatism: every bound on c for this G (decay rates are numeric, 1/s)",
+                  f"  {'bound':<58} {'c_min':>10} {'c / c_min':>10} {'rate at 1.1 c_min':>18}"]
         for r in d.conservatism.rows:
-            label = r.label + (" [grid, not a certificate]" if r.kind == "grid" else "")
+            label = r.label + (" [grid]" if r.kind == "grid" else "")
             note = f"  ({r.note})" if r.note else ""
-            lines.append(f"  {label:<52} {_g(r.c_min):>10} {_g(r.rate_at_default):>18}{note}")
+            ratio = _g(d.c / r.c_min, 4) if r.c_min else "-"
+            lines.append(f"  {label:<58} {_g(r.c_min):>10} {ratio:>10} {_g(r.rate_at_default):>18}{note}")
         cons = d.conservatism
+        lines.append(f"  [grid]: the least c of a log grid above which every grid point has Hurwitz error "
+                     "dynamics; a grid result, not a certificate")
         ratio = _g(d.c / cons.c_min) if cons.c_min else "-"
-        lines.append(f"  chosen: c = {d.c:.6g} ({cr.route.value} route), c / c_min = {ratio}, rate at c = "
-                     f"{_g(cons.rate_at_c)} (certified {cons.certified_rate:.6g})")
+        lines.append(f"  chosen: c = {d.c:.6g}, certified by the {cr.route.value} route (c / its c_min = {ratio}); "
+                     f"rate at c {_g(cons.rate_at_c)} numeric, {cons.certified_rate:.6g} certified")
     return lines
 
 

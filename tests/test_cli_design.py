@@ -23,10 +23,12 @@ def test_yf22_writes_gains_and_prints_the_papers_numbers(tmp_path):
     out = tmp_path / "gains.json"
     result = run([CONFIGS / "yf22.yaml", "-o", out])
     assert result.exit_code == 0, result.output
-    for text in ["diag(0.25, 0.142857, 0.2, 0.166667)", "0.0537", "9.31", "c, c / c_min", "10, 1.07"]:
+    for text in ["diag(0.25, 0.142857, 0.2, 0.166667)", "0.0537", "9.31", "c_min = 2 p_max / r0", "lemma3 route: claimed"]:
         assert text in result.output
+    assert re.search(r"Lemma 3, paper recipe: 2 p_max / r0 +9\.31295 +1\.074 ", result.output), result.output
     doc = json.loads(out.read_text(encoding="utf-8"))
-    assert doc["format"] == "cdr-gains/1" and doc["mode"] == "leader-follower"
+    assert doc["format"] == "cdr-gains/2" and doc["mode"] == "leader-follower"
+    assert doc["gains"]["c"] == 10 and "lemma3" in doc["certificates"]["coupling"]["claims"]
     for key in ["K", "F", "G_x", "G_w", "c"]:
         assert key in doc["gains"]
     for key in ["Q", "lmi_max_eig", "Q_min_eig"]:
@@ -35,7 +37,7 @@ def test_yf22_writes_gains_and_prints_the_papers_numbers(tmp_path):
         assert key in doc["certificates"]["graph"]
     assert doc["provenance"]["solver"] == "CLARABEL"
     assert len(doc["provenance"]["spec_sha256"]) == 64
-    assert doc["margins"]["c_over_c_min"] == pytest.approx(10 / 9.312952, rel=1e-6)
+    assert doc["certificates"]["graph"]["c_min"] == pytest.approx(9.312952, rel=1e-6)
     assert doc["spec"]["graph"]["agents"] == ["1", "2", "3", "4", "5"]
 
 
@@ -73,7 +75,7 @@ BAD_INPUTS = {
     "self-loop": (_mutate(lambda d: d["graph"]["edges"].append([3, 3])),
                   "graph.edges[5]: self-loop: agent '3' cannot receive its own state"),
     "bool as number": (_mutate(lambda d: d["design"].update(c=True)),
-                       "design.c: expected a coupling gain > 0, found the boolean true"),
+                       "design.c: expected a coupling gain > 0 or fastest, found the boolean true"),
     "1-D B": (_mutate(lambda d: d["system"].update(B=[20.168, 0.544, -39.085, 0])),
               "system.B: expected a list of rows (an n x m matrix); for a single input write"),
     "huge c": (_mutate(lambda d: d["design"].update(c=1.0e308)), "design.c: expected a coupling gain of at most"),
@@ -145,7 +147,7 @@ def test_assumption_violation_exits_1_without_output(tmp_path):
 def test_c_below_minimum_exits_1_and_keeps_an_older_file(tmp_path):
     out = tmp_path / "gains.json"
     out.write_text("old")
-    doc = _mutate(lambda d: d["design"].update(c=5))
+    doc = _mutate(lambda d: d["design"].update(c=5, coupling="lemma3"))  # auto: exact certifies c = 5
     result = run([_write(tmp_path, doc), "-o", out])
     assert result.exit_code == 1
     # the paper's example: c_min = 2 p_max / r0 = 0.5 / 0.0536887 = 9.3130 (to 5 digits)
@@ -164,7 +166,7 @@ def _suggested_c(output: str) -> float:
 
 def test_following_the_suggested_c_succeeds(tmp_path):
     """The message's advice must work: the suggested c passes, just below it fails."""
-    doc = _mutate(lambda d: d["design"].update(c=5))
+    doc = _mutate(lambda d: d["design"].update(c=5, coupling="lemma3"))
     first = run([_write(tmp_path, doc), "-o", tmp_path / "g.json"])
     suggested = _suggested_c(first.output)
     doc["design"]["c"] = suggested
@@ -174,7 +176,7 @@ def test_following_the_suggested_c_succeeds(tmp_path):
 
 def test_c_equal_to_c_min_is_refused_as_zero_margin(tmp_path):
     doc = yaml.safe_load((CONFIGS / "yf22_leaderless.yaml").read_text())
-    doc["design"]["c"] = 1.0  # alpha = 1 on this graph: c alpha - 1 = 0 within rounding
+    doc["design"].update(c=1.0, coupling="lemma3")  # alpha = 1 here: c alpha - 1 = 0 within rounding
     result = run([_write(tmp_path, doc), "-o", tmp_path / "g.json"])
     assert result.exit_code == 1
     # one message whichever side of 1 the computed alpha falls (it differs by BLAS kernel)
@@ -189,16 +191,12 @@ def test_c_equal_to_c_min_is_refused_as_zero_margin(tmp_path):
 @pytest.mark.parametrize("alpha", [1.0 - 2e-15, 1.0, 1.0 + 2e-15, 1.0 + 1e-9, 1.0 - 1e-9])
 def test_within_rounding_message_is_the_same_on_both_sides(alpha):
     """Unit check of the policy behind the flaky test: c = 1 against c_min = 1 / alpha."""
-    from cdr_design.design.coupling import choose_c
-    from cdr_design.errors import DesignError
-    from cdr_design.spec import parse_spec
+    from cdr_design.design.coupling import bound_verdict, c_rtol
+    from cdr_design.spec import Mode
 
-    doc = yaml.safe_load((CONFIGS / "yf22_leaderless.yaml").read_text())
-    doc["design"]["c"] = 1.0
-    with pytest.raises(DesignError) as err:
-        choose_c(parse_spec(doc), 1.0 / alpha, "1 / alpha")
-    assert err.value.field == "design.c"
-    assert "c = 1 is within rounding of the certified minimum" in err.value.message
+    holds, text = bound_verdict(1.0, 1.0 / alpha, c_rtol(Mode.LEADERLESS), "1 / alpha")
+    assert not holds
+    assert "c = 1 is within rounding of the certified minimum" in text
 
 
 def test_help_does_not_import_cvxpy():
@@ -253,7 +251,7 @@ def test_unwritable_output_exits_2(tmp_path):
 def test_quiet_prints_no_report_but_writes_the_file(tmp_path):
     out = tmp_path / "gains.json"
     loud = run([CONFIGS / "yf22.yaml", "-o", out])
-    assert loud.exit_code == 0 and "c, c / c_min" in loud.output
+    assert loud.exit_code == 0 and "Conservatism" in loud.output
     out.unlink()
     result = run([CONFIGS / "yf22.yaml", "-o", out, "--quiet"])
     assert result.exit_code == 0, result.output
@@ -291,4 +289,4 @@ def test_main_prints_a_bad_input_as_one_paragraph(tmp_path, monkeypatch, capsys)
         main()
     assert info.value.code == 2
     err = capsys.readouterr().err
-    assert err == "cdr-design: error: design.c: expected a coupling gain > 0, found 'ten' (a string)\n"
+    assert err == "cdr-design: error: design.c: expected a coupling gain > 0 or fastest, found 'ten' (a string)\n"

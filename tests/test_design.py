@@ -16,7 +16,7 @@ from numpy.testing import assert_allclose
 
 from cdr_design.pipeline import design
 from cdr_design.errors import AssumptionError, DesignError
-from cdr_design.spec import parse_spec
+from cdr_design.spec import Coupling, parse_spec
 from conftest import CONFIGS
 
 
@@ -56,10 +56,10 @@ def test_yf22_reproduces_the_paper(yf22_design):
     d = yf22_design
     assert d.mode == "leader-follower"
     assert_allclose(d.lemma3.p, [0.25, 1 / 7, 0.2, 1 / 6], rtol=1e-12)  # the paper's Section VII
-    assert round(d.lemma3.r0, 4) == 0.0537 and round(d.c_min, 2) == 9.31
+    assert round(d.lemma3.r0, 4) == 0.0537 and round(d.lemma3.c_min, 2) == 9.31
     # the same numbers from the adjacency, by hand: P = diag(Lbar^-1 1)^-1 and 2 p_max / r0
     # (the design's r0 keeps two rounding bounds of slack: agreement to 1e-9 relative)
-    assert_allclose(d.c_min, lemma3_c_min(lbar_of("yf22"), closed_forms(lbar_of("yf22"))["paper"]), rtol=1e-9)
+    assert_allclose(d.lemma3.c_min, lemma3_c_min(lbar_of("yf22"), closed_forms(lbar_of("yf22"))["paper"]), rtol=1e-9)
     assert d.c == 10.0
     assert d.feedback.K.shape == (1, 4) and not d.feedback.K.any()  # A Hurwitz: K = 0
     assert_allclose(d.spectrum.least_real_part, 0.18083, atol=1e-5)  # eig(Lbar) min real part
@@ -114,7 +114,11 @@ def test_counterexample_reports_both_recipes(config_designs):
     assert_allclose(np.linalg.eigvalsh(sym).min(), -0.0813, atol=1e-4)  # the counterexample of docs/maths.md, M5
     c_min = lemma3_c_min(lbar, forms["transpose"])
     assert_allclose(c_min, 17.35, atol=5e-3)
-    assert_allclose(d.c, 1.1 * c_min, rtol=1e-9)  # design.c omitted: 1.1 x c_min
+    assert_allclose(d.lemma3.c_min, c_min, rtol=1e-9)
+    # design.c omitted, coupling auto: 1.1 x the least certified c_min, here the spectral one
+    spectral = d.coupling.of(Coupling.SPECTRAL).c_min
+    assert spectral < c_min
+    assert_allclose(d.c, 1.1 * spectral, rtol=1e-9)
     doc = d.document()
     assert [t["recipe"] for t in doc["certificates"]["graph"]["tried"]] == ["paper", "transpose"]
     assert any("not valid on this graph" in note for note in doc["notes"])
@@ -143,7 +147,7 @@ def test_leaderless_c_min_from_the_exact_characteristic_polynomial(config_design
     lap = laplacian_from_edges(cfg["graph"]["agents"], cfg["graph"]["edges"])
     factored = np.polymul(np.polymul([1, 0], [1, -2, 2]), np.polymul([1, -2], [1, -2]))
     assert _charpoly(lap.astype(int).tolist()) == [Fraction(int(c)) for c in factored]
-    assert_allclose(d.c_min, 1.0, rtol=1e-12)
+    assert_allclose(d.coupling.of(Coupling.LEMMA3).c_min, 1.0, rtol=1e-12)  # Theorem 4
     assert np.abs(d.spectrum.eigenvalues.imag).max() > 0.5
 
 
@@ -197,7 +201,7 @@ def test_closed_form_recipes_through_design(yf22_doc, recipe):
     p = closed_forms(lbar_of("yf22"))[recipe]
     assert d.lemma3.recipe == recipe
     assert_allclose(d.lemma3.p, p, rtol=1e-12)
-    assert_allclose(d.c_min, lemma3_c_min(lbar_of("yf22"), p), rtol=1e-9)
+    assert_allclose(d.lemma3.c_min, lemma3_c_min(lbar_of("yf22"), p), rtol=1e-9)
     assert d.document()["certificates"]["graph"]["recipe"] == recipe
 
 
@@ -217,9 +221,9 @@ def test_optimal_recipe_beats_every_closed_form(yf22_doc):
     d = design(parse_spec(yf22_doc))
     lbar = lbar_of("yf22")
     assert d.lemma3.recipe == "optimal"
-    assert abs(d.c_min - 6.658) < 1e-3
+    assert abs(d.lemma3.c_min - 6.658) < 1e-3
     for name, p in closed_forms(lbar).items():
-        assert d.c_min <= lemma3_c_min(lbar, p), name
+        assert d.lemma3.c_min <= lemma3_c_min(lbar, p), name
 
     def ratio(u):  # scale-free: any positive diagonal P
         p = np.exp(u)
@@ -229,11 +233,11 @@ def test_optimal_recipe_beats_every_closed_form(yf22_doc):
     best = min(so.minimize(ratio, np.log(p0), method="Nelder-Mead",
                            options={"xatol": 1e-10, "fatol": 1e-12, "maxiter": 4000}).fun
                for p0 in closed_forms(lbar).values())
-    assert d.c_min <= best * (1 + 1e-6)  # the SDP optimum is a lower bound for every P
+    assert d.lemma3.c_min <= best * (1 + 1e-6)  # the SDP optimum is a lower bound for every P
 
 
 def test_c_below_c_min_is_refused_with_both_numbers(yf22_doc):
-    yf22_doc["design"]["c"] = 9.0
+    yf22_doc["design"].update(c=9.0, coupling="lemma3")
     with pytest.raises(DesignError, match=r"c = 9 is below the certified minimum c_min = 2 p_max / r0 = 9\.3129") as err:
         design(parse_spec(yf22_doc))
     assert err.value.field == "design.c"

@@ -144,15 +144,15 @@ def test_gershgorin_path_is_below_the_true_lambda_min(monkeypatch, seed, recipe)
         assert bound >= 1.0 - resid - 1e-10
 
 
-def test_leader_follower_design_above_the_dense_limit_skips_the_exact_check():
-    """1,601 agents in a chain from the leader: Lemma 3 by Gershgorin, and the exact
-    error-dynamics abscissa not computed: the document says so and its check is SKIP."""
+def test_leader_follower_design_above_the_dense_limit_is_certified_by_components():
+    """1,601 agents in a chain from the leader: Lemma 3 by Gershgorin (no dense spectrum),
+    and the exact and spectral routes from the strong components (1,600 singletons, every
+    eigenvalue exactly 1, one Jordan block of size 1,600): docs/maths.md, M6 (a), M12."""
     import yaml
 
-    from cdr_design.certify.evidence import Status
     from cdr_design.design.graph import DENSE_LIMIT
     from cdr_design.pipeline import design
-    from cdr_design.spec import parse_spec
+    from cdr_design.spec import Coupling, parse_spec
     from conftest import CONFIGS
 
     n = 1601
@@ -163,9 +163,9 @@ def test_leader_follower_design_above_the_dense_limit_skips_the_exact_check():
     d = design(parse_spec(doc))
     assert n - 1 > DENSE_LIMIT
     assert d.lemma3.r0_method == "gershgorin" and d.lemma3.r0 >= 1.0 - 1e-9
-    assert d.error_abscissa is None and d.spectrum is None
-    assert any(f"not computed above {DENSE_LIMIT} followers" in note for note in d.notes)
-    check = d.certificate.get("error_dynamics")
-    assert check.status is Status.SKIP and "not run above" in check.detail
-    assert "error_dynamics" not in d.document()["certificates"]
+    assert d.spectrum is None  # no dense eigenvalues above the limit
+    assert d.coupling.of(Coupling.SPECTRAL).c_min == pytest.approx(1.0, rel=1e-5)
+    assert d.lemma3.c_min > 1000 * d.coupling.of(Coupling.SPECTRAL).c_min
+    assert d.coupling.route is Coupling.EXACT and d.coupling.enclosure.discs == 1
+    assert "1,600 singletons" in d.coupling.enclosure.method
     assert d.certificate.ok

@@ -44,7 +44,7 @@ def test_a_symlink_is_refused_and_left_alone(tmp_path):
     # naming the target itself is the way to write there
     result = _design(target)
     assert result.exit_code == 0, result.output
-    assert json.loads(target.read_text())["format"] == "cdr-gains/1"
+    assert json.loads(target.read_text())["format"] == "cdr-gains/2"
 
 
 def test_a_fifo_is_refused_and_left_alone(tmp_path):
@@ -83,7 +83,7 @@ def test_a_regular_file_is_replaced(tmp_path):
     out = tmp_path / "gains.json"
     out.write_text("old")
     assert _design(out).exit_code == 0
-    assert json.loads(out.read_text())["format"] == "cdr-gains/1"
+    assert json.loads(out.read_text())["format"] == "cdr-gains/2"
 
 
 def test_the_output_path_rule_applies_to_other_options(tmp_path):

@@ -122,7 +122,7 @@ def test_an_explicit_route_that_does_not_certify_c_is_refused_with_numbers(route
     with pytest.raises(DesignError) as info:
         _design(doc)
     err = info.value
-    assert err.field == field and "c_min" in err.message and "Use c >=" in err.message
+    assert err.field == field and "c_min" in err.message and "use c >=" in err.message
 
 
 def test_explicit_lemma3_route_claims_only_lemma3():

@@ -37,7 +37,7 @@ def test_a_times_1000_designs_and_its_document_verifies():
     result = design(spec)
     report = check_document(result.document(), spec)
     assert report.ok, [c.detail for c in report.failed]
-    assert result.c == 10.0 and result.c_min == pytest.approx(9.3130, abs=5e-5)  # graph only
+    assert result.c == 10.0 and result.lemma3.c_min == pytest.approx(9.3130, abs=5e-5)  # graph only
     assert result.observer.unit_abscissa < 0
     # the cross-check may warn, but never vetoes; if it warns, it says so
     warned = [n for n in result.notes if "Riccati cross-check" in n]

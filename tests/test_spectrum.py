@@ -200,16 +200,18 @@ def test_refusals_are_honest():
 
 
 def test_design_reports_the_certified_bound(config_designs):
-    m = config_designs["yf22"].margins()
+    d = config_designs["yf22"]
+    m = d.margins()
     assert 5.53 <= m["spectral_c_bound"] <= 5.54
     assert "M-matrix certificate" in m["spectral_bound_method"]
     # never larger than Lemma 3's bound (M5)
-    assert m["spectral_c_bound"] <= m["c_min"]
+    assert m["spectral_c_bound"] <= d.lemma3.c_min
+    claim = d.document()["certificates"]["coupling"]["claims"]["spectral"]
+    assert claim["method"] == "components: 1 of size 4 (M-matrix certificate)"
     from cdr_design.report import format_report
 
-    line = next(x for x in format_report(config_designs["yf22"]).splitlines() if "spectral bound" in x)
-    assert "certified by components: 1 of size 4 (M-matrix certificate)" in line
-    assert float(line.split()[-1]) == pytest.approx(5.5301, abs=1e-4)  # printed to 6 digits
+    line = next(x for x in format_report(d).splitlines() if x.strip().startswith("spectral: 1 / min Re eig"))
+    assert float(line.split()[-3]) == pytest.approx(5.5301, abs=1e-4)  # printed to 6 digits
 
 
 def test_a_degree_rounded_up_is_not_trusted():

@@ -135,11 +135,17 @@ def test_explain_when_the_horizon_already_exceeds_the_prediction(chain):
     assert "Rerun with --horizon 78 (3 x this horizon)" in run.explanation
 
 
-def test_explain_says_the_rate_is_unknown_and_counts_skipped_checks(yf22_design, monkeypatch):
+def test_explain_says_the_rate_is_unknown_and_counts_skipped_checks(monkeypatch):
+    """A cdr-gains/1 document above the (patched) dense limit: its exact error check is skipped."""
+    import json
+    from pathlib import Path
+
     import cdr_design.design.graph as graph
+    from cdr_design.spec import parse_spec
 
     monkeypatch.setattr(graph, "DENSE_LIMIT", 3)
-    spec, doc = yf22_design.spec, yf22_design.document()
+    doc = json.loads((Path(__file__).parent / "data" / "release1_yf22.json").read_text())
+    spec = parse_spec(doc["spec"])
     ver = _ver(spec, doc)
     assert [c.key for c in ver.certificate.skipped] == ["error_dynamics"]
     run = simulate_verified(ver, horizon=2.0)

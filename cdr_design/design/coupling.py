@@ -1,20 +1,21 @@
-"""The coupling gain c: the design's policy (default, refusal) and the exact error-dynamics abscissa.
+"""The coupling gain c: the policy (default, tolerance per route, how a refusal reads) and the
+numeric error-dynamics abscissa over a dense spectrum (cdr-gains/1 documents).
 
 The rule that judges c against c_min is :func:`cdr_design.rules.coupling`; this
-module decides which tolerance applies to a mode, what c is when the spec omits it,
-and how a refusal reads.
+module decides which tolerance applies to a mode and route, what c is when the spec
+omits it, and how a refusal reads.  The routes themselves are in
+:mod:`cdr_design.design.routes`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from cdr_design.errors import DesignError
 from cdr_design.rules import (LEADER_FOLLOWER_C_RTOL, LEADERLESS_C_RTOL, coupling, digits,
                               suggest_c)
 from cdr_design.spec import Coupling, Mode, Spec
 
-__all__ = ["DEFAULT_C_FACTOR", "default_c", "c_rtol", "choose_c", "error_abscissa"]
+__all__ = ["DEFAULT_C_FACTOR", "default_c", "c_rtol", "bound_verdict", "error_abscissa"]
 
 #: Default coupling gain: this factor times the certified minimum.
 DEFAULT_C_FACTOR = 1.1
@@ -38,36 +39,20 @@ def c_rtol(mode: Mode, route: Coupling = Coupling.LEMMA3) -> float:
     return LEADERLESS_C_RTOL if Mode(mode) is Mode.LEADERLESS else LEADER_FOLLOWER_C_RTOL
 
 
-def choose_c(spec: Spec, c_min: float, what: str) -> float:
-    """``design.c``, or ``DEFAULT_C_FACTOR x c_min``; refused unless it beats c_min beyond rounding.
+def bound_verdict(c: float, c_min: float, required: float, what: str) -> tuple[bool, str]:
+    """Whether c beats a certified c_min beyond rounding (:func:`rules.coupling`), and the words.
 
-    Parameters
-    ----------
-    what : str
-        How c_min was obtained, for the message (e.g. ``"1 / alpha"``).
-
-    Raises
-    ------
-    DesignError
-        Field ``design.c``: below c_min, or within rounding of it (one message,
-        whichever side the rounding falls), with the digits that decide and a c
-        that passes.
+    One message whichever side the rounding falls ("is within rounding of" when
+    ``|c / c_min - 1| <= required``), with the digits that decide and the threshold
+    applied; a refusal adds a c that passes (:func:`rules.suggest_c`).
     """
-    c = spec.design.c
-    if c is None:
-        return default_c(c_min)
-    required = c_rtol(spec.design.mode)
     verdict = coupling(c, c_min, required)
     if verdict.holds:
-        return float(c)
+        return True, f"c = {digits(c)} > c_min = {what} = {digits(c_min)}"
     where = "is within rounding of" if abs(verdict.value) <= required else "is below"
-    raise DesignError(
-        "design.c",
-        f"the coupling gain c = {digits(c)} {where} the certified minimum c_min = {what} = "
-        f"{digits(c_min)}: c / c_min - 1 = {verdict.value:.3g}, and the rule demands more than "
-        f"{required:.2g}; use c >= {suggest_c(c_min, required):g} "
-        f"(or omit c for {DEFAULT_C_FACTOR} x c_min).",
-    )
+    return False, (f"c = {digits(c)} {where} the certified minimum c_min = {what} = {digits(c_min)}: "
+                   f"c / c_min - 1 = {verdict.value:.3g}, and the rule demands more than {required:.2g}; "
+                   f"use c >= {suggest_c(c_min, required):g} (or omit c for {DEFAULT_C_FACTOR} x c_min)")
 
 
 def error_abscissa(A_H: np.ndarray, G: np.ndarray, H: np.ndarray, c: float,

@@ -27,12 +27,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cdr_design.design.coupling import DEFAULT_C_FACTOR, c_rtol, default_c
+from cdr_design.design.coupling import bound_verdict, c_rtol, default_c
 from cdr_design.design.enclosure import Enclosure, follower_enclosure, laplacian_enclosure
 from cdr_design.design.exact import GridThreshold, RateCertificate, certified_rate, fastest_c, grid_threshold
 from cdr_design.design.spectrum import SpectralBound, follower_bound, laplacian_bound
 from cdr_design.errors import DesignError
-from cdr_design.rules import coupling, digits, exact_rate_stored, spectral_lower_stored, suggest_c
+from cdr_design.rules import digits, exact_rate_stored, spectral_lower_stored
 from cdr_design.spec import CChoice, Coupling, Mode
 
 __all__ = ["ROUTES", "RouteEvidence", "CouplingResult", "certify_coupling", "spectral_evidence",
@@ -133,19 +133,13 @@ def spectral_evidence(mode: Mode, matrix) -> tuple[SpectralBound, float | None]:
     return bound, spectral_lower_stored(bound.lower)
 
 
-def _refusal(c: float, evidence: list[RouteEvidence], requested: Coupling, mode: Mode) -> DesignError:
-    parts = []
-    bounds = []
-    for e in evidence:
-        if requested is not Coupling.AUTO and e.route is not requested:
-            continue
-        parts.append(f"{e.route.value}: {e.detail}")
-        if e.c_min is not None and e.available:
-            bounds.append(suggest_c(e.c_min, c_rtol(mode, e.route)))
-    advice = f" Use c >= {min(bounds):g} (or omit c for {DEFAULT_C_FACTOR} x c_min)." if bounds else ""
+def _refusal(c: float, evidence: list[RouteEvidence], requested: Coupling) -> DesignError:
+    shown = [e for e in evidence if requested is Coupling.AUTO or e.route is requested]
     which = "any route" if requested is Coupling.AUTO else f"the {requested.value} route"
-    return DesignError("design.c", f"the coupling gain c = {digits(c)} is not certified by {which}: "
-                                   + "; ".join(parts) + "." + advice)
+    if len(shown) == 1:
+        return DesignError("design.c", f"the coupling gain {shown[0].detail}.")
+    parts = "; ".join(f"{e.route.value}: {e.detail}" for e in shown)
+    return DesignError("design.c", f"the coupling gain c = {digits(c)} is not certified by {which}: {parts}.")
 
 
 def certify_coupling(spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarray, lmi_rate: float,
@@ -238,24 +232,17 @@ def certify_coupling(spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarray, lmi_ra
         if c_min is None:
             evidence.append(RouteEvidence(route, False, None, False, None, f"not available: {why_not}"))
             continue
-        required = c_rtol(mode, route)
-        v = coupling(c, c_min, required)
-        if v.holds:
-            detail = f"c = {digits(c)} > c_min = {what} = {digits(c_min)}"
-        elif abs(v.value) <= required:
-            detail = f"c = {digits(c)} is within rounding of c_min = {what} = {digits(c_min)}"
-        else:
-            detail = f"c = {digits(c)} is below c_min = {what} = {digits(c_min)}"
-        evidence.append(RouteEvidence(route, True, c_min, v.holds, lmi_rate if v.holds else None, detail))
+        holds, detail = bound_verdict(c, c_min, c_rtol(mode, route), what)
+        evidence.append(RouteEvidence(route, True, c_min, holds, lmi_rate if holds else None, detail))
 
     holding = [e.route for e in evidence if e.holds]
     if requested is Coupling.AUTO:
         if not holding:
-            raise _refusal(c, evidence, requested, mode)
+            raise _refusal(c, evidence, requested)
         route = least_conservative(holding)
     else:
         if requested not in holding:
-            raise _refusal(c, evidence, requested, mode)
+            raise _refusal(c, evidence, requested)
         route = requested
     return CouplingResult(c=float(c), route=route, requested=requested, evidence=tuple(evidence),
                           spectral=bound, spectral_lower=lower, enclosure=enc if enc_ok else None,
