@@ -35,11 +35,36 @@ def formation_edges(N: int, undirected: bool, seed: int = 0) -> list:
     return sorted(edges)
 
 
-def spec_for(N: int, mode: str):
+def spec_doc(N: int, mode: str, **design_keys) -> dict:
     doc = yaml.safe_load((ROOT / "configs" / "yf22.yaml").read_text())
     doc["graph"] = {"agents": N, "edges": [list(e) for e in formation_edges(N, mode == "adaptive")]}
     doc["design"] = {"mode": mode, "leader": 1} if mode == "leader-follower" else {"mode": mode}
-    return parse_spec(doc)
+    doc["design"].update(design_keys)
+    return doc
+
+
+def spec_for(N: int, mode: str, **design_keys):
+    return parse_spec(spec_doc(N, mode, **design_keys))
+
+
+def yaml_text(doc: dict) -> str:
+    """A spec as people write it: flow-style edges, one line."""
+    edges = ", ".join(f"[{a}, {b}]" for a, b in doc["graph"]["edges"])
+    head = {k: v for k, v in doc.items() if k != "graph"}
+    return (yaml.safe_dump(head, default_flow_style=None, sort_keys=False)
+            + f"graph:\n  agents: {doc['graph']['agents']}\n  edges: [{edges}]\n")
+
+
+def cli_run(doc: dict, folder: Path) -> float:
+    """Seconds for ``cdr-design spec.yaml -o gains.json`` in a fresh process (YAML to file)."""
+    import subprocess
+
+    spec, out = folder / "spec.yaml", folder / "gains.json"
+    spec.write_text(yaml_text(doc))
+    exe = Path(sys.executable).with_name("cdr-design")
+    t0 = time.perf_counter()
+    subprocess.run([str(exe), str(spec), "-o", str(out), "--quiet"], check=True, capture_output=True)
+    return time.perf_counter() - t0
 
 
 def best_of(fn, repeats: int) -> float:
@@ -94,15 +119,35 @@ def main() -> None:
         for N in (1000, 10000):
             t = best_of(lambda: design(spec_for(N, mode)), 1)
             rows.append((f"design {mode}", N, t, base, t / base))
+    base = best_of(lambda: design(spec_for(100, "leader-follower")), 3)
+    big = spec_for(100_000, "leader-follower")
+    t = best_of(lambda: design(big), 2)
+    rows.append(("design leader-follower", 100_000, t, base, t / base))
+    d_big = design(big)
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as folder:
+        cli_base = cli_run(spec_doc(100, "leader-follower"), Path(folder))
+        t = cli_run(spec_doc(100_000, "leader-follower"), Path(folder))
+    rows.append(("cdr-design YAML -> gains.json", 100_000, t, cli_base, t / cli_base))
     d100 = design(spec_for(100, "leader-follower"))
     base = best_of(lambda: sim_run(d100), 2)
     d1000 = design(spec_for(1000, "leader-follower"))
     t = best_of(lambda: sim_run(d1000), 1)
-    rows.append(("simulate leader-follower 40 s", 1000, t, base, t / base))
+    rows.append((f"simulate LF 40 s, c = {d1000.c:.3g} (new)", 1000, t, base, t / base))
+    d_old = design(spec_for(1000, "leader-follower", coupling="lemma3"))
+    t = best_of(lambda: sim_run(d_old), 1)
+    rows.append((f"simulate LF 40 s, c = {d_old.c:.3g} (lemma3)", 1000, t, base, t / base))
     print(f"{'workload':<32} {'N':>6} {'seconds':>9} {'baseline N=100':>15} {'ratio':>8} {'ratio / (N/100)':>16}")
     for name, N, t, b, r in rows:
         print(f"{name:<32} {N:>6} {t:>9.2f} {b:>15.3f} {r:>8.1f} {r / (N / 100):>16.2f}")
     print("ratio / (N/100) near or below 1 means linear (or better) scaling in N.")
+    from cdr_design.spec import Coupling
+
+    cr = d_big.coupling
+    print(f"100,000-follower formation: route {cr.route.value}, c = {d_big.c:.6g}; c_min: spectral "
+          f"{cr.of(Coupling.SPECTRAL).c_min:.6g}, Lemma 3 {cr.of(Coupling.LEMMA3).c_min:.6g}; "
+          f"certified error rate {cr.error_rate:.4g}")
 
 
 if __name__ == "__main__":

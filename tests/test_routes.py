@@ -268,3 +268,36 @@ def test_gain_bound_tamper_is_caught():
     gains = d.document()
     gains["certificates"]["gain"]["norm_G"] *= 0.5
     assert "gain.norm_G" in _failed(gains, spec)
+
+
+# ------------------------------------------------------------------ the README's comparison table
+
+
+def _rows(d):
+    return {r.label: r for r in d.conservatism.rows}
+
+
+def test_readme_table_yf22(config_designs):
+    d = config_designs["yf22"]
+    rows = list(d.conservatism.rows)
+    paper = next(r for r in rows if "paper recipe" in r.label)
+    spectral = next(r for r in rows if r.route is Coupling.SPECTRAL)
+    assert paper.rate_at_default == pytest.approx(0.475, abs=1e-3)
+    assert spectral.rate_at_default == pytest.approx(0.508, abs=1e-3)
+    assert d.coupling.exact.rate == pytest.approx(0.4758, abs=2e-4)
+
+
+def test_readme_table_platoon40(config_designs):
+    d = config_designs["platoon40"]
+    rows = list(d.conservatism.rows)
+    by_recipe = {r.label.split(",")[1].split()[0]: r.c_min for r in rows if r.route is Coupling.LEMMA3}
+    assert by_recipe["paper"] == pytest.approx(1146.3, abs=0.1)
+    assert by_recipe["transpose"] == pytest.approx(75.25, abs=0.01)
+    assert by_recipe["qu"] == pytest.approx(2475.7, abs=0.1)
+    spectral = next(r for r in rows if r.route is Coupling.SPECTRAL)
+    grid = next(r for r in rows if r.kind == "grid")
+    assert spectral.c_min == pytest.approx(1.0, rel=1e-5)
+    assert 0.0316 < grid.c_min <= 0.0563
+    assert d.c == pytest.approx(1.1, rel=1e-5) and d.coupling.route is Coupling.EXACT
+    assert d.coupling.exact.rate == pytest.approx(0.411, abs=1e-3)
+    assert d.decay["required"] == 0.2 and d.decay["rate"] > 0.2

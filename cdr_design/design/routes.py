@@ -220,7 +220,7 @@ def certify_coupling(spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarray, lmi_ra
             stored = certified_rate(A_H, G, H, c, enc, target=exact_rate_stored(exact.rate))
             exact = stored if stored.certified else exact
         detail = (f"every block A_H - c lambda G H has abscissa <= -{exact.rate:.6g} over {exact.discs} "
-                  f"certified eigenvalue discs ({enc.method})" if exact.certified else
+                  f"certified eigenvalue {'disc' if exact.discs == 1 else 'discs'} ({enc.method})" if exact.certified else
                   f"not certified at c = {digits(c)}: {exact.why or f'numeric abscissa {exact.abscissa:.6g}'}")
         evidence.append(RouteEvidence(Coupling.EXACT, True, None, exact.certified,
                                       exact.rate if exact.certified else None, detail))

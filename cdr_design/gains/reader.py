@@ -229,8 +229,13 @@ def _validate(node, value, where: str, dims: dict) -> None:
         _numbers(_list(value, where, length, f"a list of {length} numbers"), where)
     elif isinstance(node, ListOf):
         length = None if node.length is None else _size(node.length, dims)
-        for i, item in enumerate(_list(value, where, length, "a list")):
-            _validate(node.item, item, _path(where, i), dims)
+        items = _list(value, where, length, "a list")
+        item = node.item
+        if isinstance(item, Text) and set(map(type, items)) <= {str} and (
+                item.choices is None or set(items) <= set(item.choices)):
+            return  # the fast path for large documents (10^5 follower names)
+        for i, entry in enumerate(items):
+            _validate(item, entry, _path(where, i), dims)
     elif isinstance(node, Mapping):
         if not isinstance(value, dict):
             raise SpecError(where, f"expected an object, found {describe(value)}")

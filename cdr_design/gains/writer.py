@@ -33,7 +33,7 @@ from pathlib import Path
 from cdr_design.errors import OutputError
 from cdr_design.files import file_kind
 
-__all__ = ["write_json_atomic", "write_bytes_atomic", "check_output_path",
+__all__ = ["json_text", "write_json_atomic", "write_bytes_atomic", "check_output_path",
            "stale_temporaries", "STALE_TEMP_SECONDS"]
 
 #: A temporary file of ours older than this (seconds since its last write) belongs to a
@@ -59,6 +59,28 @@ def _say(text: str) -> None:
     print(text, file=sys.stderr)
 
 
+def _flat(value) -> bool:
+    """A list of numbers, strings, booleans or nulls, or of such lists (a matrix, an edge list)."""
+    return all(not isinstance(v, (dict, list)) or (isinstance(v, list) and
+                                                   all(not isinstance(x, (dict, list)) for x in v))
+               for v in value)
+
+
+def json_text(value, depth: int = 0) -> str:
+    """``value`` as JSON: objects one key per line, flat lists (vectors, matrices, edge lists)
+    on one line each.  Those lists go through json's C encoder; ``indent=`` would send the
+    whole document through the pure-Python one, which at 10^5 edges takes seconds."""
+    pad = " " * (depth + 1)
+    if isinstance(value, dict):
+        if not value:
+            return "{}"
+        items = [f"{pad}{json.dumps(str(k), ensure_ascii=False)}: {json_text(v, depth + 1)}" for k, v in value.items()]
+        return "{\n" + ",\n".join(items) + "\n" + " " * depth + "}"
+    if isinstance(value, list) and value and not _flat(value):
+        return "[\n" + ",\n".join(pad + json_text(v, depth + 1) for v in value) + "\n" + " " * depth + "]"
+    return json.dumps(value, allow_nan=False, ensure_ascii=False)
+
+
 def write_json_atomic(path: str | os.PathLike, document: dict, option: str = "-o") -> Path:
     """Write ``document`` as JSON to ``path`` atomically; returns the path.
 
@@ -67,7 +89,7 @@ def write_json_atomic(path: str | os.PathLike, document: dict, option: str = "-o
     OutputError
         Field ``option``: see :func:`check_output_path`, or the write failed.
     """
-    text = json.dumps(document, indent=1, allow_nan=False, ensure_ascii=False) + "\n"
+    text = json_text(document) + "\n"
     data = text.encode("utf-8")
     return write_bytes_atomic(path, lambda fh: fh.write(data), option)
 
