@@ -301,3 +301,33 @@ def test_readme_table_platoon40(config_designs):
     assert d.c == pytest.approx(1.1, rel=1e-5) and d.coupling.route is Coupling.EXACT
     assert d.coupling.exact.rate == pytest.approx(0.411, abs=1e-3)
     assert d.decay["required"] == 0.2 and d.decay["rate"] > 0.2
+
+
+def test_fastest_search_bounds_are_rechecked(docs):
+    doc = copy.deepcopy(docs["yf22_fastest"])
+    doc["certificates"]["coupling"]["fastest"]["hi"] *= 10
+    assert "coupling.fastest.bounds" in _failed(doc, parse_spec(doc["spec"]))
+
+
+def test_cli_bad_objective_exits_2_and_unmet_rate_exits_1(tmp_path):
+    import yaml
+    from typer.testing import CliRunner
+
+    from cdr_design.cli.design import app
+
+    out = tmp_path / "gains.json"
+    for design_keys, code, words in (
+            ({"c": "fastest", "coupling": "lemma3"}, 2, "design.c: 'fastest' searches c"),
+            ({"decay_rate": -1}, 2, "design.decay_rate: expected a decay rate beta >= 0"),
+            ({"gain_bound": 0}, 2, "design.gain_bound: expected a bound g > 0"),
+            ({"coupling": "tight"}, 2, "design.coupling: expected one of auto, lemma3, spectral, exact"),
+            ({"K": "zero", "decay_rate": 0.5}, 1, "A's slowest mode is -0.284"),
+            ({"decay_rate": 1.0, "gain_bound": 1.0}, 1, "design.gain_bound")):
+        doc = load_config("yf22")
+        doc["design"].update(design_keys)
+        spec = tmp_path / "spec.yaml"
+        spec.write_text(yaml.safe_dump(doc))
+        result = CliRunner().invoke(app, [str(spec), "-o", str(out)])
+        assert result.exit_code == code, (design_keys, result.output)
+        assert words in " ".join(result.output.split()), result.output
+        assert "Traceback" not in result.output and not out.exists()

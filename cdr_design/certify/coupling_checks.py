@@ -165,6 +165,10 @@ def _default_c_checks(doc, spec, c, route, lemma3_c_min, matrix, A_H, H, G, enc)
                              if grid is not None else "no certified spectrum to search on here")]
         best_c, best = fastest_c(A_H, G, H, enc.centers, grid.threshold, grid.hi)
         rate = float(claims["exact"]["rate"])
+        bounds = [reproduced(float(fast[k]), want, want) for k, want in (("lo", grid.threshold), ("hi", grid.hi))]
+        searched = Check.of("coupling.fastest.bounds", "coupling.fastest search bounds reproduced",
+                            all(b.holds for b in bounds), None, None, None,
+                            f"stored [{fast['lo']!r}, {fast['hi']!r}], re-derived [{grid.threshold!r}, {grid.hi!r}]")
         ok = rate >= best * (1.0 - FASTEST_RTOL) and grid.threshold <= c <= grid.hi
         return [Check.of("gains.c", "gains.c is the fastest c (design.c: fastest)", ok, rate, best, None,
                          f"certified rate {digits(rate)} at c = {digits(c)}; a fresh search over "
@@ -172,7 +176,7 @@ def _default_c_checks(doc, spec, c, route, lemma3_c_min, matrix, A_H, H, G, enc)
                          f"(the stored c must reach it to {FASTEST_RTOL:g})"),
                 Check.of("coupling.fastest.rate", "coupling.fastest.rate is the exact claim's",
                          float(fast["rate"]) == rate, fast["rate"], rate, None,
-                         f"stored {fast['rate']!r}, exact claim {rate!r}")]
+                         f"stored {fast['rate']!r}, exact claim {rate!r}"), searched]
     requested = d.coupling
     if requested is Coupling.AUTO:
         base, what = (min(mins) if mins else None), "the least certified c_min"

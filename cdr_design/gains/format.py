@@ -202,6 +202,9 @@ INFORMATIONAL = {
     "notes": "free-text remarks of the design",
     "assumptions[].detail": "prose rendering of each assumption's numbers, which are re-checked",
     "certificates.observer.method": "how Q was found; Q itself is re-checked",
+    "certificates.coupling.claims.exact.discs": "how many rectangles the design's Lyapunov test "
+                                                "used; the rate is proven again on the verifier's own "
+                                                "enclosure, with its own rectangles",
     "provenance.package": "who wrote the file",
     "provenance.versions": "the package versions that wrote the file",
     "provenance.solver": "the SDP solver used; its answer (Q) is re-checked, not trusted",
