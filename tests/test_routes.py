@@ -331,3 +331,12 @@ def test_cli_bad_objective_exits_2_and_unmet_rate_exits_1(tmp_path):
         assert result.exit_code == code, (design_keys, result.output)
         assert words in " ".join(result.output.split()), result.output
         assert "Traceback" not in result.output and not out.exists()
+
+
+@pytest.mark.parametrize("name", ["yf22", "yf22_leaderless"])
+def test_graph_c_min_is_rechecked_in_release_two(docs, name):
+    doc = copy.deepcopy(docs[name])
+    doc["certificates"]["graph"]["c_min"] *= 1.01
+    if "lemma3" in doc["certificates"]["coupling"]["claims"]:
+        doc["certificates"]["coupling"]["claims"]["lemma3"]["c_min"] = doc["certificates"]["graph"]["c_min"]
+    assert "graph.c_min" in _failed(doc, parse_spec(doc["spec"]))

@@ -477,11 +477,19 @@ def _fixed_gain_checks(doc, problem: _Problem, spectrum: Spectrum | None) -> lis
         graph = doc["certificates"]["graph"]
         r0 = float(graph["r0"])
         lemma3_c_min = 2.0 * float(max(graph["P"])) / r0 if r0 > 0 else None
+        what = "2 p_max / r0 of the stored P and r0"
         matrix = lbar
     else:
         checks = _alpha_checks(doc, spectrum)
         lemma3_c_min = 1.0 / spectrum.least_real_part if spectrum.covered else None
+        what = "1 / alpha"
         matrix = problem.lap
+    if lemma3_c_min is not None:
+        stored = float(doc["certificates"]["graph"]["c_min"])
+        gap = abs(stored - lemma3_c_min) / lemma3_c_min
+        tol = c_rtol(spec.design.mode)
+        checks.append(Check.of("graph.c_min", "certificates.graph.c_min reproduced", gap <= tol, stored,
+                               lemma3_c_min, tol - gap, f"stored {stored:.9g}, {what} = {lemma3_c_min:.9g}"))
     checks.extend(_guarded("coupling", "coupling", lambda: coupling_checks(
         doc, spec, problem.A_H, problem.H, _gain_matrix(doc), matrix, lemma3_c_min)))
     return checks
