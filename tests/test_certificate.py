@@ -12,7 +12,8 @@ from cdr_design.certify.evidence import Status
 from cdr_design.certify.verify import check_gains
 from cdr_design.errors import SpecError
 from cdr_design.gains.writer import write_json_atomic
-from cdr_design.spec import parse_spec
+from cdr_design.spec import Coupling, Mode, parse_spec
+from cdr_design.design.coupling import c_rtol
 
 
 def failed_keys(doc):
@@ -29,21 +30,26 @@ def refusal(doc):
 
 
 
-def recompute_abscissa(doc):
-    """Store the error-dynamics abscissa for the document's (edited) c: a consistent edit."""
-    spec = parse_spec(doc["spec"])
-    A_H, H = augmented(spec.system.A, spec.system.D, spec.system.S)
-    G = np.vstack([doc["gains"]["G_x"], doc["gains"]["G_w"]])
-    adj = spec.graph.adjacency().toarray()
-    lap = np.diag(adj.sum(1)) - adj
-    if spec.design.mode.value == "leader-follower":
-        lam = np.linalg.eigvals(np.delete(np.delete(lap, spec.design.leader, 0), spec.design.leader, 1))
-    else:
-        lam = np.linalg.eigvals(lap)
-        lam = np.delete(lam, np.argmin(np.abs(lam)))
-    c = doc["gains"]["c"]
-    doc["certificates"]["error_dynamics"]["spectral_abscissa"] = max(
-        np.linalg.eigvals(A_H - c * l * G @ H).real.max() for l in lam)
+@pytest.fixture(scope="module")
+def routed():
+    """Real designs with an explicit ``design.coupling``: {(config, route): document}.  With one
+    route requested, only that route is claimed, so its bound can be moved on its own."""
+    from conftest import load_config
+    from cdr_design.pipeline import design
+
+    out = {}
+    for name in ("yf22", "yf22_leaderless", "lemma3_counterexample"):
+        for route in (Coupling.LEMMA3, Coupling.SPECTRAL):
+            spec = load_config(name)
+            spec["design"]["coupling"] = route.value
+            out[name, route] = design(parse_spec(spec)).document()
+    return out
+
+
+def routed_doc(routed, name, route):
+    doc = copy.deepcopy(routed[name, route])
+    assert list(doc["certificates"]["coupling"]["claims"]) == [route.value]  # the premise
+    return doc
 
 
 def test_honest_documents_pass_after_a_json_round_trip(docs, tmp_path):
@@ -82,27 +88,55 @@ def set_c(doc, c):
     doc["spec"]["design"]["c"] = c
 
 
-def test_c_below_c_min_fails(yf22):
-    set_c(yf22, 9.0)
-    recompute_abscissa(yf22)
-    assert failed_keys(yf22) == {"coupling"}
+# cdr-gains/1's "c below c_min fails" (and its tightness) is tested on the release-1 files
+# in test_legacy_format.py; here each /2 route is held to its own c_min.
 
 
-def test_gains_c_must_be_the_specs_c(yf22):
-    yf22["gains"]["c"] = 20.0  # certified, but not the problem's c = 10
-    recompute_abscissa(yf22)
-    assert failed_keys(yf22) == {"gains.c"}
+def test_c_below_lemma3_c_min_fails_the_lemma3_claim(routed):
+    doc = routed_doc(routed, "yf22", Coupling.LEMMA3)
+    set_c(doc, 9.0)  # below 2 p_max / r0 = 9.31
+    assert failed_keys(doc) == {"coupling.lemma3.c"}
 
 
-def test_default_c_must_be_1_1_c_min(docs):
-    doc = copy.deepcopy(docs["lemma3_counterexample"])  # design.c omitted
+def test_c_below_spectral_c_min_fails_the_spectral_claim(routed):
+    doc = routed_doc(routed, "yf22", Coupling.SPECTRAL)
+    set_c(doc, 5.0)  # below 1 / lower = 5.53
+    assert failed_keys(doc) == {"coupling.spectral.c"}
+
+
+def test_c_below_every_route_fails_the_claims(yf22):
+    """design.coupling auto: c = 5 is below lemma3's 9.31 and the spectral 5.53; the stored
+    claims (made for c = 10) fail, whatever the exact route says at c = 5."""
+    set_c(yf22, 5.0)
+    failed = failed_keys(yf22)
+    assert {"coupling.lemma3.c", "coupling.spectral.c"} <= failed
+    assert not check_document(yf22, parse_spec(yf22["spec"])).ok
+
+
+def test_auto_c_below_lemma3_is_fine_when_another_route_certifies_it(routed):
+    """In /2, graph.c_min is lemma3's only: c may lie below it when spectral certifies c."""
+    doc = routed_doc(routed, "yf22", Coupling.SPECTRAL)
+    set_c(doc, 9.0)  # below lemma3's 9.31, above 1 / lower = 5.53
+    assert doc["gains"]["c"] < doc["certificates"]["graph"]["c_min"]
+    assert failed_keys(doc) == set()
+
+
+@pytest.mark.parametrize("route", [Coupling.LEMMA3, Coupling.SPECTRAL])
+def test_gains_c_must_be_the_specs_c(routed, route):
+    doc = routed_doc(routed, "yf22", route)
+    doc["gains"]["c"] = 20.0  # certified, but not the problem's c = 10
+    assert failed_keys(doc) == {"gains.c"}
+
+
+@pytest.mark.parametrize("route", [Coupling.LEMMA3, Coupling.SPECTRAL])
+def test_default_c_must_be_1_1_c_min(routed, route):
+    doc = routed_doc(routed, "lemma3_counterexample", route)  # design.c omitted
     doc["gains"]["c"] *= 1.01
-    recompute_abscissa(doc)
     assert failed_keys(doc) == {"gains.c"}
 
 
 @pytest.mark.parametrize("edit, key", [
-    (lambda d: d["certificates"]["graph"].__setitem__("c_min", 1.0), "graph.c_min"),
+    (lambda d: d["certificates"]["graph"].__setitem__("c_min", 1.0), "coupling.lemma3.c_min"),
     (lambda d: d["certificates"]["graph"].__setitem__("recipe", "transpose"), "lemma3.P_recipe"),
     (lambda d: d["certificates"]["graph"].__setitem__("recipe", "transpose"), "lemma3.recipe"),
     (lambda d: d["gains"]["F"][0].__setitem__(1, 1e-10), "gains.F"),
@@ -135,7 +169,8 @@ def test_edited_gain_fails(yf22, path, key):
 
 @pytest.mark.parametrize("section, key", [("certificates", "observer"), ("gains", "c"),
                                           ("gains", "G_w"), ("certificates", "graph"),
-                                          ("certificates", "error_dynamics"), ("provenance", "solver")])
+                                          ("certificates", "coupling"), ("certificates", "decay"),
+                                          ("provenance", "solver")])
 def test_missing_key_is_malformed_naming_it(yf22, section, key):
     """A document without a required key is not a cdr-gains document: exit 2, the field named."""
     del yf22[section][key]
@@ -154,35 +189,54 @@ def test_lowered_p_fails_lemma3(yf22):
     assert {"lemma3.inequality", "lemma3.P_recipe"} <= failed_keys(yf22)
 
 
-def test_tightness_r0(yf22):
-    graph = yf22["certificates"]["graph"]
+def test_tightness_r0(routed):
+    doc = routed_doc(routed, "yf22", Coupling.LEMMA3)
+    graph = doc["certificates"]["graph"]
+    claim = doc["certificates"]["coupling"]["claims"]["lemma3"]
     lbar_sym_min = min(t["lambda_min"] for t in graph["tried"] if t["recipe"] == graph["recipe"])
-    def set_r0(r0):  # a consistent edit: c_min and the tried entry follow r0
+
+    def set_r0(r0):  # a consistent edit: c_min, the tried entry and the lemma3 claim follow r0
         graph["r0"] = graph["tried"][0]["r0"] = r0
-        graph["c_min"] = graph["tried"][0]["c_min"] = 2 * max(graph["P"]) / r0
+        graph["c_min"] = graph["tried"][0]["c_min"] = claim["c_min"] = 2 * max(graph["P"]) / r0
 
     set_r0(lbar_sym_min * (1 - 1e-9))
-    assert failed_keys(yf22) == set()
+    assert failed_keys(doc) == set()
     set_r0(lbar_sym_min * (1 + 1e-9))
-    assert failed_keys(yf22) == {"lemma3.inequality"}
+    assert failed_keys(doc) == {"lemma3.inequality"}
 
 
-def test_tightness_c_leader_follower(yf22):
-    graph = yf22["certificates"]["graph"]
+def test_tightness_c_leader_follower(routed):
+    doc = routed_doc(routed, "yf22", Coupling.LEMMA3)
+    graph = doc["certificates"]["graph"]
     c_min = 2 * max(graph["P"]) / graph["r0"]
-    for factor, failed in ((1 + 1e-12, set()), (1, {"coupling"}), (1 - 1e-12, {"coupling"})):
-        set_c(yf22, c_min * factor)  # a zero margin (factor 1) is a failure
-        recompute_abscissa(yf22)
-        assert failed_keys(yf22) == failed, factor
-
-
-def test_tightness_c_leaderless(docs):
-    doc = copy.deepcopy(docs["yf22_leaderless"])
-    alpha = doc["certificates"]["graph"]["alpha"]
-    for factor, failed in ((1 + 1e-6, set()), (1, {"coupling"}), (1 - 1e-6, {"coupling"})):
-        set_c(doc, factor / alpha)  # a zero margin (factor 1) is a failure
-        recompute_abscissa(doc)
+    for factor, failed in ((1 + 1e-12, set()), (1, {"coupling.lemma3.c"}), (1 - 1e-12, {"coupling.lemma3.c"})):
+        set_c(doc, c_min * factor)  # a zero margin (factor 1) is a failure
         assert failed_keys(doc) == failed, factor
+
+
+def test_tightness_c_leaderless(routed):
+    doc = routed_doc(routed, "yf22_leaderless", Coupling.LEMMA3)
+    alpha = doc["certificates"]["graph"]["alpha"]
+    for factor, failed in ((1 + 1e-6, set()), (1, {"coupling.lemma3.c"}), (1 - 1e-6, {"coupling.lemma3.c"})):
+        set_c(doc, factor / alpha)  # a zero margin (factor 1) is a failure
+        assert failed_keys(doc) == failed, factor
+
+
+@pytest.mark.parametrize("name", ["yf22", "yf22_leaderless", "lemma3_counterexample"])
+def test_tightness_c_spectral(routed, name):
+    """The spectral route: c must beat 1 / lower by more than c_rtol(mode, spectral) = 16 eps.
+    c = (1 / lower)(1 + f) is rounded twice and c / c_min - 1 once more: at most a few eps of
+    error in the computed margin, so f = 100 r passes, and f = r / 2 (margin 8 eps, less than
+    r by 8 eps, more than the rounding) fails, as do a zero margin and a c below."""
+    doc = routed_doc(routed, name, Coupling.SPECTRAL)
+    mode = Mode(doc["mode"])
+    r = c_rtol(mode, Coupling.SPECTRAL)
+    assert 1e-15 < r < 1e-13  # a rounding tolerance, not a design margin
+    c_min = 1.0 / doc["certificates"]["coupling"]["claims"]["spectral"]["lower"]
+    for factor, failed in ((1 + 100 * r, set()), (1 + r / 2, {"coupling.spectral.c"}),
+                           (1, {"coupling.spectral.c"}), (1 - 1e-12, {"coupling.spectral.c"})):
+        set_c(doc, c_min * factor)
+        assert failed_keys(doc) == failed, (factor - 1) / r
 
 
 def test_tightness_lmi(docs):
@@ -230,18 +284,64 @@ def test_leaderless_alpha_tampered(docs):
     assert "graph.alpha" in failed_keys(doc)
 
 
-def test_an_unresolvable_error_abscissa_is_skipped_not_a_veto():
-    """Found in review: weights from 1e-6 to 1e6 need c = 1.3e6, where the abscissa (-0.43)
-    is inside its rounding bound (about 3).  The exact check is a cross-check of the
-    Lyapunov certificate and must not veto it: it is skipped, and the design stands."""
+def test_a_huge_c_is_certified_not_vetoed_by_rounding():
+    """Found in review: weights from 1e-6 to 1e6 need c near 1e6, where the numeric error
+    abscissa (-0.43) is inside its rounding bound (about 3).  In cdr-gains/1 the exact
+    cross-check was skipped there (that path is tested in test_legacy_format.py); in /2 the
+    spectral route certifies c and the exact route proves a rate by the robust Lyapunov
+    test, so the design stands and nothing is skipped."""
     from conftest import ROOT
-    from cdr_design.certify.evidence import Status
     from cdr_design.pipeline import design
     from cdr_design.spec import load_spec
 
     d = design(load_spec(ROOT / "tests" / "data" / "wide_weights_lf40.yaml"))
-    check = d.certificate.get("error_dynamics")
-    assert check.status is Status.SKIP
-    assert "not resolvable in floating point at this scale" in check.detail
-    assert d.certificate.get("coupling").status is Status.PASS  # Theorem 6 certifies c
+    statuses = {c.key: c.status for c in d.certificate.checks}
+    assert d.certificate.ok and Status.SKIP not in statuses.values()
+    assert statuses["coupling.spectral.c"] is Status.PASS  # c beats 1 / lower
+    assert statuses["coupling.exact.rate"] is Status.PASS
+    doc = d.document()
+    assert doc["certificates"]["coupling"]["claims"]["exact"]["rate"] > 0
     assert d.c > 1e5
+
+
+# ------------------------------------------------------------- /2 keys not re-checked (bugs)
+# Found while porting these tests to cdr-gains/2; reported to the lead.  Each is strict:
+# when the verifier is fixed, the XPASS fails and the marker (and the matching entry of
+# test_claims.KNOWN_UNCHECKED) must go.
+
+_UNCHECKED = "cdr-gains/2 does not re-derive this stored number (reported; the lead fixes checks)"
+
+
+@pytest.mark.xfail(strict=True, reason="certificates.graph.c_min is never compared with 2 p_max / r0 in /2: "
+                                       + _UNCHECKED)
+def test_graph_c_min_is_rederived_without_a_lemma3_claim(docs):
+    doc = copy.deepcopy(docs["lemma3_counterexample"])  # auto: exact and spectral claimed, not lemma3
+    assert "lemma3" not in doc["certificates"]["coupling"]["claims"]
+    doc["certificates"]["graph"]["c_min"] = 1.0  # 2 p_max / r0 = 17.35
+    assert failed_keys(doc)
+
+
+@pytest.mark.xfail(strict=True, reason="coupling.lemma3.c_min only compares the claim with graph.c_min, "
+                                       "neither with 2 p_max / r0: " + _UNCHECKED)
+@pytest.mark.parametrize("name", ["yf22", "yf22_leaderless"])
+def test_graph_c_min_and_the_lemma3_claim_changed_together_fail(docs, name):
+    doc = copy.deepcopy(docs[name])
+    doc["certificates"]["graph"]["c_min"] = 1e-3
+    doc["certificates"]["coupling"]["claims"]["lemma3"]["c_min"] = 1e-3
+    assert failed_keys(doc)
+
+
+@pytest.mark.xfail(strict=True, reason="certificates.coupling.claims.exact.discs is recomputed (cert.discs) "
+                                       "but not compared: " + _UNCHECKED)
+def test_exact_claim_disc_count_is_rechecked(yf22):
+    yf22["certificates"]["coupling"]["claims"]["exact"]["discs"] += 1
+    assert failed_keys(yf22)
+
+
+@pytest.mark.xfail(strict=True, reason="certificates.coupling.fastest.lo and .hi are not compared with the "
+                                       "fresh search's interval: " + _UNCHECKED)
+@pytest.mark.parametrize("end", ["lo", "hi"])
+def test_fastest_search_interval_is_rechecked(docs, end):
+    doc = copy.deepcopy(docs["yf22_fastest"])
+    doc["certificates"]["coupling"]["fastest"][end] *= 2.0
+    assert failed_keys(doc)

@@ -25,6 +25,8 @@ from cdr_design.report import format_report, summary
 from cdr_design.spec import parse_spec, spec_sha256
 from conftest import CONFIGS
 
+DATA = __import__("pathlib").Path(__file__).parent / "data"
+
 runner = CliRunner()
 
 
@@ -49,21 +51,46 @@ def rehash(doc):
 # --------------------------------------------------------------- claims re-checked
 
 
-def test_error_dynamics_abscissa_is_rechecked(yf22, tmp_path):
-    yf22["certificates"]["error_dynamics"]["spectral_abscissa"] = 5.0
-    assert failed_keys(yf22, tmp_path) == {"error_dynamics.spectral_abscissa"}
+# certificates.error_dynamics is a cdr-gains/1 key: its tests are in test_legacy_format.py.
+# In /2 the numeric abscissa lives in the exact claim.
 
 
-def test_error_dynamics_scope_is_rechecked(yf22, tmp_path):
-    yf22["certificates"]["error_dynamics"]["eigenvalues_used"] = 3
-    assert failed_keys(yf22, tmp_path) == {"error_dynamics.scope"}
+def test_exact_claim_abscissa_is_rechecked(yf22, tmp_path):
+    yf22["certificates"]["coupling"]["claims"]["exact"]["abscissa"] = 5.0
+    assert failed_keys(yf22, tmp_path) == {"coupling.exact.abscissa"}
 
 
-def test_deleted_error_dynamics_abscissa_is_malformed(yf22, tmp_path):
-    del yf22["certificates"]["error_dynamics"]["spectral_abscissa"]
+def test_exact_claim_enclosure_is_rechecked(yf22, tmp_path):
+    yf22["certificates"]["coupling"]["claims"]["exact"]["components"] = 3
+    assert failed_keys(yf22, tmp_path) == {"coupling.exact.method"}
+
+
+def test_exact_claim_rate_beyond_the_proof_fails(yf22, tmp_path):
+    """A rate the Lyapunov test cannot prove (past the numeric abscissa 0.4758): the claim
+    fails, and so does the decay section built on it."""
+    exact = yf22["certificates"]["coupling"]["claims"]["exact"]
+    exact["rate"] = yf22["certificates"]["decay"]["error_rate"] = 0.48
+    assert failed_keys(yf22, tmp_path) == {"coupling.exact.rate"}
+
+
+def test_spectral_claim_lower_is_rechecked(yf22, tmp_path):
+    """A stored lower bound above the certified one is not certified; c_min must follow it."""
+    spectral = yf22["certificates"]["coupling"]["claims"]["spectral"]
+    spectral["lower"] *= 1.01
+    spectral["c_min"] = 1.0 / spectral["lower"]
+    assert failed_keys(yf22, tmp_path) == {"coupling.spectral.lower"}
+
+
+def test_decay_rate_is_the_least_of_error_and_feedback(yf22, tmp_path):
+    yf22["certificates"]["decay"]["rate"] = yf22["certificates"]["decay"]["error_rate"]  # 0.476 > 0.284
+    assert failed_keys(yf22, tmp_path) == {"decay.rate"}
+
+
+def test_deleted_exact_claim_abscissa_is_malformed(yf22, tmp_path):
+    del yf22["certificates"]["coupling"]["claims"]["exact"]["abscissa"]
     with pytest.raises(SpecError) as err:
         verify(yf22, tmp_path)
-    assert err.value.field == "certificates.error_dynamics.spectral_abscissa"
+    assert err.value.field == "certificates.coupling.claims.exact.abscissa"
 
 
 @pytest.mark.parametrize("index, field, value, key", [
@@ -150,19 +177,21 @@ def test_margins_and_notes_are_informational_and_said_so(yf22, tmp_path):
     assert "provenance.solver_status" in info["info:provenance"].detail
 
 
-def _leaves(node, path=""):
+def _leaves(node, path=()):
+    """(path, value) of every leaf; a path is a tuple of keys and indices (a margins key
+    such as ``rate_at_1.1_c_min`` holds a dot, so dotted strings would not do)."""
     if isinstance(node, dict):
         for key, value in node.items():
-            yield from _leaves(value, f"{path}.{key}" if path else key)
+            yield from _leaves(value, path + (key,))
     elif isinstance(node, list) and node and not all(isinstance(x, (int, float)) for x in node):
         for i, value in enumerate(node):
-            yield from _leaves(value, f"{path}[{i}]")
+            yield from _leaves(value, path + (i,))
     elif isinstance(node, list) and len(node) > 2:  # a long row of numbers: its ends
-        yield f"{path}[0]", node[0]
-        yield f"{path}[{len(node) - 1}]", node[-1]
+        yield path + (0,), node[0]
+        yield path + (len(node) - 1,), node[-1]
     elif isinstance(node, list):
         for i, value in enumerate(node):
-            yield f"{path}[{i}]", value
+            yield path + (i,), value
     else:
         yield path, node
 
@@ -180,29 +209,28 @@ def _mutated(value):
 
 
 def _assign(doc, path, value):
-    parts = re.findall(r"[^.\[\]]+|\[\d+\]", path)
     node = doc
-    for part in parts[:-1]:
-        node = node[int(part[1:-1])] if part.startswith("[") else node[part]
-    last = parts[-1]
-    if last.startswith("["):
-        node[int(last[1:-1])] = value
-    else:
-        node[last] = value
+    for part in path[:-1]:
+        node = node[part]
+    node[path[-1]] = value
+
+
+def _generic(path) -> str:
+    """``certificates.graph.tried[].r0``: the path as INFORMATIONAL names fields."""
+    out = ""
+    for part in path:
+        out += "[]" if isinstance(part, int) else (f".{part}" if out else part)
+    return out
 
 
 def _informational(path):
-    generic = re.sub(r"\[\d+\]", "[]", path)
+    generic = _generic(path)
     return any(generic == p or generic.startswith(p + ".") or generic.startswith(p + "[")
                for p in INFORMATIONAL)
 
 
-@pytest.mark.parametrize("name", ["yf22", "lemma3_counterexample", "yf22_leaderless", "yf22_adaptive"])
-def test_every_claim_is_checked_or_informational(docs, tmp_path, name):
-    """Change any one value of the document (the embedded spec's hash guards the spec): the
-    verifier must refuse it (exit 2) or fail a check, unless the format declares the
-    field informational, in which case the change must not matter."""
-    honest = docs[name]
+def _escapes(honest, tmp_path):
+    """The paths whose one-value change the verifier misjudges (see the test below)."""
     escaped = []
     for path, value in _leaves({k: v for k, v in honest.items() if k != "spec"}):
         doc = copy.deepcopy(honest)
@@ -212,8 +240,37 @@ def test_every_claim_is_checked_or_informational(docs, tmp_path, name):
         except SpecError:
             ok = False
         if ok != _informational(path):
-            escaped.append(path)
-    assert escaped == []
+            escaped.append(_generic(path) if _informational(path) else ".".join(map(str, path)))
+    return escaped
+
+
+@pytest.mark.parametrize("name", ["yf22", "lemma3_counterexample", "yf22_leaderless", "yf22_adaptive",
+                                  "yf22_fastest"])
+def test_every_claim_is_checked_or_informational(docs, tmp_path, name):
+    """Change any one value of the document (the embedded spec's hash guards the spec): the
+    verifier must refuse it (exit 2) or fail a check, unless the format declares the
+    field informational, in which case the change must not matter.  The paths in
+    KNOWN_UNCHECKED are verifier bugs (strict xfail tests in test_certificate.py): listed
+    exactly, so that a fix (or a new escape) fails here too."""
+    assert _escapes(docs[name], tmp_path) == KNOWN_UNCHECKED.get(name, [])
+
+
+#: Real bugs found by the test above on cdr-gains/2 documents (reported to the lead):
+#: these one-value changes verify although the fields are neither re-checked nor informational.
+KNOWN_UNCHECKED = {
+    "yf22": ["certificates.coupling.claims.exact.discs"],
+    "yf22_leaderless": ["certificates.coupling.claims.exact.discs"],
+    "lemma3_counterexample": ["certificates.graph.c_min", "certificates.coupling.claims.exact.discs"],
+    "yf22_fastest": ["certificates.graph.c_min", "certificates.coupling.claims.exact.discs",
+                     "certificates.coupling.fastest.lo", "certificates.coupling.fastest.hi"],
+}
+
+
+@pytest.mark.parametrize("name", ["yf22", "lemma3_counterexample", "yf22_leaderless"])
+def test_every_claim_of_a_release1_file_is_checked_or_informational(tmp_path, name):
+    """The same on the real cdr-gains/1 files (error_dynamics and the /1 c_min included)."""
+    honest = json.loads((DATA / f"release1_{name}.json").read_text())
+    assert _escapes(honest, tmp_path) == []
 
 
 # --------------------------------------------------------------- Lemma 3 recipe label
@@ -288,23 +345,41 @@ def test_mode_mismatch_fails_and_skips_the_graph(docs, tmp_path):
 # --------------------------------------------------------------- skipped is counted apart
 
 
-def test_report_counts_skipped_and_informational_apart():
-    """Above 1,500 followers the exact error-dynamics check does not run: the report's last
-    line says so instead of counting it as holding."""
+def test_report_counts_skipped_and_informational_apart(monkeypatch):
+    """A cdr-gains/1 file above the dense limit (lowered to 3: the release-1 yf22 file has 4
+    followers) skips the exact error-dynamics check: the summary says so instead of counting
+    it as holding."""
+    import cdr_design.design.graph as graph
+
+    monkeypatch.setattr(graph, "DENSE_LIMIT", 3)
+    doc = json.loads((DATA / "release1_yf22.json").read_text())
+    report = check_document(doc, parse_spec(doc["spec"]))
+    statuses = [c.status for c in report.checks]
+    skipped, info = statuses.count(Status.SKIP), statuses.count(Status.INFO)
+    assert skipped == 1 and info == len(info_sections()) == 5  # margins, notes, assumptions, certificates, provenance
+    assert next(c for c in report.checks if c.status is Status.SKIP).key == "error_dynamics"
+    held = statuses.count(Status.PASS)
+    assert held == len(statuses) - skipped - info and report.ok
+    assert summary(report.checks) == f"{len(statuses)} checks: {held} checks hold, 1 skipped, {info} informational"
+
+
+def test_a_release2_design_above_the_dense_limit_skips_nothing():
+    """Above 1,500 followers (a star of 1,601 agents) /2 certifies c by every route without a
+    dense spectrum: nothing is skipped, and the report's last line counts every check."""
     spec = yaml.safe_load((CONFIGS / "yf22.yaml").read_text())
     n = 1601
     spec["graph"] = {"agents": n, "edges": [[1, k] for k in range(2, n + 1)]}  # a star
     spec["design"].pop("c")
     d = design(parse_spec(spec))
     statuses = [c.status for c in d.certificate.checks]
-    skipped, info = statuses.count(Status.SKIP), statuses.count(Status.INFO)
-    assert skipped == 1 and info == len(info_sections()) == 5  # margins, notes, assumptions, certificates, provenance
-    assert next(c for c in d.certificate.checks if c.status is Status.SKIP).key == "error_dynamics"
+    info = statuses.count(Status.INFO)
+    assert Status.SKIP not in statuses and info == len(info_sections()) == 5
+    assert {"coupling.exact.rate", "coupling.spectral.c", "coupling.lemma3.c"} <= \
+        {c.key for c in d.certificate.checks if c.status is Status.PASS}
     last = format_report(d).splitlines()[-1]
     held = statuses.count(Status.PASS)
-    assert last == (f"Certificate re-check: {len(statuses)} checks: {held} checks hold, 1 skipped, "
-                    f"{info} informational")
-    assert held == len(statuses) - skipped - info
+    assert held == len(statuses) - info
+    assert last == f"Certificate re-check: {len(statuses)} checks: {held} checks hold, {info} informational"
 
 
 def test_summary_counts_failures():

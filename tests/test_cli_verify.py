@@ -17,6 +17,8 @@ from cdr_design.certify.verify import check_gains
 from cdr_design.simulate.verdicts import run_simulation, verdicts
 from conftest import CONFIGS
 
+DATA = __import__("pathlib").Path(__file__).parent / "data"
+
 runner = CliRunner()
 
 
@@ -129,7 +131,10 @@ def _tampered(gains_files, tmp_path, edit):
 @pytest.mark.parametrize("edit, name", [
     (lambda d: d["certificates"]["observer"]["Q"][0].__setitem__(0, d["certificates"]["observer"]["Q"][0][0] * 1.0001),
      "G = Q^-1 H'"),
-    (lambda d: d["gains"].__setitem__("c", 9.0), "Theorem 6: c >= 2 p_max / r0"),
+    (lambda d: d["gains"].__setitem__("c", 9.0), "lemma3 route: c > c_min = 2 p_max / r0"),
+    (lambda d: d["gains"].__setitem__("c", 5.0), "spectral route: c > c_min = 1 / lower"),
+    (lambda d: d["certificates"]["coupling"]["claims"]["exact"].__setitem__("rate", 0.48),
+     "coupling claim exact: every block has abscissa <= -rate"),
     (lambda d: d["gains"]["G_x"][0].__setitem__(0, 1.5), "G = Q^-1 H'"),
     (lambda d: d["spec"]["system"]["A"][0].__setitem__(0, -0.3), "provenance.spec_sha256"),
 ])
@@ -197,17 +202,19 @@ def _row(output: str, name: str) -> str:
 def test_status_words_and_counts_apart(gains_files):
     result = run([gains_files["yf22"]])
     assert result.exit_code == 0, result.output
-    assert _row(result.output, "error dynamics Hurwitz (exact)").startswith("ok ")
+    assert _row(result.output, "coupling claim exact: every block has abscissa <= -rate").startswith("ok ")
     assert _row(result.output, "leader's disturbance not rejected (reported)").startswith("info ")
     assert re.search(r"VERIFIED: \d+ certificate checks hold, 5 informational; 3 simulation checks hold, 1 informational; "
                      r"the network reached consensus\.", result.output)
 
 
-def test_skipped_check_is_printed_as_skipped_and_does_not_fail(gains_files, monkeypatch):
+def test_skipped_check_is_printed_as_skipped_and_does_not_fail(monkeypatch):
+    """Only cdr-gains/1 skips a check on a well-formed, honest file (the exact error-dynamics
+    check above the dense limit): the real release-1 yf22 file, 4 followers, limit 3."""
     import cdr_design.design.graph as graph
 
     monkeypatch.setattr(graph, "DENSE_LIMIT", 3)  # 4 followers: the exact check is not run
-    result = run([gains_files["yf22"], "--certificates-only"])
+    result = run([DATA / "release1_yf22.json", "--certificates-only"])
     assert result.exit_code == 0, result.output
     assert _row(result.output, "error dynamics: exact check").startswith("skipped ")
     assert re.search(r"VERIFIED: \d+ certificate checks hold, 1 skipped \(see above\), 5 informational\.", result.output)

@@ -60,7 +60,15 @@ def _set(path):
     (("margins",), None, "margins"),
     (("assumptions", 0, "holds"), "true", "assumptions[0].holds"),
     (("certificates", "graph", "tried", 0, "valid"), 1, "certificates.graph.tried[0].valid"),
-    (("certificates", "error_dynamics", "spectral_abscissa"), None, "certificates.error_dynamics.spectral_abscissa"),
+    (("certificates", "coupling", "claims", "exact", "abscissa"), None, "certificates.coupling.claims.exact.abscissa"),
+    (("certificates", "coupling", "claims", "exact", "discs"), 2.5, "certificates.coupling.claims.exact.discs"),
+    (("certificates", "coupling", "route"), "fastest", "certificates.coupling.route"),
+    (("certificates", "coupling", "requested"), None, "certificates.coupling.requested"),
+    (("certificates", "coupling", "claims", "bogus"), {"c_min": 1.0}, "certificates.coupling.claims.bogus"),
+    (("certificates", "decay", "error_route"), "auto", "certificates.decay.error_route"),
+    (("certificates", "decay", "rate"), "0.28", "certificates.decay.rate"),
+    (("certificates", "observer", "rate"), None, "certificates.observer.rate"),
+    (("certificates", "observer", "decay_target"), BIG, "certificates.observer.decay_target"),
     (("gains", "K"), [[0.0, 0.0, 0.0]], "gains.K[0]"),           # m x n = 1 x 4
     (("gains", "F"), [[1.0, 0.0], [0.0, 1.0]], "gains.F"),      # m x s = 1 x 2
     (("gains", "G_x"), [[1.0] * 4] * 3, "gains.G_x"),           # n x n
@@ -82,7 +90,11 @@ def test_wrong_type_or_shape_is_exit_2_naming_the_field(doc, tmp_path, path, val
 
 
 @pytest.mark.parametrize("path", [("certificates", "observer", "Q"), ("provenance", "spec_sha256"),
-                                  ("certificates", "error_dynamics"), ("gains", "c")])
+                                  ("certificates", "coupling"), ("certificates", "decay"),
+                                  ("certificates", "coupling", "claims"),
+                                  ("certificates", "coupling", "claims", "spectral", "lower"),
+                                  ("certificates", "decay", "feedback_rate"),
+                                  ("certificates", "observer", "rate"), ("gains", "c")])
 def test_missing_required_key_is_exit_2(doc, tmp_path, path):
     node = doc
     for part in path[:-1]:
@@ -153,6 +165,27 @@ def test_error_dynamics_refused_in_adaptive_mode(config_designs, tmp_path):
     doc = config_designs["yf22_adaptive"].document()
     doc["certificates"]["error_dynamics"] = {"spectral_abscissa": -1.0, "exact": True, "eigenvalues_used": 5}
     assert refused(doc, tmp_path).field == "certificates.error_dynamics"
+
+
+def test_error_dynamics_refused_in_release2(doc, tmp_path):
+    """certificates.error_dynamics is gone in cdr-gains/2 (the exact claim holds the abscissa)."""
+    doc["certificates"]["error_dynamics"] = {"spectral_abscissa": -1.0, "exact": True, "eigenvalues_used": 4}
+    err = refused(doc, tmp_path)
+    assert err.field == "certificates.error_dynamics" and "allowed keys" in err.message
+
+
+@pytest.mark.parametrize("section", ["coupling", "decay"])
+def test_coupling_sections_refused_in_adaptive_mode(config_designs, tmp_path, section):
+    """No fixed c, no coupling claim: an adaptive /2 document has neither section."""
+    doc = config_designs["yf22_adaptive"].document()
+    doc["certificates"][section] = copy.deepcopy(config_designs["yf22"].document()["certificates"][section])
+    assert refused(doc, tmp_path).field == f"certificates.{section}"
+
+
+def test_gain_section_only_with_a_gain_bound(doc, tmp_path):
+    """certificates.gain belongs to a spec that sets design.gain_bound; yf22's does not."""
+    doc["certificates"]["gain"] = {"bound": 100.0, "norm_G": 1.0}
+    assert refused(doc, tmp_path).field == "certificates.gain"
 
 
 def test_not_a_regular_file_is_exit_2(tmp_path):
