@@ -40,6 +40,7 @@ from typer.testing import CliRunner
 import strategies as S
 from cdr_design.cli.design import app as design_app
 from cdr_design.cli.verify import app as verify_app
+from cdr_design.gains.format import FORMAT, LEGACY_FORMAT
 
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()
@@ -103,7 +104,7 @@ def run_design(folder: Path, spec: str | bytes, preexisting: bool):
     clean(result, "cdr-design")
     if result.exit_code == 0:
         doc = json.loads(out.read_text(encoding="utf-8"))
-        assert doc["format"] == "cdr-gains/1"
+        assert doc["format"] == FORMAT
     else:
         assert "cdr-design: error:" in result.output, result.output[-500:]
         if preexisting:
@@ -181,7 +182,42 @@ BASE_SPECS = {
                    "recipe": "transpose"},
         "simulation": {"horizon": 40.0, "samples": 41, "tolerance": 0.01},
     },
+    # cdr-gains/2's optional sections: the fastest search, a decay-rate target, a gain bound
+    "leader-follower-fastest": {
+        "name": "base-lf-fastest",
+        "system": {"A": [[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, -2.0, -1.0]], "B": [[0.0], [0.0], [1.0]],
+                   "S": [[0.0, 0.5], [-0.5, 0.0]], "F": [[1.0, -1.0]]},
+        "graph": {"agents": ["L", "f1", "f2"], "edges": [["L", "f1"], ["f1", "f2", 1.5], ["f2", "f1"]]},
+        "design": {"mode": "leader-follower", "leader": "L", "c": "fastest", "decay_rate": 0.05,
+                   "gain_bound": 100.0},
+        "simulation": {"horizon": 60.0, "samples": 61, "tolerance": 0.01},
+    },
 }
+
+#: What the verifier re-checks: tests/strategies.py's CHECKED (written for cdr-gains/1) and
+#: the sections cdr-gains/2 added, every leaf of which is a claim (docs: coupling_checks.py).
+CHECKED = S.CHECKED + (("certificates", "coupling"), ("certificates", "decay"), ("certificates", "gain"),
+                       ("certificates", "observer", "decay_target"), ("certificates", "observer", "rate"))
+
+#: Keys of ``certificates`` that the /2 schema lets be absent (Optional): a deletion there is
+#: a well-formed document, judged on its claims (see test_a_deleted_key_...).
+OPTIONAL_CERTIFICATES = {("certificates", "coupling", "claims", r) for r in ("lemma3", "spectral", "exact")} | {
+    ("certificates", "coupling", "fastest")}
+
+#: Numbers of a /2 document that are exact copies (compared with ==): a nudge never verifies.
+COPIED = {("gains", "F"), ("gains", "c0"), ("certificates", "observer", "decay_target"),
+          ("certificates", "decay", "error_rate"), ("certificates", "decay", "rate"),
+          ("certificates", "coupling", "claims", "lemma3", "c_min"),
+          ("certificates", "coupling", "claims", "exact", "rate"),
+          ("certificates", "coupling", "fastest", "rate"), ("certificates", "gain", "bound")}
+
+
+def checked(path: tuple) -> bool:
+    return any(path[:len(c)] == c for c in CHECKED)
+
+
+def copied(path: tuple) -> bool:
+    return any(path[:len(c)] == c for c in COPIED)
 
 
 
@@ -334,7 +370,7 @@ def test_a_checked_leaf_of_another_type_never_verifies(base, gains_docs, data):
     format, mode, the spec hash), given another type -- a number's string, a bool, null,
     a list, a dict, a 400-digit integer, 1e300 -- is exit 1 or 2, never VERIFIED."""
     name, doc = pick_base(data, gains_docs)
-    path = data.draw(st.sampled_from([p for p in S.leaves(doc) if S.checked(p)]), label="path")
+    path = data.draw(st.sampled_from([p for p in S.leaves(doc) if checked(p)]), label="path")
     options = S.other_type(S.get(doc, path))
     if len(path) == 3 and path[0] == "spec" and path not in REQUIRED_SPEC:
         options = [v for v in options if v is not None]  # null = absent: may be the same problem
@@ -356,7 +392,7 @@ def test_a_stored_certificate_of_another_type_never_verifies(base, gains_docs, d
     """The rest of ``certificates`` (the error-dynamics abscissa, its 'exact' flag, the
     methods): a certificate that is not even of its own type is not a certificate."""
     name, doc = pick_base(data, gains_docs)
-    options = [p for p in S.leaves(doc) if p[0] == "certificates" and not S.checked(p)]
+    options = [p for p in S.leaves(doc) if p[0] == "certificates" and not checked(p)]
     path = data.draw(st.sampled_from(options), label="path")
     value = data.draw(st.sampled_from(S.other_type(S.get(doc, path))), label="value")
     S.put(doc, path, value)
@@ -388,7 +424,14 @@ def test_a_deleted_key_is_handled_and_a_checked_one_never_verifies(base, gains_d
     path = data.draw(st.sampled_from(options), label="path")
     del S.get(doc, path[:-1])[path[-1]]
     result = verify_text(base, dump(doc))
-    if (S.checked(path) and path[0] != "spec") or path in REQUIRED_SPEC or len(path) == 1:
+    if path in OPTIONAL_CERTIFICATES:
+        # an optional claim that the route does not rest on may be dropped (a weaker, true
+        # document: see test_certificate's strict xfail on auto's claims); the route's claim,
+        # or the fastest search when design.c is 'fastest', may not
+        coupling = gains_docs[name]["certificates"]["coupling"]
+        if path[-1] in (coupling["route"], "fastest"):
+            assert result.exit_code in (1, 2), f"{name}: without {path} the file gives exit {result.exit_code}"
+    elif (checked(path) and path[0] != "spec") or path in REQUIRED_SPEC or len(path) == 1:
         assert result.exit_code in (1, 2), f"{name}: without {path} the file gives exit {result.exit_code}"
 
 
@@ -419,7 +462,7 @@ def test_an_unknown_key_elsewhere_is_handled_cleanly(base, gains_docs, data):
 def test_deep_nesting_is_bad_input_not_a_crash(base, gains_docs, data, depth):
     """A checked leaf replaced by [[[...1.0...]]] nested ``depth`` deep: exit 1 or 2."""
     name, doc = pick_base(data, gains_docs)
-    path = data.draw(st.sampled_from([p for p in S.leaves(doc) if S.checked(p)]), label="path")
+    path = data.draw(st.sampled_from([p for p in S.leaves(doc) if checked(p)]), label="path")
     S.put(doc, path, S.deep(depth))
     sys_limit = sys.getrecursionlimit()
     text = dump_nested(doc)
@@ -485,8 +528,8 @@ def test_random_bytes_are_bad_input(base, gains_docs, data, junk):
     assert result.exit_code == 2, f"{junk[:40]!r}: exit {result.exit_code}"
 
 
-@given(data=st.data(), fmt=st.sampled_from(["cdr-gains/2", "cdr-gains/0", "CDR-GAINS/1", "cdr-gains/1 ",
-                                            "", "cdr-gains", "cdr-gains/1.0"]))
+@given(data=st.data(), fmt=st.sampled_from(["cdr-gains/3", "cdr-gains/0", "CDR-GAINS/1", "cdr-gains/1 ",
+                                            "", "cdr-gains", "cdr-gains/1.0", "cdr-gains/2 ", LEGACY_FORMAT]))
 @budget(12)
 def test_a_changed_format_string_is_bad_input(base, gains_docs, data, fmt):
     name, doc = pick_base(data, gains_docs)
@@ -501,12 +544,76 @@ def test_a_changed_format_string_is_bad_input(base, gains_docs, data, fmt):
 def test_a_slightly_perturbed_number_is_handled_and_copied_ones_never_verify(base, gains_docs, data, rel,
                                                                              certificates_only):
     """Any float nudged: exit 0/1/2 and no crash.  A nudged number of the embedded spec
-    (its hash changes), of gains.F (copied from the spec) or gains.c0 (= design.c0) never verifies."""
+    (its hash changes), or one that is an exact copy (COPIED: gains.F of the spec, gains.c0 =
+    design.c0, and /2's decay target, decay rates, lemma3 c_min, exact and fastest rates and
+    gain bound, each compared with ==) never verifies."""
     name, doc = pick_base(data, gains_docs)
     floats = [p for p in S.leaves(doc) if type(S.get(doc, p)) is float and math.isfinite(S.get(doc, p))]
     path = data.draw(st.sampled_from(floats), label="path")
     S.put(doc, path, S.perturb(S.get(doc, path), rel))
     full = not certificates_only and path[0] != "spec"
     result = verify_text(base, dump(doc), certificates_only=not full, save=full, preexisting=True)
-    if path[0] == "spec" or path[:2] in {("gains", "F"), ("gains", "c0")}:
+    if path[0] == "spec" or copied(path):
         assert result.exit_code in (1, 2), f"{name}: {path} x (1 {rel:+g}) gives exit {result.exit_code}"
+
+
+# ============================================== every cdr-gains/2 key, deterministically
+
+def _release2_leaves(doc) -> list[tuple]:
+    """The leaves of the sections and keys that cdr-gains/2 added (each is a claim)."""
+    new = CHECKED[len(S.CHECKED):]
+    return [p for p in S.leaves(doc) if any(p[:len(c)] == c for c in new)]
+
+
+def _verdict(doc, folder: Path) -> str:
+    """'refused' (exit 2), 'failed' (exit 1) or 'verified', by the verifier on the file."""
+    from cdr_design.certify.verify import check_gains
+    from cdr_design.errors import SpecError
+
+    path = folder / "gains.json"
+    path.write_text(dump(doc), encoding="utf-8")
+    try:
+        return "verified" if check_gains(path).ok else "failed"
+    except SpecError:
+        return "refused"
+
+
+def test_every_release2_key_is_covered_by_the_tampering_rules(gains_docs, tmp_path):
+    """The random properties above draw from every leaf; this sweep makes sure that each leaf
+    cdr-gains/2 added (coupling, decay, gain, observer.decay_target and .rate) is tried by
+    their rules on every base: another type never verifies (exit 1 or 2), a deletion never verifies (but for
+    an optional claim the route does not rest on), and a nudged exact copy fails."""
+    escaped = []
+    tried = 0
+    for name, honest in gains_docs.items():
+        leaves = _release2_leaves(honest)
+        assert (name == "adaptive") or any(p[:2] == ("certificates", "coupling") for p in leaves), name
+        for path in leaves:
+            value = S.get(honest, path)
+            for other in (json.dumps(value) if not isinstance(value, str) else True, None, [value]):
+                if other is None and value is None:
+                    continue
+                doc = copy.deepcopy(honest)
+                S.put(doc, path, other)
+                tried += 1
+                if _verdict(doc, tmp_path) == "verified":
+                    escaped.append((name, path, "type", other))
+            if type(value) is float and copied(path):
+                for rel in (1e-15, -1e-9):
+                    doc = copy.deepcopy(honest)
+                    S.put(doc, path, S.perturb(value, rel))
+                    tried += 1
+                    if _verdict(doc, tmp_path) == "verified":
+                        escaped.append((name, path, "nudge", rel))
+        keys = {p[:k] for p in leaves for k in range(3, len(p) + 1)
+                if isinstance(S.get(honest, p[:k - 1]), dict)}
+        for path in sorted(keys, key=str):
+            coupling = honest["certificates"].get("coupling", {})
+            if path in OPTIONAL_CERTIFICATES and path[-1] not in (coupling.get("route"), "fastest"):
+                continue
+            doc = copy.deepcopy(honest)
+            del S.get(doc, path[:-1])[path[-1]]
+            tried += 1
+            if _verdict(doc, tmp_path) == "verified":
+                escaped.append((name, path, "deleted", None))
+    assert tried > 200 and escaped == []
