@@ -345,3 +345,15 @@ def test_fastest_search_interval_is_rechecked(docs, end):
     doc = copy.deepcopy(docs["yf22_fastest"])
     doc["certificates"]["coupling"]["fastest"][end] *= 2.0
     assert failed_keys(doc)
+
+
+@pytest.mark.xfail(strict=True, reason="design.coupling auto 'claims each route that certifies c' (spec.Coupling), "
+                                       "but the verifier accepts any subset whose least conservative claim is "
+                                       "the route: a dropped claim verifies (reported)")
+@pytest.mark.parametrize("name, claim", [("yf22", "lemma3"), ("yf22", "spectral"),
+                                         ("lemma3_counterexample", "spectral")])
+def test_auto_must_claim_every_route_that_certifies_c(docs, name, claim):
+    doc = copy.deepcopy(docs[name])
+    assert doc["certificates"]["coupling"]["route"] != claim  # the route does not rest on it
+    del doc["certificates"]["coupling"]["claims"][claim]
+    assert failed_keys(doc)
