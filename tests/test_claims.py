@@ -255,15 +255,10 @@ def test_every_claim_is_checked_or_informational(docs, tmp_path, name):
     assert _escapes(docs[name], tmp_path) == KNOWN_UNCHECKED.get(name, [])
 
 
-#: Real bugs found by the test above on cdr-gains/2 documents (reported to the lead):
-#: these one-value changes verify although the fields are neither re-checked nor informational.
-KNOWN_UNCHECKED = {
-    "yf22": ["certificates.coupling.claims.exact.discs"],
-    "yf22_leaderless": ["certificates.coupling.claims.exact.discs"],
-    "lemma3_counterexample": ["certificates.graph.c_min", "certificates.coupling.claims.exact.discs"],
-    "yf22_fastest": ["certificates.graph.c_min", "certificates.coupling.claims.exact.discs",
-                     "certificates.coupling.fastest.lo", "certificates.coupling.fastest.hi"],
-}
+#: One-value changes that verify although the field is neither re-checked nor informational
+#: (verifier bugs): none.  The port to cdr-gains/2 found four (graph.c_min without a lemma3
+#: claim, the fastest search's bounds, the exact claim's disc count), all fixed.
+KNOWN_UNCHECKED: dict[str, list[str]] = {}
 
 
 @pytest.mark.parametrize("name", ["yf22", "lemma3_counterexample", "yf22_leaderless"])

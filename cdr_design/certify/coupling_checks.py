@@ -46,6 +46,11 @@ def observer_rate_checks(doc: dict, Q: np.ndarray, A_H: np.ndarray, H: np.ndarra
     proven = lmi_rate(Q, lmi_matrix(Q, A_H, H, beta), beta)
     stored = float(ob["rate"])
     v = stored_rate(stored, proven)
+    near = reproduced(stored, proven.value, max(1.0, abs(proven.value)))
+    checks.append(Check.of("observer.rate_reproduced", "certificates.observer.rate is the design's number",
+                           near.holds, stored, proven.value, near.margin,
+                           f"stored {digits(stored)}, proven {digits(proven.value)} (a lower rate is sound but "
+                           "not what the design certifies)"))
     checks.append(Check.of("observer.rate", "certificates.observer.rate proven by Q", v.holds, stored, proven.value,
                            v.margin, f"stored rate {digits(stored)}; Q proves every error mode with c Re(lambda) >= 1 "
                                      f"decays at least at {digits(proven.value)} (beta + -lambda_max(M_beta) / "
@@ -139,6 +144,26 @@ def _exact_claim(claim, c, mode, A_H, H, G, enc) -> list[Check]:
     checks.append(Check.of("coupling.exact.abscissa", "coupling claim exact: numeric abscissa reproduced", r.holds,
                            claim["abscissa"], cert.abscissa, r.margin,
                            f"stored {digits(float(claim['abscissa']))}, recomputed {digits(cert.abscissa)}"))
+    return checks
+
+
+def _unclaimed_checks(claims, c, mode, matrix, lemma3_c_min, A_H, H, G, enc) -> list[Check]:
+    """``auto`` claims every route that certifies c: a route left out must not certify it here."""
+    checks = []
+    for route in (Coupling.LEMMA3, Coupling.SPECTRAL, Coupling.EXACT):
+        if route.value in claims:
+            continue
+        if route is Coupling.LEMMA3:
+            holds = lemma3_c_min is not None and coupling(c, lemma3_c_min, c_rtol(mode, route)).holds
+        elif route is Coupling.SPECTRAL:
+            _, lower = spectral_evidence(mode, matrix)
+            holds = lower is not None and coupling(c, 1.0 / lower, c_rtol(mode, route)).holds
+        else:
+            holds = enc.certified and certified_rate(A_H, G, H, c, enc).certified
+        checks.append(Check.of(f"coupling.unclaimed.{route.value}", f"auto: the {route.value} route, not claimed, "
+                               "does not certify c", not holds, None, None, None,
+                               f"the {route.value} route {'certifies' if holds else 'does not certify'} "
+                               f"c = {digits(c)} here; design.coupling auto claims every route that does"))
     return checks
 
 
@@ -275,6 +300,8 @@ def coupling_checks(doc: dict, spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarr
     if "exact" in claims:
         checks.extend(_exact_claim(claims["exact"], c, mode, A_H, H, G, enc))
         rates["exact"] = float(claims["exact"]["rate"])
+    if d.coupling is Coupling.AUTO:
+        checks.extend(_unclaimed_checks(claims, c, mode, matrix, lemma3_c_min, A_H, H, G, enc))
     checks.extend(_default_c_checks(doc, spec, c, route, lemma3_c_min, matrix, A_H, H, G, enc))
     checks.extend(_decay_checks(doc, spec, rates))
     return checks
