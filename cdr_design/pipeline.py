@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import importlib.metadata
 import platform
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -25,7 +25,7 @@ from cdr_design.design.graph import Spectrum, follower_block, laplacian, nonsing
 from cdr_design.design.spectrum import SpectralBound
 from cdr_design.design.lemma3 import Lemma3Result, lemma3
 from cdr_design.design.observer import ObserverDesign, augmented, lmi_observer, riccati_observer
-from cdr_design.rules import digits, stored_feedback_rate
+from cdr_design.rules import digits
 from cdr_design.spec import Coupling, Mode, Recipe, Spec, spec_sha256
 
 __all__ = ["Design", "design", "DEFAULT_C_FACTOR"]
@@ -107,8 +107,7 @@ class Design:
             return None
         error = self.coupling.error_rate
         best = max(self.coupling.claims, key=lambda r: self.coupling.of(r).rate)
-        sysm = self.spec.system
-        feedback = stored_feedback_rate(sysm.A - sysm.B @ self.feedback.K)
+        feedback = self.feedback.rate  # proven by a Lyapunov matrix (docs/maths.md, M14)
         return {"required": self.spec.design.decay_rate, "error_rate": error, "error_route": best.value,
                 "feedback_rate": feedback, "rate": min(error, feedback)}
 
@@ -350,7 +349,7 @@ def _design(spec: Spec, cross_check: bool) -> Design:
     if not report.ok:
         failed = "; ".join(f"{ch.name}: {ch.detail}" for ch in report.failed)
         raise DesignError("", f"the design did not pass its own certificate re-check: {failed}")
-    return Design(**{**result.__dict__, "certificate": report})
+    return replace(result, certificate=report)
 
 
 def _require_rate(spec: Spec, cr: CouplingResult, feedback: Feedback) -> None:
@@ -359,12 +358,6 @@ def _require_rate(spec: Spec, cr: CouplingResult, feedback: Feedback) -> None:
     beta = spec.design.decay_rate
     if beta is None:
         return
-    sysm = spec.system
-    fr = stored_feedback_rate(sysm.A - sysm.B @ feedback.K)
-    if fr <= beta:  # choose_feedback proved A - BK + beta I Hurwitz; the stored rate sits two roundings lower
-        raise DesignError("design.decay_rate",
-                          f"decay rate {beta:g} is within rounding of what K ({feedback.source}) reaches: "
-                          f"A - BK's certified rate is {fr:.9g}; ask for a slightly smaller rate.")
     if cr.error_rate > beta:
         return
     sp = cr.of(Coupling.SPECTRAL)

@@ -72,7 +72,7 @@ def _coupling_lines(d: Design, m: dict) -> list[str]:
             ratio = _g(d.c / r.c_min, 4) if r.c_min else "-"
             lines.append(f"  {label:<58} {_g(r.c_min):>10} {ratio:>10} {_g(r.rate_at_default):>18}{note}")
         cons = d.conservatism
-        lines.append(f"  [grid]: the least c of a log grid above which every grid point has Hurwitz error "
+        lines.append("  [grid]: the least c of a log grid above which every grid point has Hurwitz error "
                      "dynamics; a grid result, not a certificate")
         ratio = _g(d.c / cons.c_min) if cons.c_min else "-"
         lines.append(f"  chosen: c = {d.c:.6g}, certified by the {cr.route.value} route (c / its c_min = {ratio}); "

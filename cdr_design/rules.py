@@ -537,7 +537,7 @@ def resolvable_growth(tolerance: float, integrator_rtol: float) -> float:
 # decay-rate LMI's exponent and an observer gain's norm from the returned numbers
 # (``docs/maths.md``, M2, M4).
 
-__all__ += ["STORED_ROUNDINGS", "stored_feedback_rate", "GAIN_SLACK", "RATE_SEARCH_RTOL", "gain_target", "rate_search_margin",
+__all__ += ["STORED_ROUNDINGS", "GAIN_SLACK", "RATE_SEARCH_RTOL", "gain_target", "rate_search_margin",
             "singular_value_rounding", "gain_norm", "lmi_rate"]
 
 #: The observer SDP aims at ``||G||_2 <= g (1 - GAIN_SLACK)`` instead of ``g``: Clarabel
@@ -591,22 +591,9 @@ def gain_norm(G: np.ndarray, g: float) -> Verdict:
     return Verdict(bool(norm <= bound), norm, bound, bound - norm)
 
 
-#: Rounding bounds a design subtracts from a rate it stores; the verifier subtracts one
-#: (:func:`lmi_rate`, :func:`stored_feedback_rate`).
+#: Rounding bounds a design subtracts from the LMI rate it stores; the verifier subtracts one
+#: (:func:`lmi_rate`).
 STORED_ROUNDINGS = 2
-
-
-def stored_feedback_rate(closed_loop: np.ndarray) -> float:
-    """The rate a design stores for ``A - BK``: ``-abscissa - 4 hurwitz_margin(A - BK)``.
-
-    The verifier proves a stored rate r by ``hurwitz(A - BK + r I)``: abscissa below
-    ``-hurwitz_margin(A - BK + r I)``, and that margin is at most twice A - BK's (``|r|``
-    is at most the spectral radius, so the shifted 1-norm at most doubles).  Four
-    margins below the computed abscissa leave two for that and two for the verifier's
-    own rounding of the abscissa.
-    """
-    closed_loop = np.asarray(closed_loop, dtype=float)
-    return -spectral_abscissa(closed_loop) - 2 * STORED_ROUNDINGS * hurwitz_margin(closed_loop)
 
 
 def lmi_rate(Q: np.ndarray, M_beta: np.ndarray, beta: float, roundings: int = 1) -> Verdict:

@@ -20,6 +20,7 @@ LAYERS = [
     {"cdr_design.design"},
     {"cdr_design.gains"},
     {"cdr_design.certify"},
+    {"cdr_design.proof"},
     {"cdr_design.pipeline"},
     {"cdr_design.report"},
     {"cdr_design.simulate"},

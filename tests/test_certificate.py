@@ -341,7 +341,7 @@ def test_fastest_search_interval_is_rechecked(docs, end):
 
 
 @pytest.mark.parametrize("name, claim", [("yf22", "lemma3"), ("yf22", "spectral"),
-                                         ("lemma3_counterexample", "spectral")])
+                                         ("lemma3_counterexample", "exact")])
 def test_auto_must_claim_every_route_that_certifies_c(docs, name, claim):
     doc = copy.deepcopy(docs[name])
     assert doc["certificates"]["coupling"]["route"] != claim  # the route does not rest on it

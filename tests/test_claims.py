@@ -6,7 +6,6 @@ document whose claims are false, and the check that catches it is named by key.
 
 import copy
 import json
-import re
 
 import numpy as np
 import pytest
@@ -62,7 +61,7 @@ def test_exact_claim_abscissa_is_rechecked(yf22, tmp_path):
 
 def test_exact_claim_enclosure_is_rechecked(yf22, tmp_path):
     yf22["certificates"]["coupling"]["claims"]["exact"]["components"] = 3
-    assert failed_keys(yf22, tmp_path) == {"coupling.exact.method"}
+    assert failed_keys(yf22, tmp_path) == {"coupling.exact.components"}
 
 
 def test_exact_claim_rate_beyond_the_proof_fails(yf22, tmp_path):

@@ -166,6 +166,8 @@ def test_leader_follower_design_above_the_dense_limit_is_certified_by_components
     assert d.spectrum is None  # no dense eigenvalues above the limit
     assert d.coupling.of(Coupling.SPECTRAL).c_min == pytest.approx(1.0, rel=1e-5)
     assert d.lemma3.c_min > 1000 * d.coupling.of(Coupling.SPECTRAL).c_min
-    assert d.coupling.route is Coupling.EXACT and d.coupling.enclosure.discs == 1
+    # c omitted: 1.1 x the spectral c_min, so the route named is spectral; exact certifies it too
+    assert d.coupling.route is Coupling.SPECTRAL and Coupling.EXACT in d.coupling.claims
+    assert d.coupling.enclosure.discs == 1
     assert "1,600 singletons" in d.coupling.enclosure.method
     assert d.certificate.ok

@@ -10,7 +10,7 @@ import re
 from cdr_design.errors import DesignError, SpecError
 from cdr_design.design.observer import (augmented, least_gain_bound, lmi_matrix, lmi_observer,
                                         riccati_observer)
-from cdr_design.rules import EPS, gain_norm, lmi_rate
+from cdr_design.rules import gain_norm, lmi_rate
 
 A = np.array([[-0.284, -23.096, 2.420, 9.913], [0, -4.117, 0.843, 0.272],
               [0, -33.884, -8.263, -19.543], [0, 0, 1, 0]])

@@ -17,16 +17,15 @@ import copy
 from fractions import Fraction
 
 import numpy as np
-import pytest
 import yaml
 from typer.testing import CliRunner
 
 from cdr_design.certify.checks import check_document
 from cdr_design.design.enclosure import follower_enclosure
+from cdr_design.design.exact import feedback_rate_holds
 from cdr_design.design.feedback import _lqr, choose_feedback
 from cdr_design.design.graph import follower_block, laplacian
 from cdr_design.pipeline import design
-from cdr_design.rules import hurwitz
 from cdr_design.spec import parse_spec
 from conftest import load_config
 
@@ -98,48 +97,33 @@ def _fast_gains(system):
     return out
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "certificates.decay.feedback_rate is 'proven' by rules.hurwitz (computed abscissa below "
-    "1e3 eps ||M||_1), a noise margin, not an enclosure (rules.hurwitz_margin says so): for an "
-    "ill-conditioned A - BK the computed abscissa errs by ~0.5 while the margin is ~1e-5, so the "
-    "verifier accepts rates that are false. Fix: prove r by a Lyapunov certificate of A - BK + r I "
-    "(rules.robust_lyapunov, as the exact route does), backing off r until it holds."))
+# fixed:  certificates.decay.feedback_rate is 'proven' by rules.hurwitz (computed abscissa below 1e3 eps ||M||_1), a noise margin, not an enclosure (rules.hurwitz_margin says so): for an ill-conditioned A - BK the computed abscissa errs by ~0.5 while the margin is ~1e-5, so the verifier accepts rates that ar
 def test_feedback_rate_rule_accepts_only_true_rates():
     system = parse_spec(load_config("yf22")).system
     false_accepts = []
     for K in _fast_gains(system):
         M = _closed_loop(system.A, system.B, K)
         true = _exact_rate(M)
-        numeric = system.A - system.B @ K
         # The rates a forger (or the design) may store just above the true one: all false.
         for r in np.linspace(true, true * 1.01, 21)[1:]:
-            if hurwitz(numeric + r * np.eye(4)).holds:  # what decay.feedback_rate demands
+            if feedback_rate_holds(system.A, system.B, K, float(r)):  # what decay.feedback_rate demands
                 false_accepts.append((K[0, 0], true, float(r)))
     assert not false_accepts, f"{len(false_accepts)} false feedback rates accepted, e.g. {false_accepts[:3]}"
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "the design itself stores a feedback_rate above the true -abscissa(A - BK) (rules.stored_feedback_rate "
-    "trusts eigvals of an ill-conditioned matrix) and cdr-verify accepts it: e.g. K = LQR on A + 35 I "
-    "rounded to 8 digits stores 64.615 while A - BK + 64.615 I has an eigenvalue with Re = +0.011 "
-    "(exact arithmetic)."))
+# fixed:  the design itself stores a feedback_rate above the true -abscissa(A - BK) (rules.stored_feedback_rate trusts eigvals of an ill-conditioned matrix) and cdr-verify accepts it: e.g. K = LQR on A + 35 I rounded to 8 digits stores 64.615 while A - BK + 64.615 I has an eigenvalue with Re = +0.011 (exact 
 def test_designed_feedback_rate_is_true():
     system = parse_spec(load_config("yf22")).system
     false = []
     for K in _fast_gains(system)[4:12]:  # LQR at 35 and 40: the ill-conditioned ones
-        fb = choose_feedback(system.A, system.B, K)
+        fb = choose_feedback(system.A, system.B, K)  # fb.rate is what a document stores
         true = _exact_rate(_closed_loop(system.A, system.B, K))
         if fb.rate >= true:
             false.append((fb.rate, true))
     assert not false, f"stored feedback rates above the exact rate: {false}"
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "a stabilising user K whose loop is ill-conditioned (LQR on A + 40 I, unrounded: exact rate 77.87) "
-    "makes cdr-design refuse with 'the design did not pass its own certificate re-check' "
-    "(decay.feedback_rate), even with no decay_rate: issue 6's feedback-rate record broke a spec "
-    "that needs no rate. The stored rate and the re-check disagree because eigvals is not shift-"
-    "equivariant on this matrix (abscissa(M) - 96.50 vs abscissa(M + 96.5 I) - 96.5 = -93.54)."))
+# fixed:  a stabilising user K whose loop is ill-conditioned (LQR on A + 40 I, unrounded: exact rate 77.87) makes cdr-design refuse with 'the design did not pass its own certificate re-check' (decay.feedback_rate), even with no decay_rate: issue 6's feedback-rate record broke a spec that needs no rate. The s
 def test_ill_conditioned_user_k_still_designs():
     system = parse_spec(load_config("yf22")).system
     failures = []
@@ -156,11 +140,7 @@ def test_ill_conditioned_user_k_still_designs():
 # ----------------------------------------------------- D2: exit 3 with c: fastest
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "c: fastest on a graph with edge weights 1e9 and 1e-9: grid_threshold returns threshold = inf (the "
-    "top of the grid is not Hurwitz) and routes.certify_coupling passes it to exact.fastest_c, which "
-    "raises ValueError('need 0 < lo <= hi, got inf, ...'): cdr-design exits 3 (internal error). "
-    "Should be a DesignError on design.c (exit 1) saying no c on the grid is Hurwitz / give c as a number."))
+# fixed:  c: fastest on a graph with edge weights 1e9 and 1e-9: grid_threshold returns threshold = inf (the top of the grid is not Hurwitz) and routes.certify_coupling passes it to exact.fastest_c, which raises ValueError('need 0 < lo <= hi, got inf, ...'): cdr-design exits 3 (internal error). Should be a De
 def test_fastest_with_wide_weights_is_not_an_internal_error(tmp_path):
     from cdr_design.cli.design import app
 
@@ -177,12 +157,7 @@ def test_fastest_with_wide_weights_is_not_an_internal_error(tmp_path):
 # --------------------------------------------- D3: a dropped claim still verifies
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "design.coupling auto must 'try every route the graph allows ... and report all of them', but a "
-    "cdr-gains/2 document whose exact claim is deleted (route set to spectral, decay.error_rate to the "
-    "LMI rate) still VERIFIES: coupling.route only checks that route is the least conservative of the "
-    "claims that are present. Fix: in auto mode the verifier should demand a claim for every route "
-    "it can itself certify at gains.c (exact too, when its enclosure is certified)."))
+# fixed:  design.coupling auto must 'try every route the graph allows ... and report all of them', but a cdr-gains/2 document whose exact claim is deleted (route set to spectral, decay.error_rate to the LMI rate) still VERIFIES: coupling.route only checks that route is the least conservative of the claims th
 def test_auto_document_missing_the_exact_claim_fails(docs):
     doc = copy.deepcopy(docs["yf22"])
     section = doc["certificates"]["coupling"]
@@ -199,13 +174,7 @@ def test_auto_document_missing_the_exact_claim_fails(docs):
 # --------------------------------------- D4: a singleton disc of radius 0 that misses
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "enclosure/spectrum._roundings counts 0 roundings for a follower row with one off-diagonal entry "
-    "whose stored degree equals that entry, assuming 'no leader edge, or its weight absorbed, the safe "
-    "side'. Safe for a lower bound (spectral route), NOT for a disc (exact route): agent 3 receives "
-    "1e9 from agent 2 and 1e-9 from the leader; the exact eigenvalue 1e9 + 1e-9 lies outside the disc "
-    "|z - 1e9| <= 0. Fix: for Lbar, count the leader term (r = nnz) unless the leader weight is known "
-    "to be zero (pass the leader column to the enclosure)."))
+# fixed:  enclosure/spectrum._roundings counts 0 roundings for a follower row with one off-diagonal entry whose stored degree equals that entry, assuming 'no leader edge, or its weight absorbed, the safe side'. Safe for a lower bound (spectral route), NOT for a disc (exact route): agent 3 receives 1e9 from a
 def test_singleton_disc_contains_the_exact_degree():
     doc = load_config("yf22")
     doc["graph"] = {"agents": 3, "edges": [[1, 2], [2, 3, 1e9], [1, 3, 1e-9]]}

@@ -6,7 +6,6 @@ import copy
 
 import numpy as np
 import pytest
-import scipy.sparse as sp
 
 from cdr_design.certify.checks import check_document
 from cdr_design.design.graph import follower_block, laplacian
@@ -99,7 +98,8 @@ def test_platoon_spectral_bound_is_one_while_lemma3_grows():
     d = _design(_lf(edges, 40))
     assert d.coupling.of(Coupling.SPECTRAL).c_min == pytest.approx(1.0, rel=1e-5)
     assert d.lemma3.c_min > 1000  # 1146 in the issue
-    assert d.c == pytest.approx(1.1, rel=1e-5) and d.coupling.route is Coupling.EXACT
+    assert d.c == pytest.approx(1.1, rel=1e-5) and d.coupling.route is Coupling.SPECTRAL  # c omitted
+    assert Coupling.EXACT in d.coupling.claims
 
 
 # ------------------------------------------------------------------ routes and refusals
@@ -298,7 +298,7 @@ def test_readme_table_platoon40(config_designs):
     grid = next(r for r in rows if r.kind == "grid")
     assert spectral.c_min == pytest.approx(1.0, rel=1e-5)
     assert 0.0316 < grid.c_min <= 0.0563
-    assert d.c == pytest.approx(1.1, rel=1e-5) and d.coupling.route is Coupling.EXACT
+    assert d.c == pytest.approx(1.1, rel=1e-5) and d.coupling.route is Coupling.SPECTRAL
     assert d.coupling.exact.rate == pytest.approx(0.411, abs=1e-3)
     assert d.decay["required"] == 0.2 and d.decay["rate"] > 0.2
 

@@ -27,10 +27,10 @@ from cdr_design.certify.evidence import Check
 from cdr_design.design.coupling import DEFAULT_C_FACTOR, c_rtol, default_c
 from cdr_design.design.enclosure import follower_enclosure, laplacian_enclosure
 from cdr_design.design.observer import lmi_matrix
-from cdr_design.design.exact import certified_rate, fastest_c, grid_threshold
-from cdr_design.design.routes import least_conservative, spectral_evidence
-from cdr_design.rules import (EPS, FASTEST_RTOL, SPECTRAL_STORE_RTOL, coupling, digits, gain_norm, hurwitz,
-                              lmi_rate, reproduced, stored_rate)
+from cdr_design.design.exact import certified_rate, fastest_c, feedback_rate_holds, grid_threshold
+from cdr_design.design.routes import auto_route, spectral_evidence
+from cdr_design.rules import (EPS, FASTEST_RTOL, SPECTRAL_STORE_RTOL, coupling, digits, gain_norm, lmi_rate,
+                              reproduced, stored_rate)
 from cdr_design.spec import Coupling, Mode
 
 __all__ = ["coupling_checks", "gain_checks", "observer_rate_checks"]
@@ -113,11 +113,11 @@ def _spectral_claim(claim, c, mode, matrix) -> list[Check]:
     gap = abs(c_min * stored - 1.0)
     checks.append(Check.of("coupling.spectral.c_min", "coupling claim spectral: c_min = 1 / lower", gap <= 4.0 * EPS,
                            c_min, 1.0 / stored, None, f"c_min x lower - 1 = {gap:.2e}"))
-    same = (claim["method"], claim["components"], claim["largest"]) == (bound.method, bound.components, bound.largest)
-    checks.append(Check.of("coupling.spectral.method", "coupling claim spectral: components and method reproduced",
-                           same, None, None, None, f"stored {claim['method']!r} ({claim['components']} components, "
-                                                   f"largest {claim['largest']}); re-derived {bound.method!r} "
-                                                   f"({bound.components}, largest {bound.largest})"))
+    same = (claim["components"], claim["largest"]) == (bound.components, bound.largest)
+    checks.append(Check.of("coupling.spectral.components", "coupling claim spectral: strong components reproduced",
+                           same, None, None, None, f"stored {claim['components']} components, largest "
+                                                   f"{claim['largest']}; re-derived {bound.components}, largest "
+                                                   f"{bound.largest} ({bound.method})"))
     checks.append(_c_check(c, 1.0 / stored, mode, Coupling.SPECTRAL, "1 / lower"))
     return checks
 
@@ -136,10 +136,10 @@ def _exact_claim(claim, c, mode, A_H, H, G, enc) -> list[Check]:
                        bool(cert.certified and rate > 0), rate, None, None,
                        f"rate {digits(rate)} over {cert.discs} certified discs ({enc.method}): "
                        + ("proven by the robust Lyapunov test" if cert.certified else f"NOT proven: {cert.why}"))]
-    same = (claim["method"], claim["components"], claim["largest"]) == (enc.method, enc.components, enc.largest)
-    checks.append(Check.of("coupling.exact.method", "coupling claim exact: enclosure reproduced", same, None, None,
-                           None, f"stored {claim['method']!r} ({claim['components']} components, largest "
-                                 f"{claim['largest']}); re-derived {enc.method!r} ({enc.components}, largest {enc.largest})"))
+    same = (claim["components"], claim["largest"]) == (enc.components, enc.largest)
+    checks.append(Check.of("coupling.exact.components", "coupling claim exact: strong components reproduced", same,
+                           None, None, None, f"stored {claim['components']} components, largest {claim['largest']}; "
+                                             f"re-derived {enc.components}, largest {enc.largest} ({enc.method})"))
     r = reproduced(float(claim["abscissa"]), cert.abscissa, max(1.0, abs(cert.abscissa)))
     checks.append(Check.of("coupling.exact.abscissa", "coupling claim exact: numeric abscissa reproduced", r.holds,
                            claim["abscissa"], cert.abscissa, r.margin,
@@ -190,9 +190,14 @@ def _default_c_checks(doc, spec, c, route, lemma3_c_min, matrix, A_H, H, G, enc)
                              if grid is not None else "no certified spectrum to search on here")]
         best_c, best = fastest_c(A_H, G, H, enc.centers, grid.threshold, grid.hi)
         rate = float(claims["exact"]["rate"])
-        bounds = [reproduced(float(fast[k]), want, want) for k, want in (("lo", grid.threshold), ("hi", grid.hi))]
+        step = (grid.hi / grid.lo) ** (1.0 / max(1, grid.points - 1))
+        # lo is the grid threshold: a grid point whose verdict is within rounding may flip on
+        # another machine, so a neighbouring grid point is accepted (as for the exact default c)
+        lo_ok = any(reproduced(float(fast["lo"]), grid.threshold * f, grid.threshold * f).holds
+                    for f in (1.0, step, 1.0 / step))
+        hi_ok = reproduced(float(fast["hi"]), grid.hi, grid.hi).holds
         searched = Check.of("coupling.fastest.bounds", "coupling.fastest search bounds reproduced",
-                            all(b.holds for b in bounds), None, None, None,
+                            lo_ok and hi_ok, None, None, None,
                             f"stored [{fast['lo']!r}, {fast['hi']!r}], re-derived [{grid.threshold!r}, {grid.hi!r}]")
         ok = rate >= best * (1.0 - FASTEST_RTOL) and grid.threshold <= c <= grid.hi
         return [Check.of("gains.c", "gains.c is the fastest c (design.c: fastest)", ok, rate, best, None,
@@ -240,10 +245,11 @@ def _decay_checks(doc, spec, claims_rates: dict) -> list[Check]:
                            f"stored {error!r} ({decay['error_route']}); claims: "
                            + ", ".join(f"{k} {v!r}" for k, v in claims_rates.items())))
     fr = float(decay["feedback_rate"])
-    v = hurwitz(sysm.A - sysm.B @ K + fr * np.eye(sysm.n))
+    holds = feedback_rate_holds(sysm.A, sysm.B, K, fr)
     checks.append(Check.of("decay.feedback_rate", "certificates.decay.feedback_rate proven: A - BK + r I Hurwitz",
-                           v.holds, fr, None, v.margin,
-                           f"spectral abscissa of A - BK + {fr:.6g} I = {v.value:.6g} (must be below {v.bound:.2g})"))
+                           holds, fr, None, None,
+                           f"a Lyapunov matrix of A - BK + {fr:.6g} I {'proves' if holds else 'does NOT prove'} "
+                           "it Hurwitz, beyond the rounding of forming it (rules.robust_lyapunov)"))
     rate = float(decay["rate"])
     checks.append(Check.of("decay.rate", "certificates.decay.rate = min(error_rate, feedback_rate)",
                            rate == min(error, fr), rate, min(error, fr), None,
@@ -276,9 +282,9 @@ def coupling_checks(doc: dict, spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarr
                            requested is d.coupling, None, None, None,
                            f"stored {requested.value!r}, design.coupling {d.coupling.value!r}"))
     if d.coupling is Coupling.AUTO:
-        ok = bool(names) and route is least_conservative(names)
+        ok = bool(names) and route is auto_route(names, c_omitted=d.c is None)
         why = (f"route {route.value!r}; claims {[n.value for n in names]}: auto names the least conservative "
-               "(exact, spectral, lemma3)")
+               "(exact, spectral, lemma3), or with design.c omitted the one whose c_min set c")
     else:
         ok = names == [d.coupling] and route is d.coupling
         why = f"route {route.value!r}, claims {[n.value for n in names]}; design.coupling {d.coupling.value!r}"

@@ -13,7 +13,7 @@ import numpy as np
 
 from cdr_design.rules import (LEADER_FOLLOWER_C_RTOL, LEADERLESS_C_RTOL, coupling, digits,
                               suggest_c)
-from cdr_design.spec import Coupling, Mode, Spec
+from cdr_design.spec import Coupling, Mode
 
 __all__ = ["DEFAULT_C_FACTOR", "default_c", "c_rtol", "bound_verdict", "error_abscissa"]
 

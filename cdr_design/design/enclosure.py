@@ -321,7 +321,13 @@ def _enclose(mat, leaderless: bool) -> Enclosure:
         return Enclosure((), (), "components", ncomp, largest, False,
                          f"{int(source.sum())} source components: L has a "
                          f"{int(source.sum())}-fold zero eigenvalue (Assumption 3 fails)")
-    err = _degree_rounding(rnd) * diag  # |stored - exact diagonal|, row by row
+    # |stored - exact diagonal|, row by row, two-sided: a disc must contain the exact eigenvalue
+    # on either side, so every off-diagonal term counts as an addition (spectrum._roundings
+    # may count zero where a leader's weight was absorbed by rounding down, which is safe only
+    # for a lower bound): r = the row's off-diagonal entries bounds the additions of L's
+    # degree (r - 1) and of Lbar's (r, with the leader's term).
+    offdiag = (np.diff(csr.indptr) - (csr.diagonal() != 0)).astype(float)
+    err = _degree_rounding(np.maximum(rnd, offdiag)) * diag
 
     singleton = (counts[labels] == 1) & ~source[labels]
     centers = [diag[singleton].astype(complex)]

@@ -45,7 +45,8 @@ from cdr_design.rules import (abscissa_rounding, affine_rounding, dot_rounding, 
 __all__ = ["RateCertificate", "GridThreshold", "certified_rate", "rate_estimate", "grid_threshold",
            "fastest_c", "COARSEN_AT", "RATE_GOAL_LOSS", "RATE_TEST_BUDGET", "RATE_BACKOFF_START",
            "RATE_BACKOFF_FACTOR", "RATE_BACKOFF_STEPS", "RATE_REFINE_STEPS", "GRID_BELOW", "GRID_ABOVE",
-           "GRID_PER_DECADE", "SEARCH_PER_DECADE", "GOLDEN_STEPS", "EIG_CHUNK"]
+           "GRID_PER_DECADE", "SEARCH_PER_DECADE", "GOLDEN_STEPS", "EIG_CHUNK", "feedback_rate_holds",
+           "certified_feedback_rate"]
 
 #: The enclosure's discs are first grouped into at most this many clusters (the partition
 #: of :func:`enclosure.coarsened`), each tested through its bounding rectangle.  A cost
@@ -499,3 +500,53 @@ def fastest_c(A_H, G, H, centers, lo: float, hi: float) -> tuple[float, float]:
         if f > best:
             best_x, best = x, f
     return at(best_x), best
+
+
+# --------------------------------------------------------------- one matrix (A - BK)
+
+
+def _closed_loop(A, B, K) -> tuple[np.ndarray, float]:
+    """``fl(A - B K)`` and a bound on its distance to the exact ``A - B K`` of the stored numbers:
+    each entry of ``B K`` is a sum of m products (``dot_rounding(m) (|B||K|)_ij``), and the
+    subtraction rounds once more (``eps |A - BK|_ij``); the Frobenius norm of the entrywise
+    bound bounds the 2-norm of the error."""
+    A, B, K = (np.asarray(x, dtype=float) for x in (A, B, K))
+    M = A - B @ K
+    m = B.shape[1]
+    err = dot_rounding(m) * (np.abs(B) @ np.abs(K)) + np.finfo(float).eps * np.abs(M)
+    return M, float(rounded_up(np.linalg.norm(err, "fro"), 2))
+
+
+def feedback_rate_holds(A, B, K, rate: float) -> bool:
+    """``abscissa(A - BK) < -rate``, proven by one Lyapunov matrix of ``A - BK + rate I``
+    (:func:`rules.robust_lyapunov`, with the rounding of forming the matrix as its
+    perturbation): not by computed eigenvalues, which an ill-conditioned closed loop
+    moves far beyond any rounding margin."""
+    M, err = _closed_loop(A, B, K)
+    n = M.shape[0]
+    shifted = M + rate * np.eye(n)
+    err = rounded_up(err + np.finfo(float).eps * abs(rate) * math.sqrt(n), 1)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            X = sla.solve_continuous_lyapunov(shifted.T, -np.eye(n))
+    except (np.linalg.LinAlgError, ValueError):
+        return False
+    X = (X + X.T) / 2.0
+    return bool(robust_lyapunov(X, shifted, err).holds)
+
+
+def certified_feedback_rate(A, B, K) -> float:
+    """The largest rate r found with :func:`feedback_rate_holds`, less one more back-off step
+    (so that the proof at r has room on another machine), or ``-inf``.
+
+    Back-off from the numeric ``-abscissa(A - BK)`` geometrically (``RATE_BACKOFF_*``)."""
+    M, _ = _closed_loop(A, B, K)
+    numeric = -float(np.linalg.eigvals(M).real.max())
+    delta = RATE_BACKOFF_START * max(1.0, abs(numeric))
+    for _ in range(RATE_BACKOFF_STEPS):
+        if feedback_rate_holds(A, B, K, numeric - delta):
+            r = numeric - 2.0 * delta
+            return r if feedback_rate_holds(A, B, K, r) else numeric - delta
+        delta *= RATE_BACKOFF_FACTOR
+    return -np.inf

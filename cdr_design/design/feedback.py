@@ -18,6 +18,7 @@ import scipy.linalg as sla
 
 from cdr_design.spec import KChoice
 from cdr_design.errors import DesignError, SpecError
+from cdr_design.design.exact import certified_feedback_rate
 from cdr_design.rules import hurwitz
 
 __all__ = ["Feedback", "choose_feedback"]
@@ -27,9 +28,11 @@ __all__ = ["Feedback", "choose_feedback"]
 class Feedback:
     """K (m, n), how it was chosen, and the spectral abscissa of A - BK (< 0).
 
-    ``decay_target`` is beta (0: none); ``rate`` the certified feedback rate: a number
-    r >= beta with ``abscissa(A - BK) < -r`` beyond the rounding margin of
-    :func:`cdr_design.rules.hurwitz` (``r = beta + hurwitz(A - BK + beta I).margin``).
+    ``decay_target`` is beta (0: none); ``rate`` the certified feedback rate: a number r
+    (above beta when a rate is asked for) with ``abscissa(A - BK) < -r`` proven by a
+    Lyapunov matrix of ``A - BK + r I`` (:func:`cdr_design.design.exact.certified_feedback_rate`),
+    not by computed eigenvalues, which an ill-conditioned closed loop moves far beyond any
+    rounding margin.
     """
 
     K: np.ndarray
@@ -119,15 +122,15 @@ def choose_feedback(A: np.ndarray, B: np.ndarray, choice: KChoice | np.ndarray, 
             "Choose K = lqr or give a stabilising K.",
         )
     shifted = hurwitz(_shift(A - B @ K, beta))
-    if not shifted.holds:
+    rate = certified_feedback_rate(A, B, K)  # proven by a Lyapunov matrix, not by eigenvalues
+    if beta > 0 and not (shifted.holds and rate > beta):
         part = "A's slowest mode" if not np.any(K) else "A - BK's slowest mode"
         raise DesignError(
             "design.decay_rate",
             f"the plants cannot decay at rate {beta:g} with K {source}: {part} is "
-            f"{verdict.value:.6g}, which does not reach -{beta:g} (beyond the rounding margin "
-            f"{-shifted.bound:.2g}); the disagreement decays at the slower of A - BK and the "
+            f"{verdict.value:.6g}, which does not reach -{beta:g} (a Lyapunov matrix proves the rate "
+            f"{rate:.6g}); the disagreement decays at the slower of A - BK and the "
             "observer (docs/maths.md, M9). Choose K = lqr or auto (LQR on A + beta I), give a "
             "faster K, or lower decay_rate.",
         )
-    return Feedback(K=K, source=source, abscissa=verdict.value, decay_target=beta,
-                    rate=beta + shifted.margin)
+    return Feedback(K=K, source=source, abscissa=verdict.value, decay_target=beta, rate=rate)

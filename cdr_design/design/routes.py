@@ -16,7 +16,8 @@ Each route rests on the identity ``Q G = H'`` (M4):
     spectrum (:mod:`cdr_design.design.enclosure`, :mod:`cdr_design.design.exact`).
 
 ``auto`` evaluates every route the graph allows, claims each that certifies c and
-names the least conservative (exact, then spectral, then lemma3).  The certified
+names the least conservative (exact, then spectral, then lemma3); with ``design.c``
+omitted, the one whose c_min set c (:func:`auto_route`).  The certified
 error rate of a lemma3 or spectral claim is the LMI's (``ObserverDesign.rate``,
 independent of c); that of an exact claim is its own.
 """
@@ -33,10 +34,10 @@ from cdr_design.design.exact import GridThreshold, RateCertificate, certified_ra
 from cdr_design.design.spectrum import SpectralBound, follower_bound, laplacian_bound
 from cdr_design.errors import DesignError
 from cdr_design.rules import digits, exact_rate_stored, spectral_lower_stored
-from cdr_design.spec import CChoice, Coupling, Mode
+from cdr_design.spec import Coupling, Mode
 
 __all__ = ["ROUTES", "RouteEvidence", "CouplingResult", "certify_coupling", "spectral_evidence",
-           "least_conservative", "FastestSearch"]
+           "least_conservative", "auto_route", "FastestSearch"]
 
 #: The routes, least conservative first: the order ``auto`` prefers them in.
 ROUTES = (Coupling.EXACT, Coupling.SPECTRAL, Coupling.LEMMA3)
@@ -46,6 +47,16 @@ def least_conservative(routes) -> Coupling:
     """The first of ``routes`` in :data:`ROUTES` order."""
     routes = set(routes)
     return next(r for r in ROUTES if r in routes)
+
+
+def auto_route(claims, c_omitted: bool) -> Coupling:
+    """The route ``auto`` names among its claims: the least conservative one; but when
+    ``design.c`` is omitted, c is 1.1 x the least certified c_min, and the route is the
+    one whose c_min that is (the least conservative bound route claimed: spectral's is
+    never above lemma3's, M5), so that "c = 1.1 x the chosen route's c_min" holds."""
+    claims = set(claims)
+    bounds = claims & {Coupling.SPECTRAL, Coupling.LEMMA3}
+    return least_conservative(bounds if c_omitted and bounds else claims)
 
 
 @dataclass(frozen=True)
@@ -187,6 +198,9 @@ def certify_coupling(spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarray, lmi_ra
 
     fastest = None
     if d.fastest:
+        if grid is not None and not np.isfinite(grid.threshold):
+            raise DesignError("design.c", f"'fastest' has nothing to search: the error dynamics are not Hurwitz "
+                                          f"even at the top of the grid ({grid.label}); give c as a number.")
         if not enc_ok or grid is None:
             raise DesignError("design.c", f"'fastest' needs the exact route's certified spectrum, which is "
                                           f"not available on this graph: {enc.why or 'no certified bound on c to scale the search'}; "
@@ -202,6 +216,9 @@ def certify_coupling(spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarray, lmi_ra
     elif requested is Coupling.SPECTRAL:
         c = default_c(sp_c_min)
     elif requested is Coupling.EXACT:
+        if grid is not None and not np.isfinite(grid.threshold):
+            raise DesignError("design.c", f"the exact route finds no c on its grid with Hurwitz error dynamics "
+                                          f"({grid.label}); give c as a number.")
         if grid is None:
             raise DesignError("design.coupling", "the exact route has no grid threshold to scale c from on "
                                                  "this graph (no certified bound on c); give c as a number.")
@@ -239,7 +256,7 @@ def certify_coupling(spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarray, lmi_ra
     if requested is Coupling.AUTO:
         if not holding:
             raise _refusal(c, evidence, requested)
-        route = least_conservative(holding)
+        route = auto_route(holding, c_omitted=d.c is None)
     else:
         if requested not in holding:
             raise _refusal(c, evidence, requested)

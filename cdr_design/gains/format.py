@@ -202,6 +202,12 @@ INFORMATIONAL = {
     "notes": "free-text remarks of the design",
     "assumptions[].detail": "prose rendering of each assumption's numbers, which are re-checked",
     "certificates.observer.method": "how Q was found; Q itself is re-checked",
+    "certificates.coupling.claims.spectral.method": "how each kind of component was bounded (prose); "
+                                                    "the bound is re-derived and its components re-counted",
+    "certificates.coupling.claims.exact.method": "how each component was enclosed (prose: Bauer-Fike or "
+                                                 "Gershgorin is a numeric choice that may differ between "
+                                                 "machines); the rate is proven again on the verifier's own "
+                                                 "enclosure",
     "certificates.coupling.claims.exact.discs": "how many rectangles the design's Lyapunov test "
                                                 "used; the rate is proven again on the verifier's own "
                                                 "enclosure, with its own rectangles",

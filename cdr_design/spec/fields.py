@@ -108,7 +108,7 @@ GAIN_BOUND_RANGE = (1.0 / MAX_GAIN, MAX_GAIN)
 
 def at_most(value: float, where: str, what: str, limit: float) -> float:
     if value > limit:
-        raise SpecError(where, f"expected {what} of at most {limit:g}, found {value:g}")
+        raise SpecError(where, f"expected {what} of at most {limit:g}, found {value!r}")
     return value
 
 
