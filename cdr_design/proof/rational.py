@@ -1,0 +1,180 @@
+"""Read a gains document as exact rationals: every JSON number is the decimal it denotes.
+
+``json.loads(text, parse_float=...)`` hands each number's own text to :func:`_decimal`,
+which turns it into the exact rational it writes (``0.1`` is 1/10, not the binary float
+nearest to it), so the proof is about the system that was written down and the gains
+that will be deployed, with no float in between (docs/maths.md, M16).
+
+:class:`ExactProblem` holds what the proofs need, all as python-flint ``fmpq`` /
+``fmpq_mat``: the embedded system (A, B, S, D and A_H, H), the graph's exact weights
+(so the Laplacian's degrees are exact sums), the deployed gains (K, F, G = [G_x; G_w],
+c or c0) and the stored witnesses (Q, P, r0, ...), which are left in the exact document.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from fractions import Fraction
+
+from flint import fmpq, fmpq_mat
+
+from cdr_design.errors import SpecError
+from cdr_design.proof.linalg import qmat
+
+__all__ = ["exact_json", "ExactProblem", "exact_problem", "zeros", "identity", "block"]
+
+
+def _decimal(text: str) -> fmpq:
+    f = Fraction(text)  # exact: Fraction parses the decimal text itself
+    return fmpq(f.numerator, f.denominator)
+
+
+def _refuse(text: str):
+    raise SpecError("", f"the gains file holds {text}, which is not a number")
+
+
+def exact_json(text: str):
+    """The document with every number exact (ints stay ints; decimals become ``fmpq``)."""
+    try:
+        return json.loads(text, parse_float=_decimal, parse_int=int, parse_constant=_refuse)
+    except json.JSONDecodeError as exc:
+        raise SpecError("", f"not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") from None
+
+
+def zeros(n: int, m: int) -> fmpq_mat:
+    return fmpq_mat(n, m)
+
+
+def identity(n: int) -> fmpq_mat:
+    out = fmpq_mat(n, n)
+    for i in range(n):
+        out[i, i] = 1
+    return out
+
+
+def block(rows: list[list[fmpq_mat]]) -> fmpq_mat:
+    """A block matrix from a list of block rows (every block an fmpq_mat)."""
+    heights = [r[0].nrows() for r in rows]
+    widths = [b.ncols() for b in rows[0]]
+    out = fmpq_mat(sum(heights), sum(widths))
+    r0 = 0
+    for blocks, h in zip(rows, heights):
+        c0 = 0
+        for b, w in zip(blocks, widths):
+            for i in range(h):
+                for j in range(w):
+                    out[r0 + i, c0 + j] = b[i, j]
+            c0 += w
+        r0 += h
+    return out
+
+
+@dataclass(frozen=True)
+class ExactProblem:
+    """The exact problem and deployed gains of one document (see the module docstring).
+
+    Attributes
+    ----------
+    A, B, S, D : fmpq_mat
+        The embedded system; D is the spec's D if given, else ``B F`` for the spec's F (exact).
+    A_H, H : fmpq_mat
+        ``[[A, D], [0, S]]`` and ``[I, 0]``.
+    K, F, G : fmpq_mat
+        The deployed gains; ``G = [G_x; G_w]`` ((n+s) x n).
+    c, c0 : fmpq or None
+    weights : dict
+        ``(receiver, sender) -> fmpq``, agent indices.
+    N : int
+    leader : int or None
+    mode : str
+    document : dict
+        The whole document, exact (the witnesses: Q, P, r0, the claims).
+    """
+
+    A: fmpq_mat
+    B: fmpq_mat
+    S: fmpq_mat
+    D: fmpq_mat
+    A_H: fmpq_mat
+    H: fmpq_mat
+    K: fmpq_mat
+    F: fmpq_mat
+    G: fmpq_mat
+    c: fmpq | None
+    c0: fmpq | None
+    weights: dict
+    N: int
+    leader: int | None
+    mode: str
+    document: dict
+
+    @property
+    def n(self) -> int:
+        return self.A.nrows()
+
+    @property
+    def s(self) -> int:
+        return self.S.nrows()
+
+    @property
+    def beta(self) -> fmpq:
+        """``design.decay_rate`` (0 when not set), exact."""
+        beta = self.document["spec"]["design"].get("decay_rate")
+        return fmpq(0) if beta is None else _q(beta)
+
+    def laplacian_rows(self) -> list[dict[int, fmpq]]:
+        """L as one dict per row (column -> entry), degrees the exact sums of the weights."""
+        rows: list[dict[int, fmpq]] = [dict() for _ in range(self.N)]
+        for (i, j), w in self.weights.items():
+            rows[i][j] = rows[i].get(j, fmpq(0)) - w
+            rows[i][i] = rows[i].get(i, fmpq(0)) + w
+        return rows
+
+    def follower_rows(self) -> tuple[list[dict[int, fmpq]], list[int]]:
+        """Lbar (L without the leader's row and column, renumbered) and the follower indices."""
+        followers = [i for i in range(self.N) if i != self.leader]
+        index = {a: k for k, a in enumerate(followers)}
+        full = self.laplacian_rows()
+        return [{index[j]: v for j, v in full[i].items() if j in index} for i in followers], followers
+
+
+def _q(x) -> fmpq:
+    if isinstance(x, fmpq):
+        return x
+    if isinstance(x, bool):
+        raise SpecError("", "a boolean where a number belongs")
+    return fmpq(int(x))
+
+
+def _mat(rows) -> fmpq_mat:
+    return qmat([[_q(x) for x in row] for row in rows])
+
+
+def exact_problem(doc: dict) -> ExactProblem:
+    """The :class:`ExactProblem` of an exact document (:func:`exact_json`); the document must
+    already have passed the float reader's schema check (``gains.reader.validate_document``)."""
+    spec = doc["spec"]
+    system, graph, design = spec["system"], spec["graph"], spec["design"]
+    A, B, S = _mat(system["A"]), _mat(system["B"]), _mat(system["S"])
+    n, s = A.nrows(), S.nrows()
+    if system.get("D") is not None:
+        D = _mat(system["D"])
+    else:
+        D = B * _mat(system["F"])
+    A_H = block([[A, D], [zeros(s, n), S]])
+    H = block([[identity(n), zeros(n, s)]])
+    gains = doc["gains"]
+    G = block([[_mat(gains["G_x"])], [_mat(gains["G_w"])]])
+    names = [str(a) for a in graph["agents"]]
+    index = {a: k for k, a in enumerate(names)}
+    weights = {}
+    for edge in graph["edges"]:
+        sender, receiver = index[str(edge[0])], index[str(edge[1])]
+        weights[(receiver, sender)] = _q(edge[2]) if len(edge) > 2 else fmpq(1)
+    leader = design.get("leader")
+    return ExactProblem(
+        A=A, B=B, S=S, D=D, A_H=A_H, H=H, K=_mat(gains["K"]), F=_mat(gains["F"]), G=G,
+        c=_q(gains["c"]) if "c" in gains else None, c0=_q(gains["c0"]) if "c0" in gains else None,
+        weights=weights, N=len(names), leader=index[str(leader)] if leader is not None else None,
+        mode=doc["mode"], document=doc)
