@@ -107,6 +107,37 @@ def parse_rows() -> list:
     return rows
 
 
+def order24_doc(N: int) -> dict:
+    """A k = n + s = 24 problem (20 stable states, four oscillator modes) on a seeded formation."""
+    rng = np.random.default_rng(1)
+    n, s_modes = 20, 2
+    A = rng.standard_normal((n, n)) / np.sqrt(n) - 1.5 * np.eye(n)
+    B = rng.standard_normal((n, 2))
+    blocks = [np.array([[0.0, w], [-w, 0.0]]) for w in (1.0, 2.5)]
+    S = np.zeros((4, 4))
+    S[:2, :2], S[2:, 2:] = blocks
+    F = rng.standard_normal((2, 4))
+    doc = spec_doc(N, "leader-follower")
+    doc["system"] = {"A": A.round(6).tolist(), "B": B.round(6).tolist(), "S": S.tolist(), "F": F.round(6).tolist()}
+    return doc
+
+
+def exact_rows() -> list:
+    """cdr-verify --exact's work (the proof only, the float checks apart), against the
+    paper's example in the same run."""
+    from cdr_design.proof.document import prove_document
+
+    base_doc = design(parse_spec(yaml.safe_load((ROOT / "configs" / "yf22.yaml").read_text()))).document()
+    base = best_of(lambda: prove_document(base_doc), 3)
+    rows = [("exact proof, paper's example (k = 6)", 5, base, base)]
+    doc24 = design(parse_spec(order24_doc(100))).document()
+    rows.append(("exact proof, k = 24", 100, best_of(lambda: prove_document(doc24), 1), base))
+    big = design(spec_for(20_000, "leader-follower")).document()
+    report = prove_document(big)
+    rows.append(("exact proof, formation", 20_000, report.seconds, base))
+    return rows
+
+
 def main() -> None:
     print(f"{'workload':<32} {'N':>6} {'seconds':>9} {'baseline N=1000':>16} {'ratio':>8} {'ratio / (N/1000)':>17}")
     for name, N, t, b in parse_rows():
@@ -142,6 +173,10 @@ def main() -> None:
     for name, N, t, b, r in rows:
         print(f"{name:<32} {N:>6} {t:>9.2f} {b:>15.3f} {r:>8.1f} {r / (N / 100):>16.2f}")
     print("ratio / (N/100) near or below 1 means linear (or better) scaling in N.")
+    print()
+    print(f"{'workload':<40} {'N':>6} {'seconds':>9} {'baseline (paper)':>17} {'ratio':>8}")
+    for name, N, t, b in exact_rows():
+        print(f"{name:<40} {N:>6} {t:>9.3f} {b:>17.4f} {t / b:>8.1f}")
     from cdr_design.spec import Coupling
 
     cr = d_big.coupling

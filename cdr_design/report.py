@@ -6,7 +6,7 @@ from cdr_design.certify.evidence import tally
 from cdr_design.pipeline import Design
 from cdr_design.spec import Mode
 
-__all__ = ["format_report", "short_list", "summary"]
+__all__ = ["format_report", "format_proofs", "short_list", "summary"]
 
 
 def short_list(values, digits: int = 6, most: int = 8) -> str:
@@ -78,6 +78,16 @@ def _coupling_lines(d: Design, m: dict) -> list[str]:
         lines.append(f"  chosen: c = {d.c:.6g}, certified by the {cr.route.value} route (c / its c_min = {ratio}); "
                      f"rate at c {_g(cons.rate_at_c)} numeric, {cons.certified_rate:.6g} certified")
     return lines
+
+
+def format_proofs(report) -> str:
+    """The exact proofs, one row each: ``proven``, ``refuted`` or ``not proven``, and why."""
+    lines = ["Exact proofs (rational arithmetic, python-flint: the gains as written, the system as written)"]
+    for p in report.proofs:
+        lines.append(f"  {p.outcome.value:<11} {p.name}")
+        lines.append(f"              {p.detail}")
+    lines.append(f"  {report.summary()}")
+    return "\n".join(lines)
 
 
 def format_report(d: Design) -> str:

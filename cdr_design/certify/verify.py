@@ -15,7 +15,7 @@ from pathlib import Path
 from cdr_design.certify.checks import check_document
 from cdr_design.certify.evidence import CertificateReport, Check
 from cdr_design.errors import SpecError
-from cdr_design.gains.reader import read_gains
+from cdr_design.gains.reader import parse_gains_text, read_gains_text
 from cdr_design.spec import Spec, load_spec, parse_spec, spec_sha256
 
 __all__ = ["Verification", "check_gains"]
@@ -30,6 +30,7 @@ class Verification:
     spec: Spec
     spec_checks: tuple[Check, ...]
     certificate: CertificateReport
+    text: str | None = None  # the file's text, for the exact proof (numbers as written)
 
     @property
     def checks(self) -> tuple[Check, ...]:
@@ -90,8 +91,9 @@ def check_gains(gains_path: str | Path, spec_path: str | Path | None = None) -> 
         embedded spec (or ``spec_path``) is not a valid spec (exit 2).  Failed
         checks do not raise: see ``ok``.
     """
-    doc = read_gains(gains_path)
+    text = read_gains_text(gains_path)
+    doc = parse_gains_text(text, str(gains_path))
     spec = _embedded_spec(doc, str(gains_path))
     report = check_document(doc, spec)  # validates the schema first (exit 2), then judges
     spec_checks = _spec_checks(doc, spec, Path(spec_path) if spec_path is not None else None)
-    return Verification(doc, spec, tuple(spec_checks), report)
+    return Verification(doc, spec, tuple(spec_checks), report, text)

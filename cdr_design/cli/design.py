@@ -25,6 +25,8 @@ def design_command(
                                          help="Where to write the gains file (a new path or "
                                               "a regular file).")] = Path("gains.json"),
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Do not print the margin report.")] = False,
+    no_exact: Annotated[bool, typer.Option("--no-exact", help="Do not prove the output in exact arithmetic "
+                                                              "(done by default on small networks).")] = False,
 ) -> None:
     """Check the assumptions, solve the observer LMI (4), pick the coupling gain,
     print the margin report and write the gains file with its certificates.
@@ -32,6 +34,7 @@ def design_command(
     Exit codes: 0 designed, 1 an assumption or the design fails, 2 bad input."""
     from cdr_design.pipeline import design
     from cdr_design.gains.writer import check_output_path, write_json_atomic
+    from cdr_design.proof.document import self_proof
     from cdr_design.report import format_report
     from cdr_design.spec import load_spec
 
@@ -40,6 +43,7 @@ def design_command(
         problem = load_spec(spec)
         result = design(problem)
         document = result.document()
+        proof_note = self_proof(document, problem, output, enabled=not no_exact)  # refuted: DesignError
         write_json_atomic(output, document, "-o")
     except CdrError as exc:
         raise fail("cdr-design", exc) from None
@@ -48,6 +52,7 @@ def design_command(
                                                    f"{exc.strerror or exc}")) from None
     if not quiet:
         typer.echo(format_report(result))
+        typer.echo(f"\nExact proof: {proof_note}")
     typer.echo(f"wrote {output}")
 
 

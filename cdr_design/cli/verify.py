@@ -62,6 +62,9 @@ def verify_command(
     method: Annotated[Method, typer.Option(help="Integrator of the fixed-gain designs.")] = Method.auto,
     horizon: Annotated[float | None, typer.Option("--horizon", metavar="T",
                                                   help="Simulate T seconds (overrides simulation.horizon).")] = None,
+    exact: Annotated[bool, typer.Option("--exact",
+                                        help="Also prove every claim in exact rational arithmetic, for the "
+                                             "gains as written (exit 1 unless all are proven).")] = False,
 ) -> None:
     """Re-check every certificate in GAINS from its embedded spec (no solver), then
     simulate the closed-loop network and say whether consensus was reached.
@@ -91,8 +94,21 @@ def verify_command(
         typer.echo(f"FAILED: {tally(ver.checks, 'certificate')}: {_failed(ver.checks)}"
                    + ("." if certificates_only else ". Simulation skipped."))
         raise typer.Exit(1)
+    proved = ""
+    if exact:
+        from cdr_design.proof.document import prove_text
+        from cdr_design.report import format_proofs
+
+        report = prove_text(ver.text)
+        typer.echo("")
+        typer.echo(format_proofs(report))
+        if not report.proven:
+            typer.echo(f"NOT PROVEN: {report.summary()}: "
+                       f"{'; '.join(p.name for p in report.refuted + report.unproven)}.")
+            raise typer.Exit(1)
+        proved = f"; {report.summary()}"
     if certificates_only:
-        typer.echo(f"VERIFIED: {tally(ver.checks, 'certificate')}.")
+        typer.echo(f"VERIFIED: {tally(ver.checks, 'certificate')}{proved}.")
         return
     from cdr_design.simulate.outputs import simulate_verified
 
@@ -113,7 +129,7 @@ def verify_command(
                    "every verdict holds; rerun with --horizon, or without the outputs to see the numbers)")
     if run.explanation:
         typer.echo(run.explanation)
-    summary = f"{tally(ver.checks, 'certificate')}; {tally(run.checks, 'simulation')}"
+    summary = f"{tally(ver.checks, 'certificate')}{proved}; {tally(run.checks, 'simulation')}"
     if run.failed:
         typer.echo(f"FAILED: {summary}: {_failed(run.checks)}.")
         raise typer.Exit(1)

@@ -220,6 +220,12 @@ def _certify(Q: np.ndarray, A_H: np.ndarray, H: np.ndarray, method: str, solver:
         )
     n = H.shape[0]
     G = np.linalg.solve(Q, H.T)
+    # G_x = H Q^-1 H' is symmetric in exact arithmetic; store it exactly symmetric (the mean
+    # of G_x and G_x' is exactly symmetric in floating point), because the exact proof
+    # (docs/maths.md, M16) needs a symmetric Q with Q G = H' for the deployed G, which
+    # exists only if G' H' = G_x' is symmetric.
+    n0 = H.shape[0]
+    G[:n0] = (G[:n0] + G[:n0].T) / 2.0
     unit = hurwitz(_shifted(A_H - G @ H, beta))
     if not unit.holds:
         raise DesignError(

@@ -26,7 +26,7 @@ from cdr_design.gains.format import (FORMAT, KNOWN_FORMATS, LEGACY_FORMAT, MAX_D
                                      Matrix, Number, Optional, Record, Text, Vector, document_schema)
 from cdr_design.spec.fields import describe
 
-__all__ = ["read_gains", "parse_gains_text", "validate_document"]
+__all__ = ["read_gains", "read_gains_text", "parse_gains_text", "validate_document"]
 
 
 class _Refused:
@@ -148,6 +148,15 @@ def parse_gains_text(text: str, source: str) -> dict:
     return doc
 
 
+def read_gains_text(path: str | os.PathLike) -> str:
+    """A gains file's text (regular file, size limit, UTF-8)."""
+    data = read_input_file(path, "gains file")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SpecError(str(path), f"the gains file is not UTF-8 text (byte {exc.start})") from None
+
+
 def read_gains(path: str | os.PathLike) -> dict:
     """Parse a gains file (JSON-level checks only; see :func:`validate_document`).
 
@@ -156,12 +165,7 @@ def read_gains(path: str | os.PathLike) -> dict:
     SpecError
         Unreadable, not UTF-8, not strict JSON, an unknown format, no embedded spec (exit 2).
     """
-    data = read_input_file(path, "gains file")
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise SpecError(str(path), f"the gains file is not UTF-8 text (byte {exc.start})") from None
-    return parse_gains_text(text, str(path))
+    return parse_gains_text(read_gains_text(path), str(path))
 
 
 # ------------------------------------------------------------------ validation
