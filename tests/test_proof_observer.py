@@ -188,7 +188,7 @@ def test_an_exactly_singular_q_is_refuted():
     assert Q * G == p.H.transpose()
     got = by_key(prove_observer(p))
     assert got["exact.observer.witness"].outcome is Outcome.PROVEN
-    assert "max |Delta| = 0 exactly" in got["exact.observer.witness"].detail
+    assert "Delta = 0 exactly" in got["exact.observer.witness"].detail
     assert got["exact.observer.Q_positive"].outcome is Outcome.REFUTED
     assert "0 exactly" in got["exact.observer.Q_positive"].detail
 
@@ -287,9 +287,9 @@ def test_every_shipped_design_is_proven_once_g_x_is_symmetric(config_designs, na
         assert "exact.feedback.rate" not in feedback
     # the projection only repairs rounding: it moves Q by a few units of the last place
     moved = observer["exact.observer.witness"].detail
-    assert "of max |Q|" in moved
-    rel = float(moved.rsplit("= ", 1)[1].split(",")[1].split()[0])
-    assert 0 <= rel < 1e-12
+    if "Delta = 0 exactly" not in moved:
+        rel = float(moved.rsplit("= ", 1)[1].split(",")[1].split()[0])
+        assert 0 < rel < 1e-12
 
 
 @pytest.mark.parametrize("name", CONFIG_NAMES)

@@ -144,9 +144,9 @@ def prove_observer(p: ExactProblem) -> list[Proof]:
     n = p.n
     G_x = H * G
     beta = p.beta
-    at = f" + {show(beta)} I" if beta != 0 else ""
+    shift = f"(A_H + {show(beta)} I)" if beta != 0 else "A_H"
     lyapunov = [("Q_positive", "Q_e > 0 exactly"),
-                ("lmi", f"Q_e (A_H{at}) + (A_H{at})' Q_e - 2 H'H < 0 exactly")]
+                ("lmi", f"Q_e {shift} + {shift}' Q_e - 2 H'H < 0 exactly")]
     stored_rate = None
     if p.document.get("format") == FORMAT:
         stored_rate = q(p.document["certificates"]["observer"]["rate"])
@@ -192,9 +192,10 @@ def prove_observer(p: ExactProblem) -> list[Proof]:
     exact_fit = Q_e * G == H.transpose()
     proofs.append(Proof.decided(
         _P + "witness", "Q_e G = H' exactly (Q_e: the stored Q projected onto {Q = Q' : Q G = H'})", exact_fit,
-        (f"the projection moved Q by max |Delta| = {show(moved)}"
-         + (f", {show(relative)} of max |Q|" if relative is not None else "")
-         + ("" if exact_fit else "; yet Q_e G != H' exactly (the projection's identity failed)"))))
+        ((f"the projection moved Q by max |Delta| = {show(moved)}"
+          + (f", {show(relative)} of max |Q|" if relative is not None else "")) if moved != 0 else
+         "the stored Q is already on the affine set (Delta = 0 exactly)")
+        + ("" if exact_fit else "; yet Q_e G != H' exactly (the projection's identity failed)")))
     if not exact_fit:  # cannot happen when G_x is symmetric: kept as a refusal, never a proof
         why = "not attempted: Q_e G = H' does not hold exactly"
         return proofs + [_skipped(k, name, why) for k, name in lyapunov]
@@ -208,7 +209,8 @@ def prove_observer(p: ExactProblem) -> list[Proof]:
     nd = congruent_sign(-M, T, n, "-M")
     proofs.append(Proof.decided(
         _P + "lmi", lyapunov[1][1], nd.holds,
-        nd.detail if nd.holds else f"lambda_max(M) >= 0: {nd.detail}" + (
+        nd.detail.replace("-M is positive definite", "M is negative definite", 1) if nd.holds else
+        f"lambda_max(M) >= 0: {nd.detail}" + (
             " (G' M G = H A_H G + G' A_H' H' - 2 G_x' G_x is the same for every Q with Q G = H': no witness "
             "can prove the deployed G)" if nd.detail.startswith("G' -M G") else "")))
     if stored_rate is not None:
@@ -216,6 +218,6 @@ def prove_observer(p: ExactProblem) -> list[Proof]:
         nsd = congruent_sign(-M_rho, T, n, "-M_rho", semidefinite=True)
         proofs.append(Proof.decided(
             _P + "rate", lyapunov[2][1], nsd.holds and pd.holds,
-            (nsd.detail if pd.holds else "Q_e is not positive definite, so V = e* Q_e e proves no rate")
+            (nsd.detail.replace("-M_rho is positive semidefinite", "M_rho is negative semidefinite", 1) if pd.holds else "Q_e is not positive definite, so V = e* Q_e e proves no rate")
             if nsd.holds else f"lambda_max(M_rho) > 0: {nsd.detail}"))
     return proofs
