@@ -71,7 +71,14 @@ def show(x: fmpq | None) -> str:
         return "none"
     if x == 0:
         return "0 exactly"
-    return f"{float(Fraction(int(x.p), int(x.q))):.3g}"
+    num, den = int(x.p), int(x.q)
+    try:
+        value = float(Fraction(num, den))
+    except OverflowError:
+        value = None
+    if value is None or value == 0.0:  # beyond the float range: its binary order of magnitude
+        return f"{'-' if num < 0 else ''}~2^{abs(num).bit_length() - den.bit_length()}"
+    return f"{value:.3g}"
 
 
 def symmetric(M: fmpq_mat) -> bool:
