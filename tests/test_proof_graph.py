@@ -232,7 +232,8 @@ def test_jordan_chain_is_proven_through_its_pair_components():
     assert "exact" in claims and "spectral" in claims
     proofs = _by_key(doc)
     assert all(r.outcome is Outcome.PROVEN for r in proofs.values()), {k: r.detail for k, r in proofs.items()}
-    assert "component of 2 agents" in proofs["exact.coupling.exact"].detail
+    detail = proofs["exact.coupling.exact"].detail
+    assert "component of 2 agents" in detail and "exact Lyapunov certificate" in detail  # not the Kronecker test
     assert "5 Collatz-Wielandt" in proofs["exact.coupling.spectral"].detail
     # tau of each pair is (3 - sqrt 5) / 2 = 0.381966...: a bound just above it is refuted
     claims["spectral"]["lower"] = fmpq(382, 1000)
@@ -269,3 +270,36 @@ def test_formation_of_20000_followers_is_proven():
     assert all(r.outcome is Outcome.PROVEN for r in proofs.values()), {k: r.detail for k, r in proofs.items()}
     assert "diagonally dominant" in proofs["exact.graph.lemma3"].detail  # above the charpoly cap
     assert "20,000 singletons" in proofs["exact.coupling.spectral"].detail
+
+
+def test_leaderless_graph_with_two_sources_is_refuted(docs):
+    # drop 5 -> 1 and 1 -> 2 from the ring: agents 1 and 2 receive from no one (two sources),
+    # so 0 is a double eigenvalue of L and the disagreement does not decay
+    doc = copy.deepcopy(docs["yf22_leaderless"])
+    graph = doc["spec"]["graph"]
+    graph["edges"] = [e for e in graph["edges"] if [str(x) for x in e[:2]] not in (["5", "1"], ["1", "2"])]
+    assert len(graph["edges"]) == len(docs["yf22_leaderless"]["spec"]["graph"]["edges"]) - 2
+    proofs = _by_key(doc)
+    assert proofs["exact.coupling.spectral"].outcome is Outcome.REFUTED
+    assert "2 source components" in proofs["exact.coupling.spectral"].detail
+    assert proofs["exact.coupling.exact"].outcome is Outcome.REFUTED
+    assert "lambda = 0" in proofs["exact.coupling.exact"].detail
+
+
+def test_a_false_rate_on_a_large_block_is_never_proven():
+    # leader -> a directed ring of 9 followers with one chord: one component of 9 agents, so
+    # 9 (n + s) = 54 is above the Kronecker cap; the true rate is proven by enclosures, a
+    # false one cannot be refuted there and must be "not proven"
+    import yaml
+    spec = yaml.safe_load((ROOT / "configs" / "yf22.yaml").read_text())
+    ring = [[2 + i, 2 + (i + 1) % 9] for i in range(9)]
+    spec["graph"] = {"agents": 10, "edges": [[1, 2], [4, 8]] + ring}
+    spec["design"] = {"mode": "leader-follower", "leader": 1, "K": "auto", "c": 10}
+    doc = _doc(parse_spec(spec))
+    proofs = _by_key(doc)
+    assert proofs["exact.coupling.exact"].outcome is Outcome.PROVEN, proofs["exact.coupling.exact"].detail
+    assert "component of 9 agents" in proofs["exact.coupling.exact"].detail
+    claim = doc["certificates"]["coupling"]["claims"]["exact"]
+    claim["rate"] = q(claim["rate"]) + fmpq(1, 100)
+    proof = _by_key(doc)["exact.coupling.exact"]
+    assert proof.outcome is Outcome.NOT_PROVEN and "Kronecker" in proof.detail

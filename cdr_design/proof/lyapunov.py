@@ -192,6 +192,8 @@ def prove_rate(comps: Components, A_H: fmpq_mat, GH: fmpq_mat, c: fmpq, rho: fmp
     rows = comps.rows
     values = sorted({rows[comps.members[k][0]].get(comps.members[k][0], fmpq(0))
                      for k in comps.singletons if not comps.source[k]})
+    if comps.leaderless and sum(comps.source) != 1:
+        values = [fmpq(0)] + values  # each source beyond one adds a zero eigenvalue to the disagreement
     for lam in values:
         s = hurwitz(rate.at(lam), what=f"A_H - c lambda G H + rho I at the eigenvalue lambda = {show(lam)}")
         if not s.holds:

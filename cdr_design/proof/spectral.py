@@ -173,13 +173,18 @@ def _mmatrix(sub: list[dict], a: fmpq) -> Bound:
     af = float(a)
     tau = None
     vec = None
-    if m <= DENSE_WITNESS:
-        vals, vecs = np.linalg.eig(Bf.toarray())
-        k = int(np.argmin(vals.real))
-        tau, vec = float(vals[k].real), np.abs(vecs[:, k].real)
-    shifts = [af] + ([(af + tau) / 2.0] if tau is not None and tau > af else [])
-    for shift in shifts:
-        w = _solve(Bf, shift)
+    for attempt in range(2):
+        # first w = (B - aI)^-1 1 (O(nnz) with a sparse LU); only if that fails, a float
+        # estimate of tau and its Perron vector: a shift between a and tau, or a refutation
+        if attempt == 1:
+            if m > DENSE_WITNESS:
+                break
+            vals, vecs = np.linalg.eig(Bf.toarray())
+            k = int(np.argmin(vals.real))
+            tau, vec = float(vals[k].real), np.abs(vecs[:, k].real)
+            if not tau > af:
+                break
+        w = _solve(Bf, af if attempt == 0 else (af + tau) / 2.0)
         wq = _rational_vector(w) if w is not None else None
         if wq is not None and _ratios(sub, wq, a)[0]:
             return Bound(Outcome.PROVEN, f"Collatz-Wielandt: (B w)_i >= a w_i exactly for a positive w ({m} agents)")
@@ -230,8 +235,8 @@ def _source(block: fmpq_mat, a: fmpq) -> Bound:
         if positive_definite(S + S.transpose()).holds:
             return Bound(Outcome.PROVEN, f"source component of {m} agents: a rational X > 0 with "
                                          "X (R - aI) + (R - aI)' X > 0 exactly (Lyapunov)")
-    if alpha < af:
-        delta = q((af - alpha) / 2.0)
+    delta = q((af - alpha) / 2.0) if alpha < af else fmpq(0)
+    if delta > 0:
         probe = hurwitz(shifted(-R, a - delta), what="(a - delta) I - R")
         if not probe.holds:
             return Bound(Outcome.REFUTED, f"the source component's grounded reduction R has an eigenvalue with "
