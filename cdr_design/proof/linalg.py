@@ -11,9 +11,9 @@ sentence saying so.  No floating point is involved in any decision.
   with python-flint 0.9 on random 96 x 96 matrices: charpoly 0.12 s against 6.4 s
   (6 x 6: 0.25 ms; 24 x 24: 1 ms).  A refutation is explained by the first leading
   principal minor that is not positive (Sylvester), found with exact determinants.
-* Hurwitz stability of a real matrix: the Lienard-Chipart criterion on the exact
-  characteristic polynomial ``p(s) = s^n + a_1 s^(n-1) + ... + a_n``: every ``a_i > 0``
-  and the Hurwitz determinants ``Delta_(n-1), Delta_(n-3), ...`` positive.
+* Hurwitz stability of a real matrix: the Routh array of the exact characteristic
+  polynomial ``p(s) = s^n + a_1 s^(n-1) + ... + a_n`` (every ``a_i > 0`` and every entry
+  of the first column positive; equivalent to Lienard-Chipart).
 """
 
 from __future__ import annotations
@@ -160,7 +160,15 @@ def shifted(M: fmpq_mat, beta) -> fmpq_mat:
 
 
 def hurwitz(M: fmpq_mat, what: str = "the matrix") -> Sign:
-    """Every eigenvalue of the real square ``M`` has negative real part, exactly (Lienard-Chipart)."""
+    """Every eigenvalue of the real square ``M`` has negative real part, exactly.
+
+    The Routh array of the exact characteristic polynomial ``s^n + a_1 s^(n-1) + ... + a_n``:
+    every root is in the open left half-plane iff every entry of the array's first column
+    is positive (a zero entry means a root on the imaginary axis or to its right, so it
+    refutes too).  Equivalent to Lienard-Chipart (the first-column entries are ratios of
+    consecutive Hurwitz determinants) at O(n^2) rational operations instead of n / 2
+    determinants: at n = 24 with large denominators, 0.2 s per matrix by determinants.
+    """
     n = M.nrows()
     if n == 0:
         return Sign(True, None, f"{what} is empty")
@@ -171,17 +179,17 @@ def hurwitz(M: fmpq_mat, what: str = "the matrix") -> Sign:
             return Sign(False, a[i], f"{what} is not Hurwitz: the coefficient of s^{n - i} of its "
                                      f"characteristic polynomial is {show(a[i])} (exact sign; all must "
                                      "be positive)")
-
-    def coef(i: int) -> fmpq:
-        return a[i] if 0 <= i <= n else fmpq(0)
-
+    upper, lower = a[0::2], a[1::2]
     least = None
-    for order in range(n - 1, 0, -2):  # Delta_(n-1), Delta_(n-3), ...
-        H = fmpq_mat(order, order, [coef(2 * (j + 1) - (i + 1)) for i in range(order) for j in range(order)])
-        det = H.det()
-        if det <= 0:
-            return Sign(False, det, f"{what} is not Hurwitz: the Hurwitz determinant of order {order} is "
-                                    f"{show(det)} (exact sign; Lienard-Chipart)")
-        least = det if least is None or det < least else least
-    return Sign(True, least, f"{what} is Hurwitz: the characteristic polynomial's coefficients and "
-                             "Hurwitz determinants are positive (Lienard-Chipart, exact)")
+    for row in range(1, n + 1):  # the first column of row `row` of the Routh array is lower[0]
+        head = lower[0] if lower else fmpq(0)
+        if head <= 0:
+            return Sign(False, head, f"{what} is not Hurwitz: entry {row + 1} of the first column of the Routh "
+                                     f"array of its characteristic polynomial is {show(head)} (exact sign)")
+        least = head if least is None or head < least else least
+        nxt = [(head * (upper[j + 1] if j + 1 < len(upper) else fmpq(0))
+                - upper[0] * (lower[j + 1] if j + 1 < len(lower) else fmpq(0))) / head
+               for j in range(max(len(upper) - 1, 0))]
+        upper, lower = lower, nxt  # row `row + 1` has ceil((n - row) / 2) >= 1 entries while row < n
+    return Sign(True, least, f"{what} is Hurwitz: every entry of the Routh array's first column is positive "
+                             "(exact)")

@@ -1,0 +1,99 @@
+"""cdr-verify --exact and cdr-design's own exact proof, through the CLI (docs/maths.md, M16)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from flint import fmpq
+from typer.testing import CliRunner
+
+from cdr_design.cli.design import app as design_app
+from cdr_design.cli.verify import app as verify_app
+from cdr_design.proof.rational import exact_json, exact_problem
+from conftest import CONFIGS, load_config
+
+DATA = Path(__file__).parent / "data"
+runner = CliRunner()
+
+
+def _design(tmp_path, spec=CONFIGS / "yf22.yaml", *extra):
+    out = tmp_path / "gains.json"
+    result = runner.invoke(design_app, [str(spec), "-o", str(out), *extra])
+    return result, out
+
+
+def test_cdr_design_proves_its_own_output_and_cdr_verify_agrees(tmp_path):
+    result, out = _design(tmp_path)
+    assert result.exit_code == 0, result.output
+    assert "Exact proof:" in result.output and "proven in" in result.output
+    assert "every claim holds exactly" in result.output
+    verified = runner.invoke(verify_app, [str(out), "--exact", "--certificates-only"])
+    assert verified.exit_code == 0, verified.output
+    assert "Exact proofs (rational arithmetic" in verified.output
+    assert "refuted" not in verified.output and "not proven" not in verified.output
+    assert "exact proofs:" in verified.output.splitlines()[-1]  # the summary line, with the time
+
+
+def test_no_exact_skips_the_proof_and_says_how_to_run_it(tmp_path):
+    result, out = _design(tmp_path, CONFIGS / "yf22.yaml", "--no-exact")
+    assert result.exit_code == 0, result.output
+    assert f"skipped (--no-exact); prove it with cdr-verify --exact --certificates-only {out}" in result.output
+
+
+def test_a_release_one_file_is_not_proven_exactly():
+    """Its G_x is not exactly symmetric, so no symmetric Q has Q G = H' exactly: not proven,
+    never rounded away; the float checks still pass."""
+    result = runner.invoke(verify_app, [str(DATA / "release1_yf22.json"), "--exact", "--certificates-only"])
+    assert result.exit_code == 1, result.output
+    assert "not proven" in result.output and "NOT PROVEN:" in result.output
+
+
+def test_a_decimal_is_the_rational_it_writes(tmp_path):
+    """0.1 in the spec is 1/10 in the proof, not the binary float nearest to it."""
+    doc = load_config("yf22")
+    doc["graph"]["edges"][0] = [1, 2, 0.1]
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(yaml.safe_dump(doc))
+    result, out = _design(tmp_path, spec)
+    assert result.exit_code == 0, result.output
+    problem = exact_problem(exact_json(out.read_text()))
+    weight = problem.weights[(1, 0)]
+    assert weight == fmpq(1, 10)
+    assert weight != fmpq(*(0.1).as_integer_ratio())
+
+
+def test_exact_verification_does_not_import_cvxpy(tmp_path):
+    result, out = _design(tmp_path)
+    assert result.exit_code == 0
+    code = ("import sys\nfrom typer.testing import CliRunner\nfrom cdr_design.cli.verify import app\n"
+            f"r = CliRunner().invoke(app, [{str(out)!r}, '--exact', '--certificates-only'])\n"
+            "assert r.exit_code == 0, r.output\nprint('cvxpy' in sys.modules)")
+    ran = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert ran.stdout.strip() == "False"
+
+
+def test_a_forged_coupling_claim_is_refuted_exactly(tmp_path):
+    """A rate above the true one, consistent everywhere a float check looks (the float
+    checks see it too: exit 1 either way), is refuted by the exact proof on its own."""
+    from cdr_design.proof.document import prove_text
+
+    result, out = _design(tmp_path)
+    doc = json.loads(out.read_text())
+    doc["certificates"]["coupling"]["claims"]["exact"]["rate"] = 0.5  # true rate 0.4758
+    report = prove_text(json.dumps(doc))
+    assert any(p.key.startswith("exact.coupling") and p.outcome.value == "refuted" for p in report.proofs), \
+        [(p.key, p.outcome.value) for p in report.proofs]
+    assert not report.proven
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in CONFIGS.glob("*.yaml")))
+def test_every_shipped_config_is_proven_exactly(tmp_path, name):
+    result, out = _design(tmp_path, CONFIGS / f"{name}.yaml")
+    assert result.exit_code == 0, result.output
+    verified = runner.invoke(verify_app, [str(out), "--exact", "--certificates-only"])
+    assert verified.exit_code == 0, verified.output
