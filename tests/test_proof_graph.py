@@ -260,12 +260,7 @@ def test_adaptive_asymmetry_and_c0_are_refuted(docs):
 
 
 def test_formation_of_20000_followers_is_proven():
-    sys.path.insert(0, str(ROOT / "bench"))
-    try:
-        from bench import spec_for
-    finally:
-        sys.path.remove(str(ROOT / "bench"))
-    doc = _doc(spec_for(20001, "leader-follower"))
+    doc = _doc(parse_spec(_bench_spec_doc(20001)))
     proofs = _by_key(doc)
     assert all(r.outcome is Outcome.PROVEN for r in proofs.values()), {k: r.detail for k, r in proofs.items()}
     assert "diagonally dominant" in proofs["exact.graph.lemma3"].detail  # above the charpoly cap
@@ -303,3 +298,28 @@ def test_a_false_rate_on_a_large_block_is_never_proven():
     claim["rate"] = q(claim["rate"]) + fmpq(1, 100)
     proof = _by_key(doc)["exact.coupling.exact"]
     assert proof.outcome is Outcome.NOT_PROVEN and "Kronecker" in proof.detail
+
+
+def _bench_spec_doc(N: int) -> dict:
+    sys.path.insert(0, str(ROOT / "bench"))
+    try:
+        from bench import spec_doc
+    finally:
+        sys.path.remove(str(ROOT / "bench"))
+    return spec_doc(N, "leader-follower")
+
+
+def test_many_distinct_singletons_are_proven_by_segments_and_a_false_rate_refuted():
+    # a 400-follower formation with random weights (3 decimals): hundreds of distinct
+    # singleton eigenvalues, covered by segments with one Lyapunov certificate each
+    spec = _bench_spec_doc(401)
+    rng = np.random.default_rng(1)
+    spec["graph"]["edges"] = [[a, b, round(float(rng.uniform(0.5, 2.0)), 3)] for a, b in spec["graph"]["edges"]]
+    doc = _doc(parse_spec(spec))
+    proof = _by_key(doc)["exact.coupling.exact"]
+    assert proof.outcome is Outcome.PROVEN, proof.detail
+    assert "segments with a Lyapunov certificate" in proof.detail
+    claim = doc["certificates"]["coupling"]["claims"]["exact"]
+    claim["rate"] = q(claim["rate"]) + fmpq(1, 100)  # the stored rate is 1e-5 below the proven one
+    proof = _by_key(doc)["exact.coupling.exact"]
+    assert proof.outcome is Outcome.REFUTED and "at the eigenvalue lambda" in proof.detail

@@ -7,7 +7,9 @@ M6 (a) are exact (:mod:`cdr_design.proof.spectral`), so each block is judged alo
 
 * **singleton**: lambda is the exact diagonal; one exact Lienard-Chipart test
   (:func:`cdr_design.proof.linalg.hurwitz`) per distinct value.  A failure refutes the
-  claim (that lambda is an eigenvalue).
+  claim (that lambda is an eigenvalue).  Above :data:`SEGMENT_AT` distinct values,
+  segments of consecutive values get one Lyapunov certificate each (below), halved on
+  failure down to single values.
 * **larger block** (a non-source block, or a source's grounded reduction R): python-flint's
   ``acb_mat.eig`` returns rigorous balls containing the eigenvalues (clusters for
   multiple ones).  Each ball lies in a rational rectangle.  A rational Hermitian ``X``
@@ -46,12 +48,15 @@ from cdr_design.proof.spectral import (
     to_float,
 )
 
-__all__ = ["prove_rate", "BLOCK_CAP", "KRONECKER_CAP", "PRECISIONS"]
+__all__ = ["prove_rate", "BLOCK_CAP", "KRONECKER_CAP", "PRECISIONS", "SEGMENT_AT"]
 
 #: The largest block (agents) given eigenvalue enclosures and Lyapunov certificates.
 BLOCK_CAP = 60
 #: The largest order ``m k`` decided as one Kronecker matrix when a rectangle fails.
 KRONECKER_CAP = 48
+#: More distinct singleton eigenvalues than this are covered by segments (one Lyapunov
+#: certificate each) instead of one Lienard-Chipart test each.  Cost only.
+SEGMENT_AT = 16
 #: Working precisions (bits) of the ball eigenvalue enclosure, tried in turn.
 PRECISIONS = (53, 128, 256)
 
@@ -145,12 +150,12 @@ class _Rate:
         EX = _embed(Xr, Xi)
         if not positive_definite(EX).holds:
             return False
-        for x in (x_lo, x_hi):
-            for y in (y_lo, y_hi):
-                EM = _embed(self.base - self.cGH * x, self.cGH * (-y))
-                F = EM.transpose() * EX + EX * EM
-                if not negative_definite(F).holds:
-                    return False
+        corners = dict.fromkeys((x, y) for x in (x_lo, x_hi) for y in (y_lo, y_hi))  # 2 on a segment
+        for x, y in corners:
+            EM = _embed(self.base - self.cGH * x, self.cGH * (-y))
+            F = EM.transpose() * EX + EX * EM
+            if not negative_definite(F).holds:
+                return False
         return True
 
     def kronecker(self, B: fmpq_mat) -> fmpq_mat:
@@ -186,6 +191,36 @@ def _block(rate: _Rate, L: fmpq_mat, label: str) -> Bound:
                                      f"exact Kronecker test (cap {KRONECKER_CAP})")
 
 
+def _singletons(rate: _Rate, values: list[fmpq]) -> tuple[Bound | None, str]:
+    """Every singleton eigenvalue (exact, real, sorted) proven, or the first refutation.
+
+    Up to :data:`SEGMENT_AT` values: one exact Lienard-Chipart test each.  More (random
+    weights give one per follower): a segment ``[lo, hi]`` of consecutive values gets one
+    Lyapunov certificate (the rectangle test with ``Im = 0``: F is affine in lambda, so
+    negative at both ends means negative between); a segment that fails is halved, and a
+    single value left is decided by Lienard-Chipart (which refutes)."""
+    def single(lam: fmpq) -> Bound | None:
+        s = hurwitz(rate.at(lam), what=f"A_H - c lambda G H + rho I at the eigenvalue lambda = {show(lam)}")
+        return None if s.holds else Bound(Outcome.REFUTED, s.detail)
+
+    if len(values) <= SEGMENT_AT:
+        return next((b for b in map(single, values) if b is not None), None), "Lienard-Chipart each"
+    stack, segments, tests = [(0, len(values))], 0, 0
+    while stack:
+        i, j = stack.pop()
+        if j - i == 1:
+            b = single(values[i])
+            if b is not None:
+                return b, ""
+            tests += 1
+        elif rate.rectangle(values[i], values[j - 1], fmpq(0), fmpq(0)):
+            segments += 1
+        else:
+            mid = (i + j) // 2
+            stack += [(mid, j), (i, mid)]
+    return None, f"{segments:,} segments with a Lyapunov certificate each, {tests:,} by Lienard-Chipart"
+
+
 def prove_rate(comps: Components, A_H: fmpq_mat, GH: fmpq_mat, c: fmpq, rho: fmpq) -> Bound:
     """``A_H - c lambda G H + rho I`` Hurwitz for every eigenvalue lambda considered, exactly."""
     rate = _Rate(A_H, GH, c, rho)
@@ -194,11 +229,10 @@ def prove_rate(comps: Components, A_H: fmpq_mat, GH: fmpq_mat, c: fmpq, rho: fmp
                      for k in comps.singletons if not comps.source[k]})
     if comps.leaderless and sum(comps.source) != 1:
         values = [fmpq(0)] + values  # each source beyond one adds a zero eigenvalue to the disagreement
-    for lam in values:
-        s = hurwitz(rate.at(lam), what=f"A_H - c lambda G H + rho I at the eigenvalue lambda = {show(lam)}")
-        if not s.holds:
-            return Bound(Outcome.REFUTED, s.detail)
-    notes = [f"{len(values)} distinct singleton eigenvalues (Lienard-Chipart)"] if values else []
+    refuted, how = _singletons(rate, values)
+    if refuted is not None:
+        return refuted
+    notes = [f"{len(values):,} distinct singleton eigenvalues ({how})"] if values else []
     blocks = 0
     for k, idx in enumerate(comps.members):
         if comps.source[k]:
