@@ -323,3 +323,12 @@ def test_many_distinct_singletons_are_proven_by_segments_and_a_false_rate_refute
     claim["rate"] = q(claim["rate"]) + fmpq(1, 100)  # the stored rate is 1e-5 below the proven one
     proof = _by_key(doc)["exact.coupling.exact"]
     assert proof.outcome is Outcome.REFUTED and "at the eigenvalue lambda" in proof.detail
+
+
+def test_lemma3_above_the_charpoly_cap_without_dominance_is_not_proven(docs, monkeypatch):
+    # yf22's paper recipe is not diagonally dominant (its proof is the exact charpoly test);
+    # with the cap below its 4 followers nothing decides it: "not proven", never proven
+    from cdr_design.proof import graph
+    monkeypatch.setattr(graph, "PSD_CAP", 3)
+    proof = _by_key(docs["yf22"])["exact.graph.lemma3"]
+    assert proof.outcome is Outcome.NOT_PROVEN and "not diagonally dominant" in proof.detail

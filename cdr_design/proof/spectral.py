@@ -179,7 +179,10 @@ def _mmatrix(sub: list[dict], a: fmpq) -> Bound:
         if attempt == 1:
             if m > DENSE_WITNESS:
                 break
-            vals, vecs = np.linalg.eig(Bf.toarray())
+            try:
+                vals, vecs = np.linalg.eig(Bf.toarray())
+            except np.linalg.LinAlgError:
+                break
             k = int(np.argmin(vals.real))
             tau, vec = float(vals[k].real), np.abs(vecs[:, k].real)
             if not tau > af:
@@ -218,7 +221,10 @@ def _source(block: fmpq_mat, a: fmpq) -> Bound:
     R = grounded(block)
     Rf = to_float(R)
     af = float(a)
-    alpha = float(np.linalg.eigvals(Rf).real.min())
+    try:
+        alpha = float(np.linalg.eigvals(Rf).real.min())
+    except np.linalg.LinAlgError:
+        alpha = float("nan")  # no estimate: the Lyapunov solves below still run at a itself
     Ra = shifted(R, -a)
     shifts = [af] + ([(af + alpha) / 2.0] if alpha > af else [])
     for shift in shifts:
@@ -235,7 +241,7 @@ def _source(block: fmpq_mat, a: fmpq) -> Bound:
         if positive_definite(S + S.transpose()).holds:
             return Bound(Outcome.PROVEN, f"source component of {m} agents: a rational X > 0 with "
                                          "X (R - aI) + (R - aI)' X > 0 exactly (Lyapunov)")
-    delta = q((af - alpha) / 2.0) if alpha < af else fmpq(0)
+    delta = q((af - alpha) / 2.0) if alpha < af else fmpq(0)  # False for nan: no refutation
     if delta > 0:
         probe = hurwitz(shifted(-R, a - delta), what="(a - delta) I - R")
         if not probe.holds:
