@@ -20,7 +20,7 @@ from cdr_design.gains.format import FORMAT, LEGACY_FORMAT
 from cdr_design.gains.writer import json_text
 from cdr_design.proof.feedback import prove_feedback
 from cdr_design.proof.linalg import negative_definite, q, qmat
-from cdr_design.proof.observer import basis, congruent_sign, exact_text, prove_observer, witness
+from cdr_design.proof.observer import basis, congruent_sign, exact_text, lmi_blocks, prove_observer, witness
 from cdr_design.proof.outcome import Outcome
 from cdr_design.proof.rational import ExactProblem, exact_json, exact_problem, identity, zeros
 from conftest import ROOT
@@ -154,6 +154,28 @@ def test_congruence_decides_like_the_whole_matrix():
     semi = congruent_sign(V * diag((1, 2, 3, 0)) * V.transpose(), T, 2, "X", semidefinite=True)
     assert semi.holds
     assert not congruent_sign(V * diag((1, 2, 3, "-1e-30")) * V.transpose(), T, 2, "X", semidefinite=True).holds
+
+
+def test_the_lmi_blocks_are_those_of_t_m_t(yf22_exact):
+    """lmi_blocks computes T' M T from Q_e's last s columns only; on the paper's example
+    (where the projection really moved Q) and at two rates it equals the congruence itself."""
+    p = exact_problem(yf22_exact)
+    Q_e, Delta = witness(qmat(p.document["certificates"]["observer"]["Q"]), p.G, p.H)
+    assert Delta != zeros(6, 6)
+    T, k, n = basis(p.G), 6, 4
+    for rate in (fmpq(0), q(p.document["certificates"]["observer"]["rate"])):
+        M = lmi(Q_e, p.A_H + rate * identity(k), p.H)
+        C = T.transpose() * M * T
+        C11, C12, C22 = lmi_blocks(Q_e, p.A_H, p.H, p.G, rate)
+        assert C11 == sub(C, range(n), range(n)) and C12 == sub(C, range(n), range(n, k))
+        assert C22 == sub(C, range(n, k), range(n, k))
+        # C11 = G' M G is the same for every witness: Q_e + 5 P (P the projector onto range(G)'s
+        # complement, P G = 0) is another point of the affine set, with the same C11
+        Gt = p.G.transpose()
+        P = identity(k) - p.G * (Gt * p.G).inv() * Gt
+        other = Q_e + 5 * P
+        assert other * p.G == p.H.transpose() and other != Q_e
+        assert C11 == Gt * lmi(other, p.A_H + rate * identity(k), p.H) * p.G
 
 
 # ------------------------------------------------------------------ planted observers

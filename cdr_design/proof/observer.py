@@ -34,9 +34,9 @@ from flint import fmpq, fmpq_mat
 from cdr_design.gains.format import FORMAT
 from cdr_design.proof.linalg import Sign, positive_definite, positive_semidefinite, q, qmat, shifted, show
 from cdr_design.proof.outcome import Proof
-from cdr_design.proof.rational import ExactProblem
+from cdr_design.proof.rational import ExactProblem, block, zeros
 
-__all__ = ["prove_observer", "witness", "exact_text", "max_abs"]
+__all__ = ["prove_observer", "witness", "basis", "congruent_sign", "schur_sign", "lmi_blocks", "exact_text", "max_abs"]
 
 _P = "exact.observer."
 
@@ -63,13 +63,6 @@ def exact_text(x: fmpq) -> str:
     tail = mantissa[1:].rstrip("0")
     body = ("-" if f < 0 else "") + mantissa[0] + (f".{tail}" if tail else "") + (f"e{exponent}" if exponent else "")
     return body
-
-
-def _lmi(Q: fmpq_mat, A_H: fmpq_mat, H: fmpq_mat, rate: fmpq) -> fmpq_mat:
-    """``Q (A_H + rate I) + (A_H + rate I)' Q - 2 H'H``, exact."""
-    Ab = shifted(A_H, rate) if rate != 0 else A_H
-    QA = Q * Ab
-    return QA + QA.transpose() - 2 * (H.transpose() * H)
 
 
 def witness(Q: fmpq_mat, G: fmpq_mat, H: fmpq_mat) -> tuple[fmpq_mat, fmpq_mat]:
@@ -105,22 +98,30 @@ def congruent_sign(X: fmpq_mat, T: fmpq_mat, n: int, what: str, semidefinite: bo
     """``X > 0`` (``X >= 0`` when ``semidefinite``) for symmetric X, decided on ``C = T' X T``.
 
     Sylvester's law of inertia: X and C have the same signs of eigenvalues when T is
-    invertible.  With ``C = [[C11, C12], [C12', C22]]`` split after n rows, ``C > 0`` iff
-    ``C11 > 0`` and the Schur complement ``C22 - C12' C11^-1 C12 > 0`` (``>= 0`` likewise
-    when ``C11 > 0``; if ``C11`` is only semidefinite, the whole C is tested).  For the
-    observer, ``C11 = G' X G`` has the bits of the data only (``G' Q_e = H`` exactly), and the
-    big-denominator part of the witness is confined to the s x s complement: the exact
-    characteristic polynomials are then cheap (docs/maths.md, M16)."""
+    invertible; :func:`schur_sign` decides C from its blocks split after n rows."""
     k = X.nrows()
     C = T.transpose() * X * T
-    C11, C12, C22 = _sub(C, range(n), range(n)), _sub(C, range(n), range(n, k)), _sub(C, range(n, k), range(n, k))
+    return schur_sign(_sub(C, range(n), range(n)), _sub(C, range(n), range(n, k)), _sub(C, range(n, k), range(n, k)),
+                      what, semidefinite)
+
+
+def schur_sign(C11: fmpq_mat, C12: fmpq_mat, C22: fmpq_mat, what: str, semidefinite: bool = False) -> Sign:
+    """``C = [[C11, C12], [C12', C22]] > 0`` (``>= 0`` when ``semidefinite``), C congruent to X
+    by ``T = [G, N]`` (so the verdict is X's).
+
+    ``C > 0`` iff ``C11 > 0`` and the Schur complement ``C22 - C12' C11^-1 C12 > 0``; ``C >= 0``
+    iff the complement is ``>= 0`` when ``C11 > 0`` (if ``C11`` is only semidefinite, the whole
+    C is tested).  For the observer ``C11 = G' X G`` has the bits of the data only
+    (``G' Q_e = H`` exactly), so the witness's big denominators stay in the s x s complement
+    and the exact characteristic polynomials are cheap (docs/maths.md, M16)."""
     head = f"G' {what} G"
     first = positive_definite(C11, head)
     if not first.holds:
-        return positive_semidefinite(X, what) if semidefinite else first
-    if k == n:
+        return positive_semidefinite(block([[C11, C12], [C12.transpose(), C22]]), f"T' {what} T") \
+            if semidefinite else first
+    if C22.nrows() == 0:
         return first
-    schur = C22 - C12.transpose() * C11.inv() * C12
+    schur = C22 - C12.transpose() * (C11.inv() * C12)
     test = positive_semidefinite if semidefinite else positive_definite
     second = test(schur, f"the Schur complement of {head} in T' {what} T")
     verdict = "positive semidefinite" if semidefinite else "positive definite"
@@ -129,6 +130,26 @@ def congruent_sign(X: fmpq_mat, T: fmpq_mat, n: int, what: str, semidefinite: bo
                                         f"its Schur complement {'>= 0' if semidefinite else '> 0'}; "
                                         f"least determinant {show(min(first.value, second.value))})")
     return Sign(False, second.value, f"{what} is not {verdict}: {second.detail}")
+
+
+def lmi_blocks(Q_e: fmpq_mat, A_H: fmpq_mat, H: fmpq_mat, G: fmpq_mat, rate) -> tuple[fmpq_mat, fmpq_mat, fmpq_mat]:
+    """The blocks of ``T' M T``, ``M = Q_e (A_H + rate I) + (A_H + rate I)' Q_e - 2 H'H``,
+    ``T = [G, N]``, valid when ``Q_e = Q_e'`` and ``Q_e G = H'`` exactly (checked before).
+
+    With ``A = A_H + rate I``, ``Y = Q_e N`` (Q_e's last s columns), ``Q_e T = [H', Y]`` and
+    ``H T = [G_x, 0]``, so ``C11 = H A G + (H A G)' - 2 G_x' G_x`` (the same for every witness),
+    ``C12 = H A N + (Y' A G)'`` and ``C22 = Y' A N + (Y' A N)'``: only Y, s columns, carries the
+    witness's big denominators."""
+    k, n = G.nrows(), G.ncols()
+    A = shifted(A_H, rate) if rate != 0 else A_H
+    G_x = H * G
+    HA = H * A
+    HAG = HA * G
+    C11 = HAG + HAG.transpose() - 2 * (G_x.transpose() * G_x)
+    YtA = _sub(Q_e, range(k), range(n, k)).transpose() * A
+    C12 = _sub(HA, range(n), range(n, k)) + (YtA * G).transpose()
+    YtAN = _sub(YtA, range(k - n), range(n, k))
+    return C11, C12, YtAN + YtAN.transpose()
 
 
 def _skipped(key: str, name: str, why: str) -> Proof:
@@ -189,24 +210,24 @@ def prove_observer(p: ExactProblem) -> list[Proof]:
     moved = max_abs(Delta)
     scale = max_abs(Q)
     relative = moved / scale if scale != 0 else None
-    exact_fit = Q_e * G == H.transpose()
+    exact_fit = Q_e == Q_e.transpose() and Q_e * G == H.transpose()
     proofs.append(Proof.decided(
-        _P + "witness", "Q_e G = H' exactly (Q_e: the stored Q projected onto {Q = Q' : Q G = H'})", exact_fit,
+        _P + "witness", "Q_e = Q_e' and Q_e G = H' exactly (Q_e: the stored Q projected onto {Q = Q' : Q G = H'})", exact_fit,
         ((f"the projection moved Q by max |Delta| = {show(moved)}"
           + (f", {show(relative)} of max |Q|" if relative is not None else "")) if moved != 0 else
          "the stored Q is already on the affine set (Delta = 0 exactly)")
-        + ("" if exact_fit else "; yet Q_e G != H' exactly (the projection's identity failed)")))
+        + ("" if exact_fit else "; yet Q_e is not exactly symmetric or Q_e G != H' (the projection's identity failed)")))
     if not exact_fit:  # cannot happen when G_x is symmetric: kept as a refusal, never a proof
-        why = "not attempted: Q_e G = H' does not hold exactly"
+        why = "not attempted: Q_e = Q_e' with Q_e G = H' does not hold exactly"
         return proofs + [_skipped(k, name, why) for k, name in lyapunov]
 
-    T = basis(G)
-    pd = congruent_sign(Q_e, T, n, "Q_e")
+    k = Q_e.nrows()
+    # T' Q_e T = [[G_x, 0], [0, Q_e[n:, n:]]] since G' Q_e = H and H N = 0 (exactly, checked above)
+    pd = schur_sign(G_x, zeros(n, k - n), _sub(Q_e, range(n, k), range(n, k)), "Q_e")
     proofs.append(Proof.decided(
         _P + "Q_positive", lyapunov[0][1], pd.holds,
         pd.detail if pd.holds else f"lambda_min(Q_e) <= 0: {pd.detail}"))
-    M = _lmi(Q_e, A_H, H, beta)
-    nd = congruent_sign(-M, T, n, "-M")
+    nd = schur_sign(*(-X for X in lmi_blocks(Q_e, A_H, H, G, beta)), "-M")
     proofs.append(Proof.decided(
         _P + "lmi", lyapunov[1][1], nd.holds,
         nd.detail.replace("-M is positive definite", "M is negative definite", 1) if nd.holds else
@@ -214,8 +235,7 @@ def prove_observer(p: ExactProblem) -> list[Proof]:
             " (G' M G = H A_H G + G' A_H' H' - 2 G_x' G_x is the same for every Q with Q G = H': no witness "
             "can prove the deployed G)" if nd.detail.startswith("G' -M G") else "")))
     if stored_rate is not None:
-        M_rho = _lmi(Q_e, A_H, H, stored_rate)
-        nsd = congruent_sign(-M_rho, T, n, "-M_rho", semidefinite=True)
+        nsd = schur_sign(*(-X for X in lmi_blocks(Q_e, A_H, H, G, stored_rate)), "-M_rho", semidefinite=True)
         proofs.append(Proof.decided(
             _P + "rate", lyapunov[2][1], nsd.holds and pd.holds,
             (nsd.detail.replace("-M_rho is positive semidefinite", "M_rho is negative semidefinite", 1) if pd.holds else "Q_e is not positive definite, so V = e* Q_e e proves no rate")
