@@ -16,8 +16,15 @@ the G that is deployed, and ``M(Q) = Q A_H + A_H' Q - 2 H'H < 0``.  The stored Q
   correction (it is zero on the orthogonal complement of range(G) from both sides).
   ``Q_e G == H'`` is asserted exactly, not assumed.
 * ``Q_e > 0`` and ``M_beta(Q_e) < 0`` (``A_H + beta I``, beta the spec's decay_rate)
-  are then decided exactly (:mod:`cdr_design.proof.linalg`, signs of the exact
-  characteristic polynomial).  cdr-gains/2 also stores the rate rho that Q certifies:
+  are then decided exactly on the congruent ``T' X T``, ``T = [G, N]``, ``N = [0; I_s]``
+  (invertible iff G_x is; Sylvester's law of inertia keeps the signs): its leading block
+  ``G' X G`` is ``G_x`` for Q_e and ``H A_H G + G' A_H' H' - 2 G_x' G_x`` for M, the same for
+  every witness and with the data's bits only, and the s x s Schur complement carries the
+  witness's big denominators (:func:`schur_sign`, :mod:`cdr_design.proof.linalg`: signs of
+  the exact characteristic polynomials).  Measured (python-flint 0.9, loaded machine): the
+  paper's example (k = 6) 3 ms; k = 24 0.3 s, half of it building Q_e (whose entries have
+  ~5000-bit denominators), against 1.7 s for the charpolys of the whole k x k matrices.
+  A refutation of ``G' M G < 0`` refutes every witness, and says so.  cdr-gains/2 also stores the rate rho that Q certifies:
   ``M_rho(Q_e) <= 0`` proves that every block with ``c Re(lambda) >= 1`` decays at rate rho
   (``V = e* Q_e e``: ``V' = e* (M_0 - 2 (c Re(lambda) - 1) H'H) e <= -2 rho V``).
 
