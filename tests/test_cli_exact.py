@@ -97,3 +97,35 @@ def test_every_shipped_config_is_proven_exactly(tmp_path, name):
     assert result.exit_code == 0, result.output
     verified = runner.invoke(verify_app, [str(out), "--exact", "--certificates-only"])
     assert verified.exit_code == 0, verified.output
+
+
+def _tamper(doc, path, value):
+    node = doc
+    for key in path[:-1]:
+        node = node[key]
+    node[path[-1]] = value(node[path[-1]]) if callable(value) else value
+
+
+@pytest.mark.parametrize("name, path, value", [
+    ("yf22", ("gains", "c"), 4.0),                       # below the claimed lemma3 and spectral c_min
+    ("yf22", ("gains", "K"), [[0.5, 0.0, 0.0, 0.0]]),                             # A - BK unstable
+    ("yf22", ("gains", "G_x"), lambda g: [[-x for x in row] for row in g]),       # negated G_x
+    ("yf22", ("certificates", "observer", "rate"), lambda r: 2 * r),
+    ("yf22", ("certificates", "decay", "feedback_rate"), lambda r: r + 0.1),
+    ("yf22", ("certificates", "coupling", "claims", "spectral", "lower"), 0.2),
+    ("yf22", ("certificates", "graph", "r0"), 0.5),
+    ("platoon40", ("certificates", "coupling", "claims", "exact", "rate"), 0.5),
+    ("yf22_leaderless", ("gains", "c"), 0.5),
+    ("yf22_adaptive", ("gains", "c0"), -1.0),
+])
+def test_claim_tampers_are_refuted_exactly(config_designs, name, path, value):
+    """The suite's claim tampers, judged by the exact proof alone: never proven."""
+    from cdr_design.gains.writer import json_text
+    from cdr_design.proof.document import prove_text
+
+    doc = config_designs[name].document()
+    assert prove_text(json_text(doc)).proven  # the honest document is proven
+    _tamper(doc, path, value)
+    report = prove_text(json_text(doc))
+    assert not report.proven
+    assert report.refuted, [(p.key, p.outcome.value, p.detail) for p in report.proofs if not p.proven]
