@@ -110,7 +110,7 @@ def parse_rows() -> list:
 def order24_doc(N: int) -> dict:
     """A k = n + s = 24 problem (20 stable states, four oscillator modes) on a seeded formation."""
     rng = np.random.default_rng(1)
-    n, s_modes = 20, 2
+    n = 20
     A = rng.standard_normal((n, n)) / np.sqrt(n) - 1.5 * np.eye(n)
     B = rng.standard_normal((n, 2))
     blocks = [np.array([[0.0, w], [-w, 0.0]]) for w in (1.0, 2.5)]

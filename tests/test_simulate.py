@@ -221,7 +221,7 @@ def reference_leader_follower(plant: Plant, adj: np.ndarray, leader: int, c: flo
     Lbar = laplacian(adj)[np.ix_(fol, fol)]
     BKF = plant.B @ np.hstack([plant.K, plant.F])
     GH = plant.G @ plant.H
-    ol, ox, oe, ow = 0, n + s, n + s + Nf * n, n + s + Nf * (n + ne)
+    ox, oe, ow = n + s, n + s + Nf * n, n + s + Nf * (n + ne)
     dim = n + s + Nf * (n + ne + s)
     M = np.zeros((dim, dim))
     M[:n, :n], M[:n, n : n + s], M[n : n + s, n : n + s] = plant.A, plant.D, plant.S
