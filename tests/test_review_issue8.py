@@ -175,3 +175,19 @@ def test_a_chain_above_the_psd_cap_is_proven_by_the_claims_it_makes(tmp_path, yf
     report = prove_document(doc)
     assert [p.key for p in report.proofs if p.key.startswith("exact.coupling") and not p.proven] == []
     assert report.proven, [(p.key, p.detail) for p in report.proofs if not p.proven]
+
+
+@pytest.mark.xfail(strict=True, reason="proof/spectral.to_float raises OverflowError (float(fmpq) beyond "
+                                       "1.8e308: c G H with c = 1e308) out of prove_text: an internal error "
+                                       "(exit 3) instead of a verdict; cdr-verify is shielded today only "
+                                       "because the float checks fail first")
+def test_a_coupling_gain_beyond_the_float_range_gets_a_verdict_not_an_overflow(docs):
+    from cdr_design.errors import CdrError
+
+    doc = copy.deepcopy(docs["yf22_leaderless"])
+    doc["gains"]["c"] = 1e308  # a finite JSON number the reader accepts
+    try:
+        report = prove_text(json.dumps(doc))
+    except CdrError:
+        return  # a refusal naming the field is an acceptable answer
+    assert report.proofs  # a verdict (refuted or not proven), whatever it is
