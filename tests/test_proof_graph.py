@@ -31,13 +31,20 @@ RELEASE1 = sorted((ROOT / "tests" / "data").glob("release1_*.json"))
 EXPECTED = {
     "yf22": {"exact.graph.P", "exact.graph.r0", "exact.graph.lemma3", "exact.coupling.lemma3",
              "exact.coupling.spectral", "exact.coupling.spectral_c", "exact.coupling.exact"},
-    "yf22_fastest": {"exact.graph.P", "exact.graph.r0", "exact.graph.lemma3", "exact.coupling.exact"},
-    "yf22_adaptive": {"exact.graph.symmetric", "exact.coupling.c0"},
+    # Lemma 3's P and r0 are proven only where the lemma3 route is claimed (issue 8, section 3)
+    "yf22_fastest": {"exact.coupling.c", "exact.coupling.exact"},
+    "yf22_adaptive": {"exact.graph.symmetric", "exact.graph.connected", "exact.coupling.c0"},
     "yf22_leaderless": {"exact.coupling.lemma3", "exact.coupling.spectral", "exact.coupling.spectral_c",
                         "exact.coupling.exact"},
-    "platoon40": {"exact.graph.P", "exact.graph.r0", "exact.graph.lemma3", "exact.coupling.spectral",
-                  "exact.coupling.spectral_c", "exact.coupling.exact"},
+    "platoon40": {"exact.coupling.c", "exact.coupling.spectral", "exact.coupling.spectral_c",
+                  "exact.coupling.exact"},
 }
+
+
+def _claim_lemma3(doc) -> dict:
+    """The document with a lemma3 claim added, so that the exact proof judges Lemma 3's P and r0."""
+    doc["certificates"]["coupling"]["claims"]["lemma3"] = {"c_min": doc["certificates"]["graph"]["c_min"]}
+    return doc
 
 
 def _doc(source) -> dict:
@@ -104,7 +111,7 @@ def _paper_P(doc: dict) -> list[fmpq]:
 
 
 def test_paper_recipe_on_the_lemma3_counterexample_is_refuted(docs):
-    doc = copy.deepcopy(docs["lemma3_counterexample"])
+    doc = _claim_lemma3(copy.deepcopy(docs["lemma3_counterexample"]))
     assert doc["certificates"]["graph"]["recipe"] == "transpose"
     assert _outcome(doc, "exact.graph.lemma3") is Outcome.PROVEN  # the stored (transpose) witness
     P = _paper_P(doc)
@@ -263,6 +270,8 @@ def test_formation_of_20000_followers_is_proven():
     doc = _doc(parse_spec(_bench_spec_doc(20001)))
     proofs = _by_key(doc)
     assert all(r.outcome is Outcome.PROVEN for r in proofs.values()), {k: r.detail for k, r in proofs.items()}
+    assert "exact.graph.lemma3" not in proofs  # not claimed: c = 1.1 is far below Lemma 3's c_min
+    proofs = _by_key(_claim_lemma3(doc))
     assert "diagonally dominant" in proofs["exact.graph.lemma3"].detail  # above the charpoly cap
     assert "20,000 singletons" in proofs["exact.coupling.spectral"].detail
 

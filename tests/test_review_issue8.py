@@ -56,8 +56,6 @@ def _negative_c(doc: dict) -> dict:
 # --------------------------------------------------------------- priority 1-2: false claims proven
 
 
-@pytest.mark.xfail(strict=True, reason="proof/graph._spectral never checks c > 0: c = -1 with a spectral claim "
-                                       "lower = -1 gives c a = 1 >= 1 and min Re eig >= -1, both 'proven'")
 def test_negative_c_with_a_negative_spectral_lower_bound_is_not_proven(yf22):
     doc = _negative_c(yf22)
     claims = doc["certificates"]["coupling"]["claims"]
@@ -70,8 +68,6 @@ def test_negative_c_with_a_negative_spectral_lower_bound_is_not_proven(yf22):
     assert any(p.key.startswith("exact.coupling") and p.outcome is Outcome.REFUTED for p in report.proofs)
 
 
-@pytest.mark.xfail(strict=True, reason="proof/graph.prove_graph proves nothing about c when a cdr-gains/2 "
-                                       "document has no coupling claim: every remaining proof passes")
 def test_a_document_without_any_coupling_claim_is_not_proven(yf22):
     doc = _negative_c(yf22)
     doc["certificates"]["coupling"]["claims"] = {}
@@ -80,9 +76,6 @@ def test_a_document_without_any_coupling_claim_is_not_proven(yf22):
     assert not report.proven
 
 
-@pytest.mark.xfail(strict=True, reason="proof/graph: the exact route's rate is never required to be >= 0 "
-                                       "(nor c > 0): 'decay at rate -100' is proven for diverging dynamics, and "
-                                       "the document as a whole is proven")
 def test_a_negative_exact_route_rate_does_not_prove_the_coupling(yf22):
     doc = _negative_c(yf22)
     claims = doc["certificates"]["coupling"]["claims"]
@@ -94,8 +87,6 @@ def test_a_negative_exact_route_rate_does_not_prove_the_coupling(yf22):
     assert not report.proven
 
 
-@pytest.mark.xfail(strict=True, reason="certificates.decay.error_rate and certificates.decay.rate are never "
-                                       "judged by the exact proof: a false rate of 10 is left 'proven'")
 def test_a_false_decay_error_rate_is_not_proven(yf22):
     doc = copy.deepcopy(yf22)
     doc["certificates"]["decay"]["error_rate"] = 10.0
@@ -105,8 +96,6 @@ def test_a_false_decay_error_rate_is_not_proven(yf22):
     assert not report.proven
 
 
-@pytest.mark.xfail(strict=True, reason="proof/graph._adaptive checks symmetry and c0 > 0 only: a disconnected "
-                                       "undirected graph (two components, never consensus) is 'proven'")
 def test_an_adaptive_document_on_a_disconnected_graph_is_not_proven(docs):
     doc = copy.deepcopy(docs["yf22_adaptive"])
     graph = doc["spec"]["graph"]
@@ -137,9 +126,6 @@ _TINY = textwrap.dedent("""
 """)
 
 
-@pytest.mark.xfail(strict=True, reason="proof/rational._decimal builds 10**exponent for any exponent: "
-                                       "'1e-100000000' (read as 0.0 by the float reader) takes minutes "
-                                       "(1e-10000000 alone: 103 s for cdr-verify --exact on yf22)")
 def test_a_tiny_exponent_is_refused_or_proven_without_hanging(yf22):
     text = json.dumps(yf22).replace('"K": [[0.0, 0.0, 0.0, 0.0]]', '"K": [[1e-100000000, 0.0, 0.0, 0.0]]', 1)
     assert "1e-100000000" in text
@@ -154,10 +140,6 @@ def test_a_tiny_exponent_is_refused_or_proven_without_hanging(yf22):
 # ------------------------------------------------------------------- priority 4: acceptance
 
 
-@pytest.mark.xfail(strict=True, reason="the Lemma 3 witness P is always judged, even when the document claims "
-                                       "only the spectral and exact routes: a 159-follower chain (paper recipe, "
-                                       "not diagonally dominant, above PSD_CAP = 150) is 'not proven', so "
-                                       "cdr-verify --exact exits 1 on a correct cdr-design output")
 def test_a_chain_above_the_psd_cap_is_proven_by_the_claims_it_makes(tmp_path, yf22_doc):
     import yaml
 
@@ -177,10 +159,6 @@ def test_a_chain_above_the_psd_cap_is_proven_by_the_claims_it_makes(tmp_path, yf
     assert report.proven, [(p.key, p.detail) for p in report.proofs if not p.proven]
 
 
-@pytest.mark.xfail(strict=True, reason="proof/spectral.to_float raises OverflowError (float(fmpq) beyond "
-                                       "1.8e308: c G H with c = 1e308) out of prove_text: an internal error "
-                                       "(exit 3) instead of a verdict; cdr-verify is shielded today only "
-                                       "because the float checks fail first")
 def test_a_coupling_gain_beyond_the_float_range_gets_a_verdict_not_an_overflow(docs):
     from cdr_design.errors import CdrError
 

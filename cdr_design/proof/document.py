@@ -56,6 +56,7 @@ class ExactReport:
 
 def prove_text(text: str) -> ExactReport:
     """Prove the document whose JSON text is ``text`` (already accepted by the float reader)."""
+    from cdr_design.proof.decay import prove_decay
     from cdr_design.proof.feedback import prove_feedback
     from cdr_design.proof.graph import prove_graph
     from cdr_design.proof.observer import prove_observer
@@ -63,8 +64,16 @@ def prove_text(text: str) -> ExactReport:
     start = time.perf_counter()
     problem = exact_problem(exact_json(text))
     proofs: list[Proof] = []
-    for step in (prove_observer, prove_feedback, prove_graph):
-        proofs.extend(step(problem))
+    for name, step in (("observer", prove_observer), ("feedback", prove_feedback), ("graph", prove_graph),
+                       ("decay", prove_decay)):
+        try:
+            proofs.extend(step(problem))
+        except (OverflowError, FloatingPointError, ZeroDivisionError) as exc:
+            # a float witness (X, w, an eigenvalue box) could not be formed from numbers this
+            # large or small: the method ran out, nothing is decided
+            proofs.append(Proof.not_proven(f"exact.{name}.witness", f"{name} proofs",
+                                           f"a floating-point witness could not be formed ({type(exc).__name__}: "
+                                           f"{exc}); the numbers are beyond the float range"))
     return ExactReport(tuple(proofs), time.perf_counter() - start)
 
 

@@ -3,14 +3,18 @@
 :func:`prove_graph` judges, in exact rationals, what the document claims about the
 graph for the deployed c (or c0):
 
-* adaptive (docs/maths.md, M8): every edge weight equals its reverse exactly, and c0 > 0;
-* leader-follower, the Lemma 3 evidence (M5), always: the stored ``P`` is positive, ``r0 >
+* adaptive (docs/maths.md, M8): every edge weight equals its reverse exactly, the graph is
+  connected (Assumption 5, combinatorially), and c0 > 0;
+* fixed-gain modes: c > 0, and a cdr-gains/2 document must claim some route (else not proven);
+* leader-follower, the Lemma 3 evidence (M5), when the lemma3 route is claimed (cdr-gains/1
+  documents always claim it): the stored ``P`` is positive, ``r0 >
   0`` and ``Z = P Lbar + Lbar' P - r0 I >= 0``, by exact diagonal dominance (O(nnz),
   sufficient: a symmetric matrix whose diagonal dominates its rows is semidefinite, by
   Gershgorin) or, up to :data:`PSD_CAP` followers, by the exact charpoly test (decides);
 * the coupling claims, each only if the document claims it: ``lemma3`` (``c r0 >= 2 p_max``;
   leaderless, Theorem 4: every nonzero eigenvalue of L has ``Re >= 1 / c``), ``spectral``
-  (the stored lower bound a, M6, then ``c a >= 1``) and ``exact`` (the stored rate, M4);
+  (the stored lower bound a > 0, M6, then ``c a >= 1``) and ``exact`` (the stored rate,
+  which must be positive, M4);
   a cdr-gains/1 document claims lemma3 (or Theorem 4) and, where
   ``certificates.error_dynamics`` is present, the error dynamics Hurwitz (rate 0).
 
@@ -60,7 +64,22 @@ def _adaptive(p: ExactProblem) -> list[Proof]:
     c0 = p.c0
     pos = Proof.decided("exact.coupling.c0", "c0 > 0", c0 is not None and c0 > 0,
                         f"c0 = {show(c0)} (exact sign)")
-    return [sym, pos]
+    return [sym, _connected(p, names), pos]
+
+
+def _connected(p: ExactProblem, names: list[str]) -> Proof:
+    """Theorem 5 needs a connected undirected graph (Assumption 5): decided combinatorially."""
+    import numpy as np
+    import scipy.sparse as sp
+    import scipy.sparse.csgraph as csg
+
+    rows = [i for (i, j) in p.weights]
+    cols = [j for (i, j) in p.weights]
+    pattern = sp.csr_array((np.ones(len(rows)), (rows, cols)), shape=(p.N, p.N))
+    count = int(csg.connected_components(pattern, directed=False)[0])
+    return Proof.decided("exact.graph.connected", "graph connected (Assumption 5)", count == 1,
+                         f"{count} connected component{'s' if count != 1 else ''} of {p.N} agents"
+                         + ("" if count == 1 else ": the agents of different components never agree"))
 
 
 # ------------------------------------------------------------ Lemma 3 evidence
@@ -136,6 +155,9 @@ def _theorem4(comps: Components, c: fmpq) -> Proof:
 
 def _spectral(comps: Components, claim: dict, c: fmpq, what: str) -> list[Proof]:
     a = q(claim["lower"])
+    if not a > 0:
+        return [Proof.decided("exact.coupling.spectral", f"min Re eig >= {show(a)} > 0", False,
+                              f"the stored lower bound {show(a)} is not positive: it certifies no c")]
     b = prove_lower(comps, a, what)
     return [_proof("exact.coupling.spectral", f"min Re eig >= {show(a)}", b),
             Proof.decided("exact.coupling.spectral_c", "c a >= 1", c * a >= 1,
@@ -152,7 +174,12 @@ def prove_graph(p: ExactProblem) -> list[Proof]:
     legacy = doc["format"] == LEGACY_FORMAT
     claims = _claims(doc)
     c = p.c
-    out: list[Proof] = []
+    out: list[Proof] = [Proof.decided("exact.coupling.c", "c > 0", c is not None and c > 0,
+                                      f"c = {show(c)} (exact sign)")]
+    if not legacy and not claims:
+        out.append(Proof.not_proven("exact.coupling.claims", "a route that certifies c",
+                                    "the document claims no route (certificates.coupling.claims is empty): "
+                                    "nothing proves c"))
     GH = p.G * p.H
     if mode is Mode.LEADER_FOLLOWER:
         rows, _ = p.follower_rows()
@@ -160,7 +187,8 @@ def prove_graph(p: ExactProblem) -> list[Proof]:
         graph = doc["certificates"]["graph"]
         P = [q(x) for x in graph["P"]]
         r0 = q(graph["r0"])
-        out += _lemma3_evidence(rows, P, r0)
+        if legacy or "lemma3" in claims:  # Lemma 3's P and r0 are proven when the route is claimed
+            out += _lemma3_evidence(rows, P, r0)
         if legacy or "lemma3" in claims:
             pmax = max(P)
             out.append(Proof.decided("exact.coupling.lemma3", "c r0 >= 2 p_max", c * r0 >= 2 * pmax,
@@ -175,8 +203,12 @@ def prove_graph(p: ExactProblem) -> list[Proof]:
         out += _spectral(comps, claims["spectral"], c, what)
     if "exact" in claims:
         rho = q(claims["exact"]["rate"])
-        out.append(_proof("exact.coupling.exact", f"error dynamics decay at rate {show(rho)}",
-                          prove_rate(comps, p.A_H, GH, c, rho)))
+        if not rho > 0:
+            out.append(Proof.decided("exact.coupling.exact", f"error dynamics decay at rate {show(rho)} > 0",
+                                     False, f"the stored rate {show(rho)} is not positive: it certifies no c"))
+        else:
+            out.append(_proof("exact.coupling.exact", f"error dynamics decay at rate {show(rho)}",
+                              prove_rate(comps, p.A_H, GH, c, rho)))
     if legacy and "error_dynamics" in doc["certificates"]:
         out.append(_proof("exact.coupling.error_dynamics", "error dynamics Hurwitz",
                           prove_rate(comps, p.A_H, GH, c, fmpq(0))))

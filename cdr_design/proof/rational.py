@@ -25,7 +25,17 @@ from cdr_design.proof.linalg import qmat
 __all__ = ["exact_json", "ExactProblem", "exact_problem", "zeros", "identity", "block"]
 
 
+#: Largest decimal exponent read exactly.  A float reaches 10^308 and 10^-324; a number
+#: written with an exponent far beyond (1e-100000000) denotes no float that was
+#: deployed, and its exact value would need a 10^8-digit denominator.
+MAX_EXPONENT = 400
+
+
 def _decimal(text: str) -> fmpq:
+    mantissa, _, exponent = text.lower().partition("e")
+    if exponent and abs(int(exponent)) > MAX_EXPONENT + len(mantissa):
+        raise SpecError("", f"the gains file writes the number {text[:40]}, whose decimal exponent is beyond "
+                            f"+-{MAX_EXPONENT}: no float has that value, and its exact value is not read")
     f = Fraction(text)  # exact: Fraction parses the decimal text itself
     return fmpq(f.numerator, f.denominator)
 
