@@ -191,3 +191,36 @@ def test_a_coupling_gain_beyond_the_float_range_gets_a_verdict_not_an_overflow(d
     except CdrError:
         return  # a refusal naming the field is an acceptable answer
     assert report.proofs  # a verdict (refuted or not proven), whatever it is
+
+
+def _verify_exact(tmp_path, doc: dict):
+    from typer.testing import CliRunner
+
+    from cdr_design.cli.verify import app
+
+    path = tmp_path / "gains.json"
+    path.write_text(json.dumps(doc))
+    return CliRunner().invoke(app, [str(path), "--exact", "--certificates-only"])
+
+
+@pytest.mark.parametrize("form", ["agent count", "adjacency"])
+@pytest.mark.xfail(strict=True, reason="proof/rational.exact_problem reads spec.graph as a list of agent names "
+                                       "and an edge list only: an embedded spec with graph.agents = 5 (TypeError) "
+                                       "or graph.adjacency (KeyError 'edges'), both accepted by the spec parser, "
+                                       "passes every float check and then exits 3 (internal error)")
+def test_an_embedded_spec_in_another_accepted_graph_form_is_proven(tmp_path, yf22, form):
+    doc = copy.deepcopy(yf22)
+    graph = doc["spec"]["graph"]
+    if form == "agent count":  # the same 5 agents '1'..'5' and the same edges, written as the YAML was
+        graph["agents"] = 5
+        graph["edges"] = [[int(a), int(b)] for a, b, _ in graph["edges"]]
+        doc["spec"]["design"]["leader"] = 1
+    else:  # the paper's adjacency rows (receiver, sender), the same graph
+        names = graph["agents"]
+        adjacency = [[0.0] * len(names) for _ in names]
+        for a, b, w in graph.pop("edges"):
+            adjacency[names.index(b)][names.index(a)] = w
+        graph["adjacency"] = adjacency
+    result = _verify_exact(tmp_path, doc)
+    assert result.exception is None or isinstance(result.exception, SystemExit), repr(result.exception)
+    assert result.exit_code == 0, result.output[-2000:]
