@@ -182,10 +182,6 @@ def _verify_exact(tmp_path, doc: dict):
 
 
 @pytest.mark.parametrize("form", ["agent count", "adjacency"])
-@pytest.mark.xfail(strict=True, reason="proof/rational.exact_problem reads spec.graph as a list of agent names "
-                                       "and an edge list only: an embedded spec with graph.agents = 5 (TypeError) "
-                                       "or graph.adjacency (KeyError 'edges'), both accepted by the spec parser, "
-                                       "passes every float check and then exits 3 (internal error)")
 def test_an_embedded_spec_in_another_accepted_graph_form_is_proven(tmp_path, yf22, form):
     doc = copy.deepcopy(yf22)
     graph = doc["spec"]["graph"]

@@ -177,7 +177,7 @@ class _Rate:
 def _block(rate: _Rate, L: fmpq_mat, label: str) -> Bound:
     m = L.nrows()
     if m > BLOCK_CAP:
-        return Bound(Outcome.NOT_PROVEN, f"{label} has {m} agents, above the cap {BLOCK_CAP} of the enclosure "
+        return Bound(Outcome.NOT_PROVEN, f"{label}: {m} agents is above the cap {BLOCK_CAP} of the enclosure "
                                          "and Lyapunov route")
     rects, how = _rectangles(L)
     if rects is not None and all(rate.rectangle(*r) for r in rects):

@@ -161,6 +161,32 @@ def _mat(rows) -> fmpq_mat:
     return qmat([[_q(x) for x in row] for row in rows])
 
 
+def _graph(graph: dict) -> tuple[list[str], dict]:
+    """Agent names and exact weights ``(receiver, sender) -> fmpq``, from every graph form the
+    spec parser accepts: agents as a count or a list of names (or left out with an
+    adjacency), edges ``[from, to]`` / ``[from, to, weight]``, or an N x N adjacency."""
+    agents, edges, adjacency = graph.get("agents"), graph.get("edges"), graph.get("adjacency")
+    if isinstance(agents, int) and not isinstance(agents, bool):
+        names = [str(k) for k in range(1, agents + 1)]
+    elif agents is None:
+        names = [str(k) for k in range(1, len(adjacency) + 1)]
+    else:
+        names = [str(a) for a in agents]
+    index = {a: k for k, a in enumerate(names)}
+    weights: dict = {}
+    if edges is not None:
+        for edge in edges:
+            sender, receiver = index[str(edge[0])], index[str(edge[1])]
+            weights[(receiver, sender)] = _q(edge[2]) if len(edge) > 2 else fmpq(1)
+    else:
+        for i, row in enumerate(adjacency):
+            for j, value in enumerate(row):
+                w = _q(value)
+                if w != 0:
+                    weights[(i, j)] = w  # a_ij > 0: agent i receives agent j
+    return names, weights
+
+
 def exact_problem(doc: dict) -> ExactProblem:
     """The :class:`ExactProblem` of an exact document (:func:`exact_json`); the document must
     already have passed the float reader's schema check (``gains.reader.validate_document``)."""
@@ -176,12 +202,8 @@ def exact_problem(doc: dict) -> ExactProblem:
     H = block([[identity(n), zeros(n, s)]])
     gains = doc["gains"]
     G = block([[_mat(gains["G_x"])], [_mat(gains["G_w"])]])
-    names = [str(a) for a in graph["agents"]]
+    names, weights = _graph(graph)
     index = {a: k for k, a in enumerate(names)}
-    weights = {}
-    for edge in graph["edges"]:
-        sender, receiver = index[str(edge[0])], index[str(edge[1])]
-        weights[(receiver, sender)] = _q(edge[2]) if len(edge) > 2 else fmpq(1)
     leader = design.get("leader")
     return ExactProblem(
         A=A, B=B, S=S, D=D, A_H=A_H, H=H, K=_mat(gains["K"]), F=_mat(gains["F"]), G=G,
