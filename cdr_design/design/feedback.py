@@ -123,6 +123,12 @@ def choose_feedback(A: np.ndarray, B: np.ndarray, choice: KChoice | np.ndarray, 
         )
     shifted = hurwitz(_shift(A - B @ K, beta))
     rate = certified_feedback_rate(A, B, K)  # proven by a Lyapunov matrix, not by eigenvalues
+    if not np.isfinite(rate):
+        raise DesignError(
+            "design.K",
+            f"A - BK is Hurwitz by its computed eigenvalues (abscissa {verdict.value:.6g}) with K {source}, but no "
+            "Lyapunov matrix proves it beyond the rounding of forming A - BK: the closed loop is too close to "
+            "the imaginary axis or too ill-conditioned at this scale. Choose K = lqr or a better conditioned K.")
     if beta > 0 and not (shifted.holds and rate > beta):
         part = "A's slowest mode" if not np.any(K) else "A - BK's slowest mode"
         raise DesignError(

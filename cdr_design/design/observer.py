@@ -245,6 +245,11 @@ def _certify(Q: np.ndarray, A_H: np.ndarray, H: np.ndarray, method: str, solver:
             f"prove ||G||_2 <= {gain_bound:g} beyond rounding (at most {norm.bound:.6g})."
         )
     rate = lmi_rate(Q, M_b, beta, roundings=STORED_ROUNDINGS)
+    if not rate.holds:  # M_beta < 0 beyond one rounding bound, but not beyond the two a document stores
+        raise DesignError(
+            "design.decay_rate" if beta > 0 else "",
+            f"observer LMI (4): the {method} route's margin lambda_max(M) = {mb_max:.3e} is within twice its "
+            f"rounding bound, so no decay rate can be stored with room for a re-check; {_numerical(A_H, n)}.")
     return ObserverDesign(
         Q=Q, G=G, n=n, lmi_max_eig=m_max, Q_min_eig=q_min, Q_max_eig=q_max,
         decay_rate=-m_max / q_max,

@@ -179,10 +179,7 @@ def certify_coupling(spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarray, lmi_ra
     bound, lower = spectral_evidence(mode, matrix)
     sp_c_min = 1.0 / lower if lower is not None else None
     enc = follower_enclosure(matrix) if mode is Mode.LEADER_FOLLOWER else laplacian_enclosure(matrix)
-    if not enc.certified:
-        enc_ok = False
-    else:
-        enc_ok = True
+    enc_ok = enc.certified
 
     certified_mins = [m for m in (sp_c_min, lemma3_c_min) if m is not None]
     if requested is Coupling.SPECTRAL and sp_c_min is None:
