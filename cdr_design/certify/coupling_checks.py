@@ -12,11 +12,12 @@ another route would certify c.
 * ``exact``: the verifier re-derives the certified eigenvalue enclosure and proves,
   by the robust Lyapunov test of :mod:`cdr_design.design.exact`, that every block
   ``A_H - c lambda G H`` has abscissa ``<= -rate`` over it, at the stored rate.
-* the route is the requested one, or (``auto``) the least conservative claim;
+* the route is the requested one, or (``auto``) the one :func:`routes.auto_route` names,
+  and under ``auto`` a route left out must not certify c here;
   ``gains.c`` is what ``design.c`` gives (a number, 1.1 x the route's c_min, or the
   fastest c, whose certified rate must match a fresh search's).
 * ``decay``: the error rate is the best claim's, the feedback rate is proven from the
-  stored K (A - BK + r I Hurwitz), and the rate meets ``design.decay_rate``.
+  stored K by a Lyapunov matrix of A - BK + r I, and the rate meets ``design.decay_rate``.
 """
 
 from __future__ import annotations
