@@ -177,11 +177,17 @@ def _coupling_checks(doc, spec, mode: Mode, c: float, c_min: float, theorem: str
     tol = 0.0 if spec.design.c is not None else required
     checks.append(Check.of("gains.c", "gains.c is what the spec gives", gap <= tol, gap, tol, tol - gap,
                            f"gains.c = {c:.9g}, {source} = {want:.9g}"))
+    checks.append(_graph_c_min_check(doc, mode, c_min, "recomputed"))
+    return checks
+
+
+def _graph_c_min_check(doc, mode: Mode, c_min: float, what: str) -> Check:
+    """``certificates.graph.c_min`` against lemma3's c_min re-derived, to the coupling rule's tolerance."""
     stored = float(doc["certificates"]["graph"]["c_min"])
     gap = abs(stored - c_min) / c_min
-    checks.append(Check.of("graph.c_min", "certificates.graph.c_min reproduced", gap <= required, stored, c_min,
-                           required - gap, f"stored {stored:.9g}, recomputed {c_min:.9g}"))
-    return checks
+    tol = c_rtol(mode)
+    return Check.of("graph.c_min", "certificates.graph.c_min reproduced", gap <= tol, stored, c_min, tol - gap,
+                    f"stored {stored:.9g}, {what} {c_min:.9g}")
 
 
 def _observer_checks(doc: dict, A_H: np.ndarray, H: np.ndarray, beta: float, release2: bool) -> list[Check]:
@@ -485,11 +491,7 @@ def _fixed_gain_checks(doc, problem: _Problem, spectrum: Spectrum | None) -> lis
         what = "1 / alpha"
         matrix = problem.lap
     if lemma3_c_min is not None:
-        stored = float(doc["certificates"]["graph"]["c_min"])
-        gap = abs(stored - lemma3_c_min) / lemma3_c_min
-        tol = c_rtol(spec.design.mode)
-        checks.append(Check.of("graph.c_min", "certificates.graph.c_min reproduced", gap <= tol, stored,
-                               lemma3_c_min, tol - gap, f"stored {stored:.9g}, {what} = {lemma3_c_min:.9g}"))
+        checks.append(_graph_c_min_check(doc, spec.design.mode, lemma3_c_min, f"{what} ="))
     checks.extend(_guarded("coupling", "coupling", lambda: coupling_checks(
         doc, spec, problem.A_H, problem.H, _gain_matrix(doc), matrix, lemma3_c_min)))
     return checks

@@ -95,8 +95,7 @@ def _lemma3_claim(claim, c, mode, lemma3_c_min, stored_graph_c_min) -> list[Chec
             _c_check(c, lemma3_c_min, mode, Coupling.LEMMA3, what)]
 
 
-def _spectral_claim(claim, c, mode, matrix) -> list[Check]:
-    bound, _ = spectral_evidence(mode, matrix)
+def _spectral_claim(claim, c, mode, bound) -> list[Check]:
     stored = float(claim["lower"])
     if not bound.certified:
         return [Check.of("coupling.spectral.lower", "coupling claim spectral: min Re(lambda) >= lower", False,
@@ -148,7 +147,7 @@ def _exact_claim(claim, c, mode, A_H, H, G, enc) -> list[Check]:
     return checks
 
 
-def _unclaimed_checks(claims, c, mode, matrix, lemma3_c_min, A_H, H, G, enc) -> list[Check]:
+def _unclaimed_checks(claims, c, mode, lower, lemma3_c_min, A_H, H, G, enc) -> list[Check]:
     """``auto`` claims every route that certifies c: a route left out must not certify it here."""
     checks = []
     for route in (Coupling.LEMMA3, Coupling.SPECTRAL, Coupling.EXACT):
@@ -157,7 +156,6 @@ def _unclaimed_checks(claims, c, mode, matrix, lemma3_c_min, A_H, H, G, enc) -> 
         if route is Coupling.LEMMA3:
             holds = lemma3_c_min is not None and coupling(c, lemma3_c_min, c_rtol(mode, route)).holds
         elif route is Coupling.SPECTRAL:
-            _, lower = spectral_evidence(mode, matrix)
             holds = lower is not None and coupling(c, 1.0 / lower, c_rtol(mode, route)).holds
         else:
             holds = enc.certified and certified_rate(A_H, G, H, c, enc).certified
@@ -168,17 +166,14 @@ def _unclaimed_checks(claims, c, mode, matrix, lemma3_c_min, A_H, H, G, enc) -> 
     return checks
 
 
-def _default_c_checks(doc, spec, c, route, lemma3_c_min, matrix, A_H, H, G, enc) -> list[Check]:
+def _default_c_checks(doc, spec, c, lower, lemma3_c_min, A_H, H, G, enc) -> list[Check]:
     """``gains.c`` is what ``design.c`` gives."""
     d = spec.design
     claims = doc["certificates"]["coupling"]["claims"]
     if d.c_value is not None:
         return [Check.of("gains.c", "gains.c is design.c", c == d.c_value, c, d.c_value, None,
                          f"gains.c = {c!r}, design.c = {d.c_value!r}")]
-    sp_c_min = None
-    bound, lower = spectral_evidence(d.mode, matrix)
-    if lower is not None:
-        sp_c_min = 1.0 / lower
+    sp_c_min = 1.0 / lower if lower is not None else None
     mins = [m for m in (sp_c_min, lemma3_c_min) if m is not None]
     grid = None
     if enc.certified and mins:
@@ -296,19 +291,20 @@ def coupling_checks(doc: dict, spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarr
                                False, None, None, None, "a fastest search is recorded but design.c is not 'fastest'"))
 
     enc = _enclosure(mode, matrix)
+    bound, lower = spectral_evidence(mode, matrix)  # once: every check below judges against it
     rates: dict = {}
     lmi = float(doc["certificates"]["observer"]["rate"])
     if "lemma3" in claims:
         checks.extend(_lemma3_claim(claims["lemma3"], c, mode, lemma3_c_min, doc["certificates"]["graph"]["c_min"]))
         rates["lemma3"] = lmi
     if "spectral" in claims:
-        checks.extend(_spectral_claim(claims["spectral"], c, mode, matrix))
+        checks.extend(_spectral_claim(claims["spectral"], c, mode, bound))
         rates["spectral"] = lmi
     if "exact" in claims:
         checks.extend(_exact_claim(claims["exact"], c, mode, A_H, H, G, enc))
         rates["exact"] = float(claims["exact"]["rate"])
     if d.coupling is Coupling.AUTO:
-        checks.extend(_unclaimed_checks(claims, c, mode, matrix, lemma3_c_min, A_H, H, G, enc))
-    checks.extend(_default_c_checks(doc, spec, c, route, lemma3_c_min, matrix, A_H, H, G, enc))
+        checks.extend(_unclaimed_checks(claims, c, mode, lower, lemma3_c_min, A_H, H, G, enc))
+    checks.extend(_default_c_checks(doc, spec, c, lower, lemma3_c_min, A_H, H, G, enc))
     checks.extend(_decay_checks(doc, spec, rates))
     return checks

@@ -39,7 +39,7 @@ import scipy.sparse as sp
 from cdr_design.design.spectrum import _degree_rounding, _rows, _thousands
 from cdr_design.rules import DENSE_LIMIT, EPS, dot_rounding, rounded_up
 
-__all__ = ["Enclosure", "follower_enclosure", "laplacian_enclosure", "coarsened", "clusters", "cover",
+__all__ = ["merged", "Enclosure", "follower_enclosure", "laplacian_enclosure", "coarsened", "clusters", "cover",
            "bauer_fike", "BATCH_ENTRIES"]
 
 #: Blocks of one size are decomposed as stacks of at most this many matrix entries
@@ -295,7 +295,7 @@ def _size_note(kind: str, sizes: list[int]) -> str:
     return f"{_thousands(len(sizes))} of {size} ({kind})"
 
 
-def _merged(centers: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def merged(centers: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """One disc per distinct centre, with the largest radius (a superset); sorted by centre."""
     if centers.size == 0:
         return centers, radii
@@ -374,7 +374,7 @@ def _enclose(mat, leaderless: bool) -> Enclosure:
     method = "components: " + ", ".join(notes) if notes else "components: none"
     if why:
         return Enclosure((), (), method, ncomp, largest, False, "; ".join(why))
-    c_all, r_all = _merged(np.concatenate(centers), np.concatenate(radii))
+    c_all, r_all = merged(np.concatenate(centers), np.concatenate(radii))
     return Enclosure(c_all, r_all, method, ncomp, largest, True)
 
 
@@ -476,6 +476,6 @@ def coarsened(enc: Enclosure, most: int) -> Enclosure:
     order = np.argsort(labels, kind="stable")
     bounds = np.flatnonzero(np.diff(labels[order])) + 1
     covers = [cover(enc.centers[g], enc.radii[g]) for g in np.split(order, bounds)]
-    c_new, r_new = _merged(np.array([c for c, _ in covers]), np.array([r for _, r in covers]))
+    c_new, r_new = merged(np.array([c for c, _ in covers]), np.array([r for _, r in covers]))
     return Enclosure(c_new, r_new, f"{enc.method}; coarsened to {_thousands(c_new.size)} discs "
                      f"(from {_thousands(enc.discs)})", enc.components, enc.largest, True)

@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from cdr_design.design.enclosure import Enclosure, clusters
+from cdr_design.design.enclosure import Enclosure, clusters, merged
 from cdr_design.rules import (abscissa_rounding, affine_rounding, dot_rounding, robust_lyapunov,
                               rounded_up)
 
@@ -182,12 +182,7 @@ def _reflected(centers: np.ndarray, radii: np.ndarray | None = None):
     z = np.asarray(centers, dtype=complex)
     z = np.where(z.imag < 0, z.conj(), z)
     r = np.zeros(z.size) if radii is None else np.asarray(radii, dtype=float)
-    if z.size == 0:
-        return z, r
-    uniq, inverse = np.unique(z, return_inverse=True)
-    out = np.zeros(uniq.size)
-    np.maximum.at(out, inverse.reshape(-1), r)
-    return uniq, out
+    return merged(z, r)
 
 
 def _abscissae(p: _Problem, c: float, centers: np.ndarray) -> np.ndarray:

@@ -42,7 +42,7 @@ import scipy.sparse.linalg as spla
 
 from cdr_design.rules import DENSE_LIMIT, EPS, eig_rounding, positive_definite, sym_eig_extremes
 
-__all__ = ["SpectralBound", "follower_bound", "laplacian_bound", "BACKOFF_START", "BACKOFF_FACTOR",
+__all__ = ["SpectralBound", "follower_bound", "laplacian_bound", "positive_solution", "BACKOFF_START", "BACKOFF_FACTOR",
            "BACKOFF_STEPS", "SMALL_BLOCK"]
 
 #: The first shift below the estimated tau: ``a = tau - max(BACKOFF_START |tau|, BACKOFF_START ||B||_F eps^(1/2))``.
@@ -201,7 +201,7 @@ def _tau_estimate(B: sp.csr_array) -> float:
         return float(np.linalg.eigvals(B.toarray()).real.min())
 
 
-def _positive_solution(B: sp.csr_array, a: float) -> np.ndarray | None:
+def positive_solution(B: sp.csr_array, a: float) -> np.ndarray | None:
     """``w = (B - a I)^-1 1`` (dense for small blocks, sparse LU otherwise), or None if singular."""
     m = B.shape[0]
     try:
@@ -224,7 +224,7 @@ def _mmatrix_bound(B: sp.csr_array, diag: np.ndarray, roundings: np.ndarray) -> 
         return fallback, f"no tau estimate ({type(exc).__name__}); least row sum"
     delta = max(BACKOFF_START * abs(tau), BACKOFF_START * np.sqrt(EPS) * float(spla.norm(B)))
     for _ in range(BACKOFF_STEPS):
-        w = _positive_solution(B, tau - delta)
+        w = positive_solution(B, tau - delta)
         if w is not None:
             return max(fallback, _collatz_wielandt(B, w, diag, roundings)), ""
         delta *= BACKOFF_FACTOR

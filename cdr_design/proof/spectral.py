@@ -31,9 +31,9 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csg
-import scipy.sparse.linalg as spla
 from flint import fmpq, fmpq_mat
 
+from cdr_design.design.spectrum import positive_solution
 from cdr_design.proof.linalg import hurwitz, positive_definite, q, shifted, show
 from cdr_design.proof.outcome import Outcome
 
@@ -43,8 +43,8 @@ __all__ = ["Components", "components", "Bound", "prove_lower", "block_matrix", "
 #: The largest source component (agents) whose grounded reduction gets a dense exact
 #: Lyapunov certificate (a charpoly of order m - 1; cost, not soundness).
 SOURCE_CAP = 61
-#: Non-source blocks up to this order get a dense float solve and eigenvector (witnesses
-#: only); larger ones a sparse LU.
+#: Non-source blocks up to this order may get a dense float eigenvector (a witness only)
+#: when the first solve (:func:`design.spectrum.positive_solution`) does not decide.
 DENSE_WITNESS = 400
 
 
@@ -148,18 +148,6 @@ def _ratios(sub: list[dict], w: list[fmpq], a: fmpq) -> tuple[bool, bool]:
     return all_ge, all_lt
 
 
-def _solve(Bf: sp.csr_array, shift: float) -> np.ndarray | None:
-    m = Bf.shape[0]
-    try:
-        if m <= DENSE_WITNESS:
-            w = np.linalg.solve(Bf.toarray() - shift * np.eye(m), np.ones(m))
-        else:
-            w = spla.splu(sp.csc_array(Bf - shift * sp.identity(m, format="csr"))).solve(np.ones(m))
-    except (RuntimeError, np.linalg.LinAlgError):
-        return None
-    return w if np.all(np.isfinite(w)) and np.all(w > 0) else None
-
-
 def _rational_vector(w: np.ndarray) -> list[fmpq] | None:
     if not np.all(np.isfinite(w)) or not np.all(w > 0):
         return None
@@ -187,7 +175,7 @@ def _mmatrix(sub: list[dict], a: fmpq) -> Bound:
             tau, vec = float(vals[k].real), np.abs(vecs[:, k].real)
             if not tau > af:
                 break
-        w = _solve(Bf, af if attempt == 0 else (af + tau) / 2.0)
+        w = positive_solution(Bf, af if attempt == 0 else (af + tau) / 2.0)
         wq = _rational_vector(w) if w is not None else None
         if wq is not None and _ratios(sub, wq, a)[0]:
             return Bound(Outcome.PROVEN, f"Collatz-Wielandt: (B w)_i >= a w_i exactly for a positive w ({m} agents)")
