@@ -26,6 +26,8 @@ M6 (a) are exact (:mod:`cdr_design.proof.spectral`), so each block is judged alo
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import scipy.linalg as sla
 from flint import acb_mat, ctx, fmpq, fmpq_mat
@@ -141,7 +143,9 @@ class _Rate:
         centre = complex(float((x_lo + x_hi) / 2), float((y_lo + y_hi) / 2))
         Mf = self.base_f.astype(complex) - centre * self.cGH_f
         try:
-            X = sla.solve_continuous_lyapunov(Mf.conj().T, -np.eye(self.k))
+            with warnings.catch_warnings():  # a witness only: a near-singular solve just fails the exact test
+                warnings.simplefilter("ignore", RuntimeWarning)
+                X = sla.solve_continuous_lyapunov(Mf.conj().T, -np.eye(self.k))
         except (np.linalg.LinAlgError, ValueError):
             return False
         if not np.all(np.isfinite(X)):

@@ -25,6 +25,8 @@ rationals (a float only suggests the witness vector or matrix):
 
 from __future__ import annotations
 
+import warnings
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -217,7 +219,9 @@ def _source(block: fmpq_mat, a: fmpq) -> Bound:
     shifts = [af] + ([(af + alpha) / 2.0] if alpha > af else [])
     for shift in shifts:
         try:
-            X = sla.solve_continuous_lyapunov((Rf - shift * np.eye(m - 1)).T, np.eye(m - 1))
+            with warnings.catch_warnings():  # a witness only: a near-singular solve just fails the exact test
+                warnings.simplefilter("ignore", RuntimeWarning)
+                X = sla.solve_continuous_lyapunov((Rf - shift * np.eye(m - 1)).T, np.eye(m - 1))
         except (np.linalg.LinAlgError, ValueError):
             continue
         if not np.all(np.isfinite(X)):
