@@ -165,3 +165,152 @@ def test_syntax_error_in_file_names_the_path(tmp_path):
     with pytest.raises(SpecError) as info:
         load_yaml_file(p)
     assert str(p) in str(info.value) and "line" in str(info.value)
+
+
+# ---------------------------------------------------------------- the fast path
+# load_yaml reads long numeric flow sequences with json.loads (yamlio's docstring says
+# why the two agree); these compare it with PyYAML on everything else at fast_min=1,
+# so that every flow list in the corpus is a candidate.
+
+import math  # noqa: E402
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+from cdr_design.spec import yamlio  # noqa: E402
+
+
+def _typed(value):
+    """``value`` with every scalar's type made visible (1 and 1.0 and True differ)."""
+    if isinstance(value, dict):
+        return {k: _typed(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_typed(v) for v in value]
+    if isinstance(value, float) and math.isnan(value):
+        return ("nan",)
+    return (type(value).__name__, value)
+
+
+def _both(text: str):
+    """(fast, generic): each the document or the SpecError's (field, message)."""
+    out = []
+    for fast_min in (1, None):
+        try:
+            out.append(_typed(load_yaml(text, "spec.yaml", fast_min=fast_min)))
+        except SpecError as exc:
+            out.append((exc.field, exc.message))
+    return out
+
+
+def _takes_fast_path(text: str) -> bool:
+    fast = yamlio._fast_regions(text, 1)
+    if fast is None:
+        return False
+    try:
+        yamlio._compose_once(fast[0], "spec.yaml", fast[1])
+    except (yamlio._FastMiss, SpecError):
+        return False
+    return True
+
+
+#: Documents whose flow lists the fast path reads (and must read as PyYAML does).
+FAST = [
+    "edges: [[1, 2], [3, 2], [5, 3]]\n",
+    "a: [1, -2, 0, -0, 3.5, -0.25, 1e-3, 1E5, -2e+3, 5e-1, 1.0e-3, 2.5E+10, 0e5, 1e400]\n",
+    "a: [-0.0, 0.0, 123456789012345678901234567890]\n",
+    "a: [[1, [2, [3, []]]], [], [ ]]\n",
+    "A:\n  - [-0.284, -23.096, 2.42, 9.913]\n  - [0, -4.117, 0.843, 0.272]\n",
+    "g:\n  agents: 3\n  edges: [[1, 2, 0.5], [2, 3]]   # a comment\nh: 1\n",
+    "a: [1, 2]\r\nb: [3, 4]\r\n",
+    "x: {a: 1}\ny:\n  - [1, 2]\n  - [3, 4]\nz: [5]",
+    "m: {\n  b: [1, 2]\n}\n",
+]
+
+#: Documents the fast path must leave to PyYAML (or that PyYAML reads differently).
+GENERIC = [
+    "a: [0x1f, 017, 1_000, +1, .5, 1., 0b101]\n",  # YAML 1.1 forms JSON does not have
+    "a: [1, 2,]\n",  # trailing comma
+    "a: ['1', \"2\", 1e-3]\n",  # quoted numbers stay strings
+    "a: [true, no, on, null, ~, 1]\n",
+    "a: [1,\t2]\n",
+    "a: [1, 2]]\n",
+    "a: &x [1, 2]\nb: *x\n",
+    "a: !!str [1, 2]\n",
+    "a: [1, 2]: 3\n",
+    "- [1, 2]: x\n",
+    "a: |\n  b: [1, 2]\n  c: 3\n",
+    "a: \"text\n  - [1, 2]\n  more\"\n",
+    "a: 1\n# b: [1, 2]\n",
+    "a: [1, 2]\n  more\n",
+    "a: [1234567890123456789012345678901234567890]\n",
+    "a: [1 2]\n",
+]
+
+#: Errors: the same field and message either way.
+ERRORS = [
+    "a: [1, 2]\na: [3]\n",
+    "a:\n  b: [1, 2]\n  c: {d: [1], d: [2]}\n",
+    "a:\n  - [1, 2]\n  - {x: [1, 2], x: 3}\n",
+    "a: [1, 2]\nb: [\n",
+    "a: [1, 2]\n b: 3\n",
+    "[[1, 2], [3, 4]]\n",
+    "a: [1, 2]\n---\nb: 1\n",
+    "",
+]
+
+
+@pytest.mark.parametrize("text", FAST)
+def test_fast_path_reads_what_pyyaml_reads(text):
+    assert _takes_fast_path(text), text
+    fast, generic = _both(text)
+    assert fast == generic
+
+
+@pytest.mark.parametrize("text", GENERIC)
+def test_fast_path_leaves_yaml_only_forms_to_pyyaml(text):
+    assert not _takes_fast_path(text), text
+    fast, generic = _both(text)
+    assert fast == generic
+
+
+@pytest.mark.parametrize("text", ERRORS)
+def test_fast_path_errors_are_pyyamls(text):
+    fast, generic = _both(text)
+    assert fast == generic
+    assert isinstance(fast[0], str)  # (field, message): refused both ways
+
+
+def test_fast_path_values_and_types():
+    data = load_yaml("a: [1, -0, 1e-3, -2e+3, 2.5, 1e400]\nb: [[1, 2], [3, 2, 0.5]]\n", "x", fast_min=1)
+    assert [type(v) for v in data["a"]] == [int, int, float, float, float, float]
+    assert data["a"][:5] == [1, 0, 0.001, -2000.0, 2.5] and data["a"][5] == math.inf
+    assert data["b"] == [[1, 2], [3, 2, 0.5]]
+
+
+def test_duplicate_key_after_a_fast_region_names_its_line():
+    text = "a: [" + ", ".join(["[1, 2]"] * 2000) + "]\nb:\n  c: 1\n  c: 2\n"
+    assert _takes_fast_path(text.split("b:")[0])
+    err = _error(text)
+    assert err.field == "b.c" and "duplicate key 'c' (line 4)" in str(err) and "line 3" in str(err)
+
+
+_SPELLINGS = st.sampled_from(["0", "-0", "1", "-7", "12", "1.5", "-0.25", "1e-3", "1E5", "2e+3", "5.0e-1",
+                              "0x1f", "017", "1_0", "+1", ".5", "1.", "true", "null", "'3'", "1e400", "a"])
+
+
+def _flow(draw_value) -> str:
+    if isinstance(draw_value, list):
+        return "[" + ", ".join(_flow(v) for v in draw_value) + "]"
+    return draw_value
+
+
+_NESTED = st.recursive(_SPELLINGS, lambda inner: st.lists(inner, max_size=4), max_leaves=12)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(_NESTED.filter(lambda v: isinstance(v, list)), min_size=1, max_size=3),
+       st.booleans())
+def test_fast_path_matches_pyyaml_on_random_flow_lists(values, block):
+    lines = [f"- {_flow(v)}" for v in values] if block else [f"k{i}: {_flow(v)}" for i, v in enumerate(values)]
+    text = ("seq:\n" if block else "") + "\n".join(lines) + "\n"
+    fast, generic = _both(text)
+    assert fast == generic

@@ -14,12 +14,34 @@ four times faster on large graphs).  Compared with plain ``yaml.safe_load``:
   whose field is the source (the path) and whose message is one paragraph;
 * YAML 1.1 booleans (``yes``, ``no``, ``on``, ``off``, ``true``, ``false``) load as
   booleans, and the spec parser refuses a boolean wherever a number belongs.
+
+The fast path (:func:`_fast_regions`).  PyYAML builds, resolves and constructs one
+Python node per scalar: 600,000 of them (a 200,000-edge flow list) take seconds
+even on the C parser.  A long flow sequence of numbers on one line -- ``edges:
+[[1, 2], [1, 3], ...]``, a matrix row -- is read instead by ``json.loads``, which
+gives exactly what the YAML reader would, for this reason: the region must be made
+only of ``[ ] ,`` spaces and JSON numbers (it must parse as JSON), and every JSON
+number means the same in YAML here: ``-?(0|[1-9][0-9]*)`` is a YAML 1.1 int, one with
+a fraction is a YAML 1.1 float, one with an exponent is a float by this module's
+resolver, and ``float(text)`` is what both constructors return (``1e400`` is inf in
+both, refused later by the spec parser).  Forms where the two differ (``+1``, ``01``,
+``0x1f``, ``1_000``, ``.5``, ``1.``, a trailing comma, tabs, a long integer) are not
+JSON, so their region is left to PyYAML.  That the region really is a flow sequence
+node where it stands (not text inside a quoted or block scalar, a comment or a key)
+is left to PyYAML too: the region is replaced by a marker word, the document is
+composed, and the fast result is used only if each marker came back as a whole
+plain, untagged scalar value; anything else (a marker inside a string, a marker
+lost in a comment, a marker as a key) and the document is read again without the
+fast path.  Line numbers do not move: a region never spans lines and nothing but
+spaces or a comment may follow it on its line.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import re
+import secrets
 from pathlib import Path
 
 import yaml
@@ -35,6 +57,17 @@ _TOP_KEYS = "name, system, graph, design"
 _EXP_FLOAT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$")
 
 _MERGE_TAG = "tag:yaml.org,2002:merge"
+
+#: Shortest region (characters) read by the fast path; shorter lists are cheap for PyYAML.
+FAST_PATH_MIN_CHARS = 2048
+
+# A candidate region: a flow sequence after "key: " or "- " made only of brackets,
+# commas, spaces and the characters of JSON numbers, then spaces and the end of the
+# line (or a comment).  json.loads decides whether it is one well-formed value.
+_REGION = re.compile(r"(?<=[:-] )\[[-+0-9eE.,\[\] ]*\](?= *(?:\r?\n|$| #))")
+# JSON would read any length of digits; the YAML reader's int() refuses above 4300.
+_LONG_DIGITS = re.compile(r"[0-9]{31}")
+_FAST_TAG = "tag:cdr-design,2026:fast-path"
 
 
 class _SpecRules:
@@ -90,14 +123,23 @@ class SpecLoader(_SpecRules, yaml.SafeLoader):
     """``yaml.SafeLoader`` plus exponent-only floats and the duplicate-key check."""
 
 
-_add_float_resolver(SpecLoader)
+def _construct_fast(loader: yaml.BaseLoader, node: yaml.Node) -> object:
+    return node.value  # a region already read by json.loads (see _use_fast_regions)
+
+
+def _add_rules(cls: type) -> None:
+    _add_float_resolver(cls)
+    cls.add_constructor(_FAST_TAG, _construct_fast)
+
+
+_add_rules(SpecLoader)
 
 if getattr(yaml, "__with_libyaml__", False):
 
     class _FastSpecLoader(_SpecRules, yaml.CSafeLoader):  # same safe constructor, C parser
         pass
 
-    _add_float_resolver(_FastSpecLoader)
+    _add_rules(_FastSpecLoader)
     _LOADER: type = _FastSpecLoader
 else:  # pragma: no cover - depends on how PyYAML was built
     _LOADER = SpecLoader
@@ -123,7 +165,117 @@ def _yaml_problem(exc: yaml.YAMLError, source: str) -> SpecError:
     return SpecError(source, f"not valid YAML{where}: {what}")
 
 
-def load_yaml(text: str, source: str) -> object:
+def _fast_regions(text: str, min_chars: int) -> tuple[str, dict[str, object]] | None:
+    """``text`` with each long numeric flow sequence replaced by a marker word, and the
+    marker -> the region read by ``json.loads``; None when there is no such region."""
+    stem = "cdrfast" + secrets.token_hex(6)
+    if stem in text:  # pragma: no cover - 48 random bits
+        return None
+    parts, found, last = [], {}, 0
+    for match in _REGION.finditer(text):
+        region = match.group()
+        if len(region) < min_chars or _LONG_DIGITS.search(region):
+            continue
+        try:
+            value = json.loads(region)
+        except ValueError:
+            continue
+        marker = f"{stem}x{len(found)}"
+        found[marker] = value
+        parts += [text[last:match.start()], marker]
+        last = match.end()
+    if not found:
+        return None
+    parts.append(text[last:])
+    return "".join(parts), found
+
+
+def _use_fast_regions(root: yaml.Node, found: dict[str, object], stem: str) -> bool:
+    """Swap each marker's scalar node for one carrying its region's value; False (and
+    nothing swapped) unless every marker is a whole plain untagged scalar value, once."""
+    places: list[tuple[list, int, str]] = []
+    seen: set[int] = set()
+    stack = [root]
+    while stack:
+        node = stack.pop()
+        if id(node) in seen:
+            continue
+        seen.add(id(node))
+        if isinstance(node, yaml.ScalarNode):
+            if stem in node.value:
+                return False  # a marker in a key, a string, a longer scalar
+        elif isinstance(node, yaml.SequenceNode):
+            for i, item in enumerate(node.value):
+                if isinstance(item, yaml.ScalarNode) and item.value in found and not item.style:
+                    places.append((node.value, i, item.value))
+                else:
+                    stack.append(item)
+        elif isinstance(node, yaml.MappingNode):
+            for k, (key, value) in enumerate(node.value):
+                stack.append(key)
+                if isinstance(value, yaml.ScalarNode) and value.value in found and not value.style:
+                    places.append((node.value, k, value.value))
+                else:
+                    stack.append(value)
+    markers = [m for _, _, m in places]
+    if sorted(markers) != sorted(found):  # a marker lost (in a comment) or aliased twice
+        return False
+    for container, k, marker in places:
+        old = container[k][1] if isinstance(container[k], tuple) else container[k]
+        if old.tag != "tag:yaml.org,2002:str":  # an explicit tag: PyYAML's business
+            return False
+    for container, k, marker in places:
+        if isinstance(container[k], tuple):
+            key, old = container[k]
+            container[k] = (key, yaml.ScalarNode(_FAST_TAG, found[marker], old.start_mark, old.end_mark))
+        else:
+            old = container[k]
+            container[k] = yaml.ScalarNode(_FAST_TAG, found[marker], old.start_mark, old.end_mark)
+    return True
+
+
+class _FastMiss(Exception):
+    """The fast path does not apply to this document: read it again without it."""
+
+
+def _compose(text: str, source: str, fast_min: int | None) -> object:
+    """Compose, check and construct ``text``; through the fast path first when it applies."""
+    fast = _fast_regions(text, fast_min) if fast_min is not None else None
+    if fast is not None:
+        try:
+            return _compose_once(fast[0], source, fast[1])
+        except (_FastMiss, SpecError):
+            pass  # say what the document as written says, not the marked one
+    return _compose_once(text, source, None)
+
+
+def _compose_once(text: str, source: str, found: dict[str, object] | None) -> object:
+    loader = _LOADER(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            raise SpecError(source, f"the document is empty: expected a YAML mapping with keys "
+                                    f"{_TOP_KEYS}")
+        if found is not None and not _use_fast_regions(node, found, next(iter(found)).rsplit("x", 1)[0]):
+            raise _FastMiss()
+        loader.check_duplicates(node)
+        return loader.construct_document(node)
+    except yaml.YAMLError as exc:
+        if found is not None:
+            raise _FastMiss() from None
+        raise _yaml_problem(exc, source) from None
+    except (ValueError, TypeError, OverflowError) as exc:
+        if isinstance(exc, SpecError):
+            raise
+        if found is not None:
+            raise _FastMiss() from None
+        # e.g. a date-like scalar such as 2020-13-45 that the safe constructor rejects
+        raise SpecError(source, f"not valid YAML: {' '.join(str(exc).split())}") from None
+    finally:
+        loader.dispose()
+
+
+def load_yaml(text: str, source: str, *, fast_min: int | None = FAST_PATH_MIN_CHARS) -> object:
     """Parse one YAML document whose top level must be a mapping.
 
     Parameters
@@ -143,24 +295,11 @@ def load_yaml(text: str, source: str) -> object:
     SpecError
         On a syntax error (with line and column), a repeated key, an empty
         document, or a top level that is not a mapping.
+
+    ``fast_min``: the shortest numeric flow sequence read by ``json.loads`` (module
+    docstring); None reads everything through PyYAML (the tests compare the two).
     """
-    loader = _LOADER(text)
-    try:
-        node = loader.get_single_node()
-        if node is None:
-            raise SpecError(source, f"the document is empty: expected a YAML mapping with keys "
-                                    f"{_TOP_KEYS}")
-        loader.check_duplicates(node)
-        data = loader.construct_document(node)
-    except yaml.YAMLError as exc:
-        raise _yaml_problem(exc, source) from None
-    except (ValueError, TypeError, OverflowError) as exc:
-        if isinstance(exc, SpecError):
-            raise
-        # e.g. a date-like scalar such as 2020-13-45 that the safe constructor rejects
-        raise SpecError(source, f"not valid YAML: {' '.join(str(exc).split())}") from None
-    finally:
-        loader.dispose()
+    data = _compose(text, source, fast_min)
     if not isinstance(data, dict):
         kinds = {list: "a list", str: "a string", int: "a number", float: "a number",
                  bool: "a boolean"}
