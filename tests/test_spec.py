@@ -802,3 +802,151 @@ def test_integers_beyond_int64_are_refused_naming_the_field(yf22_doc, where, val
         parse_spec(yf22_doc)
     assert err.value.field == field
     assert "expected an integer of at most 9,223,372,036,854,775,807" in err.value.message
+
+
+# ------------------------------------------------------ edges: column-wise and compact
+
+
+def _formation(N: int, seed: int = 0) -> list[list[int]]:
+    """Each agent 2..N hears 1-3 agents of smaller index (a spanning tree from agent 1),
+    seeded: the graph of the bench's formation workload."""
+    rng = np.random.default_rng(seed)
+    edges = set()
+    for i in range(2, N + 1):
+        for j in rng.integers(1, i, size=rng.integers(1, 4)):
+            edges.add((int(j), i))
+    return [list(e) for e in sorted(edges)]
+
+
+def _formation_doc(N: int) -> dict:
+    d = doc()
+    d["graph"] = {"agents": N, "edges": _formation(N)}
+    return d
+
+
+def _compact(normalised: dict) -> dict:
+    """``normalised`` with its graph's edges as the parallel lists from, to, weight."""
+    out = json.loads(json.dumps(normalised))
+    edges = out["graph"]["edges"]
+    if isinstance(edges, list):
+        out["graph"]["edges"] = {"from": [e[0] for e in edges], "to": [e[1] for e in edges],
+                                 "weight": [e[2] for e in edges]}
+    return out
+
+
+def _rows(normalised: dict) -> dict:
+    """``normalised`` with its graph's edges as [from, to, weight] rows."""
+    out = json.loads(json.dumps(normalised))
+    edges = out["graph"]["edges"]
+    if isinstance(edges, dict):
+        out["graph"]["edges"] = [list(e) for e in zip(edges["from"], edges["to"], edges["weight"])]
+    return out
+
+
+#: spec_sha256 as the release before the compact encoding computed it (same specs):
+#: the hash must not move, or every existing gains file would fail its provenance check.
+HASH_BEFORE = {5: "7f361536d9179dac86c2016e77f92cb654010b7c06d6e298466a05e6cef352c5",
+               10_000: "35142b1ad01885407f10bd9308352fce3b7aae36dd6908023fe3728ebb963330"}
+
+
+@pytest.mark.parametrize("N", [5, 10_000])
+def test_compact_and_row_edges_round_trip_and_hash_alike(N):
+    spec = parse_spec(doc() if N == 5 else _formation_doc(N))
+    normalised = spec.normalised()
+    assert isinstance(normalised["graph"]["edges"], dict) is (spec.graph.E > 1000)
+    compact, rows = _compact(normalised), _rows(normalised)
+    for form in (normalised, compact, rows):
+        again = parse_spec(form)
+        assert again == spec
+        assert again.normalised() == normalised
+        assert spec_sha256(again) == spec_sha256(spec)
+    canonical = json.dumps(rows, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    assert spec_sha256(spec) == hashlib.sha256(canonical.encode()).hexdigest() == HASH_BEFORE[N]
+
+
+def test_compact_edges_may_leave_out_the_weights():
+    d = doc()
+    edges = d["graph"]["edges"]
+    d["graph"]["edges"] = {"from": [e[0] for e in edges], "to": [e[1] for e in edges]}
+    assert parse_spec(d) == parse_spec(doc())
+
+
+def _with_compact(**columns):
+    def mutate(d):
+        edges = d["graph"]["edges"]
+        d["graph"]["edges"] = {"from": [e[0] for e in edges], "to": [e[1] for e in edges],
+                               "weight": [1.0] * len(edges)}
+        d["graph"]["edges"].update(columns)
+        for key, value in list(columns.items()):
+            if value is _DROP:
+                del d["graph"]["edges"][key]
+    return mutate
+
+
+_DROP = object()
+
+BAD_COMPACT = [
+    ("from not a list", dict(**{"from": 5}), "graph.edges.from", "expected a list of agent names"),
+    ("to missing", dict(to=_DROP), "graph.edges.to", "required key missing"),
+    ("to too short", dict(to=[2, 2, 3, 4]), "graph.edges.to", "expected 5 entries"),
+    ("weight too long", dict(weight=[1.0] * 6), "graph.edges.weight", "expected 5 entries"),
+    ("weight not a list", dict(weight=2.0), "graph.edges.weight", "expected a list"),
+    ("unknown key", dict(weights=[1.0] * 5), "graph.edges.weights", "did you mean 'weight'"),
+    ("unknown sender", dict(**{"from": [1, 3, 5, 2, 9]}), "graph.edges.from[4]", "unknown agent '9' (from)"),
+    ("bool receiver", dict(to=[2, 2, 3, True, 5]), "graph.edges.to[3]", "expected an agent name (to)"),
+    ("self-loop", dict(to=[2, 2, 5, 4, 5]), "graph.edges.to[2]", "self-loop: agent '5'"),
+    ("zero weight", dict(weight=[1.0, 0, 1.0, 1.0, 1.0]), "graph.edges.weight[1]", "weight > 0"),
+    ("string weight", dict(weight=[1.0, 1.0, "2", 1.0, 1.0]), "graph.edges.weight[2]", "without quotes"),
+    ("huge weight", dict(weight=[1.0, 1.0, 1.0, 1e10, 1.0]), "graph.edges.weight[3]", "between 1e-09 and 1e+09"),
+    ("duplicate", dict(**{"from": [1, 3, 5, 2, 1]}, to=[2, 2, 3, 4, 2]), "graph.edges.to[4]",
+     "already given as edge 0 of graph.edges"),
+]
+
+
+@pytest.mark.parametrize("label, columns, field, text", BAD_COMPACT, ids=[b[0] for b in BAD_COMPACT])
+def test_a_malformed_compact_graph_names_the_field(label, columns, field, text):
+    d = doc()
+    _with_compact(**columns)(d)
+    with pytest.raises(SpecError) as err:
+        parse_spec(d)
+    assert err.value.field == field, err.value
+    assert text in err.value.message
+
+
+#: (position, the bad edge) put into a 1,500-edge ring; each must read the same by the
+#: column-wise path (Python ints) and the per-edge one (numpy ints force it).
+_RING_FAULTS = [
+    (700, [1, 1500 + 7]), (700, [0, 5]), (900, [4, 4]), (1400, [3, 9, 0.0]), (10, [3, 9, float("nan")]),
+    (10, [3, 9, float("inf")]), (1499, [3, 9, 2e9]), (600, [3, 9, True]), (20, [3, 9, "1"]), (1200, [2, 3]),
+    (300, [2, 3, 1, 1]), (300, "2-3"), (5, [2.0, 3]),
+]
+
+
+@pytest.mark.parametrize("k, bad", _RING_FAULTS)
+def test_column_wise_and_per_edge_edge_checks_say_the_same(k, bad):
+    N = 1500
+    ring = [[i, i % N + 1] for i in range(1, N + 1)]
+
+    def refusal(edges):
+        d = doc()
+        d["graph"] = {"agents": N, "edges": edges}
+        with pytest.raises(SpecError) as err:
+            parse_spec(d)
+        return err.value.field, err.value.message
+
+    fast = [list(e) for e in ring]
+    fast[k] = bad
+    slow = [[np.int64(a), np.int64(b)] for a, b in ring]
+    slow[k] = bad
+    assert refusal(fast) == refusal(slow)
+    assert refusal(fast)[0] == f"graph.edges[{k}]"
+
+
+def test_column_wise_and_per_edge_edge_reading_agree_on_a_good_graph():
+    N = 1500
+    edges = [[i, i % N + 1, 0.5 + (i % 7)] for i in range(1, N + 1)] + [[1, 3]]
+    d_fast, d_slow = doc(), doc()
+    d_fast["graph"] = {"agents": N, "edges": edges}
+    d_slow["graph"] = {"agents": [str(k) for k in range(1, N + 1)],
+                       "edges": [[np.int64(e[0]), str(e[1])] + e[2:] for e in edges]}
+    assert parse_spec(d_fast) == parse_spec(d_slow)

@@ -164,7 +164,8 @@ def _mat(rows) -> fmpq_mat:
 def _graph(graph: dict) -> tuple[list[str], dict]:
     """Agent names and exact weights ``(receiver, sender) -> fmpq``, from every graph form the
     spec parser accepts: agents as a count or a list of names (or left out with an
-    adjacency), edges ``[from, to]`` / ``[from, to, weight]``, or an N x N adjacency."""
+    adjacency), edges ``[from, to]`` / ``[from, to, weight]`` or as parallel lists
+    ``from``, ``to``, ``weight``, or an N x N adjacency."""
     agents, edges, adjacency = graph.get("agents"), graph.get("edges"), graph.get("adjacency")
     if isinstance(agents, int) and not isinstance(agents, bool):
         names = [str(k) for k in range(1, agents + 1)]
@@ -174,6 +175,9 @@ def _graph(graph: dict) -> tuple[list[str], dict]:
         names = [str(a) for a in agents]
     index = {a: k for k, a in enumerate(names)}
     weights: dict = {}
+    if isinstance(edges, dict):  # the compact form: parallel lists from, to, weight
+        ws = edges.get("weight") or [None] * len(edges["from"])
+        edges = [(a, b) if w is None else (a, b, w) for a, b, w in zip(edges["from"], edges["to"], ws)]
     if edges is not None:
         for edge in edges:
             sender, receiver = index[str(edge[0])], index[str(edge[1])]

@@ -3,8 +3,15 @@
 :meth:`Spec.normalised` is itself a valid spec document and
 ``parse_spec(spec.normalised())`` reproduces ``spec`` exactly.  To keep that
 exact, the normalised system holds ``F`` and ``D`` only as the user gave them
-(the one not given is ``null``), the graph is always written as named edges,
-and design keys that do not belong to the mode are ``null``.
+(the one not given is ``null``), the graph is written as named edges, and design
+keys that do not belong to the mode are ``null``.
+
+Two encodings of the edges, one hash.  Up to :data:`COMPACT_EDGES` edges they are
+a list of ``[from, to, weight]`` (readable); above it, parallel lists
+``{"from": [...], "to": [...], "weight": [...]}`` (at 10^5 edges a third of the
+bytes, and read column-wise).  The hash (:func:`spec_sha256`) is always of the
+list encoding's canonical JSON, so it does not depend on the encoding and is the
+hash cdr-gains/1 and earlier cdr-gains/2 files carry for the same spec.
 """
 
 from __future__ import annotations
@@ -24,7 +31,11 @@ from cdr_design.spec.fields import agents_phrase
 
 __all__ = ["Mode", "Recipe", "Coupling", "CChoice", "System", "Graph", "DesignSpec", "SimulationSpec", "Spec", "spec_sha256",
            "KChoice", "K_CHOICES", "DEFAULT_HORIZON", "DEFAULT_SEED", "DEFAULT_TOLERANCE", "DEFAULT_SAMPLES",
-           "DEFAULT_C0"]
+           "DEFAULT_C0", "COMPACT_EDGES"]
+
+#: Above this many edges :meth:`Spec.normalised` writes the edges as parallel lists
+#: (module docstring); at or below it, as ``[from, to, weight]`` rows that people read.
+COMPACT_EDGES = 1000
 
 class KChoice(str, Enum):
     """How the state feedback K is chosen when it is not given as a matrix."""
@@ -191,7 +202,7 @@ class Graph(_ArrayEq):
     weights: np.ndarray
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "agents", tuple(str(a) for a in self.agents))
+        object.__setattr__(self, "agents", tuple(map(str, self.agents)))
         object.__setattr__(self, "senders", _frozen(self.senders, np.int64))
         object.__setattr__(self, "receivers", _frozen(self.receivers, np.int64))
         object.__setattr__(self, "weights", _frozen(self.weights))
@@ -358,19 +369,34 @@ class Spec(_ArrayEq):
             Keys ``name``, ``description``, ``system``, ``graph``, ``design``,
             ``simulation``, every key always present.  Matrices are nested lists
             of floats.  ``system.F`` / ``system.D`` are ``null`` unless the user
-            gave them; the graph is ``agents`` (names) plus ``edges``
-            ``[from, to, weight]`` in (receiver, sender) order; ``design.leader``
+            gave them; the graph is ``agents`` (names) plus ``edges`` in
+            (receiver, sender) order: ``[from, to, weight]`` rows, or above
+            :data:`COMPACT_EDGES` edges the parallel lists ``from``, ``to``,
+            ``weight`` (the module docstring); ``design.leader``
             is a name; keys that do not belong to the mode are ``null``.  The design
             keys added with cdr-gains/2 (``coupling``, ``decay_rate``, ``gain_bound``)
             appear only when set, so a spec that does not use them normalises (and
             hashes) exactly as it did in cdr-gains/1.
         """
+        g = self.graph
+        if g.E > COMPACT_EDGES:
+            names = g.agents
+            return self._document({"from": list(map(names.__getitem__, g.senders.tolist())),
+                                   "to": list(map(names.__getitem__, g.receivers.tolist())),
+                                   "weight": g.weights.tolist()})
+        return self._document([list(e) for e in self._edge_rows()])
+
+    def _edge_rows(self) -> list[tuple[str, str, float]]:
+        """``(from, to, weight)`` per edge in (receiver, sender) order (tuples: JSON writes
+        them as lists, the same bytes)."""
+        g = self.graph
+        names = g.agents
+        return list(zip(map(names.__getitem__, g.senders.tolist()),
+                        map(names.__getitem__, g.receivers.tolist()), g.weights.tolist()))
+
+    def _document(self, edges: Any) -> dict[str, Any]:
         sy, g, d, sim = self.system, self.graph, self.design, self.simulation
         names = g.agents
-        # vectorised (10^5 edges: half the time of a comprehension over three lists)
-        labels = np.array(names, dtype=object)
-        edges = np.column_stack([labels[g.senders], labels[g.receivers],
-                                 np.array(g.weights.tolist(), dtype=object)]).tolist()
         design = {
             "mode": d.mode.value,
             "leader": names[d.leader] if d.leader is not None else None,
@@ -411,13 +437,15 @@ class Spec(_ArrayEq):
 
 
 def spec_sha256(spec: Spec) -> str:
-    """SHA-256 (hex) of the canonical JSON of :meth:`Spec.normalised` (computed once per Spec:
-    a Spec is frozen, and at 10^5 edges the canonical text costs a quarter of a second)."""
+    """SHA-256 (hex) of the canonical JSON of :meth:`Spec.normalised` with the edges as
+    ``[from, to, weight]`` rows whatever their number (so the hash does not depend on the
+    encoding, and is what every earlier release wrote); computed once per Spec: a Spec is
+    frozen, and at 10^5 edges the canonical text costs a tenth of a second."""
     return spec._sha256
 
 
 def _canonical_sha256(spec: Spec) -> str:
-    text = json.dumps(spec.normalised(), sort_keys=True, separators=(",", ":"), allow_nan=False)
+    text = json.dumps(spec._document(spec._edge_rows()), sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 

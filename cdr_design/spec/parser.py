@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import numbers
 import os
+from itertools import repeat
+from operator import itemgetter
 from typing import Any, Callable
 
 import numpy as np
@@ -41,6 +43,7 @@ from cdr_design.rules import MATCHED_RTOL, matched_residual
 _TOP = ("name", "description", "system", "graph", "design", "simulation")
 _SYSTEM = ("A", "B", "S", "F", "D", "states", "inputs")
 _GRAPH = ("agents", "edges", "adjacency")
+_COMPACT = ("from", "to", "weight")
 _DESIGN = ("mode", "leader", "K", "c", "c0", "recipe", "coupling", "decay_rate", "gain_bound")
 _SIMULATION = ("horizon", "seed", "x0", "w0", "tolerance", "samples")
 
@@ -113,6 +116,11 @@ def _agent_names(value: Any) -> tuple[str, ...]:
         )
     if len(value) < 2:
         raise SpecError(where, f"expected at least 2 agent names, found {len(value)}")
+    if set(map(type, value)) <= {str, int}:  # the common case, at C speed
+        names = tuple(map(str, value))
+        distinct = set(names)
+        if len(distinct) == len(names) and "" not in distinct:
+            return names
     names: list[str] = []
     seen: dict[str, int] = {}
     for k, raw in enumerate(value):
@@ -151,33 +159,176 @@ def _agent_lookup(index: dict[str, int], agents: tuple[str, ...]) -> _Lookup:
     return lookup
 
 
-def _parse_edges(value: Any, agents: tuple[str, ...], lookup: _Lookup) -> tuple[np.ndarray, ...]:
-    if not isinstance(value, (list, tuple)):
+def _indices(raw: list, index: dict[str, int], numbered: bool) -> np.ndarray | None:
+    """The index of each agent named in ``raw``, -1 where no agent has that name; None
+    when ``raw`` holds anything but strings and ints (the per-edge path then says what).
+    ``numbered``: the agents are ``"1"`` ... ``"N"`` (then int names are read by numpy)."""
+    kinds = set(map(type, raw))
+    if not kinds <= {str, int}:
+        return None
+    if numbered and kinds == {int}:
+        try:
+            names = np.array(raw, dtype=np.int64)
+        except OverflowError:
+            return None
+        return np.where((names >= 1) & (names <= len(index)), names - 1, -1)
+    keys = raw if kinds == {str} else map(str, raw)
+    return np.fromiter(map(index.get, keys, repeat(-1)), dtype=np.int64, count=len(raw))
+
+
+def _weights(raw: list) -> np.ndarray | None:
+    """``raw`` as float64 when it holds only ints and floats that fit, else None."""
+    if not set(map(type, raw)) <= {int, float}:
+        return None
+    try:
+        return np.array(raw, dtype=np.float64)
+    except OverflowError:
+        return None
+
+
+class _EdgeForm:
+    """How one form of ``graph.edges`` names an edge and its parts in messages."""
+
+    def __init__(self, compact: bool):
+        self.compact = compact
+
+    def part(self, k: int, key: str) -> str:
+        return f"graph.edges.{key}[{k}]" if self.compact else f"graph.edges[{k}]"
+
+    def edge(self, k: int) -> str:
+        return f"edge {k} of graph.edges (from[{k}], to[{k}])" if self.compact else f"graph.edges[{k}]"
+
+
+def _check_edge(k: int, sender: Any, receiver: Any, w: Any, form: _EdgeForm,
+                agents: tuple[str, ...], lookup: _Lookup) -> tuple[int, int, float]:
+    """Edge ``k`` checked one field at a time, in the order the messages promise
+    (sender, receiver, self-loop, weight); ``w`` None means weight 1."""
+    j = lookup(sender, form.part(k, "from"), " (from)")
+    i = lookup(receiver, form.part(k, "to"), " (to)")
+    if i == j:
         raise SpecError(
-            "graph.edges",
-            f"expected a list of [from, to] or [from, to, weight], found {describe(value)}",
+            form.part(k, "to"),
+            f"self-loop: agent '{agents[i]}' cannot receive its own state; remove this edge",
         )
-    E = len(value)
+    return j, i, 1.0 if w is None else weight(w, form.part(k, "weight"))
+
+
+def _first_bad(senders: np.ndarray, receivers: np.ndarray, weights: np.ndarray) -> int | None:
+    """The first edge the per-edge checks would refuse (unknown agent, self-loop, a weight
+    outside WEIGHT_RANGE or not finite), or None."""
+    lo, hi = WEIGHT_RANGE
+    bad = (senders < 0) | (receivers < 0) | (senders == receivers) | ~((weights >= lo) & (weights <= hi))
+    hits = np.flatnonzero(bad)
+    return int(hits[0]) if hits.size else None
+
+
+def _list_edges(value: list | tuple, index: dict[str, int], numbered: bool
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Edges ``[from, to]`` / ``[from, to, weight]`` read column-wise; None when a row is
+    not a 2- or 3-list of names (and a number), or some name or weight is of another type."""
+    if not set(map(type, value)) <= {list, tuple} or not set(map(len, value)) <= {2, 3}:
+        return None
+    senders = _indices(list(map(itemgetter(0), value)), index, numbered)
+    receivers = _indices(list(map(itemgetter(1), value)), index, numbered)
+    if senders is None or receivers is None:
+        return None
+    weights = np.ones(len(value), dtype=np.float64)
+    weighted = [k for k, edge in enumerate(value) if len(edge) == 3]
+    if weighted:
+        given = _weights([value[k][2] for k in weighted])
+        if given is None:
+            return None
+        weights[weighted] = given
+    return senders, receivers, weights
+
+
+def _compact_edges(value: dict, index: dict[str, int], agents: tuple[str, ...], numbered: bool,
+                   lookup: _Lookup) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``graph.edges`` as parallel lists ``from``, ``to`` and (optional) ``weight``."""
+    sec = section(value, "graph.edges", _COMPACT, ("from", "to"))
+    froms = sec["from"]
+    if not isinstance(froms, (list, tuple)):
+        raise SpecError("graph.edges.from",
+                        f"expected a list of agent names (the sender of each edge), found {describe(froms)}")
+    E = len(froms)
+    columns = {"from": froms}
+    for key, what in (("to", "the receiver of each edge"), ("weight", "the weight of each edge")):
+        raw = sec.get(key)
+        if raw is None:
+            continue
+        if not isinstance(raw, (list, tuple)):
+            raise SpecError(f"graph.edges.{key}", f"expected a list ({what}), found {describe(raw)}")
+        if len(raw) != E:
+            raise SpecError(f"graph.edges.{key}",
+                            f"expected {E} entries (one per edge, as in graph.edges.from), found {len(raw)}")
+        columns[key] = raw
+    tos, ws = columns["to"], columns.get("weight")
+    senders, receivers = _indices(list(froms), index, numbered), _indices(list(tos), index, numbered)
+    weights = np.ones(E, dtype=np.float64) if ws is None else _weights(list(ws))
+    if senders is None or receivers is None or weights is None:
+        return _per_edge(E, lambda k: (froms[k], tos[k], None if ws is None else ws[k]),
+                         _EdgeForm(compact=True), agents, lookup)
+    _refuse_first_bad(senders, receivers, weights, lambda k: (froms[k], tos[k], None if ws is None else ws[k]),
+                      _EdgeForm(compact=True), agents, lookup)
+    return senders, receivers, weights
+
+
+def _per_edge(E: int, edge: Callable[[int], tuple], form: _EdgeForm, agents: tuple[str, ...],
+              lookup: _Lookup) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every edge checked one at a time (the slow path: names or weights of other types)."""
     senders = np.empty(E, dtype=np.int64)
     receivers = np.empty(E, dtype=np.int64)
     weights = np.ones(E, dtype=np.float64)
-    for k, edge in enumerate(value):
-        where = f"graph.edges[{k}]"
-        if not isinstance(edge, (list, tuple)) or len(edge) not in (2, 3):
+    for k in range(E):
+        senders[k], receivers[k], weights[k] = _check_edge(k, *edge(k), form, agents, lookup)
+    return senders, receivers, weights
+
+
+def _refuse_first_bad(senders: np.ndarray, receivers: np.ndarray, weights: np.ndarray,
+                      edge: Callable[[int], tuple], form: _EdgeForm, agents: tuple[str, ...],
+                      lookup: _Lookup) -> None:
+    """Raise the per-edge message of the first edge the column-wise check flags, if any."""
+    bad = _first_bad(senders, receivers, weights)
+    if bad is not None:
+        _check_edge(bad, *edge(bad), form, agents, lookup)
+        raise AssertionError(f"edge {bad}: the column-wise and the per-edge checks disagree")  # pragma: no cover
+
+
+def _parse_edges(value: Any, agents: tuple[str, ...], lookup: _Lookup,
+                 index: dict[str, int] | None = None, numbered: bool = False) -> tuple[np.ndarray, ...]:
+    """``graph.edges`` as (senders, receivers, weights) sorted by (receiver, sender).
+
+    Column-wise with numpy when every edge is well-formed (``index``: name -> position;
+    ``numbered``: the agents are 1..N); otherwise, and to name the first bad edge, one
+    edge at a time, so the messages are the same either way.
+    """
+    if index is None:
+        index = {name: k for k, name in enumerate(agents)}
+    if isinstance(value, dict):
+        senders, receivers, weights = _compact_edges(value, index, agents, numbered, lookup)
+        form = _EdgeForm(compact=True)
+    else:
+        if not isinstance(value, (list, tuple)):
             raise SpecError(
-                where, f"expected [from, to] or [from, to, weight], found {describe(edge)}"
+                "graph.edges",
+                f"expected a list of [from, to] or [from, to, weight] (or a mapping of lists "
+                f"from, to, weight), found {describe(value)}",
             )
-        j = lookup(edge[0], where, " (from)")
-        i = lookup(edge[1], where, " (to)")
-        if i == j:
-            raise SpecError(
-                where,
-                f"self-loop: agent '{agents[i]}' cannot receive its own state; remove this edge",
-            )
-        if len(edge) == 3:
-            weights[k] = weight(edge[2], where)
-        senders[k] = j
-        receivers[k] = i
+        form = _EdgeForm(compact=False)
+
+        def edge(k: int) -> tuple:
+            raw = value[k]
+            if not isinstance(raw, (list, tuple)) or len(raw) not in (2, 3):
+                raise SpecError(f"graph.edges[{k}]",
+                                f"expected [from, to] or [from, to, weight], found {describe(raw)}")
+            return raw[0], raw[1], raw[2] if len(raw) == 3 else None
+
+        columns = _list_edges(value, index, numbered)
+        if columns is None:
+            senders, receivers, weights = _per_edge(len(value), edge, form, agents, lookup)
+        else:
+            senders, receivers, weights = columns
+            _refuse_first_bad(senders, receivers, weights, edge, form, agents, lookup)
     order = np.lexsort((senders, receivers))
     senders, receivers, weights = senders[order], receivers[order], weights[order]
     dup = np.flatnonzero((receivers[1:] == receivers[:-1]) & (senders[1:] == senders[:-1]))
@@ -185,9 +336,9 @@ def _parse_edges(value: Any, agents: tuple[str, ...], lookup: _Lookup) -> tuple[
         p = int(dup[0])
         first, again = sorted((int(order[p]), int(order[p + 1])))
         raise SpecError(
-            f"graph.edges[{again}]",
+            form.part(again, "to") if form.compact else f"graph.edges[{again}]",
             f"duplicate edge [{agents[senders[p]]}, {agents[receivers[p]]}], already given as "
-            f"graph.edges[{first}]; give each edge once (use a weight for a stronger link)",
+            f"{form.edge(first)}; give each edge once (use a weight for a stronger link)",
         )
     return senders, receivers, weights
 
@@ -256,6 +407,20 @@ def _agent_count(value: Any) -> int | None:
     return None
 
 
+def _edge_count(edges: Any) -> int:
+    """How many edges ``graph.edges`` gives, if it is well-formed enough to say (for the
+    memory check): a list's length, or the length of a compact form's ``from``."""
+    if isinstance(edges, (list, tuple)):
+        return len(edges)
+    if isinstance(edges, dict) and isinstance(edges.get("from"), (list, tuple)):
+        return len(edges["from"])
+    return 0
+
+
+def _numbered(N: int) -> tuple[str, ...]:
+    return tuple(map(str, range(1, N + 1)))
+
+
 def _parse_graph(sec: Any, limit: _Limit) -> Graph:
     sec = section(sec, "graph", _GRAPH)
     raw_agents = sec.get("agents")
@@ -270,7 +435,7 @@ def _parse_graph(sec: Any, limit: _Limit) -> Graph:
     if count is None and isinstance(adjacency, (list, tuple)):
         count = len(adjacency)
     if count is not None and count >= 2:  # before the names (or anything of size N) are made
-        limit(count, len(edges) if isinstance(edges, (list, tuple)) else 0)
+        limit(count, _edge_count(edges))
     agents = _agent_names(raw_agents) if raw_agents is not None else None
     if adjacency is not None:
         how = "a list of names" if isinstance(raw_agents, (list, tuple)) else "a count"
@@ -278,7 +443,9 @@ def _parse_graph(sec: Any, limit: _Limit) -> Graph:
         limit(len(agents), int(weights.size))
     elif edges is not None:
         index = {name: k for k, name in enumerate(agents)}
-        senders, receivers, weights = _parse_edges(edges, agents, _agent_lookup(index, agents))
+        numbered = not isinstance(raw_agents, (list, tuple)) or agents == _numbered(len(agents))
+        senders, receivers, weights = _parse_edges(edges, agents, _agent_lookup(index, agents),
+                                                   index, numbered)
     else:
         raise SpecError(
             "graph.edges",
