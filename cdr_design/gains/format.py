@@ -12,6 +12,18 @@ The schema is data: each field is a node (:class:`Number`, :class:`Matrix`, :cla
 the schema (a missing required key included) is not a cdr-gains document: the reader
 refuses it with exit 2, naming the field.  Every field is either re-checked by
 :mod:`cdr_design.certify.checks` or listed in :data:`INFORMATIONAL`.
+
+The embedded ``spec`` is a spec document (:func:`cdr_design.spec.parse_spec` reads it,
+so a malformed one is exit 2 naming ``spec.<field>``); the writer stores
+:meth:`cdr_design.spec.Spec.normalised`.  Its graph has two encodings, both cdr-gains/2:
+``edges`` as ``[from, to, weight]`` rows (up to ``spec.model.COMPACT_EDGES`` edges, and
+every file written before), or as the parallel lists ``{"from": [...], "to": [...],
+"weight": [...]}`` (above it: a third of the bytes at 10^5 edges, read column-wise).
+``provenance.spec_sha256`` is the hash of the row encoding's canonical JSON in both
+cases, so it is the same number for the same spec whichever encoding a file holds.
+Not a new version, because no claim, certificate or key of the format changes meaning,
+and cdr-gains/2 has always admitted every graph form the spec parser reads (a count of
+agents, an adjacency); docs/gains-format.md says what an older reader does with it.
 """
 
 from __future__ import annotations

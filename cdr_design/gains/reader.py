@@ -15,7 +15,6 @@ import json
 import math
 import numbers
 import os
-import re
 
 import numpy as np
 
@@ -74,17 +73,20 @@ def _parse_constant(text: str):
     return _Refused(f"{text}, which is not a finite number (JSON has no NaN or Infinity)")
 
 
-_STRINGS = re.compile(r'"(?:[^"\\]|\\.)*"', re.DOTALL)
-
-
 def _depth(text: str) -> int:
-    """Deepest nesting of [ and { in ``text``, brackets inside strings ignored."""
-    bare = _STRINGS.sub('""', text).encode("utf-8", "replace")
+    """Deepest nesting of [ and { in ``text``, brackets inside strings ignored.
+
+    Escaped backslashes, then escaped quotes, are dropped (left to right, as a JSON
+    reader pairs them); every quote left opens or closes a string, so a bracket is
+    outside every string where the quotes before it are even in number.
+    """
+    bare = text.replace("\\\\", "").replace('\\"', "").encode("utf-8", "replace")
     codes = np.frombuffer(bare, dtype=np.uint8)
-    step = np.zeros(codes.size, dtype=np.int64)
-    step[(codes == ord("[")) | (codes == ord("{"))] = 1
-    step[(codes == ord("]")) | (codes == ord("}"))] = -1
-    return int(np.cumsum(step).max()) if step.size else 0
+    inside = np.logical_xor.accumulate(codes == ord('"'))
+    opens = (codes == ord("[")) | (codes == ord("{"))
+    brackets = (opens | (codes == ord("]")) | (codes == ord("}"))) & ~inside
+    steps = np.where(opens[brackets], 1, -1).astype(np.int32)
+    return int(np.cumsum(steps).max()) if steps.size else 0
 
 
 def _path(parent: str, key) -> str:
@@ -108,10 +110,23 @@ def _scan(doc) -> None:
                 _text_ok(key, _path(where, key))
                 stack.append((value, _path(where, key)))
         elif isinstance(node, list):
-            if not set(map(type, node)) <= {float, int}:  # a row of plain numbers needs no look
-                stack.extend((value, _path(where, i)) for i, value in enumerate(node))
+            kinds = set(map(type, node))
+            if kinds <= {float, int}:
+                continue  # a row of plain numbers needs no look
+            if kinds == {str} and _texts_ok(node):
+                continue  # names (10^5 of them in a large graph): one look at all of them
+            stack.extend((value, _path(where, i)) for i, value in enumerate(node))
         elif isinstance(node, str):
             _text_ok(node, where)
+
+
+def _texts_ok(texts: list[str]) -> bool:
+    """Whether every string of ``texts`` is valid Unicode (no lone surrogate)."""
+    try:
+        "".join(texts).encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True
 
 
 def _text_ok(text: str, where: str) -> None:
