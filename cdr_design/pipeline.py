@@ -27,6 +27,7 @@ from cdr_design.design.lemma3 import Lemma3Result, lemma3
 from cdr_design.design.observer import ObserverDesign, augmented, lmi_observer, riccati_observer
 from cdr_design.rules import digits
 from cdr_design.spec import Coupling, Mode, Recipe, Spec, spec_sha256
+from cdr_design.threads import one_blas_thread
 
 __all__ = ["Design", "design", "DEFAULT_C_FACTOR"]
 
@@ -260,6 +261,7 @@ def _with_alpha(checks, adjacency, names, alpha) -> list[AssumptionCheck]:
     return [assumption3(adjacency, names, alpha) if a.key == "3" else a for a in checks]
 
 
+@one_blas_thread()
 def design(spec: Spec, *, cross_check: bool = True) -> Design:
     """Design and certify the observers for ``spec`` (see ``_design``).
 

@@ -17,6 +17,7 @@ from cdr_design.certify.evidence import CertificateReport, Check
 from cdr_design.errors import SpecError
 from cdr_design.gains.reader import parse_gains_text, read_gains_text
 from cdr_design.spec import Spec, load_spec, parse_spec, spec_sha256
+from cdr_design.threads import one_blas_thread
 
 __all__ = ["Verification", "check_gains"]
 
@@ -94,6 +95,7 @@ def check_gains(gains_path: str | Path, spec_path: str | Path | None = None) -> 
     text = read_gains_text(gains_path)
     doc = parse_gains_text(text, str(gains_path))
     spec = _embedded_spec(doc, str(gains_path))
-    report = check_document(doc, spec)  # validates the schema first (exit 2), then judges
+    with one_blas_thread():  # small dense re-checks (cdr_design/threads.py)
+        report = check_document(doc, spec)  # validates the schema first (exit 2), then judges
     spec_checks = _spec_checks(doc, spec, Path(spec_path) if spec_path is not None else None)
     return Verification(doc, spec, tuple(spec_checks), report, text)
