@@ -1,0 +1,142 @@
+"""Large specs end to end (issue 9, part 3), and BLAS on one thread for the small dense work.
+
+Every row's baseline is measured in this run on the same input:
+
+* YAML: the fast path (long numeric flow lists read by json.loads) against PyYAML alone
+  (``fast_min=None``, the reader before it);
+* edges: the column-wise reading against the per-edge one (the same edges with numpy
+  integers as names, which the column-wise path leaves to the per-edge loop);
+* cdr-design and cdr-verify as processes on the 100,000-agent formation: the targets are
+  absolute (8 s and 1 GB; 2 s); cdr-verify's baseline is the same document with its
+  edges as ``[from, to, weight]`` rows, the encoding written before;
+* BLAS threads: the same work under :class:`cdr_design.threads.one_blas_thread` and
+  with the thread count the process started with.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from common import Row, best_of
+from workloads import spec_doc, yaml_text
+
+ROOT = Path(__file__).resolve().parents[1]
+N = 100_000
+
+
+def _cli(module: str, *args: str) -> tuple[float, float]:
+    """Seconds and peak RSS (MB) of ``python -c 'cdr_design.cli.<module>.main()' args``, a fresh
+    process (the peak is that child's: ru_maxrss of the children so far, and this is the largest)."""
+    code = f"import sys; from cdr_design.cli.{module} import main; sys.argv = ['cdr-{module}'] + sys.argv[1:]; main()"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", code, *args], check=True, capture_output=True, env=env)
+    seconds = time.perf_counter() - t0
+    return seconds, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+
+
+def _yaml_rows(text: str) -> list[Row]:
+    from cdr_design.spec.yamlio import load_yaml
+
+    fast = best_of(lambda: load_yaml(text, "spec.yaml"), 3)
+    generic = best_of(lambda: load_yaml(text, "spec.yaml", fast_min=None), 1)
+    same = load_yaml(text, "spec.yaml") == load_yaml(text, "spec.yaml", fast_min=None)
+    return [Row("large spec", f"load YAML, {N:,}-agent formation ({len(text) / 1e6:.1f} MB, flow edges)", fast,
+                "PyYAML alone (C parser, the reader before)", generic,
+                note=f"best of 3 (baseline 1); the same document both ways: {same}")]
+
+
+def _edge_rows(doc: dict) -> list[Row]:
+    import numpy as np
+
+    from cdr_design.spec import parse_spec
+
+    slow = dict(doc, graph={"agents": doc["graph"]["agents"],
+                            "edges": [[np.int64(a), np.int64(b)] for a, b in doc["graph"]["edges"]]})
+    ours = best_of(lambda: parse_spec(doc), 3)
+    base = best_of(lambda: parse_spec(slow), 1)
+    return [Row("large spec", f"parse spec, {len(doc['graph']['edges']):,} edges", ours,
+                "per-edge checks (the reader before)", base, note="best of 3 (baseline 1); whole parse_spec")]
+
+
+def _cli_rows(text: str, folder: Path) -> list[Row]:
+    spec, out, rows_file = folder / "spec.yaml", folder / "gains.json", folder / "rows.json"
+    spec.write_text(text)
+    runs = [_cli("design", str(spec), "-o", str(out), "--quiet") for _ in range(2)]
+    seconds = min(t for t, _ in runs)
+    peak = max(m for _, m in runs)
+    doc = json.loads(out.read_text())
+    e = doc["spec"]["graph"]["edges"]
+    doc["spec"]["graph"]["edges"] = [list(t) for t in zip(e["from"], e["to"], e["weight"])]
+    rows_file.write_text(json.dumps(doc))
+    mb = out.stat().st_size / 1e6
+    design = Row("large spec", f"cdr-design YAML -> gains.json, {N:,} agents (process, --quiet)", seconds,
+                 "target 8 s", 8.0, target="< 8 s and < 1 GB", met=seconds < 8 and peak < 1024,
+                 note=f"best of 2; peak RSS {peak:.0f} MB; gains.json {mb:.1f} MB (compact graph)")
+    ours = min(_cli("verify", str(out), "--certificates-only")[0] for _ in range(3))
+    base = min(_cli("verify", str(rows_file), "--certificates-only")[0] for _ in range(2))
+    verify = Row("large spec", f"cdr-verify --certificates-only, {N:,} agents (process)", ours,
+                 f"the same document with row edges ({rows_file.stat().st_size / 1e6:.1f} MB)", base,
+                 target="< 2 s", met=ours < 2, note="best of 3 (baseline best of 2)")
+    return [design, verify]
+
+
+def _thread_rows() -> list[Row]:
+    import numpy as np
+    import scipy.linalg as sla
+
+    from cdr_design.pipeline import design
+    from cdr_design.spec import load_spec
+    from cdr_design.threads import blas_threads, one_blas_thread
+
+    threads = sorted(set(blas_threads().values())) or ["none found"]
+    rng = np.random.default_rng(0)
+    A = rng.standard_normal((6, 6))
+    B = rng.standard_normal((6, 2))
+
+    def riccati_loop():
+        for _ in range(200):
+            sla.solve_continuous_are(A, B, np.eye(6), np.eye(2))
+
+    def one(fn):
+        def run():
+            with one_blas_thread():
+                fn()
+        return run
+
+    out = []
+    raw = design.__wrapped__  # pipeline.design without its one_blas_thread decorator
+    paper = load_spec(ROOT / "configs" / "yf22.yaml")
+    big = __import__("workloads").spec_for(N, "leader-follower")
+    raw(paper)  # warm up: cvxpy, the first Clarabel call
+    for label, fn, repeats in (("200 Riccati solves, 6 x 6", riccati_loop, 5),
+                               ("design(), the paper's example", lambda: raw(paper), 5),
+                               (f"design(), {N:,}-agent formation", lambda: raw(big), 2)):
+        base = best_of(fn, repeats)
+        ours = best_of(one(fn), repeats)
+        out.append(Row("large spec", f"{label}: BLAS on one thread", ours,
+                       f"BLAS threads as started ({', '.join(map(str, threads))})", base,
+                       note=f"best of {repeats}, same run, alternating is not attempted: machine load moves both"))
+    return out
+
+
+def rows() -> list[Row]:
+    doc = spec_doc(N, "leader-follower")
+    text = yaml_text(doc)
+    out = _yaml_rows(text) + _edge_rows(doc)
+    with tempfile.TemporaryDirectory() as folder:
+        out += _cli_rows(text, Path(folder))
+    return out + _thread_rows()
+
+
+if __name__ == "__main__":
+    for row in rows():
+        print(f"{row.workload:<70} {row.seconds:8.3f} s  baseline {row.baseline_seconds:8.3f} s "
+              f"({row.baseline})  x{row.speedup:.2f}  {row.target} {'' if row.met is None else row.met}  {row.note}")
