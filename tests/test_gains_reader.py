@@ -124,6 +124,13 @@ def test_float_beyond_range_is_refused(doc, tmp_path):
     assert refused(text, tmp_path).field == "gains.c"
 
 
+@pytest.mark.parametrize("number", ["1e400", "-2.5e999"])
+def test_float_beyond_range_in_a_list_is_refused_with_its_index(doc, tmp_path, number):
+    doc["certificates"]["graph"]["P"][2] = 12345.678125
+    err = refused(json.dumps(doc).replace("12345.678125", number), tmp_path)
+    assert err.field == "certificates.graph.P[2]" and "beyond the float range" in err.message
+
+
 def test_integer_of_5000_digits_is_refused_not_an_int_limit_crash(doc, tmp_path):
     text = gains_c_text(doc, '"c": ' + "7" * 5000)
     err = refused(text, tmp_path)

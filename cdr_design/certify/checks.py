@@ -333,18 +333,19 @@ def _sym_scale(lbar: sp.csr_array, p: np.ndarray) -> float:
     return 2.0 * float(np.abs(p).max()) * float(max(col_sums.max(), row_sums.max()))
 
 
-def _tried_expected(spec, lbar, p_stored) -> tuple[Recipe, list[tuple]]:
-    """The recipe the spec's design.recipe chooses and the entries ``tried`` must hold, as
-    (recipe, r0, c_min, valid, lambda_min).  DesignError when the requested closed-form
-    recipe is not valid on this graph."""
+def _tried_expected(spec, lbar, p_stored) -> tuple[Recipe, list[tuple], dict]:
+    """The recipe the spec's design.recipe chooses, the entries ``tried`` must hold, as
+    (recipe, r0, c_min, valid, lambda_min), and the P each closed-form recipe tried gives
+    (recipe -> P, so that P is not derived twice).  DesignError when the requested
+    closed-form recipe is not valid on this graph."""
     wanted = spec.design.recipe
     if wanted is Recipe.OPTIMAL:  # an SDP: the stored P is evaluated, not re-derived
         bound, _, lam = certified_r0(lbar, p_stored)
         c_min = 2.0 * float(p_stored.max()) / bound if bound > 0 else None
-        return Recipe.OPTIMAL, [(Recipe.OPTIMAL, bound, c_min, bool(bound > 0), lam)]
+        return Recipe.OPTIMAL, [(Recipe.OPTIMAL, bound, c_min, bool(bound > 0), lam)], {}
     chosen, tried = lemma3(lbar, wanted)
     rows = [(t.recipe, t.r0, t.c_min if np.isfinite(t.c_min) else None, t.valid, t.lambda_min) for t in tried]
-    return chosen.recipe, rows
+    return chosen.recipe, rows, {t.recipe: t.p for t in tried}
 
 
 def _tried_checks(graph: dict, rows: list[tuple], scale: float) -> list[Check]:
@@ -388,7 +389,7 @@ def _recipe_checks(doc, spec, lbar, p, r0) -> list[Check]:
     recipe = Recipe(graph["recipe"])
     checks = []
     try:
-        expected, rows = _tried_expected(spec, lbar, p)
+        expected, rows, derived = _tried_expected(spec, lbar, p)
     except DesignError as exc:
         return [Check.of("lemma3.recipe", "certificates.graph.recipe is what design.recipe chooses", False,
                          None, None, None, exc.message)]
@@ -414,7 +415,7 @@ def _recipe_checks(doc, spec, lbar, p, r0) -> list[Check]:
         checks.append(Check.of("lemma3.P_recipe", "P is as good as its recipe ('optimal') claims", not worse,
                                c_min, None, None, detail))
         return checks
-    want = recipe_p(recipe, lbar)
+    want = derived[recipe] if recipe in derived else recipe_p(recipe, lbar)
     gap = float(np.abs(p - want).max() / np.abs(want).max())
     tol = RECIPE_RTOL
     checks.append(Check.of("lemma3.P_recipe", "P reproduced from its recipe", gap <= tol, gap, tol, tol - gap,

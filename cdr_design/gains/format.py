@@ -18,7 +18,8 @@ so a malformed one is exit 2 naming ``spec.<field>``); the writer stores
 :meth:`cdr_design.spec.Spec.normalised`.  Its graph has two encodings, both cdr-gains/2:
 ``edges`` as ``[from, to, weight]`` rows (up to ``spec.model.COMPACT_EDGES`` edges, and
 every file written before), or as the parallel lists ``{"from": [...], "to": [...],
-"weight": [...]}`` (above it: a third of the bytes at 10^5 edges, read column-wise).
+"weight": [...]}`` (above it: three lists instead of one small list per edge, read
+column-wise).
 ``provenance.spec_sha256`` is the hash of the row encoding's canonical JSON in both
 cases, so it is the same number for the same spec whichever encoding a file holds.
 Not a new version, because no claim, certificate or key of the format changes meaning,

@@ -62,13 +62,6 @@ def _parse_int(text: str):
     return value
 
 
-def _parse_float(text: str):
-    value = float(text)
-    if not math.isfinite(value):
-        return _Refused(f"the number {text}, beyond the float range")
-    return value
-
-
 def _parse_constant(text: str):
     return _Refused(f"{text}, which is not a finite number (JSON has no NaN or Infinity)")
 
@@ -96,7 +89,9 @@ def _path(parent: str, key) -> str:
 
 
 def _scan(doc) -> None:
-    """Report the first refused token, repeated key or lone surrogate, with its path."""
+    """Report the first refused token, repeated key, lone surrogate or number beyond the
+    float range (``1e400``: json reads it as inf; a callback per float would cost more
+    than the parse at 10^5 numbers), with its path."""
     stack = [(doc, "")]
     while stack:
         node, where = stack.pop()
@@ -111,13 +106,16 @@ def _scan(doc) -> None:
                 stack.append((value, _path(where, key)))
         elif isinstance(node, list):
             kinds = set(map(type, node))
-            if kinds <= {float, int}:
-                continue  # a row of plain numbers needs no look
+            if kinds <= {float, int} and math.isfinite(sum(node)):
+                continue  # a row of finite numbers (any inf or nan would make the sum so)
             if kinds == {str} and _texts_ok(node):
                 continue  # names (10^5 of them in a large graph): one look at all of them
             stack.extend((value, _path(where, i)) for i, value in enumerate(node))
         elif isinstance(node, str):
             _text_ok(node, where)
+        elif isinstance(node, float) and not math.isfinite(node):
+            raise SpecError(where, f"expected a finite number, found a number beyond the float range "
+                                   f"(it reads as {node})")
 
 
 def _texts_ok(texts: list[str]) -> bool:
@@ -145,7 +143,7 @@ def parse_gains_text(text: str, source: str) -> dict:
                                 "(a gains file nests about 5 deep)")
     try:
         doc = json.loads(text, object_pairs_hook=_pairs, parse_int=_parse_int,
-                         parse_float=_parse_float, parse_constant=_parse_constant)
+                         parse_constant=_parse_constant)
     except json.JSONDecodeError as exc:
         raise SpecError(source, f"not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") from None
     except RecursionError:  # the depth scan should have caught it; be safe anyway

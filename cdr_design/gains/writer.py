@@ -59,11 +59,19 @@ def _say(text: str) -> None:
     print(text, file=sys.stderr)
 
 
+def _scalars(kinds: set) -> bool:
+    return not any(issubclass(k, (dict, list)) for k in kinds)
+
+
 def _flat(value) -> bool:
-    """A list of numbers, strings, booleans or nulls, or of such lists (a matrix, an edge list)."""
-    return all(not isinstance(v, (dict, list)) or (isinstance(v, list) and
-                                                   all(not isinstance(x, (dict, list)) for x in v))
-               for v in value)
+    """A list of numbers, strings, booleans or nulls, or of such lists (a matrix, an edge list).
+    Judged on the set of each list's types (10^5 entries: no Python step per entry)."""
+    kinds = set(map(type, value))
+    if _scalars(kinds):
+        return True
+    if any(issubclass(k, dict) for k in kinds):
+        return False
+    return all(_scalars(set(map(type, v))) for v in value if isinstance(v, list))
 
 
 def json_text(value, depth: int = 0) -> str:

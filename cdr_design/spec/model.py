@@ -8,8 +8,8 @@ keys that do not belong to the mode are ``null``.
 
 Two encodings of the edges, one hash.  Up to :data:`COMPACT_EDGES` edges they are
 a list of ``[from, to, weight]`` (readable); above it, parallel lists
-``{"from": [...], "to": [...], "weight": [...]}`` (at 10^5 edges a third of the
-bytes, and read column-wise).  The hash (:func:`spec_sha256`) is always of the
+``{"from": [...], "to": [...], "weight": [...]}``: about as many bytes, but three
+lists instead of 10^5 small ones, which JSON reads and the parser checks column-wise.  The hash (:func:`spec_sha256`) is always of the
 list encoding's canonical JSON, so it does not depend on the encoding and is the
 hash cdr-gains/1 and earlier cdr-gains/2 files carry for the same spec.
 """
@@ -447,5 +447,3 @@ def spec_sha256(spec: Spec) -> str:
 def _canonical_sha256(spec: Spec) -> str:
     text = json.dumps(spec._document(spec._edge_rows()), sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
-
-

@@ -437,6 +437,7 @@ def _parse_graph(sec: Any, limit: _Limit) -> Graph:
     if count is not None and count >= 2:  # before the names (or anything of size N) are made
         limit(count, _edge_count(edges))
     agents = _agent_names(raw_agents) if raw_agents is not None else None
+    index = None
     if adjacency is not None:
         how = "a list of names" if isinstance(raw_agents, (list, tuple)) else "a count"
         agents, (senders, receivers, weights) = _parse_adjacency(adjacency, agents, how)
@@ -452,7 +453,10 @@ def _parse_graph(sec: Any, limit: _Limit) -> Graph:
             "required key missing: give edges (a list of [from, to] or [from, to, weight]) "
             "or adjacency (an N x N matrix)",
         )
-    return Graph(agents=agents, senders=senders, receivers=receivers, weights=weights)
+    graph = Graph(agents=agents, senders=senders, receivers=receivers, weights=weights)
+    if index is not None:  # Graph._index (a cached_property) is this dict: build it once
+        graph.__dict__["_index"] = index
+    return graph
 
 
 def _parse_design(sec: Any, system: System, graph: Graph) -> DesignSpec:
