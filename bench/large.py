@@ -33,12 +33,17 @@ N = 100_000
 
 def _cli(module: str, *args: str) -> tuple[float, float]:
     """Seconds and peak RSS (MB) of ``python -c 'cdr_design.cli.<module>.main()' args``, a fresh
-    process (the peak is that child's: ru_maxrss of the children so far, and this is the largest)."""
+    process.  The peak is GNU time's (%M) when /usr/bin/time exists: a child started from this
+    (large) process would inherit its high-water mark across exec, so ru_maxrss here is not it."""
     code = f"import sys; from cdr_design.cli.{module} import main; sys.argv = ['cdr-{module}'] + sys.argv[1:]; main()"
     env = dict(os.environ, PYTHONPATH=str(ROOT))
+    timer = ["/usr/bin/time", "-f", "%M"] if Path("/usr/bin/time").exists() else []
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-c", code, *args], check=True, capture_output=True, env=env)
+    done = subprocess.run([*timer, sys.executable, "-c", code, *args], check=True, capture_output=True,
+                          env=env, text=True)
     seconds = time.perf_counter() - t0
+    if timer:
+        return seconds, int(done.stderr.strip().splitlines()[-1]) / 1024
     return seconds, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
 
 
@@ -74,7 +79,7 @@ def _cli_rows(text: str, folder: Path) -> list[Row]:
     peak = max(m for _, m in runs)
     doc = json.loads(out.read_text())
     e = doc["spec"]["graph"]["edges"]
-    doc["spec"]["graph"]["edges"] = [list(t) for t in zip(e["from"], e["to"], e["weight"])]
+    doc["spec"]["graph"]["edges"] = [[str(a), str(b), w] for a, b, w in zip(e["from"], e["to"], e["weight"])]
     rows_file.write_text(json.dumps(doc))
     mb = out.stat().st_size / 1e6
     design = Row("large spec", f"cdr-design YAML -> gains.json, {N:,} agents (process, --quiet)", seconds,

@@ -131,6 +131,13 @@ def test_float_beyond_range_in_a_list_is_refused_with_its_index(doc, tmp_path, n
     assert err.field == "certificates.graph.P[2]" and "beyond the float range" in err.message
 
 
+@pytest.mark.parametrize("digits", [400, 5000])
+def test_integer_beyond_range_in_a_list_is_refused_with_its_index(doc, tmp_path, digits):
+    doc["certificates"]["graph"]["P"][1] = 12345.678125
+    err = refused(json.dumps(doc).replace("12345.678125", "-" + "8" * digits), tmp_path)
+    assert err.field == "certificates.graph.P[1]" and f"{digits} digits" in err.message
+
+
 def test_integer_of_5000_digits_is_refused_not_an_int_limit_crash(doc, tmp_path):
     text = gains_c_text(doc, '"c": ' + "7" * 5000)
     err = refused(text, tmp_path)

@@ -75,7 +75,7 @@ def test_the_same_document_with_row_edges_verifies_with_the_same_hash(designed, 
     _, doc = designed
     rows = copy.deepcopy(doc)
     e = rows["spec"]["graph"]["edges"]
-    rows["spec"]["graph"]["edges"] = [list(t) for t in zip(e["from"], e["to"], e["weight"])]
+    rows["spec"]["graph"]["edges"] = [[str(a), str(b), w] for a, b, w in zip(e["from"], e["to"], e["weight"])]
     result = _verify(rows, tmp_path)
     assert result.exit_code == 0, result.output
     tampered = copy.deepcopy(rows)

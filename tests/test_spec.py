@@ -839,7 +839,7 @@ def _rows(normalised: dict) -> dict:
     out = json.loads(json.dumps(normalised))
     edges = out["graph"]["edges"]
     if isinstance(edges, dict):
-        out["graph"]["edges"] = [list(e) for e in zip(edges["from"], edges["to"], edges["weight"])]
+        out["graph"]["edges"] = [[str(a), str(b), w] for a, b, w in zip(edges["from"], edges["to"], edges["weight"])]
     return out
 
 
@@ -854,6 +854,8 @@ def test_compact_and_row_edges_round_trip_and_hash_alike(N):
     spec = parse_spec(doc() if N == 5 else _formation_doc(N))
     normalised = spec.normalised()
     assert isinstance(normalised["graph"]["edges"], dict) is (spec.graph.E > 1000)
+    if N > 5:  # agents 1..N: the compact form names them by integers, as `agents: N` does
+        assert set(map(type, normalised["graph"]["edges"]["from"])) == {int}
     compact, rows = _compact(normalised), _rows(normalised)
     for form in (normalised, compact, rows):
         again = parse_spec(form)

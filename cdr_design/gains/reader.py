@@ -90,8 +90,8 @@ def _path(parent: str, key) -> str:
 
 def _scan(doc) -> None:
     """Report the first refused token, repeated key, lone surrogate or number beyond the
-    float range (``1e400``: json reads it as inf; a callback per float would cost more
-    than the parse at 10^5 numbers), with its path."""
+    float range (``1e400``, which json reads as inf, or an integer of 400 digits: a
+    callback per number would cost more than the parse at 10^5 numbers), with its path."""
     stack = [(doc, "")]
     while stack:
         node, where = stack.pop()
@@ -106,7 +106,7 @@ def _scan(doc) -> None:
                 stack.append((value, _path(where, key)))
         elif isinstance(node, list):
             kinds = set(map(type, node))
-            if kinds <= {float, int} and math.isfinite(sum(node)):
+            if kinds <= {float, int} and _finite_sum(node):
                 continue  # a row of finite numbers (any inf or nan would make the sum so)
             if kinds == {str} and _texts_ok(node):
                 continue  # names (10^5 of them in a large graph): one look at all of them
@@ -116,6 +116,20 @@ def _scan(doc) -> None:
         elif isinstance(node, float) and not math.isfinite(node):
             raise SpecError(where, f"expected a finite number, found a number beyond the float range "
                                    f"(it reads as {node})")
+        elif isinstance(node, int) and not isinstance(node, bool) and not _finite_sum([node]):
+            digits = len(str(abs(node)))
+            raise SpecError(where, f"expected a finite number, found an integer of {digits} digits, "
+                                   "beyond the float range")
+
+
+def _finite_sum(numbers: list) -> bool:
+    """Whether the sum of ``numbers`` (ints and floats) is a finite float: true when every
+    one is finite and within range, unless finite ones overflow together (then the
+    caller looks at each)."""
+    try:
+        return math.isfinite(sum(numbers))
+    except OverflowError:  # an integer beyond the float range
+        return False
 
 
 def _texts_ok(texts: list[str]) -> bool:
@@ -142,8 +156,13 @@ def parse_gains_text(text: str, source: str) -> dict:
         raise SpecError(source, f"JSON nested {depth} deep, more than the limit of {MAX_DEPTH} "
                                 "(a gains file nests about 5 deep)")
     try:
-        doc = json.loads(text, object_pairs_hook=_pairs, parse_int=_parse_int,
-                         parse_constant=_parse_constant)
+        try:  # json's own int and float readers; the scan judges their range
+            doc = json.loads(text, object_pairs_hook=_pairs, parse_constant=_parse_constant)
+        except json.JSONDecodeError:
+            raise
+        except ValueError:  # an integer past Python's digit limit: read again to name it
+            doc = json.loads(text, object_pairs_hook=_pairs, parse_int=_parse_int,
+                             parse_constant=_parse_constant)
     except json.JSONDecodeError as exc:
         raise SpecError(source, f"not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") from None
     except RecursionError:  # the depth scan should have caught it; be safe anyway

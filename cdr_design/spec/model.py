@@ -8,8 +8,9 @@ keys that do not belong to the mode are ``null``.
 
 Two encodings of the edges, one hash.  Up to :data:`COMPACT_EDGES` edges they are
 a list of ``[from, to, weight]`` (readable); above it, parallel lists
-``{"from": [...], "to": [...], "weight": [...]}``: about as many bytes, but three
-lists instead of 10^5 small ones, which JSON reads and the parser checks column-wise.  The hash (:func:`spec_sha256`) is always of the
+``{"from": [...], "to": [...], "weight": [...]}`` (the names as integers when the
+agents are 1..N, as a spec with ``agents: N`` writes them): three lists instead of
+10^5 small ones, which JSON reads and the parser checks column-wise.  The hash (:func:`spec_sha256`) is always of the
 list encoding's canonical JSON, so it does not depend on the encoding and is the
 hash cdr-gains/1 and earlier cdr-gains/2 files carry for the same spec.
 """
@@ -372,7 +373,8 @@ class Spec(_ArrayEq):
             gave them; the graph is ``agents`` (names) plus ``edges`` in
             (receiver, sender) order: ``[from, to, weight]`` rows, or above
             :data:`COMPACT_EDGES` edges the parallel lists ``from``, ``to``,
-            ``weight`` (the module docstring); ``design.leader``
+            ``weight`` (integer names when the agents are 1..N; the module
+            docstring); ``design.leader``
             is a name; keys that do not belong to the mode are ``null``.  The design
             keys added with cdr-gains/2 (``coupling``, ``decay_rate``, ``gain_bound``)
             appear only when set, so a spec that does not use them normalises (and
@@ -380,10 +382,12 @@ class Spec(_ArrayEq):
         """
         g = self.graph
         if g.E > COMPACT_EDGES:
-            names = g.agents
-            return self._document({"from": list(map(names.__getitem__, g.senders.tolist())),
-                                   "to": list(map(names.__getitem__, g.receivers.tolist())),
-                                   "weight": g.weights.tolist()})
+            if g.agents == tuple(map(str, range(1, g.N + 1))):  # agents 1..N: names as integers
+                ends = ((g.senders + 1).tolist(), (g.receivers + 1).tolist())
+            else:
+                ends = (list(map(g.agents.__getitem__, g.senders.tolist())),
+                        list(map(g.agents.__getitem__, g.receivers.tolist())))
+            return self._document({"from": ends[0], "to": ends[1], "weight": g.weights.tolist()})
         return self._document([list(e) for e in self._edge_rows()])
 
     def _edge_rows(self) -> list[tuple[str, str, float]]:
