@@ -31,20 +31,24 @@ ROOT = Path(__file__).resolve().parents[1]
 N = 100_000
 
 
-def _cli(module: str, *args: str) -> tuple[float, float]:
-    """Seconds and peak RSS (MB) of ``python -c 'cdr_design.cli.<module>.main()' args``, a fresh
-    process.  The peak is GNU time's (%M) when /usr/bin/time exists: a child started from this
-    (large) process would inherit its high-water mark across exec, so ru_maxrss here is not it."""
+def _cli(module: str, *args: str) -> tuple[float, float, float]:
+    """Seconds, peak RSS (MB) and CPU seconds (user + system) of ``python -c
+    'cdr_design.cli.<module>.main()' args``, a fresh process.  Peak and CPU are GNU time's
+    (%M, %U, %S) when /usr/bin/time exists: a child started from this (large) process
+    would inherit its high-water mark across exec.  CPU seconds are what a quiet machine
+    would take for this single-threaded work; on a loaded one the wall clock is longer."""
     code = f"import sys; from cdr_design.cli.{module} import main; sys.argv = ['cdr-{module}'] + sys.argv[1:]; main()"
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    timer = ["/usr/bin/time", "-f", "%M"] if Path("/usr/bin/time").exists() else []
+    timer = ["/usr/bin/time", "-f", "%M %U %S"] if Path("/usr/bin/time").exists() else []
     t0 = time.perf_counter()
     done = subprocess.run([*timer, sys.executable, "-c", code, *args], check=True, capture_output=True,
                           env=env, text=True)
     seconds = time.perf_counter() - t0
     if timer:
-        return seconds, int(done.stderr.strip().splitlines()[-1]) / 1024
-    return seconds, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+        kb, user, system = done.stderr.strip().splitlines()[-1].split()
+        return seconds, int(kb) / 1024, float(user) + float(system)
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return seconds, usage.ru_maxrss / 1024, float("nan")
 
 
 def _yaml_rows(text: str) -> list[Row]:
@@ -75,8 +79,8 @@ def _cli_rows(text: str, folder: Path) -> list[Row]:
     spec, out, rows_file = folder / "spec.yaml", folder / "gains.json", folder / "rows.json"
     spec.write_text(text)
     runs = [_cli("design", str(spec), "-o", str(out), "--quiet") for _ in range(2)]
-    seconds = min(t for t, _ in runs)
-    peak = max(m for _, m in runs)
+    seconds, peak, cpu = min(runs)
+    peak = max(r[1] for r in runs)
     doc = json.loads(out.read_text())
     e = doc["spec"]["graph"]["edges"]
     doc["spec"]["graph"]["edges"] = [[str(a), str(b), w] for a, b, w in zip(e["from"], e["to"], e["weight"])]
@@ -84,12 +88,13 @@ def _cli_rows(text: str, folder: Path) -> list[Row]:
     mb = out.stat().st_size / 1e6
     design = Row("large spec", f"cdr-design YAML -> gains.json, {N:,} agents (process, --quiet)", seconds,
                  "target 8 s", 8.0, target="< 8 s and < 1 GB", met=seconds < 8 and peak < 1024,
-                 note=f"best of 2; peak RSS {peak:.0f} MB; gains.json {mb:.1f} MB (compact graph)")
-    ours = min(_cli("verify", str(out), "--certificates-only")[0] for _ in range(3))
-    base = min(_cli("verify", str(rows_file), "--certificates-only")[0] for _ in range(2))
+                 note=f"best of 2; CPU {cpu:.2f} s; peak RSS {peak:.0f} MB; gains.json {mb:.1f} MB (compact graph)")
+    ours, _, ours_cpu = min(_cli("verify", str(out), "--certificates-only") for _ in range(3))
+    base, _, base_cpu = min(_cli("verify", str(rows_file), "--certificates-only") for _ in range(2))
     verify = Row("large spec", f"cdr-verify --certificates-only, {N:,} agents (process)", ours,
                  f"the same document with row edges ({rows_file.stat().st_size / 1e6:.1f} MB)", base,
-                 target="< 2 s", met=ours < 2, note="best of 3 (baseline best of 2)")
+                 target="< 2 s", met=ours < 2,
+                 note=f"best of 3 (baseline best of 2); CPU {ours_cpu:.2f} s (baseline {base_cpu:.2f} s)")
     return [design, verify]
 
 
