@@ -2,8 +2,9 @@
 
 Every row's baseline is measured in this run on the same input:
 
-* YAML: the fast path (long numeric flow lists read by json.loads) against PyYAML alone
-  (``fast_min=None``, the reader before it);
+* YAML: the fast path (long numeric flow lists, and block sequences of them, read by
+  json.loads) against PyYAML alone (``fast_min=None``, the reader before it), for the
+  edges on one line and as ``yaml.safe_dump`` writes them;
 * edges: the column-wise reading against the per-edge one (the same edges with numpy
   integers as names, which the column-wise path leaves to the per-edge loop);
 * cdr-design and cdr-verify as processes on the 100,000-agent formation: the targets are
@@ -51,15 +52,21 @@ def _cli(module: str, *args: str) -> tuple[float, float, float]:
     return seconds, usage.ru_maxrss / 1024, float("nan")
 
 
-def _yaml_rows(text: str) -> list[Row]:
+def _yaml_rows(doc: dict, text: str) -> list[Row]:
+    import yaml
+
     from cdr_design.spec.yamlio import load_yaml
 
-    fast = best_of(lambda: load_yaml(text, "spec.yaml"), 3)
-    generic = best_of(lambda: load_yaml(text, "spec.yaml", fast_min=None), 1)
-    same = load_yaml(text, "spec.yaml") == load_yaml(text, "spec.yaml", fast_min=None)
-    return [Row("large spec", f"load YAML, {N:,}-agent formation ({len(text) / 1e6:.1f} MB, flow edges)", fast,
-                "PyYAML alone (C parser, the reader before)", generic,
-                note=f"best of 3 (baseline 1); the same document both ways: {same}")]
+    out = []
+    block = yaml.safe_dump(doc, default_flow_style=None, sort_keys=False)  # "- [1, 2]" lines
+    for style, body in (("flow edges, one line", text), ("block edges, yaml.safe_dump", block)):
+        fast = best_of(lambda: load_yaml(body, "spec.yaml"), 3)
+        generic = best_of(lambda: load_yaml(body, "spec.yaml", fast_min=None), 1)
+        same = load_yaml(body, "spec.yaml") == load_yaml(body, "spec.yaml", fast_min=None)
+        out.append(Row("large spec", f"load YAML, {N:,}-agent formation ({len(body) / 1e6:.1f} MB, {style})",
+                       fast, "PyYAML alone (C parser, the reader before)", generic,
+                       note=f"best of 3 (baseline 1); the same document both ways: {same}"))
+    return out
 
 
 def _edge_rows(doc: dict) -> list[Row]:
@@ -140,7 +147,7 @@ def _thread_rows() -> list[Row]:
 def rows() -> list[Row]:
     doc = spec_doc(N, "leader-follower")
     text = yaml_text(doc)
-    out = _yaml_rows(text) + _edge_rows(doc)
+    out = _yaml_rows(doc, text) + _edge_rows(doc)
     with tempfile.TemporaryDirectory() as folder:
         out += _cli_rows(text, Path(folder))
     return out + _thread_rows()

@@ -223,6 +223,12 @@ FAST = [
     "a: [1, 2]\r\nb: [3, 4]\r\n",
     "x: {a: 1}\ny:\n  - [1, 2]\n  - [3, 4]\nz: [5]",
     "m: {\n  b: [1, 2]\n}\n",
+    "edges:\n  - [1, 2]\n  - [3, 2, 0.5]\n  - [5, 3]\nnext: 1\n",
+    "edges:\n- [1, 2]\n- [3, 2]\n",  # an indentless sequence
+    "g:\n  edges:\n    - [1, 2]\n    - [[3], []]\n  agents: 3\nh:\n  - [1e-3, -0]\n",
+    "a:   \n  - [1, 2]   \n  - [3, 4]\nb: [5, 6]\n",
+    "a: # c\n  - [1, 2]\n",  # not a block region (the comment); its item is a flow region
+    "- a:\n  - [1, 2]\n",
 ]
 
 #: Documents the fast path must leave to PyYAML (or that PyYAML reads differently).
@@ -243,6 +249,15 @@ GENERIC = [
     "a: [1, 2]\n  more\n",
     "a: [1234567890123456789012345678901234567890]\n",
     "a: [1 2]\n",
+    "a:\n  - [1], [2]\n  - [3]\n",  # not one value per line
+    "a:\n  - [1, [2]\n  - [3]]\n",  # one value over two lines
+    "a:\n  - [1, 2]\n  - [3, true]\n",
+    "a:\n  - [1, 2]\n  # c\n  - [3, 4]\n",
+    "a:\n  - [1, 2]\n    - [3, 4]\n",
+    "a:\n  - [1, 2]\n    more\n",
+    "x:\n  a:\n- [1, 2]\n",  # the items left of their key
+    "m: {a: 1,\nb:\n- [1, 2]\n}\n",  # inside a flow mapping
+    "a:\n  - [1, 2]\n  - [3, 4]",  # no newline at the end
 ]
 
 #: Errors: the same field and message either way.
@@ -254,6 +269,8 @@ ERRORS = [
     "a: [1, 2]\n b: 3\n",
     "[[1, 2], [3, 4]]\n",
     "a: [1, 2]\n---\nb: 1\n",
+    "a:\n  - [1, 2]\n  - [3, 4]\nb:\n  c: 1\n  c: 2\n",
+    "a:\n  - [1, 2]\n  - [3, 4]\n b: 1\n",
     "",
 ]
 
@@ -286,11 +303,14 @@ def test_fast_path_values_and_types():
     assert data["b"] == [[1, 2], [3, 2, 0.5]]
 
 
-def test_duplicate_key_after_a_fast_region_names_its_line():
-    text = "a: [" + ", ".join(["[1, 2]"] * 2000) + "]\nb:\n  c: 1\n  c: 2\n"
-    assert _takes_fast_path(text.split("b:")[0])
+@pytest.mark.parametrize("block", [False, True])
+def test_duplicate_key_after_a_fast_region_names_its_line(block):
+    lines = "a:\n" + "".join(["  - [1, 2]\n"] * 2000) if block else "a: [" + ", ".join(["[1, 2]"] * 2000) + "]\n"
+    text = lines + "b:\n  c: 1\n  c: 2\n"
+    assert _takes_fast_path(lines)
+    first = lines.count("\n") + 2
     err = _error(text)
-    assert err.field == "b.c" and "duplicate key 'c' (line 4)" in str(err) and "line 3" in str(err)
+    assert err.field == "b.c" and f"duplicate key 'c' (line {first + 1})" in str(err) and f"line {first}" in str(err)
 
 
 _SPELLINGS = st.sampled_from(["0", "-0", "1", "-7", "12", "1.5", "-0.25", "1e-3", "1E5", "2e+3", "5.0e-1",
@@ -310,7 +330,17 @@ _NESTED = st.recursive(_SPELLINGS, lambda inner: st.lists(inner, max_size=4), ma
 @given(st.lists(_NESTED.filter(lambda v: isinstance(v, list)), min_size=1, max_size=3),
        st.booleans())
 def test_fast_path_matches_pyyaml_on_random_flow_lists(values, block):
-    lines = [f"- {_flow(v)}" for v in values] if block else [f"k{i}: {_flow(v)}" for i, v in enumerate(values)]
+    lines = [f"  - {_flow(v)}" for v in values] if block else [f"k{i}: {_flow(v)}" for i, v in enumerate(values)]
     text = ("seq:\n" if block else "") + "\n".join(lines) + "\n"
     fast, generic = _both(text)
     assert fast == generic
+
+
+def test_a_block_sequence_of_flow_lists_is_one_region():
+    text = "name: x\nedges:\n" + "".join(f"  - [{k}, {k + 1}]\n" for k in range(1, 3000)) + "agents: 3000\n"
+    marked, found = yamlio._fast_regions(text, yamlio.FAST_PATH_MIN_CHARS)
+    assert [m[-1] for m in found] == ["b"] and marked.count("\n") == text.count("\n")
+    assert _takes_fast_path(text)
+    data = load_yaml(text, "x")
+    assert data == load_yaml(text, "x", fast_min=None)
+    assert data["edges"][:2] == [[1, 2], [2, 3]] and len(data["edges"]) == 2999 and data["agents"] == 3000

@@ -34,6 +34,13 @@ plain, untagged scalar value; anything else (a marker inside a string, a marker
 lost in a comment, a marker as a key) and the document is read again without the
 fast path.  Line numbers do not move: a region never spans lines and nothing but
 spaces or a comment may follow it on its line.
+
+The same holds for a block sequence of such lists, the whole value of a simple key
+(``edges:`` then ``- [1, 2]`` lines, as ``yaml.safe_dump`` writes a list of pairs):
+the lines are read as one JSON list, each ``[...]`` checked to be exactly one value
+(:func:`_block_value`), and replaced by the marker and as many blank lines; the
+marker must then be a value in a block mapping (a ``- [...]`` line inside ``{...}``
+is PyYAML's to refuse).
 """
 
 from __future__ import annotations
@@ -44,6 +51,7 @@ import re
 import secrets
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 from cdr_design.errors import SpecError
@@ -61,10 +69,21 @@ _MERGE_TAG = "tag:yaml.org,2002:merge"
 #: Shortest region (characters) read by the fast path; shorter lists are cheap for PyYAML.
 FAST_PATH_MIN_CHARS = 2048
 
-# A candidate region: a flow sequence after "key: " or "- " made only of brackets,
-# commas, spaces and the characters of JSON numbers, then spaces and the end of the
-# line (or a comment).  json.loads decides whether it is one well-formed value.
-_REGION = re.compile(r"(?<=[:-] )\[[-+0-9eE.,\[\] ]*\](?= *(?:\r?\n|$| #))")
+# A candidate region: a flow sequence after "key: " or "- " at the start of a line,
+# made only of brackets, commas, spaces and the characters of JSON numbers, then spaces
+# and the end of the line (or a comment).  json.loads decides whether it is one
+# well-formed value.  Anchored to the line's start, so that each line is tried once
+# (a free start after any ": " would make a hostile line cost its length squared).
+_REGION = re.compile(r"^(?:[ ]*[A-Za-z_][A-Za-z0-9_]*: |[ ]*- )(?P<region>\[[-+0-9eE.,\[\] ]*\])"
+                     r"(?= *(?:\r?\n|$| #))", re.MULTILINE)
+# A block sequence of such flow sequences, the whole value of a simple key: "key:" alone
+# on its line, then lines "- [...]" all at one indentation (not left of the key), up to a
+# line that is not one of them.  Only the gap after the colon and the items are replaced,
+# by " marker" and as many newlines, so that every later line keeps its number.
+_BLOCK = re.compile(r"^(?P<lead>[ ]*)[A-Za-z_][A-Za-z0-9_]*:(?P<gap>[ ]*\n)"
+                    r"(?P<items>(?P<ind>[ ]*)- \[[-+0-9eE.,\[\] ]*\][ ]*\n"
+                    r"(?:(?P=ind)- \[[-+0-9eE.,\[\] ]*\][ ]*\n)*)", re.MULTILINE)
+_ITEM = re.compile(r"^[ ]*- (\[[-+0-9eE.,\[\] ]*\])[ ]*$", re.MULTILINE)
 # JSON would read any length of digits; the YAML reader's int() refuses above 4300.
 _LONG_DIGITS = re.compile(r"[0-9]{31}")
 _FAST_TAG = "tag:cdr-design,2026:fast-path"
@@ -165,27 +184,68 @@ def _yaml_problem(exc: yaml.YAMLError, source: str) -> SpecError:
     return SpecError(source, f"not valid YAML{where}: {what}")
 
 
+def _block_value(items: list[str]) -> object | None:
+    """The list of the flow sequences ``items`` (one per ``- [...]`` line), or None unless
+    each item is exactly one JSON value: joined as one JSON list, every character of an
+    item but its last is nested at least two deep and its last closes back to one."""
+    joined = "[" + ",".join(items) + "]"
+    if _LONG_DIGITS.search(joined):
+        return None
+    try:
+        value = json.loads(joined)
+    except ValueError:
+        return None
+    codes = np.frombuffer(joined.encode("ascii"), dtype=np.uint8)
+    depth = np.cumsum((codes == ord("[")).astype(np.int64) - (codes == ord("]")))
+    lengths = np.fromiter(map(len, items), dtype=np.int64, count=len(items))
+    ends = np.cumsum(lengths + 1) - 1  # the index in joined of each item's last character
+    starts = ends - lengths + 1
+    inside = np.zeros(codes.size + 1, dtype=np.int64)
+    np.add.at(inside, starts, 1)
+    np.add.at(inside, ends, -1)
+    inside = np.cumsum(inside)[:-1].astype(bool)  # an item's characters but its last
+    if not (np.all(depth[inside] >= 2) and np.all(depth[ends] == 1)):
+        return None
+    return value
+
+
 def _fast_regions(text: str, min_chars: int) -> tuple[str, dict[str, object]] | None:
-    """``text`` with each long numeric flow sequence replaced by a marker word, and the
-    marker -> the region read by ``json.loads``; None when there is no such region."""
+    """``text`` with each long numeric flow sequence, and each long block sequence of them
+    (``key:`` then ``- [...]`` lines), replaced by a marker word, and the marker -> the
+    region read by ``json.loads``; None when there is no such region."""
     stem = "cdrfast" + secrets.token_hex(6)
     if stem in text:  # pragma: no cover - 48 random bits
         return None
-    parts, found, last = [], {}, 0
+    spans: list[tuple[int, int, str, object]] = []  # start, end, replacement, value
+    for match in _BLOCK.finditer(text):
+        body = match.group("items")
+        if len(body) < min_chars or len(match.group("ind")) < len(match.group("lead")):
+            continue  # short, or items left of their key: not this key's value
+        items = _ITEM.findall(body)
+        value = _block_value(items)
+        if value is None:
+            continue
+        start = match.start("gap")
+        spans.append((start, match.end(), "\n" * text.count("\n", start, match.end()), value))
+    taken = [(a, b) for a, b, _, _ in spans]
     for match in _REGION.finditer(text):
-        region = match.group()
-        if len(region) < min_chars or _LONG_DIGITS.search(region):
+        region = match.group("region")
+        if (len(region) < min_chars or _LONG_DIGITS.search(region)
+                or any(a <= match.start() < b for a, b in taken)):
             continue
         try:
             value = json.loads(region)
         except ValueError:
             continue
-        marker = f"{stem}x{len(found)}"
-        found[marker] = value
-        parts += [text[last:match.start()], marker]
-        last = match.end()
-    if not found:
+        spans.append((match.start("region"), match.end("region"), "", value))
+    if not spans:
         return None
+    parts, found, last = [], {}, 0
+    for start, end, newlines, value in sorted(spans, key=lambda span: span[0]):
+        marker = f"{stem}x{len(found)}{'b' if newlines else 'f'}"  # b: a block sequence
+        found[marker] = value
+        parts += [text[last:start], (" " if newlines else "") + marker + newlines]
+        last = end
     parts.append(text[last:])
     return "".join(parts), found
 
@@ -207,6 +267,8 @@ def _use_fast_regions(root: yaml.Node, found: dict[str, object], stem: str) -> b
         elif isinstance(node, yaml.SequenceNode):
             for i, item in enumerate(node.value):
                 if isinstance(item, yaml.ScalarNode) and item.value in found and not item.style:
+                    if item.value.endswith("b"):
+                        return False  # a block sequence is a key's value, never an item
                     places.append((node.value, i, item.value))
                 else:
                     stack.append(item)
@@ -214,6 +276,8 @@ def _use_fast_regions(root: yaml.Node, found: dict[str, object], stem: str) -> b
             for k, (key, value) in enumerate(node.value):
                 stack.append(key)
                 if isinstance(value, yaml.ScalarNode) and value.value in found and not value.style:
+                    if value.value.endswith("b") and node.flow_style:
+                        return False  # "- [...]" lines inside {...}: PyYAML refuses them
                     places.append((node.value, k, value.value))
                 else:
                     stack.append(value)
