@@ -140,7 +140,7 @@ def _thread_rows() -> list[Row]:
         ours = best_of(one(fn), repeats)
         out.append(Row("large spec", f"{label}: BLAS on one thread", ours,
                        f"BLAS threads as started ({', '.join(map(str, threads))})", base,
-                       note=f"best of {repeats}, same run, alternating is not attempted: machine load moves both"))
+                       note=f"best of {repeats} each, back to back in this run (machine load moves both)"))
     return out
 
 
