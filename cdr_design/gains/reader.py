@@ -15,7 +15,6 @@ import json
 import math
 import numbers
 import os
-import re
 
 import numpy as np
 
@@ -63,28 +62,24 @@ def _parse_int(text: str):
     return value
 
 
-def _parse_float(text: str):
-    value = float(text)
-    if not math.isfinite(value):
-        return _Refused(f"the number {text}, beyond the float range")
-    return value
-
-
 def _parse_constant(text: str):
     return _Refused(f"{text}, which is not a finite number (JSON has no NaN or Infinity)")
 
 
-_STRINGS = re.compile(r'"(?:[^"\\]|\\.)*"', re.DOTALL)
-
-
 def _depth(text: str) -> int:
-    """Deepest nesting of [ and { in ``text``, brackets inside strings ignored."""
-    bare = _STRINGS.sub('""', text).encode("utf-8", "replace")
+    """Deepest nesting of [ and { in ``text``, brackets inside strings ignored.
+
+    Escaped backslashes, then escaped quotes, are dropped (left to right, as a JSON
+    reader pairs them); every quote left opens or closes a string, so a bracket is
+    outside every string where the quotes before it are even in number.
+    """
+    bare = text.replace("\\\\", "").replace('\\"', "").encode("utf-8", "replace")
     codes = np.frombuffer(bare, dtype=np.uint8)
-    step = np.zeros(codes.size, dtype=np.int64)
-    step[(codes == ord("[")) | (codes == ord("{"))] = 1
-    step[(codes == ord("]")) | (codes == ord("}"))] = -1
-    return int(np.cumsum(step).max()) if step.size else 0
+    inside = np.logical_xor.accumulate(codes == ord('"'))
+    opens = (codes == ord("[")) | (codes == ord("{"))
+    brackets = (opens | (codes == ord("]")) | (codes == ord("}"))) & ~inside
+    steps = np.where(opens[brackets], 1, -1).astype(np.int32)
+    return int(np.cumsum(steps).max()) if steps.size else 0
 
 
 def _path(parent: str, key) -> str:
@@ -94,7 +89,9 @@ def _path(parent: str, key) -> str:
 
 
 def _scan(doc) -> None:
-    """Report the first refused token, repeated key or lone surrogate, with its path."""
+    """Report the first refused token, repeated key, lone surrogate or number beyond the
+    float range (``1e400``, which json reads as inf, or an integer of 400 digits: a
+    callback per number would cost more than the parse at 10^5 numbers), with its path."""
     stack = [(doc, "")]
     while stack:
         node, where = stack.pop()
@@ -108,10 +105,40 @@ def _scan(doc) -> None:
                 _text_ok(key, _path(where, key))
                 stack.append((value, _path(where, key)))
         elif isinstance(node, list):
-            if not set(map(type, node)) <= {float, int}:  # a row of plain numbers needs no look
-                stack.extend((value, _path(where, i)) for i, value in enumerate(node))
+            kinds = set(map(type, node))
+            if kinds <= {float, int} and _finite_sum(node):
+                continue  # a row of finite numbers (any inf or nan would make the sum so)
+            if kinds == {str} and _texts_ok(node):
+                continue  # names (10^5 of them in a large graph): one look at all of them
+            stack.extend((value, _path(where, i)) for i, value in enumerate(node))
         elif isinstance(node, str):
             _text_ok(node, where)
+        elif isinstance(node, float) and not math.isfinite(node):
+            raise SpecError(where, f"expected a finite number, found a number beyond the float range "
+                                   f"(it reads as {node})")
+        elif isinstance(node, int) and not isinstance(node, bool) and not _finite_sum([node]):
+            digits = len(str(abs(node)))
+            raise SpecError(where, f"expected a finite number, found an integer of {digits} digits, "
+                                   "beyond the float range")
+
+
+def _finite_sum(numbers: list) -> bool:
+    """Whether the sum of ``numbers`` (ints and floats) is a finite float: true when every
+    one is finite and within range, unless finite ones overflow together (then the
+    caller looks at each)."""
+    try:
+        return math.isfinite(sum(numbers))
+    except OverflowError:  # an integer beyond the float range
+        return False
+
+
+def _texts_ok(texts: list[str]) -> bool:
+    """Whether every string of ``texts`` is valid Unicode (no lone surrogate)."""
+    try:
+        "".join(texts).encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True
 
 
 def _text_ok(text: str, where: str) -> None:
@@ -129,8 +156,13 @@ def parse_gains_text(text: str, source: str) -> dict:
         raise SpecError(source, f"JSON nested {depth} deep, more than the limit of {MAX_DEPTH} "
                                 "(a gains file nests about 5 deep)")
     try:
-        doc = json.loads(text, object_pairs_hook=_pairs, parse_int=_parse_int,
-                         parse_float=_parse_float, parse_constant=_parse_constant)
+        try:  # json's own int and float readers; the scan judges their range
+            doc = json.loads(text, object_pairs_hook=_pairs, parse_constant=_parse_constant)
+        except json.JSONDecodeError:
+            raise
+        except ValueError:  # an integer past Python's digit limit: read again to name it
+            doc = json.loads(text, object_pairs_hook=_pairs, parse_int=_parse_int,
+                             parse_constant=_parse_constant)
     except json.JSONDecodeError as exc:
         raise SpecError(source, f"not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") from None
     except RecursionError:  # the depth scan should have caught it; be safe anyway
