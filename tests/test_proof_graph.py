@@ -312,7 +312,7 @@ def test_a_false_rate_on_a_large_block_is_never_proven():
 def _bench_spec_doc(N: int) -> dict:
     sys.path.insert(0, str(ROOT / "bench"))
     try:
-        from bench import spec_doc
+        from workloads import spec_doc
     finally:
         sys.path.remove(str(ROOT / "bench"))
     return spec_doc(N, "leader-follower")

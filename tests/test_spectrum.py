@@ -18,7 +18,7 @@ from cdr_design.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
-from bench import formation_edges  # noqa: E402
+from workloads import formation_edges  # noqa: E402
 
 #: A certified bound against a dense reference: below it, and within this relative
 #: distance (the module backs off 1e-9 |tau| from its estimate; 1e-6 leaves room for

@@ -50,7 +50,7 @@ def _proof(key: str, name: str, b: Bound) -> Proof:
 
 def _adaptive(p: ExactProblem) -> list[Proof]:
     bad = next(((i, j) for (i, j), w in p.weights.items() if p.weights.get((j, i)) != w), None)
-    names = [str(a) for a in p.document["spec"]["graph"]["agents"]]
+    names = [p.name(i) for i in range(p.N)]
     if bad is None:
         sym = Proof.decided("exact.graph.symmetric", "graph exactly symmetric", True,
                             f"every one of the {len(p.weights):,} edge weights equals its reverse exactly")

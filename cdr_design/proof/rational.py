@@ -100,6 +100,8 @@ class ExactProblem:
     mode : str
     document : dict
         The whole document, exact (the witnesses: Q, P, r0, the claims).
+    names : tuple of str
+        The agents' names, from every graph form (a count gives ``"1"``..``"N"``).
     """
 
     A: fmpq_mat
@@ -118,6 +120,11 @@ class ExactProblem:
     leader: int | None
     mode: str
     document: dict
+    names: tuple[str, ...] = ()
+
+    def name(self, i: int) -> str:
+        """Agent i's name as the spec writes it (1-based numbers for a count)."""
+        return self.names[i] if i < len(self.names) else str(i + 1)
 
     @property
     def n(self) -> int:
@@ -213,4 +220,4 @@ def exact_problem(doc: dict) -> ExactProblem:
         A=A, B=B, S=S, D=D, A_H=A_H, H=H, K=_mat(gains["K"]), F=_mat(gains["F"]), G=G,
         c=_q(gains["c"]) if "c" in gains else None, c0=_q(gains["c0"]) if "c0" in gains else None,
         weights=weights, N=len(names), leader=index[str(leader)] if leader is not None else None,
-        mode=doc["mode"], document=doc)
+        mode=doc["mode"], document=doc, names=tuple(names))
