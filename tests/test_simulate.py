@@ -255,7 +255,7 @@ CASES = {
 
 
 @pytest.mark.numerics
-@pytest.mark.parametrize("method", ["expm", "sparse"])
+@pytest.mark.parametrize("method", ["expm", "series", "sparse"])
 @pytest.mark.parametrize("case", sorted(CASES))
 @pytest.mark.parametrize("mode", ["leaderless", "leader-follower"])
 def test_fixed_gain_matches_independent_error_coordinates(mode, case, method):
@@ -328,10 +328,11 @@ def test_result_is_frozen_and_read_only():
 
 @pytest.mark.numerics
 @pytest.mark.parametrize("mode", ["leaderless", "leader-follower"])
-@pytest.mark.parametrize("method, c", [("sparse", 5.0), ("bdf", 60.0)])
+@pytest.mark.parametrize("method, c", [("series", 5.0), ("series", 60.0), ("sparse", 5.0), ("bdf", 60.0)])
 def test_sparse_routes_match_expm_on_moderate_network(mode, method, c):
-    """40 agents (<= 400 states), 10 s, 101 samples: expm_multiply, and BDF with a
-    large (stiff) c, each against dense expm to rtol 1e-6."""
+    """40 agents (<= 400 states), 10 s, 101 samples: the Laplacian series (also at a
+    large c, where it takes substeps), expm_multiply, and BDF with a large (stiff) c,
+    each against dense expm to rtol 1e-6."""
     plant = random_plant(4)
     adj = rooted_digraph(40, leader=0, seed=5, extra=20)
     kw = kwargs(plant, mode, adj, c=c, leader=0, seed=6, horizon=10.0, samples=101)
@@ -342,14 +343,33 @@ def test_sparse_routes_match_expm_on_moderate_network(mode, method, c):
         assert_close(getattr(other, name), getattr(dense, name), 1e-6)
 
 
-def test_auto_method_picks_bdf_when_stiff():
-    """Above EXPM_MAX_STATES the choice follows ||A_cl||_1 * horizon."""
+def test_auto_method_picks_the_stiff_route_when_the_coupling_is_strong():
+    """Above EXPM_MAX_STATES the choice follows kappa * horizon (kappa the coupling strength)."""
+    from cdr_design.simulate.integrators import choose_route
+
     n = sim.EXPM_MAX_STATES + 1
-    limit = sim.SPARSE_MAX_NORM_TIME
-    A_cl = sp.csr_matrix(-10.0 * sp.identity(n))
-    assert sim._auto_method(A_cl, n, 0.99 * limit / 10.0) == "sparse"
-    assert sim._auto_method(A_cl, n, 1.01 * limit / 10.0) == "bdf"
-    assert sim._auto_method(A_cl, n - 1, 1e9) == "expm"
+    limit = sim.SERIES_MAX_STRENGTH_TIME
+    assert choose_route(n, 10.0, 0.99 * limit / 10.0) == "series"
+    assert choose_route(n, 10.0, 1.01 * limit / 10.0) == "bdf"
+    assert choose_route(n - 1, 10.0, 1e9) == "expm"
+
+
+def test_a_large_c_sends_auto_to_the_stiff_route():
+    """The same network at c = 1 and at the c that makes kappa T ten times the limit
+    (kappa is linear in c): series, then bdf."""
+    from cdr_design.simulate.integrators import coupling_strength
+    from cdr_design.simulate.operator import closed_loop
+
+    plant = random_plant(7)
+    d = 2 * (plant.n + plant.s)
+    adj = rooted_digraph(sim.EXPM_MAX_STATES // d + 1, leader=0, seed=8)
+    L = sp.csr_matrix(np.diag(adj.sum(axis=1)) - adj)
+    n = plant.n
+    op = closed_loop(plant.A, plant.B, plant.D, plant.S, plant.K, plant.F, plant.G[:n], plant.G[n:], L, 1.0)
+    stiff_c = 10.0 * sim.SERIES_MAX_STRENGTH_TIME / (coupling_strength(op) * 0.2)
+    routes = [simulate(**kwargs(plant, "leaderless", adj, c=c, horizon=0.2, samples=3)).method.split(":")[0]
+              for c in (1.0, stiff_c)]
+    assert routes == ["series", "bdf"]
 
 
 def test_auto_method_switches_at_expm_max_states():
@@ -357,7 +377,7 @@ def test_auto_method_switches_at_expm_max_states():
     d = 2 * (plant.n + plant.s)
     small = rooted_digraph(sim.EXPM_MAX_STATES // d, leader=0, seed=8)
     large = rooted_digraph(sim.EXPM_MAX_STATES // d + 1, leader=0, seed=8)
-    for adj, expected in ((small, "expm"), (large, "sparse")):
+    for adj, expected in ((small, "expm"), (large, "series")):
         res = simulate(**kwargs(plant, "leaderless", adj, horizon=0.2, samples=3))
         assert res.method.startswith(expected)
 
@@ -488,6 +508,14 @@ def naive_adaptive_rhs(plant: Plant, adj: np.ndarray, edges: list[tuple[int, int
     return rhs
 
 
+def agent_major(y: np.ndarray, N: int, n: int, s: int) -> np.ndarray:
+    """``[x (N n), w (N s), chi (N n), z (N s), c]`` reordered to ``[X.ravel(), c]``, X (N, 2(n+s))."""
+    cuts = np.cumsum([N * n, N * s, N * n, N * s])
+    x, w, chi, z, c = np.split(y, cuts)
+    X = np.concatenate([x.reshape(N, n), w.reshape(N, s), chi.reshape(N, n), z.reshape(N, s)], axis=1)
+    return np.concatenate([X.ravel(), c])
+
+
 def upper_edges(adj: np.ndarray) -> list[tuple[int, int]]:
     return [(i, j) for i in range(adj.shape[0]) for j in range(i + 1, adj.shape[0]) if adj[i, j] != 0]
 
@@ -508,7 +536,9 @@ def test_adaptive_rhs_matches_naive_loops():
     for _ in range(3):
         y = rng.standard_normal(8 * 2 * (plant.n + plant.s) + len(edges))
         y[-len(edges) :] = rng.uniform(0.1, 5.0, len(edges))
-        assert_close(fast(0.0, y), slow(0.0, y), 1e-12)
+        # the simulator's state is agent-major [x, w, chi, z] per agent; the naive one block-major
+        assert_close(fast(0.0, agent_major(y, 8, plant.n, plant.s)),
+                     agent_major(slow(0.0, y), 8, plant.n, plant.s), 1e-12)
 
 
 @pytest.mark.numerics
@@ -723,7 +753,7 @@ def test_thousand_agent_leader_follower_runs_fast():
     start = time.perf_counter()
     res = simulate(**kw)
     elapsed = time.perf_counter() - start
-    assert res.method.startswith("sparse")
+    assert res.method.startswith("series")
     assert res.disagreement()[-1] / res.disagreement()[0] < 1e-3
     print(f"1,000-agent leader-follower, 40 s: {elapsed:.1f} s ({res.method})")
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import sys
 from collections.abc import Callable
 
@@ -9,7 +10,10 @@ import typer
 
 from cdr_design.errors import CdrError
 
-__all__ = ["run_app", "fail", "error_line"]
+__all__ = ["run_app", "fail", "error_line", "interruptible", "INTERRUPTED_EXIT"]
+
+#: Exit code of a run stopped by Ctrl-C (128 + SIGINT, as shells report it).
+INTERRUPTED_EXIT = 130
 
 
 def error_line(prog: str, exc: CdrError) -> str:
@@ -24,6 +28,29 @@ def fail(prog: str, exc: CdrError) -> typer.Exit:
     """Print the error as one paragraph on stderr; return the Exit to raise."""
     typer.echo(error_line(prog, exc), err=True)
     return typer.Exit(exc.exit_code)
+
+
+def interruptible(prog: str):
+    """Decorate a command body: Ctrl-C prints one line on stderr and exits 130.
+
+    Nothing half-written is left: every output is written to a temporary file and
+    renamed into place (:func:`cdr_design.gains.writer.write_bytes_atomic`), which is
+    removed when interrupted; cdr-verify's outputs are taken back as a set
+    (:func:`cdr_design.simulate.outputs.write_outputs`).  Inside the command body, so
+    that Click does not turn the interrupt into its own "Aborted!" and exit 1.
+    """
+    def decorate(command: Callable[..., object]) -> Callable[..., object]:
+        @functools.wraps(command)
+        def wrapper(*args, **kwargs):
+            try:
+                return command(*args, **kwargs)
+            except KeyboardInterrupt:
+                typer.echo(f"{prog}: interrupted; no output was written", err=True)
+                raise typer.Exit(INTERRUPTED_EXIT) from None
+
+        return wrapper
+
+    return decorate
 
 
 def run_app(prog: str, app: Callable[..., object]) -> None:

@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from cdr_design.errors import CdrError, OutputError
-from ._common import fail, run_app
+from ._common import fail, interruptible, run_app
 
 __all__ = ["app", "main"]
 
@@ -17,6 +17,7 @@ app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, rich_mar
 
 
 @app.command()
+@interruptible("cdr-design")
 def design_command(
     # No Click checks on the paths: cdr_design.files and cdr_design.gains.writer judge
     # them (a FIFO, device, directory or symlink), so every refusal reads the same.
@@ -31,7 +32,8 @@ def design_command(
     """Check the assumptions, solve the observer LMI (4), pick the coupling gain,
     print the margin report and write the gains file with its certificates.
 
-    Exit codes: 0 designed, 1 an assumption or the design fails, 2 bad input."""
+    Exit codes: 0 designed, 1 an assumption or the design fails, 2 bad input,
+    130 interrupted (Ctrl-C; no gains file written)."""
     from cdr_design.pipeline import design
     from cdr_design.gains.writer import check_output_path, write_json_atomic
     from cdr_design.proof.document import self_proof

@@ -10,7 +10,7 @@ import typer
 
 from cdr_design.certify.evidence import tally as _tally
 from cdr_design.errors import CdrError, InputError
-from ._common import fail, run_app
+from ._common import fail, interruptible, run_app
 
 __all__ = ["app", "main", "format_checks", "tally"]
 
@@ -19,8 +19,11 @@ app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, rich_mar
 
 
 class Method(str, Enum):
+    """``--method``: the integrator of the fixed-gain designs (cdr_design.simulate.integrators)."""
+
     auto = "auto"
     expm = "expm"
+    series = "series"
     sparse = "sparse"
     bdf = "bdf"
 
@@ -48,6 +51,7 @@ def _failed(checks) -> str:
 
 
 @app.command()
+@interruptible("cdr-verify")
 def verify_command(
     gains: Annotated[Path, typer.Argument(exists=True, dir_okay=False, readable=True,
                                           help="A gains file written by cdr-design.")],
@@ -59,17 +63,25 @@ def verify_command(
                                                help="Write PNG figures (the paper's Figs. 1-3 and more) here.")] = None,
     save: Annotated[Path | None, typer.Option("--save", dir_okay=False,
                                               help="Save the trajectories as .npz.")] = None,
-    method: Annotated[Method, typer.Option(help="Integrator of the fixed-gain designs.")] = Method.auto,
+    method: Annotated[Method, typer.Option(help="Integrator of the fixed-gain designs: auto (chosen from the "
+                                                "closed loop's size and coupling strength), expm (dense, "
+                                                "exact), series (Laplacian series on the structured "
+                                                "operator), sparse (expm_multiply), bdf (the stiff route).")
+                      ] = Method.auto,
     horizon: Annotated[float | None, typer.Option("--horizon", metavar="T",
                                                   help="Simulate T seconds (overrides simulation.horizon).")] = None,
     exact: Annotated[bool, typer.Option("--exact",
                                         help="Also prove every claim in exact rational arithmetic, for the "
                                              "gains as written (exit 1 unless all are proven).")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q",
+                                        help="No progress line on stderr (shown only on a terminal, "
+                                             "for simulations longer than a second).")] = False,
 ) -> None:
     """Re-check every certificate in GAINS from its embedded spec (no solver), then
     simulate the closed-loop network and say whether consensus was reached.
 
-    Exit codes: 0 no check fails, 1 a certificate or verdict fails, 2 bad input.
+    Exit codes: 0 no check fails, 1 a certificate or verdict fails, 2 bad input,
+    130 interrupted (Ctrl-C; no output written).
     A check that was skipped or only informs does not fail, and is counted apart."""
     from cdr_design.certify.verify import check_gains
 
@@ -111,9 +123,11 @@ def verify_command(
         typer.echo(f"VERIFIED: {tally(ver.checks, 'certificate')}{proved}.")
         return
     from cdr_design.simulate.outputs import simulate_verified
+    from cdr_design.simulate.progress import terminal_progress
 
     try:
-        run = simulate_verified(ver, method.value, horizon, plots, save)
+        with terminal_progress("cdr-verify: simulating", quiet=quiet) as progress:
+            run = simulate_verified(ver, method.value, horizon, plots, save, progress)
     except CdrError as exc:
         raise fail("cdr-verify", exc) from None
     sim = run.sim

@@ -22,7 +22,8 @@ if TYPE_CHECKING:
     from cdr_design.simulate.decay import DecayRate
     from cdr_design.simulate.simulator import SimulationResult
 
-__all__ = ["SimulationRun", "check_horizon", "prepare_outputs", "write_outputs", "simulate_verified"]
+__all__ = ["SimulationRun", "check_horizon", "prepare_outputs", "remove_created", "write_outputs",
+           "simulate_verified"]
 
 
 @dataclass(frozen=True)
@@ -65,26 +66,58 @@ def check_outputs(plots: Path | None, save: Path | None) -> None:
         raise OutputError("--plots", f"{str(plots)!r} exists and is not a folder")
 
 
-def prepare_outputs(plots: Path | None, save: Path | None) -> None:
-    """Fail now, not after a long simulation: the folder of ``save`` exists, ``plots`` is made."""
+def prepare_outputs(plots: Path | None, save: Path | None) -> tuple[Path, ...]:
+    """Fail now, not after a long simulation: the folder of ``save`` exists, ``plots`` is made.
+
+    Returns the folders created (innermost last), for :func:`remove_created` to take
+    back when the run is interrupted.
+    """
     if save is not None:
         check_output_path(Path(save), "--save")
+    created: list[Path] = []
     if plots is not None:
+        missing = [p for p in (Path(plots), *Path(plots).parents) if not p.exists()]
         try:
             Path(plots).mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise OutputError("--plots", f"cannot create the folder {str(plots)!r} "
                                          f"({exc.strerror or exc})") from None
+        created = missing[::-1]
+    return tuple(created)
+
+
+def remove_created(folders: tuple[Path, ...]) -> None:
+    """Remove the folders :func:`prepare_outputs` created, innermost first, while empty."""
+    for folder in reversed(folders):
+        try:
+            folder.rmdir()
+        except OSError:  # not empty, or gone: leave it
+            return
 
 
 def write_outputs(spec, sim, plots: Path | None, save: Path | None) -> tuple[Path, ...]:
-    """Write the figures into ``plots`` and the trajectories to ``save`` (``.npz``), atomically."""
+    """Write the figures into ``plots`` and the trajectories to ``save`` (``.npz``).
+
+    Each file is written atomically (a temporary beside it, renamed into place), and the
+    set as a whole or not at all: interrupted (Ctrl-C) or failed part way, the files
+    this call already wrote are removed again.
+    """
     written: list[Path] = []
+    try:
+        _write_outputs(spec, sim, plots, save, written)
+    except BaseException:
+        for path in written:
+            path.unlink(missing_ok=True)
+        raise
+    return tuple(written)
+
+
+def _write_outputs(spec, sim, plots: Path | None, save: Path | None, written: list[Path]) -> None:
     if plots is not None:
         from cdr_design.simulate.plots import write_figures
 
         try:
-            written += write_figures(spec, sim, plots)
+            write_figures(spec, sim, plots, written)
         except OSError as exc:
             raise OutputError("--plots", f"cannot write {exc.filename or plots} ({exc.strerror or exc})") from None
     if save is not None:
@@ -99,7 +132,6 @@ def write_outputs(spec, sim, plots: Path | None, save: Path | None) -> tuple[Pat
             written.append(write_bytes_atomic(save, lambda fh: np.savez(fh, **arrays), "--save"))
         except OSError as exc:
             raise OutputError("--save", f"cannot write {exc.filename or save} ({exc.strerror or exc})") from None
-    return tuple(written)
 
 
 def _check_simulation_memory(spec) -> None:
@@ -116,10 +148,13 @@ def _check_simulation_memory(spec) -> None:
 
 
 def simulate_verified(ver: Verification, method: str = "auto", horizon: float | None = None,
-                      plots: Path | None = None, save: Path | None = None) -> SimulationRun:
+                      plots: Path | None = None, save: Path | None = None, progress=None) -> SimulationRun:
     """Simulate a verified document, judge it, explain a slow verdict, write the outputs.
 
-    ``horizon`` (validated by :func:`check_horizon`) overrides ``simulation.horizon``.
+    ``horizon`` (validated by :func:`check_horizon`) overrides ``simulation.horizon``;
+    ``progress`` (a callable told the fraction done) is passed to the simulator.  A
+    KeyboardInterrupt (Ctrl-C) passes through, after removing the ``plots`` folder this
+    call created (when still empty) and any output it wrote.
 
     Raises
     ------
@@ -128,14 +163,24 @@ def simulate_verified(ver: Verification, method: str = "auto", horizon: float | 
     SimulationError
         The integrator failed (exit 1).
     """
-    from cdr_design.simulate.decay import decay_rate
-    from cdr_design.simulate.verdicts import DECAY_KEYS, check_method, explain, run_simulation, verdicts, with_horizon
+    from cdr_design.simulate.verdicts import check_method, with_horizon
 
     spec = with_horizon(ver.spec, None if horizon is None else check_horizon(horizon))
     _check_simulation_memory(spec)
     check_method(spec, method)
-    prepare_outputs(plots, save)
-    sim = run_simulation(ver, method, spec)
+    created = prepare_outputs(plots, save)
+    try:
+        return _simulate_and_write(ver, spec, method, plots, save, progress)
+    except BaseException:
+        remove_created(created)
+        raise
+
+
+def _simulate_and_write(ver, spec, method, plots, save, progress) -> SimulationRun:
+    from cdr_design.simulate.decay import decay_rate
+    from cdr_design.simulate.verdicts import DECAY_KEYS, explain, run_simulation, verdicts
+
+    sim = run_simulation(ver, method, spec, progress)
     judged = verdicts(spec, sim)
     slow = any(c.failed and c.key in DECAY_KEYS for c in judged)
     decay = decay_rate(spec, ver.document["gains"]) if slow else None

@@ -26,8 +26,10 @@ def _per_agent(ax, t, series, names, leader):
                 ls="--" if i == leader else "-", label=_agent_label(names, i, leader))
 
 
-def write_figures(spec, sim, folder: str | Path) -> list[Path]:
-    """Write the figures into ``folder`` (created if needed); returns their paths."""
+def write_figures(spec, sim, folder: str | Path, written: list[Path] | None = None) -> list[Path]:
+    """Write the figures into ``folder`` (created if needed); returns their paths, and
+    appends each to ``written`` as soon as it is in place (so that an interrupted run
+    can take them back)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -40,7 +42,7 @@ def write_figures(spec, sim, folder: str | Path) -> list[Path]:
     inputs = spec.system.inputs or tuple(f"u{k + 1}" for k in range(spec.system.m))
     many = len(names) > 12  # legends only for small networks
     t = sim.t
-    paths = []
+    paths = [] if written is None else written
 
     def save(fig, name):
         """Through the writer: the output-path rule, and never a half-written PNG."""
@@ -93,4 +95,4 @@ def write_figures(spec, sim, folder: str | Path) -> list[Path]:
         ax.plot(t, sim.gains, lw=1.0)
         ax.set(xlabel="t (s)", ylabel="c_ij", title=f"{spec.name}: adaptive gains, one per edge")
         save(fig, "fig5_gains.png")
-    return paths
+    return list(paths)

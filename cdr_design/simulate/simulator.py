@@ -68,6 +68,7 @@ where its disagreement can no longer be resolved (:func:`cdr_design.rules.resolv
 
 from __future__ import annotations
 
+import dataclasses
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Callable
@@ -76,18 +77,22 @@ import numpy as np
 import scipy.integrate
 import scipy.linalg
 import scipy.sparse as sp
-import scipy.sparse.linalg
+import scipy.sparse.linalg  # noqa: F401 - tests patch the integrators' scipy through this module
 
 from cdr_design.errors import SimulationError, SpecError
 from cdr_design.design.graph import laplacian
 from cdr_design.rules import edge_asymmetry, resolvable_growth, spectral_abscissa
+from cdr_design.simulate.integrators import (BDF_ATOL_SCALE, BDF_RTOL, EXPM_MAX_STATES, ROUTE_RTOL,
+                                             SERIES_MAX_STRENGTH_TIME, Progress, choose_route,
+                                             coupling_strength, integrate)
+from cdr_design.simulate.operator import ClosedLoop, closed_loop
 from cdr_design.spec import Mode
 
 __all__ = [
     "MODES",
     "METHODS",
     "EXPM_MAX_STATES",
-    "SPARSE_MAX_NORM_TIME",
+    "SERIES_MAX_STRENGTH_TIME",
     "ADAPTIVE_METHOD",
     "ADAPTIVE_RTOL",
     "ADAPTIVE_ATOL",
@@ -98,17 +103,8 @@ __all__ = [
 #: The three designs: Theorem 4, Theorem 5, Theorem 6.
 MODES: tuple[str, ...] = tuple(m.value for m in Mode)
 #: Integrator choices for the fixed-gain (LTI) designs.
-METHODS: tuple[str, ...] = ("auto", "expm", "sparse", "bdf")
-#: Largest closed-loop state dimension for which ``method="auto"`` uses dense expm.
-EXPM_MAX_STATES: int = 600
-#: Above EXPM_MAX_STATES, ``"auto"`` uses expm_multiply while ||A_cl||_1 * horizon
-#: (about the number of matrix-vector products it needs) is at most this, and BDF
-#: beyond: a large coupling gain c makes the closed loop stiff, and BDF's cost
-#: barely grows with stiffness.
-SPARSE_MAX_NORM_TIME: float = 1.5e5
-#: Relative tolerance of the BDF route (absolute: BDF_ATOL_SCALE * max |y0|).
-BDF_RTOL: float = 1e-8
-BDF_ATOL_SCALE: float = 1e-12
+#: ``"auto"`` is :func:`cdr_design.simulate.integrators.choose_route`.
+METHODS: tuple[str, ...] = ("auto", "expm", "series", "sparse", "bdf")
 #: ``solve_ivp`` method for the adaptive design.
 ADAPTIVE_METHOD: str = "RK45"
 #: Relative tolerance of the adaptive design's integrator.
@@ -131,15 +127,14 @@ class SimulationResult:
     t : ndarray, shape (T,)
         Sample times, ``linspace(0, horizon, samples)``.
     x : ndarray, shape (T, N, n)
-        Plant states.
+        Plant states.  ``x``, ``w``, ``chi`` and ``z`` are read-only views of one
+        ``(T, N, 2(n + s))`` array (no copies).
     w : ndarray, shape (T, N, s)
         Disturbance (exosystem) states.
     chi : ndarray, shape (T, N, n)
         State observers; zero for the leader.
     z : ndarray, shape (T, N, s)
         Disturbance observers; zero for the leader.
-    u : ndarray, shape (T, N, m)
-        Inputs ``u_i = -K chi_i - F z_i``; exactly zero for the leader.
     gains : ndarray, shape (T, E), or None
         Adaptive gains, one per undirected edge (adaptive design only).
     edges : ndarray of int, shape (E, 2), or None
@@ -151,6 +146,8 @@ class SimulationResult:
     rtol : float
         The route's relative accuracy (:data:`ROUTE_RTOL`): a disagreement smaller than
         ``rtol`` times the largest state is below its noise.
+    K, F : ndarray
+        The feedback gains, from which :attr:`u` is computed.
     """
 
     mode: str
@@ -159,12 +156,23 @@ class SimulationResult:
     w: np.ndarray
     chi: np.ndarray
     z: np.ndarray
-    u: np.ndarray
     gains: np.ndarray | None
     edges: np.ndarray | None
     leader: int | None
     method: str
     rtol: float = 0.0
+    K: np.ndarray | None = None
+    F: np.ndarray | None = None
+
+    @property
+    def u(self) -> np.ndarray:
+        """Inputs ``u_i = -K chi_i - F z_i``, shape (T, N, m), computed on each access (not
+        stored: at 100,000 agents every stored (T, N, .) array costs as much as a state);
+        exactly zero for the leader."""
+        u = -(self.chi @ self.K.T) - self.z @ self.F.T
+        if self.leader is not None:
+            u[:, self.leader] = 0.0
+        return u
 
     def disagreement(self) -> np.ndarray:
         """Consensus error over time.
@@ -355,110 +363,6 @@ def _validate(mode, A, B, S, F, adjacency, K, G_x, G_w, c, c0, leader, x0, w0, h
 
 
 # ------------------------------------------------------------------ fixed-gain (LTI)
-#
-# Agent-major layout: agent i owns q_i = [x_i; w_i; chi_i; z_i] (size 2(n+s)); in the
-# leader-follower design the leader's chi, z (identically zero) are then removed.
-
-
-def _agent_blocks(p: _Problem) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Per-agent blocks of the closed loop in the layout ``[x; w; chi; z]``.
-
-    Returns
-    -------
-    follower, leader : ndarray, shape (d, d)
-        Local dynamics of an agent that runs the observer / of the leader.
-    from_x, from_chi : ndarray, shape (d, d)
-        Coupling blocks multiplying ``l_ij`` times agent j's state: ``c G`` acting
-        on ``x_j`` and ``-c G`` acting on ``chi_j``.  ``d = 2 (n + s)``.
-    """
-    n, s = p.n, p.s
-    ix, iw, ic, iz = (slice(0, n), slice(n, n + s), slice(n + s, 2 * n + s), slice(2 * n + s, 2 * (n + s)))
-    d = 2 * (n + s)
-    leader = np.zeros((d, d))
-    leader[ix, ix], leader[ix, iw], leader[iw, iw] = p.A, p.D, p.S
-    follower = leader.copy()
-    follower[ix, ic], follower[ix, iz] = -p.B @ p.K, -p.B @ p.F
-    follower[ic, ic], follower[iz, iz] = p.A - p.B @ p.K, p.S
-    from_x, from_chi = np.zeros((d, d)), np.zeros((d, d))
-    from_x[ic, ix], from_x[iz, ix] = p.c * p.G_x, p.c * p.G_w
-    from_chi[ic, ic], from_chi[iz, ic] = -p.c * p.G_x, -p.c * p.G_w
-    return follower, leader, from_x, from_chi
-
-
-def _kept_states(p: _Problem) -> np.ndarray:
-    """Indices of the agent-major state kept in the simulation (leader's observer dropped)."""
-    d = 2 * (p.n + p.s)
-    keep = np.ones(p.N * d, dtype=bool)
-    if p.leader is not None:
-        keep[p.leader * d + p.n + p.s : (p.leader + 1) * d] = False
-    return np.flatnonzero(keep)
-
-
-def _closed_loop_matrix(p: _Problem) -> sp.csr_matrix:
-    """Sparse closed-loop matrix of the fixed-gain designs, on the kept states.
-
-    ``A_cl = kron(diag(f), M_f) + kron(diag(1 - f), M_l) + kron(diag(f) L, C_x)
-    + kron(diag(f) L diag(f), C_chi)`` with ``f`` the indicator of agents running an
-    observer (all agents when leaderless).
-    """
-    follower, leader, from_x, from_chi = _agent_blocks(p)
-    f = np.ones(p.N)
-    if p.leader is not None:
-        f[p.leader] = 0.0
-    Df = sp.diags(f)
-    blocks = [
-        sp.kron(Df, sp.csr_matrix(follower)),
-        sp.kron(sp.diags(1.0 - f), sp.csr_matrix(leader)),
-        sp.kron(Df @ p.L, sp.csr_matrix(from_x)),
-        sp.kron(Df @ p.L @ Df, sp.csr_matrix(from_chi)),
-    ]
-    full = sum(blocks[1:], blocks[0]).tocsr()
-    keep = _kept_states(p)
-    out = full[keep][:, keep].tocsr()
-    out.eliminate_zeros()
-    return out
-
-
-def _initial_state(p: _Problem) -> np.ndarray:
-    """Agent-major initial state (observers at zero), on the kept states."""
-    q0 = np.concatenate([p.x0, p.w0, np.zeros((p.N, p.n + p.s))], axis=1).ravel()
-    return q0[_kept_states(p)]
-
-
-def _integrate_expm(A_cl: sp.csr_matrix, y0: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, str]:
-    """Exact propagation: one dense ``Phi = expm(A_cl h)``, then ``y_k = Phi y_{k-1}``."""
-    h = t[1] - t[0]
-    phi = scipy.linalg.expm(A_cl.toarray() * h)
-    out = np.empty((t.size, y0.size))
-    out[0] = y0
-    for k in range(1, t.size):
-        out[k] = phi @ out[k - 1]
-    return out, f"expm: scipy.linalg.expm(A_cl*h), h={h:.6g}, repeated products (exact)"
-
-
-def _integrate_sparse(A_cl: sp.csr_matrix, y0: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, str]:
-    """Sparse action of the matrix exponential on the uniform output grid.
-
-    ``scipy.sparse.linalg.expm_multiply`` (Al-Mohy and Higham's truncated Taylor
-    series with its own error control, to double precision); only sparse
-    matrix-vector products with ``A_cl``.
-    """
-    A_csr = A_cl.tocsr()
-    out = scipy.sparse.linalg.expm_multiply(
-        A_csr, y0, start=t[0], stop=t[-1], num=t.size, endpoint=True, traceA=float(A_csr.diagonal().sum())
-    )
-    return out, "sparse: scipy.sparse.linalg.expm_multiply on the output grid (exact to double precision)"
-
-
-def _integrate_bdf(A_cl: sp.csr_matrix, y0: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, str]:
-    """Stiff route: ``solve_ivp`` BDF with the sparse ``A_cl`` as its exact Jacobian."""
-    A_csc = A_cl.tocsc()
-    atol = BDF_ATOL_SCALE * max(float(np.abs(y0).max()), 1.0)
-    sol = scipy.integrate.solve_ivp(lambda _t, y: A_csc @ y, (t[0], t[-1]), y0, method="BDF",
-                                    t_eval=t, jac=A_csc, rtol=BDF_RTOL, atol=atol)
-    if not sol.success:
-        raise SimulationError("simulation", f"BDF integration failed: {sol.message}")
-    return sol.y.T, f"bdf: solve_ivp BDF, sparse Jacobian, rtol={BDF_RTOL:g}, atol={atol:.1e}"
 
 
 @contextmanager
@@ -468,7 +372,8 @@ def _numerical_failures(route: str):
     The arguments are validated before this point, so what can still fail is the
     arithmetic on valid numbers (a singular BDF iteration matrix, an overflowing
     exponential, SuperLU's "factor is exactly singular"): a property of the
-    document's numbers, reported as exit 1, never an internal error.
+    document's numbers, reported as exit 1, never an internal error.  A Ctrl-C
+    (KeyboardInterrupt) passes through.
     """
     try:
         yield
@@ -479,31 +384,27 @@ def _numerical_failures(route: str):
                               f"{type(exc).__name__}: {exc}") from None
 
 
-def _auto_method(A_cl: sp.csr_matrix, states: int, horizon: float) -> str:
-    if states <= EXPM_MAX_STATES:
-        return "expm"
-    norm1 = float(abs(A_cl).sum(axis=0).max())
-    return "sparse" if norm1 * horizon <= SPARSE_MAX_NORM_TIME else "bdf"
+def _operator(p: _Problem, c: float) -> ClosedLoop:
+    return closed_loop(p.A, p.B, p.D, p.S, p.K, p.F, p.G_x, p.G_w, p.L, c, p.leader)
 
 
-#: Relative accuracy of each route.  The exact routes are accurate to rounding,
-#: accumulated over a few hundred steps (1e-12); BDF and the adaptive RK45 to their rtol.
-ROUTE_RTOL = {"expm": 1e-12, "sparse": 1e-12, "bdf": BDF_RTOL, "adaptive": ADAPTIVE_RTOL}
+def _trajectory_array(p: _Problem) -> np.ndarray:
+    """The one (T, N, d) array of the run, ``[x, w, chi, z]`` per agent, row 0 the initial state."""
+    out = np.empty((p.t.size, p.N, 2 * (p.n + p.s)))
+    out[0, :, :p.n], out[0, :, p.n:p.n + p.s] = p.x0, p.w0
+    out[0, :, p.n + p.s:] = 0.0  # observers start at zero
+    return out
 
 
-def _simulate_lti(p: _Problem, method: str) -> tuple[np.ndarray, str, str]:
-    """Fixed-gain designs: trajectories in the agent-major layout, shape (T, N, d)."""
-    A_cl = _closed_loop_matrix(p)
-    y0 = _initial_state(p)
+def _simulate_lti(p: _Problem, method: str, progress: Progress | None) -> tuple[np.ndarray, str, str]:
+    """Fixed-gain designs: trajectories (T, N, d), the label and the route."""
+    op = _operator(p, p.c)
     if method == "auto":
-        method = _auto_method(A_cl, y0.size, float(p.t[-1] - p.t[0]))
-    integrate = {"expm": _integrate_expm, "sparse": _integrate_sparse, "bdf": _integrate_bdf}[method]
+        method = choose_route(op.states, coupling_strength(op), float(p.t[-1] - p.t[0]))
+    out = _trajectory_array(p)
     with _numerical_failures(method):
-        kept, label = integrate(A_cl, y0, p.t)
-    d = 2 * (p.n + p.s)
-    full = np.zeros((p.t.size, p.N * d))
-    full[:, _kept_states(p)] = kept
-    return full.reshape(p.t.size, p.N, d), label, method
+        label = integrate(op, method, out, p.t, progress)
+    return out, label, method
 
 
 # ------------------------------------------------------------------------- adaptive
@@ -535,6 +436,12 @@ def _incidence(edges: np.ndarray, N: int) -> sp.csr_matrix:
     return sp.csr_matrix((data, (rows, edges.ravel())), shape=(E, N))
 
 
+def _adaptive_operator(A, B, D, S, K, F, G_x, G_w, edges: np.ndarray, N: int) -> ClosedLoop:
+    """The shared closed-loop operator with ``c = 1``: the gains sit in the weighted Laplacian."""
+    unweighted = sp.csr_matrix((N, N))  # the coupling is passed to ClosedLoop.local
+    return closed_loop(A, B, D, S, K, F, G_x, G_w, unweighted, 1.0)
+
+
 def _make_adaptive_rhs(
     A: np.ndarray,
     B: np.ndarray,
@@ -548,31 +455,24 @@ def _make_adaptive_rhs(
     weights: np.ndarray,
     N: int,
 ) -> Callable[[float, np.ndarray], np.ndarray]:
-    """Right-hand side of the adaptive closed loop (27)-(29).
+    """Right-hand side of the adaptive closed loop (27)-(29), on the shared operator.
 
-    The state is ``y = [x (N*n), w (N*s), chi (N*n), z (N*s), c (E)]``, each block
-    agent-major (row-major ``(N, n)`` etc.); ``edges`` (E, 2) and ``weights`` (E,)
-    are the undirected edges and their ``a_ij``.
+    The state is ``y = [X.ravel(), c]``: the agent-major ``(N, d)`` state matrix
+    (``[x, w, chi, z]`` per agent, as for the fixed-gain designs) and the E edge gains;
+    ``edges`` (E, 2) and ``weights`` (E,) are the undirected edges and their ``a_ij``.
+    ``X' = X M' + (L_c rho) P'`` with ``L_c = inc' diag(c a) inc`` applied edge by edge.
     """
-    n, s = A.shape[0], S.shape[0]
+    op = _adaptive_operator(A, B, D, S, K, F, G_x, G_w, edges, N)
     inc = _incidence(edges, N)
     inc_t = inc.T.tocsr()
-    At, Bt, Dt, St = A.T, B.T, D.T, S.T
-    ABKt, Kt, Ft, Gxt, Gwt = (A - B @ K).T, K.T, F.T, G_x.T, G_w.T
-    cuts = np.cumsum([N * n, N * s, N * n, N * s])
+    size = N * op.d
 
     def rhs(_t: float, y: np.ndarray) -> np.ndarray:
-        x, w, chi, z, c = np.split(y, cuts)
-        x, chi = x.reshape(N, n), chi.reshape(N, n)
-        w, z = w.reshape(N, s), z.reshape(N, s)
-        diff = inc @ (x - chi)  # (E, n): rho_i - rho_j
+        X, c = y[:size].reshape(N, op.d), y[size:]
+        diff = inc @ op.rho(X)  # (E, n): rho_i - rho_j
         flow = inc_t @ ((c * weights)[:, None] * diff)  # (N, n): sum_j c_ij a_ij (rho_i - rho_j)
-        u = -(chi @ Kt) - z @ Ft
-        dx = x @ At + u @ Bt + w @ Dt
-        dchi = chi @ ABKt + flow @ Gxt
-        dz = z @ St + flow @ Gwt
         dc = np.einsum("ek,ek->e", diff, diff)
-        return np.concatenate([dx.ravel(), (w @ St).ravel(), dchi.ravel(), dz.ravel(), dc])
+        return np.concatenate([op.local(X, flow).ravel(), dc])
 
     return rhs
 
@@ -583,51 +483,37 @@ def _make_adaptive_jacobian(
 ) -> Callable[[float, np.ndarray], sp.csc_matrix]:
     """The exact sparse Jacobian of :func:`_make_adaptive_rhs`, for the stiff route.
 
-    With ``L_c = inc' diag(c a) inc`` (the gain-weighted Laplacian) and
-    ``diff = inc (x - chi)``: ``d chi'/dx = L_c (x) G_x = -d chi'/d chi`` (plus
-    ``I (x) (A - BK)``), likewise for z with G_w; ``d chi_i'/dc_e = inc_ei a_e G_x diff_e``;
-    ``d c_e'/dx_j = 2 inc_ej diff_e' = -d c_e'/d chi_j``.  The plant and exosystem
-    blocks are constant.
+    With ``L_c = inc' diag(c a) inc`` (the gain-weighted Laplacian), ``C = P R`` the
+    operator's coupling block and ``diff = inc (X R')``: ``dX'/dX = I (x) M + L_c (x) C``;
+    ``dX_i'/dc_e = inc_ei a_e P diff_e``; ``dc_e'/dX_j = 2 inc_ej diff_e' R``.
     """
-    n, s = A.shape[0], S.shape[0]
+    op = _adaptive_operator(A, B, D, S, K, F, G_x, G_w, edges, N)
+    d, n = op.d, op.n
     E = edges.shape[0]
+    size = N * d
     inc = _incidence(edges, N).tocoo()
     inc_csr = inc.tocsr()
-    eye = sp.identity(N, format="csr")
-    P, Q = N * n, N * s
-    Z = lambda r, c: sp.csr_matrix((r, c))  # noqa: E731
-    const = sp.bmat([
-        [sp.kron(eye, A), sp.kron(eye, D), sp.kron(eye, -B @ K), sp.kron(eye, -B @ F), Z(P, E)],
-        [Z(Q, P), sp.kron(eye, S), Z(Q, P), Z(Q, Q), Z(Q, E)],
-        [Z(P, P), Z(P, Q), sp.kron(eye, A - B @ K), Z(P, Q), Z(P, E)],
-        [Z(Q, P), Z(Q, Q), Z(Q, P), sp.kron(eye, S), Z(Q, E)],
-        [Z(E, P), Z(E, Q), Z(E, P), Z(E, Q), Z(E, E)],
-    ], format="csr")
+    C = op.coupling_block()
+    R = np.zeros((n, d))
+    R[:, :n], R[:, n + op.s:2 * n + op.s] = np.eye(n), -np.eye(n)
+    const = sp.bmat([[sp.kron(sp.identity(N, format="csr"), sp.csr_matrix(op.M)), None],
+                     [None, sp.csr_matrix((E, E))]], format="csr")
     er, ag, sign = inc.row, inc.col, inc.data  # one entry per (edge, agent) incidence
-
-    def per_edge(values: np.ndarray, width: int) -> sp.csr_matrix:
-        """(N * width) x E: entry (agent i, k), e = inc_ei values[e, k]."""
-        rows = (ag[:, None] * width + np.arange(width)[None, :]).ravel()
-        data = (sign[:, None] * values[er]).ravel()
-        return sp.csr_matrix((data, (rows, np.repeat(er, width))), shape=(N * width, E))
+    width = np.arange(d)[None, :]
+    rows_top = (ag[:, None] * d + width).ravel()
+    cols_top = np.repeat(er, d)
+    rows_bottom = np.repeat(er, d)
 
     def jac(_t: float, y: np.ndarray) -> sp.csc_matrix:
-        x = y[:P].reshape(N, n)
-        chi = y[P + Q:2 * P + Q].reshape(N, n)
-        c = y[2 * (P + Q):]
-        diff = inc_csr @ (x - chi)  # (E, n)
+        X, c = y[:size].reshape(N, d), y[size:]
+        diff = inc_csr @ op.rho(X)  # (E, n)
         lap = (inc_csr.T @ sp.diags(c * weights) @ inc_csr).tocsr()
-        lx, lw = sp.kron(lap, G_x), sp.kron(lap, G_w)
-        cols = (ag[:, None] * n + np.arange(n)[None, :]).ravel()
-        dc_dx = sp.csr_matrix(((2.0 * sign[:, None] * diff[er]).ravel(), (np.repeat(er, n), cols)),
-                              shape=(E, P))
-        varying = sp.bmat([
-            [Z(P, P), Z(P, Q), Z(P, P), Z(P, Q), Z(P, E)],
-            [Z(Q, P), Z(Q, Q), Z(Q, P), Z(Q, Q), Z(Q, E)],
-            [lx, Z(P, Q), -lx, Z(P, Q), per_edge((diff @ G_x.T) * weights[:, None], n)],
-            [lw, Z(Q, Q), -lw, Z(Q, Q), per_edge((diff @ G_w.T) * weights[:, None], s)],
-            [dc_dx, Z(E, Q), -dc_dx, Z(E, Q), Z(E, E)],
-        ], format="csr")
+        dX_dX = sp.kron(lap, sp.csr_matrix(C))
+        dX_dc = sp.csr_matrix(((sign[:, None] * ((diff * weights[:, None]) @ op.P.T)[er]).ravel(),
+                               (rows_top, cols_top)), shape=(size, E))
+        dc_dX = sp.csr_matrix(((2.0 * sign[:, None] * (diff @ R)[er]).ravel(), (rows_bottom, rows_top)),
+                              shape=(E, size))
+        varying = sp.bmat([[dX_dX, dX_dc], [dc_dX, None]], format="csr")
         return (const + varying).tocsc()
 
     return jac
@@ -639,7 +525,8 @@ def _make_adaptive_jacobian(
 ADAPTIVE_STIFF_NORM_TIME: float = 2e4
 
 
-def _simulate_adaptive(p: _Problem, tolerance: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
+def _simulate_adaptive(p: _Problem, tolerance: float,
+                       progress: Progress | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
     """Adaptive design: (x, w, chi, z) as (T, N, d), gains (T, E), edges (E, 2), label.
 
     The integration stops, with a SimulationError, once the states have grown past
@@ -648,22 +535,24 @@ def _simulate_adaptive(p: _Problem, tolerance: float) -> tuple[np.ndarray, np.nd
     """
     edges, weights = _undirected_edges(p.adjacency)
     rhs = _make_adaptive_rhs(p.A, p.B, p.D, p.S, p.K, p.F, p.G_x, p.G_w, edges, weights, p.N)
-    N, n, s = p.N, p.n, p.s
-    y0 = np.concatenate(
-        [p.x0.ravel(), p.w0.ravel(), np.zeros(N * (n + s)), np.full(edges.shape[0], p.c0)]
-    )
-    states_end = 2 * N * (n + s)
+    N, d = p.N, 2 * (p.n + p.s)
+    states_end = N * d
+    X0 = _trajectory_array(dataclasses.replace(p, t=p.t[:1]))[0]
+    y0 = np.concatenate([X0.ravel(), np.full(edges.shape[0], p.c0)])
     growth = resolvable_growth(tolerance, ADAPTIVE_RTOL)
     limit = growth * max(1.0, float(np.abs(y0[:states_end]).max()))
+    span = float(p.t[-1] - p.t[0])
 
-    def grown(_t: float, y: np.ndarray) -> float:
+    def grown(time: float, y: np.ndarray) -> float:
+        if progress is not None:
+            progress((time - p.t[0]) / span)
         return limit - float(np.abs(y[:states_end]).max())
 
     grown.terminal = True
     degree = float(np.asarray(abs(p.adjacency).sum(axis=1)).max())
     stiffness = p.c0 * float(np.linalg.norm(np.vstack([p.G_x, p.G_w]), 2)) * 2.0 * degree
     method, extra = ADAPTIVE_METHOD, {}
-    if stiffness * float(p.t[-1] - p.t[0]) > ADAPTIVE_STIFF_NORM_TIME:
+    if stiffness * span > ADAPTIVE_STIFF_NORM_TIME:
         method = "BDF"
         extra = {"jac": _make_adaptive_jacobian(p.A, p.B, p.D, p.S, p.K, p.F, p.G_x, p.G_w, edges,
                                                 weights, p.N)}
@@ -686,13 +575,9 @@ def _simulate_adaptive(p: _Problem, tolerance: float) -> tuple[np.ndarray, np.nd
         )
     if not sol.success:
         raise SimulationError("simulation", f"adaptive integration failed: {sol.message}")
-    Y = sol.y.T
     T = p.t.size
-    cuts = np.cumsum([N * n, N * s, N * n, N * s])
-    x, w, chi, z, gains = np.split(Y, cuts, axis=1)
-    states = np.concatenate(
-        [x.reshape(T, N, n), w.reshape(T, N, s), chi.reshape(T, N, n), z.reshape(T, N, s)], axis=2
-    )
+    states = sol.y[:states_end].T.reshape(T, N, d)
+    gains = sol.y[states_end:].T
     label = f"adaptive: solve_ivp {method}" + (", exact sparse Jacobian" if extra else "") + \
         f", rtol={ADAPTIVE_RTOL:g}, atol={ADAPTIVE_ATOL:g}"
     return states, gains, edges, label
@@ -702,10 +587,10 @@ def _simulate_adaptive(p: _Problem, tolerance: float) -> tuple[np.ndarray, np.nd
 
 
 def _frozen(a: np.ndarray | None) -> np.ndarray | None:
-    """The array made C-contiguous (copied if needed) and read-only; None passes."""
+    """The array made read-only, without a copy; None passes."""
     if a is None:
         return None
-    a = np.ascontiguousarray(a)
+    a = a.view()
     a.flags.writeable = False
     return a
 
@@ -731,6 +616,7 @@ def simulate(
     method: str = "auto",
     D=None,
     tolerance: float = 1e-3,
+    progress: Progress | None = None,
 ) -> SimulationResult:
     """Simulate the true closed-loop network of one design.
 
@@ -774,12 +660,14 @@ def simulate(
         The consensus tolerance the result will be judged against (adaptive design:
         the integration stops once the states have grown too far to resolve it, see
         :func:`cdr_design.rules.resolvable_growth`).
-    method : {"auto", "expm", "sparse", "bdf"}
-        Integrator of the fixed-gain designs: dense ``expm`` of the output step,
-        sparse ``expm_multiply``, or BDF with the sparse Jacobian; ``"auto"`` picks
-        expm up to :data:`EXPM_MAX_STATES` states, then expm_multiply while
-        ``||A_cl||_1 horizon <= SPARSE_MAX_NORM_TIME``, then BDF.
+    method : {"auto", "expm", "series", "sparse", "bdf"}
+        Integrator of the fixed-gain designs (:mod:`cdr_design.simulate.integrators`):
+        dense ``expm`` of the output step, the Laplacian ``series`` on the structured
+        operator, sparse ``expm_multiply``, or the stiff route (``bdf``, on the assembled
+        sparse matrix); ``"auto"`` is :func:`~cdr_design.simulate.integrators.choose_route`.
         The adaptive design accepts only ``"auto"`` (it always uses ``solve_ivp``).
+    progress : callable or None
+        Called with the fraction of the run done (in [0, 1]) as it goes.
 
     Returns
     -------
@@ -800,27 +688,24 @@ def simulate(
     if p.mode is Mode.ADAPTIVE:
         if method != "auto":
             raise SpecError("method", f"the adaptive design is nonlinear and uses solve_ivp; pass 'auto', found {method!r}")
-        states, gains, edges, label = _simulate_adaptive(p, tolerance)
+        states, gains, edges, label = _simulate_adaptive(p, tolerance, progress)
         route = "adaptive"
     else:
-        states, label, route = _simulate_lti(p, method)
+        states, label, route = _simulate_lti(p, method, progress)
     n, s = p.n, p.s
-    x, w = states[..., :n], states[..., n : n + s]
-    chi, z = states[..., n + s : 2 * n + s], states[..., 2 * n + s :]
-    u = -(chi @ p.K.T) - z @ p.F.T
-    if p.leader is not None:
-        u[:, p.leader] = 0.0
+    states.flags.writeable = False  # x, w, chi, z below are views of this one array
     return SimulationResult(
         mode=p.mode.value,
         t=_frozen(p.t),
-        x=_frozen(x),
-        w=_frozen(w),
-        chi=_frozen(chi),
-        z=_frozen(z),
-        u=_frozen(u),
+        x=states[..., :n],
+        w=states[..., n:n + s],
+        chi=states[..., n + s:2 * n + s],
+        z=states[..., 2 * n + s:],
         gains=_frozen(gains),
         edges=_frozen(edges),
         leader=p.leader,
         method=label,
-        rtol=ROUTE_RTOL[route],
+        rtol={**ROUTE_RTOL, "adaptive": ADAPTIVE_RTOL}[route],
+        K=_frozen(p.K),
+        F=_frozen(p.F),
     )

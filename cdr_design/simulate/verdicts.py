@@ -48,11 +48,12 @@ def check_method(spec: Spec, method: str) -> None:
                                      f"solve_ivp; expected auto, found {method}")
 
 
-def run_simulation(ver: Verification, method: str = "auto", spec: Spec | None = None):
+def run_simulation(ver: Verification, method: str = "auto", spec: Spec | None = None, progress=None):
     """Simulate the closed loop with the verified gains (see ``simulate.simulate``).
 
     ``spec`` (default ``ver.spec``) may differ from the embedded one in its
-    ``simulation`` section only (e.g. :func:`with_horizon`).
+    ``simulation`` section only (e.g. :func:`with_horizon`); ``progress`` is passed to
+    the simulator (a callable told the fraction done).
 
     Raises
     ------
@@ -77,7 +78,7 @@ def run_simulation(ver: Verification, method: str = "auto", spec: Spec | None = 
             c0=gains.get("c0") if spec.design.mode is Mode.ADAPTIVE else None,
             leader=spec.design.leader if spec.design.mode is Mode.LEADER_FOLLOWER else None,
             x0=x0, w0=w0, horizon=spec.simulation.horizon, samples=spec.simulation.samples,
-            method=method, D=spec.system.D, tolerance=spec.simulation.tolerance,
+            method=method, D=spec.system.D, tolerance=spec.simulation.tolerance, progress=progress,
         )
     except RuntimeError as exc:
         raise SimulationError("simulation", f"the integrator failed ({exc})") from None

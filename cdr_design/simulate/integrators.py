@@ -1,0 +1,341 @@
+"""Integrators of the fixed-gain closed loop ``X' = X M' + L X C'`` (:mod:`.operator`), and the choice between them.
+
+Every route fills one preallocated array ``out`` of shape ``(T, N, d)`` (the result's
+x, w, chi, z are views of it) and returns a :class:`Propagation`-like label and accuracy.
+
+Routes
+------
+``"expm"``
+    Dense ``scipy.linalg.expm(A_cl h)`` of the assembled closed loop for the output step
+    ``h``, then repeated products: exact, for small networks (:data:`EXPM_MAX_STATES`).
+``"series"``
+    The Laplacian series, on the structured operator (never assembled).  Because
+    ``I (x) M`` and ``L (x) C`` multiply as ``L^k (x) (words in M and C)``,
+    ``expm(h (I (x) M + L (x) C)) = sum_k L^k (x) Phi_k(h)`` where ``Phi_k`` is the
+    coefficient of ``lambda^k`` in ``expm(h (M + lambda C))``: ``d x d`` matrices, computed
+    once, exactly (scaling and squaring in the algebra of matrix polynomials truncated
+    after ``lambda^Kmax``).  The local dynamics ``M``, however fast, are inside the
+    ``Phi_k``; only the coupling is expanded.  With the shift ``sigma = max_i l_ii``,
+    ``L = sigma I + L_s`` and ``||L_s||_inf = max_i l_ii = sigma`` (half of ``||L||_inf``),
+    so the series is taken in ``L_s`` with ``M_s = M + sigma C``.  One step is then
+    Horner's rule, ``Y = X Phi_K'; Y = L_s Y + X Phi_k'`` for ``k = K-1..0``: K sparse
+    products with the (N, d) matrix and K + 1 small dense ones.  The truncation is the
+    route's error control: ``||sum_{k>K} L_s^k (x) Phi_k||_inf <= sum_{k>K} ||L_s||^k
+    ||Phi_k||_inf``, evaluated from the computed ``Phi_k`` up to ``Kmax``; K is the
+    least order whose remainder is below :data:`SERIES_RTOL` divided by the number of
+    steps, with :data:`SERIES_MARGIN` computed terms beyond it that are all below it.
+``"sparse"``
+    ``scipy.sparse.linalg.expm_multiply`` on the assembled sparse matrix: kept as a
+    choice (``--method sparse``) and as the bench's baseline; ``"auto"`` no longer picks it.
+``"bdf"``
+    The stiff route: :func:`stiff_propagate` on the assembled sparse matrix (today
+    ``solve_ivp`` BDF with it as the exact Jacobian, rtol :data:`BDF_RTOL`).
+
+:func:`choose_route` picks one from the operator's measured properties.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import scipy.integrate
+import scipy.linalg
+import scipy.sparse as sp
+import scipy.sparse.linalg
+
+from cdr_design.errors import SimulationError
+from cdr_design.simulate.operator import ClosedLoop
+
+__all__ = ["Propagation", "Progress", "EXPM_MAX_STATES", "SERIES_MAX_STRENGTH_TIME", "SERIES_RTOL",
+           "SERIES_MARGIN", "SERIES_MAX_TERMS", "SERIES_STEP_STRENGTH", "BDF_RTOL", "BDF_ATOL_SCALE",
+           "ROUTE_RTOL", "choose_route", "coupling_strength", "integrate", "stiff_propagate",
+           "series_terms"]
+
+#: A callback told the fraction of the run done, in [0, 1] (``None``: no progress).
+Progress = Callable[[float], None]
+
+#: Largest closed-loop state count ``N d`` for which ``"auto"`` uses the dense ``expm``:
+#: one dense ``expm`` of a 600 x 600 matrix and T dense products cost about 0.1 s, which
+#: the series route's planning alone comes close to; beyond, the dense cost grows as
+#: ``(N d)^3`` (and ``(N d)^2`` memory) while the series grows as ``N``.
+EXPM_MAX_STATES: int = 600
+#: ``"auto"`` takes the series route while ``kappa * horizon`` is at most this, where
+#: ``kappa = ||L_s||_inf ||C||_inf`` (:func:`coupling_strength`, per second) is the size
+#: of what the series expands in; its cost is about four sparse products per unit of
+#: ``kappa * horizon``.  Beyond, the coupling makes the closed loop stiff (a large c), and
+#: the stiff route, whose cost barely grows with ``kappa``, is cheaper.  Measured on the
+#: YF-22 formation (1,000 agents, 40 s, 401 samples; this machine, best of 2):
+#: series 0.35 s at kappa T = 2,400 (c = 1.1), BDF 4 s; at c = 40 (kappa T = 86,000)
+#: series 6.7 s, BDF 12 s; at c = 100 (kappa T = 216,000) series 17 s, BDF 13 s.
+SERIES_MAX_STRENGTH_TIME: float = 1.5e5
+#: Largest ``kappa h`` of one series step: a longer output step is split into
+#: substeps.  At kappa h = 6 (YF-22, c = 1.1, h = 0.1 s) the series needs about 25
+#: terms; the terms of ``kappa h`` about x behave like ``x^k / k!`` times the transient
+#: growth of ``expm(t M)``, so a larger step needs more terms and loses digits to
+#: cancellation (the largest term is about ``e^x / sqrt(x)`` times the sum).
+SERIES_STEP_STRENGTH: float = 8.0
+#: The series route's truncation budget over the whole run, relative to the state's
+#: inf-norm at each step: each of the S steps truncates at most ``SERIES_RTOL / S``.
+SERIES_RTOL: float = 1e-9
+#: Computed terms beyond the chosen order that must all be below the budget (the
+#: remainder is then a sum of terms that decay factorially; see the module docstring).
+SERIES_MARGIN: int = 6
+#: Most terms computed; a step that needs more is halved.
+SERIES_MAX_TERMS: int = 64
+#: Relative tolerance of the BDF placeholder of the stiff route (absolute: BDF_ATOL_SCALE * max |y0|).
+BDF_RTOL: float = 1e-8
+BDF_ATOL_SCALE: float = 1e-12
+#: Relative accuracy of each route (what the verdicts treat as noise).  The exact
+#: routes are accurate to rounding accumulated over a few hundred steps (1e-12); the
+#: series to its truncation budget plus that; BDF and the adaptive RK45 to their rtol.
+ROUTE_RTOL = {"expm": 1e-12, "series": SERIES_RTOL + 1e-12, "sparse": 1e-12, "bdf": BDF_RTOL}
+
+
+@dataclass(frozen=True)
+class Propagation:
+    """What the stiff engine returns: trajectories ``y`` (T, states), a label, its rtol."""
+
+    y: np.ndarray
+    label: str
+    rtol: float
+
+
+# --------------------------------------------------------------------------- choice
+
+
+def _shift(L: sp.csr_matrix) -> tuple[float, sp.csr_matrix, float]:
+    """``sigma = max_i l_ii``, ``L_s = L - sigma I`` and ``||L_s||_inf``."""
+    sigma = float(L.diagonal().max()) if L.shape[0] else 0.0
+    Ls = (L - sigma * sp.identity(L.shape[0], format="csr")).tocsr()
+    Ls.eliminate_zeros()
+    norm = float(np.asarray(abs(Ls).sum(axis=1)).max()) if Ls.nnz else 0.0
+    return sigma, Ls, norm
+
+
+def _inf(a: np.ndarray) -> float:
+    return float(np.abs(a).sum(axis=-1).max())
+
+
+def coupling_strength(op: ClosedLoop) -> float:
+    """``kappa = ||L - sigma I||_inf ||C||_inf`` (1/s): what the series route expands in."""
+    return _shift(op.laplacian)[2] * _inf(op.coupling_block())
+
+
+def choose_route(states: int, strength: float, horizon: float) -> str:
+    """The route of ``method="auto"``, from the operator's measured properties.
+
+    Parameters
+    ----------
+    states : int
+        ``N d``, the closed loop's state count.
+    strength : float
+        :func:`coupling_strength` ``kappa`` of the operator.
+    horizon : float
+        Seconds simulated.
+
+    Returns
+    -------
+    ``"expm"`` up to :data:`EXPM_MAX_STATES` states (exact, and cheapest there);
+    ``"series"`` while ``kappa * horizon <= SERIES_MAX_STRENGTH_TIME`` (its cost grows
+    with that product, not with the speed of the local dynamics); ``"bdf"`` (the stiff
+    route) beyond, where a large coupling gain makes the closed loop stiff.
+    """
+    if states <= EXPM_MAX_STATES:
+        return "expm"
+    return "series" if strength * horizon <= SERIES_MAX_STRENGTH_TIME else "bdf"
+
+
+# --------------------------------------------------------------------------- series
+
+
+def _poly_mul(P: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """Product of matrix polynomials (coefficients (K+1, d, d)) truncated after lambda^K."""
+    out = np.empty_like(P)
+    for k in range(P.shape[0]):
+        out[k] = np.einsum("kij,kjl->il", P[:k + 1], Q[k::-1])
+    return out
+
+
+def series_terms(Ms: np.ndarray, C: np.ndarray, h: float, terms: int, weight: float) -> np.ndarray:
+    """``Phi_k``, ``k = 0..terms-1``: the coefficients of ``lambda^k`` in ``expm(h (Ms + lambda C))``.
+
+    Scaling and squaring in the algebra of matrix polynomials truncated after
+    ``lambda^(terms-1)`` (truncation commutes with products, so the kept coefficients
+    are exact): the weighted norm ``sum_k weight^k ||P_k||_inf`` is submultiplicative, so
+    scaling ``h (||Ms|| + weight ||C||)`` to at most 1/2 and a degree-18 Taylor
+    polynomial leave a relative error below ``0.5^19 / 19! e^0.5``, about 1e-23.
+    """
+    d = Ms.shape[0]
+    size = h * (_inf(Ms) + weight * _inf(C))
+    q = max(0, math.ceil(math.log2(size / 0.5))) if size > 0.5 else 0
+    Z0, Z1 = Ms * (h / 2 ** q), C * (h / 2 ** q)
+    eye = np.zeros((terms, d, d))
+    eye[0] = np.eye(d)
+    E = eye.copy()
+    for j in range(18, 0, -1):  # Horner: E = I + Z E / j
+        ZE = np.empty_like(E)
+        ZE[:] = Z0 @ E
+        ZE[1:] += Z1 @ E[:-1]
+        E = eye + ZE / j
+    for _ in range(q):
+        E = _poly_mul(E, E)
+    return E
+
+
+@dataclass(frozen=True)
+class SeriesPlan:
+    """One series step: ``substeps`` steps of ``h`` per output step, ``Phi`` (K+1, d, d)."""
+
+    sigma: float
+    Ls: sp.csr_matrix
+    Phi: np.ndarray
+    h: float
+    substeps: int
+    remainder: float
+
+    @property
+    def order(self) -> int:
+        return self.Phi.shape[0] - 1
+
+
+def plan_series(op: ClosedLoop, h_out: float, steps: int) -> SeriesPlan:
+    """Substeps and truncation order for output step ``h_out`` over ``steps`` steps (see the module docstring)."""
+    sigma, Ls, weight = _shift(op.laplacian)
+    C = op.coupling_block()
+    Ms = op.M + sigma * C
+    kappa = weight * _inf(C)
+    substeps = max(1, math.ceil(h_out * kappa / SERIES_STEP_STRENGTH))
+    while True:
+        h = h_out / substeps
+        budget = SERIES_RTOL / (steps * substeps)
+        Phi = series_terms(Ms, C, h, SERIES_MAX_TERMS, weight)
+        sizes = np.array([weight ** k * _inf(Phi[k]) for k in range(Phi.shape[0])])
+        # remainder[k] = sum of the computed terms after k
+        remainder = np.append(np.cumsum(sizes[::-1])[::-1][1:], 0.0)
+        for K in range(SERIES_MAX_TERMS - SERIES_MARGIN):
+            if remainder[K] <= budget and np.all(sizes[K + 1:K + 1 + SERIES_MARGIN] <= budget):
+                return SeriesPlan(sigma, Ls, np.ascontiguousarray(Phi[:K + 1]), h, substeps, float(remainder[K]))
+        substeps *= 2
+
+
+def _integrate_series(op: ClosedLoop, out: np.ndarray, t: np.ndarray, progress: Progress | None) -> str:
+    """The Laplacian series (module docstring), on the structured operator.
+
+    Per step: the K + 1 dense products ``W_j = X Phi_j'`` (one batched call), then
+    Horner's rule ``Y = W_K; Y = L_s Y + W_j``: K sparse products with an (N, d) matrix.
+    """
+    steps = t.size - 1
+    plan = plan_series(op, float(t[1] - t[0]), steps)
+    K = plan.order
+    PhiT = np.ascontiguousarray(np.transpose(plan.Phi, (0, 2, 1)))  # (K+1, d, d)
+    Ls = plan.Ls
+    n, s = op.n, op.s
+    X = np.ascontiguousarray(out[0])
+    W = np.empty((K + 1,) + X.shape)
+    for k in range(1, t.size):
+        for _ in range(plan.substeps):
+            np.matmul(X, PhiT, out=W)
+            Y = W[K].copy()
+            for j in range(K - 1, -1, -1):
+                Y = Ls @ Y
+                Y += W[j]
+            if op.leader is not None:  # the leader runs no observer (exactly zero)
+                Y[op.leader, n + s:] = 0.0
+            X = Y
+        out[k] = X
+        if progress is not None:
+            progress(k / steps)
+    return (f"series: Laplacian series on the structured operator, order {K}, {plan.substeps} "
+            f"step(s) of {plan.h:.4g} s per sample, remainder <= {plan.remainder:.1e} per step")
+
+
+# --------------------------------------------------------------------- assembled
+
+
+def _integrate_expm(A_cl: sp.csr_matrix, out: np.ndarray, t: np.ndarray, progress: Progress | None) -> str:
+    """Exact propagation: one dense ``Phi = expm(A_cl h)``, then ``y_k = Phi y_{k-1}``."""
+    h = t[1] - t[0]
+    phi = scipy.linalg.expm(A_cl.toarray() * h)
+    flat = out.reshape(t.size, -1)
+    for k in range(1, t.size):
+        flat[k] = phi @ flat[k - 1]
+        if progress is not None:
+            progress(k / (t.size - 1))
+    return f"expm: scipy.linalg.expm(A_cl*h), h={h:.6g}, repeated products (exact)"
+
+
+def _integrate_sparse(A_cl: sp.csr_matrix, out: np.ndarray, t: np.ndarray, progress: Progress | None) -> str:
+    """``scipy.sparse.linalg.expm_multiply`` on the uniform output grid (Al-Mohy and
+    Higham's truncated Taylor series, error control to double precision)."""
+    flat = out.reshape(t.size, -1)
+    flat[:] = scipy.sparse.linalg.expm_multiply(
+        A_cl, flat[0].copy(), start=t[0], stop=t[-1], num=t.size, endpoint=True,
+        traceA=float(A_cl.diagonal().sum()))
+    return "sparse: scipy.sparse.linalg.expm_multiply on the output grid (exact to double precision)"
+
+
+def stiff_propagate(A_sparse: sp.spmatrix, y0: np.ndarray, t: np.ndarray, *,
+                    progress: Progress | None = None) -> Propagation:
+    """THE stiff route, on the assembled sparse closed loop: ``y' = A y``, ``y(t0) = y0``.
+
+    A placeholder for ``cdr_design.simulate.stiff.propagate`` (same signature and
+    result): ``solve_ivp`` BDF with ``A`` as its exact Jacobian, rtol :data:`BDF_RTOL`.
+    At rtol 1e-8 it is accurate to about 1e-6 (relative) over a 40 s horizon on a
+    1,000-agent network, what :data:`cdr_design.rules.LEADER_RTOL` allows for.
+    """
+    A_csc = sp.csc_matrix(A_sparse)
+    atol = BDF_ATOL_SCALE * max(float(np.abs(y0).max()), 1.0)
+    span = float(t[-1] - t[0])
+
+    def rhs(time: float, y: np.ndarray) -> np.ndarray:
+        if progress is not None:
+            progress((time - t[0]) / span)
+        return A_csc @ y
+
+    sol = scipy.integrate.solve_ivp(rhs, (t[0], t[-1]), y0, method="BDF", t_eval=t, jac=A_csc,
+                                    rtol=BDF_RTOL, atol=atol)
+    if not sol.success:
+        raise SimulationError("simulation", f"BDF integration failed: {sol.message}")
+    return Propagation(sol.y.T, f"bdf: solve_ivp BDF, sparse Jacobian, rtol={BDF_RTOL:g}, atol={atol:.1e}",
+                       BDF_RTOL)
+
+
+def _integrate_stiff(A_cl: sp.csr_matrix, out: np.ndarray, t: np.ndarray, progress: Progress | None) -> str:
+    flat = out.reshape(t.size, -1)
+    prop = stiff_propagate(A_cl, flat[0].copy(), t, progress=progress)
+    flat[:] = prop.y
+    return prop.label
+
+
+_ASSEMBLED = {"expm": _integrate_expm, "sparse": _integrate_sparse, "bdf": _integrate_stiff}
+
+
+def _one_blas_thread():
+    """BLAS limited to one thread for the run (threadpoolctl, when installed).
+
+    The routes multiply small dense blocks (N x d by d x (K+1)d, or a 600 x 600 matrix
+    by a vector) thousands of times.  Measured on this 2-core machine under load
+    (N = 10,000, d = 12, K = 23, 50 steps): 6.1 s in those products with OpenBLAS's two
+    threads, 0.23 s with one.
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - the products are then only slower
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
+
+
+def integrate(op: ClosedLoop, route: str, out: np.ndarray, t: np.ndarray,
+              progress: Progress | None = None) -> str:
+    """Fill ``out`` (T, N, d; ``out[0]`` the initial state) along ``route``; return its label."""
+    with _one_blas_thread():
+        if route == "series":
+            return _integrate_series(op, out, t, progress)
+        label = _ASSEMBLED[route](op.assembled(), out, t, progress)
+    if op.leader is not None:
+        out[:, op.leader, op.n + op.s:] = 0.0
+    return label
