@@ -222,31 +222,63 @@ def plan_series(op: ClosedLoop, h_out: float, steps: int) -> SeriesPlan:
         substeps *= 2
 
 
+def _error_coordinates(op: ClosedLoop) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``T`` with ``T q = [x, w, x - chi, w - z]`` (``T = T^-1``), and the columns ``J`` the
+    coupling reads and the rows ``I`` it writes in those coordinates.
+
+    In ``[x, w, e]`` the observer errors ``e = [x - chi, w - z]`` obey
+    ``e_x' = A e_x + B F e_w + (D - B F) w - c G_x (L e_x)``, ``e_w' = S e_w - c G_w (L e_x)``:
+    the coupling reads ``e_x`` only, and the rows that feed ``e`` are ``e`` itself (and
+    ``w`` when D differs from B F at all: decided exactly, no tolerance).  It writes ``e``,
+    which feeds ``x``; ``w`` never sees it.  So every term ``Phi_k``, ``k >= 1``, of the
+    series is zero outside rows I = (x, e) and columns J = (e) or (w, e): those terms
+    need the powers ``L_s^k`` of the N x |J| matrix only (6 columns instead of 12 for
+    the YF-22 plant).
+    """
+    n, s, d = op.n, op.s, op.d
+    T = np.eye(d)
+    T[n + s:, :n + s] = np.eye(n + s)
+    T[n + s:, n + s:] = -np.eye(n + s)
+    mismatch = bool(np.any(op.M[:n, n:n + s] + op.M[:n, 2 * n + s:] != 0))  # D - B F, exactly
+    J = np.arange(n if mismatch else n + s, d)
+    I = np.concatenate([np.arange(n), np.arange(n + s, d)])
+    return T, J, I
+
+
 def _integrate_series(op: ClosedLoop, out: np.ndarray, t: np.ndarray, progress: Progress | None) -> str:
     """The Laplacian series (module docstring), on the structured operator.
 
-    Per step: the K + 1 dense products ``W_j = X Phi_j'`` (one batched call), then
-    Horner's rule ``Y = W_K; Y = L_s Y + W_j``: K sparse products with an (N, d) matrix.
+    In the coordinates of :func:`_error_coordinates` one step is
+    ``X~ <- X~ Phi~_0' + [sum_{k=1..K} Z_k Psi_k'] on the columns I``, with
+    ``Z_k = L_s^k X~_J`` (K sparse products with an N x |J| matrix) and
+    ``Psi_k = Phi~_k[I, J]``; the trajectories are stored in the original coordinates.
     """
     steps = t.size - 1
     plan = plan_series(op, float(t[1] - t[0]), steps)
     K = plan.order
-    PhiT = np.ascontiguousarray(np.transpose(plan.Phi, (0, 2, 1)))  # (K+1, d, d)
+    T, J, I = _error_coordinates(op)
+    tilde = np.einsum("ij,kjl,lm->kim", T, plan.Phi, T)  # Phi~_k = T Phi_k T^-1, T^-1 = T
+    Phi0T = np.ascontiguousarray(tilde[0].T)
+    # Psi stacked: row (k-1) |J| + j of Psi_cat multiplies column j of Z_k
+    Psi_cat = np.ascontiguousarray(np.transpose(tilde[1:][:, I][:, :, J], (0, 2, 1)).reshape(K * J.size, I.size))
     Ls = plan.Ls
     n, s = op.n, op.s
-    X = np.ascontiguousarray(out[0])
-    W = np.empty((K + 1,) + X.shape)
+    Xt = np.ascontiguousarray(out[0] @ T.T)
+    powers = np.empty((Xt.shape[0], K, J.size))  # Z_1 .. Z_K side by side
     for k in range(1, t.size):
         for _ in range(plan.substeps):
-            np.matmul(X, PhiT, out=W)
-            Y = W[K].copy()
-            for j in range(K - 1, -1, -1):
-                Y = Ls @ Y
-                Y += W[j]
-            if op.leader is not None:  # the leader runs no observer (exactly zero)
-                Y[op.leader, n + s:] = 0.0
-            X = Y
-        out[k] = X
+            Z = np.ascontiguousarray(Xt[:, J])
+            for j in range(K):
+                Z = Ls @ Z
+                powers[:, j] = Z
+            acc = powers.reshape(Xt.shape[0], -1) @ Psi_cat
+            Xt = Xt @ Phi0T
+            Xt[:, I] += acc
+            if op.leader is not None:  # the leader runs no observer: chi = z = 0 exactly
+                Xt[op.leader, n + s:] = Xt[op.leader, :n + s]
+        out[k] = Xt @ T.T  # T^-1 = T
+        if op.leader is not None:
+            out[k, op.leader, n + s:] = 0.0
         if progress is not None:
             progress(k / steps)
     return (f"series: Laplacian series on the structured operator, order {K}, {plan.substeps} "
