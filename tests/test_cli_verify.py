@@ -277,20 +277,22 @@ def test_horizon_is_validated_before_any_work(gains_files):
 # ------------------------------------------------------------------ --method, exit 3
 
 
-def test_method_expm_and_sparse_agree(gains_files, tmp_path):
+def test_method_expm_series_and_sparse_agree(gains_files, tmp_path):
     data = {}
-    for method in ("expm", "sparse"):
+    for method in ("expm", "series", "sparse"):
         result = run([gains_files["yf22_leaderless"], "--method", method, "--save", tmp_path / f"{method}.npz"])
         assert result.exit_code == 0, result.output
         assert f"Simulation ({method}: " in result.output  # the integrator asked for was used
         with np.load(tmp_path / f"{method}.npz") as npz:
             data[method] = dict(npz)
-    # both are exact up to rounding (expm of the step, then 400 products; expm_multiply's
-    # error control to double precision): 1e-9 relative to the largest state is generous
+    # all are exact up to rounding (expm of the step, then 400 products; expm_multiply's
+    # error control to double precision) or to the series' truncation budget SERIES_RTOL
+    # (1e-9 over the run): 1e-8 relative to the largest state is generous
     scale = np.abs(data["expm"]["x"]).max()
-    for key in ("x", "w", "chi", "z", "u"):
-        gap = np.abs(data["expm"][key] - data["sparse"][key]).max()
-        assert gap <= 1e-9 * scale, (key, gap)
+    for other in ("series", "sparse"):
+        for key in ("x", "w", "chi", "z", "u"):
+            gap = np.abs(data["expm"][key] - data[other][key]).max()
+            assert gap <= 1e-8 * scale, (other, key, gap)
 
 
 def test_adaptive_with_a_fixed_method_exits_2(gains_files, tmp_path):
@@ -416,3 +418,78 @@ def test_an_unstable_common_trajectory_is_said_to_be_unresolvable(tmp_path):
     assert re.search(r"not resolvable: the states grew [0-9.e+]+ times over the run", out)
     assert "the simulation cannot show the disagreement decay" in out
     assert "certified, and slow" not in out
+
+
+# ------------------------------------------------------------------------ progress
+
+
+class _Clock:
+    def __init__(self):
+        self.now = 0.0
+
+    def __call__(self):
+        return self.now
+
+
+class _Terminal(__import__("io").StringIO):
+    def isatty(self):
+        return True
+
+
+def test_progress_line_waits_for_its_delay_throttles_and_is_erased():
+    from cdr_design.simulate.progress import TerminalProgress
+
+    clock, stream = _Clock(), _Terminal()
+    progress = TerminalProgress(stream, "sim", delay=1.0, interval=0.5, clock=clock)
+    clock.now = 0.9
+    progress(0.1)
+    assert stream.getvalue() == ""  # a short run prints nothing
+    clock.now = 1.0
+    progress(0.25)
+    clock.now = 1.2
+    progress(0.3)  # within the interval: not shown
+    clock.now = 1.6
+    progress(1.0)
+    assert stream.getvalue() == "\rsim:  25%\rsim: 100%"
+    progress.clear()
+    assert stream.getvalue().endswith("\r" + " " * 9 + "\r")
+
+
+def test_progress_only_on_a_terminal_and_not_when_quiet():
+    import io
+
+    from cdr_design.simulate.progress import terminal_progress
+
+    for stream, quiet, shown in ((_Terminal(), False, True), (_Terminal(), True, False),
+                                 (io.StringIO(), False, False)):
+        with terminal_progress("x", quiet=quiet, stream=stream) as progress:
+            assert (progress is not None) is shown
+
+
+@pytest.mark.parametrize("quiet", [False, True])
+def test_cli_progress_goes_to_a_terminal_stderr_unless_quiet(gains_files, monkeypatch, quiet):
+    import types
+
+    import cdr_design.simulate.progress as progress
+
+    terminal = _Terminal()
+    monkeypatch.setattr(progress, "sys", types.SimpleNamespace(stderr=terminal))
+    monkeypatch.setattr(progress, "DELAY", 0.0)
+    monkeypatch.setattr(progress, "INTERVAL", 0.0)
+    result = run([gains_files["yf22"]] + (["--quiet"] if quiet else []))
+    assert result.exit_code == 0, result.output
+    if quiet:
+        assert terminal.getvalue() == ""
+    else:
+        text = terminal.getvalue()
+        assert "\rcdr-verify: simulating: 100%" in text and text.endswith("\r")
+    assert "simulating" not in result.output
+
+
+def test_cli_no_progress_when_stderr_is_not_a_terminal(gains_files, monkeypatch):
+    import cdr_design.simulate.progress as progress
+
+    monkeypatch.setattr(progress, "DELAY", 0.0)
+    monkeypatch.setattr(progress, "INTERVAL", 0.0)
+    result = run([gains_files["yf22"]])  # CliRunner's stderr is not a terminal
+    assert result.exit_code == 0 and "simulating" not in result.stderr + result.output

@@ -23,10 +23,12 @@ INTERVAL: float = 0.5
 class TerminalProgress:
     """A callable ``progress(fraction)`` writing ``"\\r<label>: 42%"`` to ``stream``."""
 
-    def __init__(self, stream: IO[str], label: str, *, delay: float = DELAY, interval: float = INTERVAL,
-                 clock=time.monotonic) -> None:
+    def __init__(self, stream: IO[str], label: str, *, delay: float | None = None,
+                 interval: float | None = None, clock=time.monotonic) -> None:
         self._stream, self._label = stream, label
-        self._delay, self._interval, self._clock = delay, interval, clock
+        self._delay = DELAY if delay is None else delay
+        self._interval = INTERVAL if interval is None else interval
+        self._clock = clock
         self._start = clock()
         self._last: float | None = None
         self._width = 0

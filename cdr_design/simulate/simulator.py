@@ -183,11 +183,7 @@ class SimulationResult:
             Leader-follower: ``max_i ||x_i - x_leader||_2``; otherwise
             ``max_i ||x_i - mean_j x_j||_2``.
         """
-        if self.leader is not None:
-            ref = self.x[:, self.leader : self.leader + 1, :]
-        else:
-            ref = self.x.mean(axis=1, keepdims=True)
-        return np.linalg.norm(self.x - ref, axis=2).max(axis=1)
+        return self._per_block(self._disagreement)
 
     def observer_error(self) -> np.ndarray:
         """Observer error over time.
@@ -199,19 +195,38 @@ class SimulationResult:
             ``e_i = [x_i - chi_i; w_i - z_i]``.  Leader-follower: the maximum over
             followers of ``||[x_i - x_l - chi_i; w_i - w_l - z_i]||_2``.
         """
+        return self._per_block(self._observer_error)
+
+    def _per_block(self, series) -> np.ndarray:
+        """``series(slice)`` over blocks of samples: the temporaries stay a fraction of one
+        state array (:data:`SAMPLE_BLOCK` samples at a time), whatever the run's length."""
+        T = self.t.size
+        return np.concatenate([series(slice(k, min(k + SAMPLE_BLOCK, T))) for k in range(0, T, SAMPLE_BLOCK)])
+
+    def _disagreement(self, block: slice) -> np.ndarray:
+        x = self.x[block]
+        if self.leader is not None:
+            ref = x[:, self.leader : self.leader + 1, :]
+        else:
+            ref = x.mean(axis=1, keepdims=True)
+        return np.linalg.norm(x - ref, axis=2).max(axis=1)
+
+    def _observer_error(self, block: slice) -> np.ndarray:
+        x, w, chi, z = self.x[block], self.w[block], self.chi[block], self.z[block]
         if self.leader is not None:
             l = self.leader
-            e = np.concatenate(
-                [self.x - self.x[:, l : l + 1] - self.chi, self.w - self.w[:, l : l + 1] - self.z],
-                axis=2,
-            )
+            e = np.concatenate([x - x[:, l : l + 1] - chi, w - w[:, l : l + 1] - z], axis=2)
             e = np.delete(e, l, axis=1)
             if e.shape[1] == 0:  # a leader alone
-                return np.zeros(self.t.shape)
+                return np.zeros(x.shape[0])
         else:
-            e = np.concatenate([self.x - self.chi, self.w - self.z], axis=2)
+            e = np.concatenate([x - chi, w - z], axis=2)
             e = e - e.mean(axis=1, keepdims=True)
         return np.linalg.norm(e, axis=2).max(axis=1)
+
+
+#: Samples per block of :meth:`SimulationResult.disagreement` and ``observer_error``.
+SAMPLE_BLOCK: int = 16
 
 
 # ----------------------------------------------------------------------- validation

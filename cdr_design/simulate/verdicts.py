@@ -97,15 +97,20 @@ def _ratio(series: np.ndarray, floor: float) -> tuple[float, float, float]:
     return ref, last, last / ref
 
 
+def _largest(a: np.ndarray) -> float:
+    """``max |a|`` without an ``|a|`` copy (the trajectories may be gigabytes)."""
+    return max(float(a.max()), -float(a.min())) if a.size else 0.0
+
+
 def _floor(sim) -> float:
     """What a disagreement is indistinguishable from 0 below: rtol x the largest state."""
-    return sim.rtol * max(float(np.abs(sim.x).max()), float(np.abs(sim.w).max()))
+    return sim.rtol * max(_largest(sim.x), _largest(sim.w))
 
 
 def _resolution(spec: Spec, sim) -> str:
     """Why a failed ratio may be noise: the states grew past what the route resolves."""
     start = max(float(np.abs(sim.x[0]).max()), float(np.abs(sim.w[0]).max()), 1e-300)
-    growth = max(float(np.abs(sim.x).max()), float(np.abs(sim.w).max())) / start
+    growth = max(_largest(sim.x), _largest(sim.w)) / start
     limit = resolvable_growth(spec.simulation.tolerance, sim.rtol) if sim.rtol > 0 else np.inf
     if growth <= limit:
         return ""
