@@ -65,19 +65,24 @@ Progress = Callable[[float], None]
 EXPM_MAX_STATES: int = 600
 #: ``"auto"`` takes the series route while ``kappa * horizon`` is at most this, where
 #: ``kappa = ||L_s||_inf ||C||_inf`` (:func:`coupling_strength`, per second) is the size
-#: of what the series expands in; its cost is about four sparse products per unit of
-#: ``kappa * horizon``.  Beyond, the coupling makes the closed loop stiff (a large c), and
-#: the stiff route, whose cost barely grows with ``kappa``, is cheaper.  Measured on the
-#: YF-22 formation (1,000 agents, 40 s, 401 samples; this machine, best of 2):
-#: series 0.35 s at kappa T = 2,400 (c = 1.1), BDF 4 s; at c = 40 (kappa T = 86,000)
-#: series 6.7 s, BDF 12 s; at c = 100 (kappa T = 216,000) series 17 s, BDF 13 s.
+#: of what the series expands in: its cost grows about linearly with ``kappa * horizon``
+#: (substeps of ``kappa h <= SERIES_STEP_STRENGTH``, each of about 20-35 sparse
+#: products), while the stiff route's barely depends on it.  Measured with the stiff
+#: route's BDF placeholder (YF-22 formation, 1,000 followers, 40 s, 401 samples, one
+#: run each on this 2-core machine under load from other jobs; the gains of the default
+#: design, c varied): kappa T = 2,400 (c = 1.1) series 1.7 s, BDF 98 s; 43,000 (c = 20)
+#: 4.7 s and 64 s; 130,000 (c = 60) 28 s and 60 s.  Retune when the stiff engine
+#: replaces the placeholder: the crossover is where the two costs meet.
 SERIES_MAX_STRENGTH_TIME: float = 1.5e5
 #: Largest ``kappa h`` of one series step: a longer output step is split into
-#: substeps.  At kappa h = 6 (YF-22, c = 1.1, h = 0.1 s) the series needs about 25
-#: terms; the terms of ``kappa h`` about x behave like ``x^k / k!`` times the transient
-#: growth of ``expm(t M)``, so a larger step needs more terms and loses digits to
-#: cancellation (the largest term is about ``e^x / sqrt(x)`` times the sum).
-SERIES_STEP_STRENGTH: float = 8.0
+#: substeps.  The terms of a step of ``kappa h`` about x shrink like ``x^k / k!`` times
+#: the transient growth of ``expm(t M)``, so a longer step needs more terms per second
+#: simulated less (YF-22, c = 1.1: 21 terms at h = 0.1 s, 29 at h = 0.2 s, so one step
+#: of 0.2 s is cheaper than two of 0.1 s) but may lose digits to cancellation: the
+#: terms' bound peaks near ``e^x / sqrt(2 pi x)`` (4e5 at x = 16, so at worst 1e-10 of
+#: rounding).  Measured at kappa h = 12 (10,000 followers, h = 0.2 s): 6e-13 from
+#: expm_multiply over the run, relative to the largest state.
+SERIES_STEP_STRENGTH: float = 16.0
 #: The series route's truncation budget over the whole run, relative to the state's
 #: inf-norm at each step: each of the S steps truncates at most ``SERIES_RTOL / S``.
 SERIES_RTOL: float = 1e-9
@@ -259,19 +264,20 @@ def _integrate_series(op: ClosedLoop, out: np.ndarray, t: np.ndarray, progress: 
     T, J, I = _error_coordinates(op)
     tilde = np.einsum("ij,kjl,lm->kim", T, plan.Phi, T)  # Phi~_k = T Phi_k T^-1, T^-1 = T
     Phi0T = np.ascontiguousarray(tilde[0].T)
-    # Psi stacked: row (k-1) |J| + j of Psi_cat multiplies column j of Z_k
-    Psi_cat = np.ascontiguousarray(np.transpose(tilde[1:][:, I][:, :, J], (0, 2, 1)).reshape(K * J.size, I.size))
+    PsiT = np.ascontiguousarray(np.transpose(tilde[1:][:, I][:, :, J], (0, 2, 1)))  # (K, |J|, |I|)
     Ls = plan.Ls
     n, s = op.n, op.s
     Xt = np.ascontiguousarray(out[0] @ T.T)
-    powers = np.empty((Xt.shape[0], K, J.size))  # Z_1 .. Z_K side by side
+    acc = np.empty((Xt.shape[0], I.size))
+    part = np.empty_like(acc)
     for k in range(1, t.size):
         for _ in range(plan.substeps):
             Z = np.ascontiguousarray(Xt[:, J])
-            for j in range(K):
+            acc[:] = 0.0
+            for j in range(K):  # acc = sum_k Z_k Psi_k', Z_k = L_s Z_(k-1)
                 Z = Ls @ Z
-                powers[:, j] = Z
-            acc = powers.reshape(Xt.shape[0], -1) @ Psi_cat
+                np.matmul(Z, PsiT[j], out=part)
+                acc += part
             Xt = Xt @ Phi0T
             Xt[:, I] += acc
             if op.leader is not None:  # the leader runs no observer: chi = z = 0 exactly

@@ -35,31 +35,26 @@ Observers start at zero.
 
 Integrators
 -----------
-The fixed-gain designs are linear time-invariant.  Their closed-loop matrix is
-assembled once as a ``scipy.sparse`` matrix from Kronecker products with the sparse
-Laplacian, and integrated exactly:
+All three designs share one closed-loop operator (:mod:`cdr_design.simulate.operator`):
+on the (N, d) state matrix ``X`` (``d = 2(n + s)``, one row ``[x, w, chi, z]`` per agent),
+``X' = X M' + (Lw (X R')) P'`` with a per-agent block M, the exchanged ``rho = x - chi``
+and a Laplacian ``Lw``: ``c L`` for the fixed-gain designs, the gain-weighted Laplacian
+of the adaptive one.  The trajectories fill one (T, N, d) array; the result's x, w,
+chi, z are read-only views of it and u is computed on demand.
 
-* ``"expm"``: ``Phi = scipy.linalg.expm(A_cl h)`` for the output step
-  ``h = horizon / (samples - 1)``, then repeated matrix-vector products.  The
-  default for state dimensions up to :data:`EXPM_MAX_STATES`.
-* ``"sparse"``: ``scipy.sparse.linalg.expm_multiply`` on the uniform output grid
-  (only sparse matrix-vector products; error control to double precision).  The
-  default for larger networks while ``||A_cl||_1 * horizon`` stays below
-  :data:`SPARSE_MAX_NORM_TIME`: its cost grows with that product.
-* ``"bdf"``: ``solve_ivp`` BDF with the sparse ``A_cl`` as Jacobian, rtol
-  :data:`BDF_RTOL`: the default for large stiff networks (a large c), where
-  expm_multiply would need millions of products; BDF's cost is its sparse LU
-  factorisations and barely grows with stiffness.  At rtol 1e-8 it is accurate to
-  about 1e-6 (relative) over a 40 s horizon on a 1,000-agent network, which is
-  what :data:`cdr_design.rules.LEADER_RTOL` allows for.
-
-Dense ``expm`` wins for small networks and loses above :data:`EXPM_MAX_STATES`,
-partly because threaded BLAS matrix-vector products slow down on a loaded machine;
-``make bench`` times the routes.
+The fixed-gain designs are linear time-invariant; :mod:`cdr_design.simulate.integrators`
+integrates them along one of four routes, ``"auto"`` choosing from the operator's
+measured size and coupling strength (:func:`~cdr_design.simulate.integrators.choose_route`):
+dense ``expm`` of the assembled matrix for small networks, the Laplacian ``series`` on
+the structured operator (the default beyond), the stiff route (``bdf``, on the
+assembled sparse matrix) when a large c makes the coupling stiff; ``sparse``
+(``expm_multiply``) on request.  ``make bench`` times them against scipy.
 
 The adaptive design is nonlinear and is integrated with ``solve_ivp`` (method
 :data:`ADAPTIVE_METHOD`, tolerances :data:`ADAPTIVE_RTOL`, :data:`ADAPTIVE_ATOL`),
-with a right-hand side vectorised over a sparse edge-by-agent incidence matrix.
+on the same operator, its coupling applied edge by edge through a sparse
+edge-by-agent incidence matrix (one gain per undirected edge); BDF with its exact
+sparse Jacobian when a large c0 makes it stiff (:data:`ADAPTIVE_STIFF_NORM_TIME`).
 The explicit RK45 was chosen over the stiff LSODA and BDF, which build dense
 finite-difference Jacobians and were about ten times slower on a 50-agent network
 (all three agreed to about 1e-6).  A network whose common mode diverges is stopped

@@ -12,9 +12,12 @@ This module is the one home of the memory estimate and its constants.  What it c
   N x N float64 matrices more.
 * **The simulation** (``cdr-verify`` without ``--certificates-only``) stores the
   trajectories: ``samples x N x 2(n + s)`` float64 (plant, exosystem and both
-  observers of every agent at every sample), held :data:`SIMULATION_COPIES` times
-  (the integrator's output, the full agent-major layout, the result's x, w, chi, z
-  and u, the verdicts' error arrays), plus the sparse closed-loop matrix, about
+  observers of every agent at every sample), held :data:`SIMULATION_COPIES` times at
+  most (the simulator fills one (T, N, d) array whose views are the result's x, w, chi
+  and z, u is computed on demand and the verdicts work on blocks of samples, so the
+  series route holds 1.2 copies, measured; the stiff route's BDF placeholder holds
+  solve_ivp's output and its list of samples besides, 3.2 copies with its matrix and
+  LU, measured), plus the sparse closed-loop matrix, about
   ``(N + E) x (2(n + s))^2`` entries of 16 bytes (value and index) held
   :data:`CLOSED_LOOP_COPIES` times (assembly, CSR/CSC, the integrator's copy),
   and for small networks the dense matrices of the exact ``expm`` route
@@ -24,10 +27,13 @@ Measured (tracemalloc peak, YF-22 plant n = 4, s = 2, leader-follower, 401 sampl
 the design of a 2,000-agent, 4,060-edge formation 29 MB and of a 10,000-agent,
 19,965-edge one 37 MB, of a 100,000-agent, 199,998-edge one 119 MB (max RSS of
 the whole process, with the parse and the imports, 431 MB): about 1 KB per agent
-and its two edges.  The 2,000-agent simulation with BDF and its verdicts 180 MB, 2.3
-times the 77 MB of one copy of the trajectories (tests/test_limits.py measures 2.3 on
-the exact route too); its closed-loop matrix 55 nonzeros per agent-or-edge.
-The design constants are about twice what was measured, the simulation's 1.3 times.
+and its two edges.  The 2,000-agent simulation with its verdicts: by the stiff
+route (BDF) 3.16 times the 77 MB of one copy of the trajectories, by the series route
+1.17 times; its closed-loop matrix 55 nonzeros per agent-or-edge.  The 100,000-agent
+formation over 20 s with 101 samples (0.97 GB of trajectories) by the series route:
+1.54 GB peak RSS for the whole process, design included.
+The design constants are about twice what was measured; the simulation's bound the
+stiff route's peak.
 For the 100,000-agent, 200,000-edge formation with the default 401 samples that is
 0.4 GB for the design and 13 GB for the simulation (one copy of its trajectories is
 3.85 GB): a spec that asks for it is refused on a machine with less available.
@@ -63,9 +69,10 @@ DESIGN_BYTES_PER_EDGE = 1_000
 #: Dense N x N float64 matrices held below the dense-spectrum limit (L, its spectrum,
 #: Lbar, the Lemma 3 symmetric part and their LAPACK work copies).
 DENSE_COPIES = 8
-#: Copies of the sampled trajectories the simulation holds at its peak: the
-#: integrator's output and the full layout, or the full layout and the result's
-#: arrays, then the verdicts' error arrays (measured 2.3).
+#: Copies of the sampled trajectories the simulation holds at its peak, for its most
+#: demanding route: the stiff route's solve_ivp output, its list of samples and the
+#: result's array (tracemalloc, 2,000 agents, 401 samples: 3.16 with the sparse matrix
+#: and its LU; the series route 1.17, the result's array and its working rows).
 SIMULATION_COPIES = 3
 #: Copies of the sparse closed-loop matrix (assembly, CSR/CSC, the integrator's own),
 #: each counted at its bound of (N + E) x (2(n + s))^2 entries: measured 55 entries
