@@ -129,3 +129,18 @@ def test_every_route_reports_progress_up_to_one(method):
     assert seen and all(0.0 <= f <= 1.0 for f in seen)
     if method != "bdf":  # BDF reports the times it evaluates, which need not be monotone
         assert seen == sorted(seen) and seen[-1] == 1.0
+
+
+def test_a_series_that_cannot_converge_is_a_simulation_error():
+    """Terms that overflow (a local block of 1e200) are exit 1 naming the route, not a hang."""
+    from cdr_design.errors import SimulationError
+
+    p = _plant(12)
+    p["A"] = p["A"] * 1e200
+    adj = _digraph(8, 13)
+    with pytest.raises(SimulationError, match="the series integration failed on these numbers: "
+                                              "FloatingPointError: the Laplacian series does not converge"):
+        with np.errstate(all="ignore"):  # as the console scripts run
+            simulate(mode="leader-follower", A=p["A"], B=p["B"], S=p["S"], F=p["F"], adjacency=adj, K=p["K"],
+                     G_x=p["G_x"], G_w=p["G_w"], c=1.0, c0=None, leader=0, x0=np.ones((8, 3)),
+                     w0=np.ones((8, 2)), horizon=1.0, samples=3, method="series")

@@ -71,7 +71,8 @@ EXPM_MAX_STATES: int = 600
 #: route's BDF placeholder (YF-22 formation, 1,000 followers, 40 s, 401 samples, one
 #: run each on this 2-core machine under load from other jobs; the gains of the default
 #: design, c varied): kappa T = 2,400 (c = 1.1) series 1.7 s, BDF 98 s; 43,000 (c = 20)
-#: 4.7 s and 64 s; 130,000 (c = 60) 28 s and 60 s.  Retune when the stiff engine
+#: 4.7 s and 64 s; 130,000 (c = 60) 28 s and 60 s; 324,000 (c = 150) 36 s and 49 s.
+#: The limit leaves room for a faster stiff engine.  Retune when it
 #: replaces the placeholder: the crossover is where the two costs meet.
 SERIES_MAX_STRENGTH_TIME: float = 1.5e5
 #: Largest ``kappa h`` of one series step: a longer output step is split into
@@ -91,6 +92,10 @@ SERIES_RTOL: float = 1e-9
 SERIES_MARGIN: int = 6
 #: Most terms computed; a step that needs more is halved.
 SERIES_MAX_TERMS: int = 64
+#: Most substeps per output step before the series gives up (a SimulationError): only
+#: numbers far outside any design reach it (kappa h / SERIES_STEP_STRENGTH is the
+#: count the strength asks for; halving beyond it means the local block's terms grow).
+SERIES_MAX_SUBSTEPS: int = 2 ** 16
 #: Relative tolerance of the BDF placeholder of the stiff route (absolute: BDF_ATOL_SCALE * max |y0|).
 BDF_RTOL: float = 1e-8
 BDF_ATOL_SCALE: float = 1e-12
@@ -218,6 +223,11 @@ def plan_series(op: ClosedLoop, h_out: float, steps: int) -> SeriesPlan:
         h = h_out / substeps
         budget = SERIES_RTOL / (steps * substeps)
         Phi = series_terms(Ms, C, h, SERIES_MAX_TERMS, weight)
+        if not np.all(np.isfinite(Phi)) or substeps > SERIES_MAX_SUBSTEPS:
+            # an ArithmeticError: the simulator reports it as a SimulationError (exit 1)
+            raise FloatingPointError(
+                f"the Laplacian series does not converge for these numbers (step {h:.3g} s, "
+                f"{substeps} substeps per sample, terms {'not finite' if not np.all(np.isfinite(Phi)) else 'too large'})")
         sizes = np.array([weight ** k * _inf(Phi[k]) for k in range(Phi.shape[0])])
         # remainder[k] = sum of the computed terms after k
         remainder = np.append(np.cumsum(sizes[::-1])[::-1][1:], 0.0)
