@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import sys
 
-import numpy as np
 import pytest
 
 from cdr_design.gains.writer import write_json_atomic
@@ -47,13 +46,20 @@ def test_ctrl_c_inside_the_simulation(gains, tmp_path, monkeypatch, capsys):
 
 
 def test_ctrl_c_while_writing_the_outputs_takes_back_the_figures(gains, tmp_path, monkeypatch, capsys):
-    """Interrupted in np.savez, after the figures were written: none of them is left."""
+    """Interrupted after the first figure was in place (write_figures replaced by one that
+    writes a real file through the atomic writer, then is interrupted): none is left."""
+    import cdr_design.simulate.plots as plots
     from cdr_design.cli.verify import main
+    from cdr_design.gains.writer import write_bytes_atomic
+
+    def first_figure_then_interrupt(spec, sim, folder, written):
+        written.append(write_bytes_atomic(folder / "fig1_first_state.png", lambda fh: fh.write(b"png"), "--plots"))
+        raise KeyboardInterrupt
 
     figs = tmp_path / "figs"
     figs.mkdir()
     (figs / "mine.txt").write_text("kept")  # the user's own file in the folder stays
-    monkeypatch.setattr(np, "savez", _interrupt)
+    monkeypatch.setattr(plots, "write_figures", first_figure_then_interrupt)
     code, out = _run_main(main, ["cdr-verify", str(gains), "--plots", str(figs), "--save",
                                  str(tmp_path / "run.npz")], monkeypatch, capsys)
     assert code == 130 and out.err.endswith("interrupted; no output was written\n")

@@ -181,6 +181,9 @@ def series_terms(Ms: np.ndarray, C: np.ndarray, h: float, terms: int, weight: fl
     """
     d = Ms.shape[0]
     size = h * (_inf(Ms) + weight * _inf(C))
+    if not math.isfinite(size) or size > 2.0 ** 62:  # 63 squarings and more: no design has such numbers
+        raise FloatingPointError(f"the Laplacian series does not converge for these numbers (step {h:.3g} s, "
+                                 f"h (||M_s|| + w ||C||) = {size:.3g})")
     q = max(0, math.ceil(math.log2(size / 0.5))) if size > 0.5 else 0
     Z0, Z1 = Ms * (h / 2 ** q), C * (h / 2 ** q)
     eye = np.zeros((terms, d, d))

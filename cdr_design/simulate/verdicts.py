@@ -133,7 +133,14 @@ def _leader_open_loop(spec: Spec, sim) -> Check:
     lead, names = sim.leader, spec.graph.agents
     A_H, _ = augmented(spec.system.A, spec.system.D, spec.system.S)
     v0 = np.concatenate([sim.x[0, lead], sim.w[0, lead]])
-    want = np.stack([sla.expm(A_H * t) @ v0 for t in sim.t])
+    # expm of the uniform sample step, then repeated products: T - 1 products add about
+    # T eps relative (4e-14 at 401 samples), far below LEADER_RTOL; one expm, not T
+    # (T dense expm calls took seconds on a loaded machine)
+    step = sla.expm(A_H * float(sim.t[1] - sim.t[0])) if sim.t.size > 1 else np.eye(v0.size)
+    want = np.empty((sim.t.size, v0.size))
+    want[0] = v0
+    for k in range(1, sim.t.size):
+        want[k] = step @ want[k - 1]
     got = np.concatenate([sim.x[:, lead], sim.w[:, lead]], axis=1)
     dev = float(np.abs(got - want).max() / max(1.0, float(np.abs(want).max())))
     return Check.of("sim.leader_open_loop", "leader takes no control (open-loop trajectory)", dev <= LEADER_RTOL, dev, LEADER_RTOL,
