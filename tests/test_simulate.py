@@ -323,6 +323,25 @@ def test_result_is_frozen_and_read_only():
         res.x[0, 0, 0] = 1.0
 
 
+def test_states_are_views_of_one_array_and_u_is_computed_from_them():
+    """No copies of the trajectories: x, w, chi, z share one (T, N, d) buffer; u is
+    recomputed on access, -K chi - F z, exactly zero for the leader."""
+    plant, adj, leader = CASES["random"]()
+    res = simulate(**kwargs(plant, "leader-follower", adj, leader=leader, horizon=1.0, samples=5))
+    base = res.x.base
+    assert base is not None and all(getattr(res, k).base is base for k in ("w", "chi", "z"))
+    assert base.shape == (5, 7, 2 * (plant.n + plant.s)) and not base.flags.writeable
+    want = -(res.chi @ plant.K.T) - res.z @ plant.F.T
+    want[:, leader] = 0.0
+    assert np.array_equal(res.u, want) and res.u is not res.u
+
+
+def test_adaptive_run_reports_progress():
+    seen = []
+    simulate(**_sym_base(), progress=seen.append)
+    assert seen and 0.0 <= min(seen) and max(seen) <= 1.0 and max(seen) > 0.9
+
+
 # ---------------------------------------------------------------------------- (2)
 
 
