@@ -280,22 +280,28 @@ def _integrate_series(op: ClosedLoop, out: np.ndarray, t: np.ndarray, progress: 
     PsiT = np.ascontiguousarray(np.transpose(tilde[1:][:, I][:, :, J], (0, 2, 1)))  # (K, |J|, |I|)
     Ls = plan.Ls
     n, s = op.n, op.s
+    j0, d = int(J[0]), op.d  # J = j0..d-1 and I = (0..n-1, n+s..d-1): slices, not index arrays
     Xt = np.ascontiguousarray(out[0] @ T.T)
+    Xnext = np.empty_like(Xt)  # two buffers: no fresh N x d allocation per step
     acc = np.empty((Xt.shape[0], I.size))
     part = np.empty_like(acc)
     for k in range(1, t.size):
         for _ in range(plan.substeps):
-            Z = np.ascontiguousarray(Xt[:, J])
+            Z = Xt[:, j0:]
             acc[:] = 0.0
             for j in range(K):  # acc = sum_k Z_k Psi_k', Z_k = L_s Z_(k-1)
                 Z = Ls @ Z
                 np.matmul(Z, PsiT[j], out=part)
                 acc += part
-            Xt = Xt @ Phi0T
-            Xt[:, I] += acc
+            np.matmul(Xt, Phi0T, out=Xnext)
+            Xnext[:, :n] += acc[:, :n]
+            Xnext[:, n + s:] += acc[:, n:]
             if op.leader is not None:  # the leader runs no observer: chi = z = 0 exactly
-                Xt[op.leader, n + s:] = Xt[op.leader, :n + s]
-        out[k] = Xt @ T.T  # T^-1 = T
+                Xnext[op.leader, n + s:] = Xnext[op.leader, :n + s]
+            Xt, Xnext = Xnext, Xt
+        # back to [x, w, chi, z]: chi = x - e_x, z = w - e_w (T^-1 = T)
+        out[k, :, :n + s] = Xt[:, :n + s]
+        np.subtract(Xt[:, :n + s], Xt[:, n + s:], out=out[k, :, n + s:])
         if op.leader is not None:
             out[k, op.leader, n + s:] = 0.0
         if progress is not None:
