@@ -144,3 +144,24 @@ def test_a_series_that_cannot_converge_is_a_simulation_error():
             simulate(mode="leader-follower", A=p["A"], B=p["B"], S=p["S"], F=p["F"], adjacency=adj, K=p["K"],
                      G_x=p["G_x"], G_w=p["G_w"], c=1.0, c0=None, leader=0, x0=np.ones((8, 3)),
                      w0=np.ones((8, 2)), horizon=1.0, samples=3, method="series")
+
+
+def test_the_result_carries_the_stiff_engines_own_accuracy(monkeypatch):
+    """The stiff route's rtol is what its Propagation says (the engine is swapped in one
+    place, stiff_propagate), not a table entry; the series' is ROUTE_RTOL["series"]."""
+    real = ig.stiff_propagate
+
+    def engine(A, y0, t, *, progress=None):
+        prop = real(A, y0, t, progress=progress)
+        return ig.Propagation(prop.y, "stiff: test engine", 3e-7)
+
+    monkeypatch.setattr(ig, "stiff_propagate", engine)
+    p = _plant(14)
+    rng = np.random.default_rng(15)
+    kw = dict(mode="leader-follower", A=p["A"], B=p["B"], S=p["S"], F=p["F"], adjacency=_digraph(6, 16),
+              K=p["K"], G_x=p["G_x"], G_w=p["G_w"], c=2.0, c0=None, leader=0, x0=rng.standard_normal((6, 3)),
+              w0=rng.standard_normal((6, 2)), horizon=1.0, samples=5)
+    stiff = simulate(**kw, method="bdf")
+    assert (stiff.method, stiff.rtol) == ("stiff: test engine", 3e-7)
+    assert np.all(stiff.chi[:, 0] == 0.0)  # the leader's observer, zeroed after any engine
+    assert simulate(**kw, method="series").rtol == ig.ROUTE_RTOL["series"]

@@ -361,14 +361,15 @@ def stiff_propagate(A_sparse: sp.spmatrix, y0: np.ndarray, t: np.ndarray, *,
                        BDF_RTOL)
 
 
-def _integrate_stiff(A_cl: sp.csr_matrix, out: np.ndarray, t: np.ndarray, progress: Progress | None) -> str:
+def _integrate_stiff(A_cl: sp.csr_matrix, out: np.ndarray, t: np.ndarray,
+                     progress: Progress | None) -> tuple[str, float]:
     flat = out.reshape(t.size, -1)
     prop = stiff_propagate(A_cl, flat[0].copy(), t, progress=progress)
     flat[:] = prop.y
-    return prop.label
+    return prop.label, prop.rtol
 
 
-_ASSEMBLED = {"expm": _integrate_expm, "sparse": _integrate_sparse, "bdf": _integrate_stiff}
+_ASSEMBLED = {"expm": _integrate_expm, "sparse": _integrate_sparse}
 
 
 def _one_blas_thread():
@@ -387,12 +388,16 @@ def _one_blas_thread():
 
 
 def integrate(op: ClosedLoop, route: str, out: np.ndarray, t: np.ndarray,
-              progress: Progress | None = None) -> str:
-    """Fill ``out`` (T, N, d; ``out[0]`` the initial state) along ``route``; return its label."""
+              progress: Progress | None = None) -> tuple[str, float]:
+    """Fill ``out`` (T, N, d; ``out[0]`` the initial state) along ``route``; return its
+    label and relative accuracy (:data:`ROUTE_RTOL`, or what the stiff engine reports)."""
     with _one_blas_thread():
         if route == "series":
-            return _integrate_series(op, out, t, progress)
-        label = _ASSEMBLED[route](op.assembled(), out, t, progress)
+            return _integrate_series(op, out, t, progress), ROUTE_RTOL[route]
+        if route == "bdf":
+            label, rtol = _integrate_stiff(op.assembled(), out, t, progress)
+        else:
+            label, rtol = _ASSEMBLED[route](op.assembled(), out, t, progress), ROUTE_RTOL[route]
     if op.leader is not None:
         out[:, op.leader, op.n + op.s:] = 0.0
-    return label
+    return label, rtol

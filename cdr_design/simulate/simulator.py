@@ -406,15 +406,15 @@ def _trajectory_array(p: _Problem) -> np.ndarray:
     return out
 
 
-def _simulate_lti(p: _Problem, method: str, progress: Progress | None) -> tuple[np.ndarray, str, str]:
-    """Fixed-gain designs: trajectories (T, N, d), the label and the route."""
+def _simulate_lti(p: _Problem, method: str, progress: Progress | None) -> tuple[np.ndarray, str, float]:
+    """Fixed-gain designs: trajectories (T, N, d), the label and the route's relative accuracy."""
     op = _operator(p, p.c)
     if method == "auto":
         method = choose_route(op.states, coupling_strength(op), float(p.t[-1] - p.t[0]))
     out = _trajectory_array(p)
     with _numerical_failures(method):
-        label = integrate(op, method, out, p.t, progress)
-    return out, label, method
+        label, rtol = integrate(op, method, out, p.t, progress)
+    return out, label, rtol
 
 
 # ------------------------------------------------------------------------- adaptive
@@ -699,9 +699,9 @@ def simulate(
         if method != "auto":
             raise SpecError("method", f"the adaptive design is nonlinear and uses solve_ivp; pass 'auto', found {method!r}")
         states, gains, edges, label = _simulate_adaptive(p, tolerance, progress)
-        route = "adaptive"
+        rtol = ADAPTIVE_RTOL
     else:
-        states, label, route = _simulate_lti(p, method, progress)
+        states, label, rtol = _simulate_lti(p, method, progress)
     n, s = p.n, p.s
     states.flags.writeable = False  # x, w, chi, z below are views of this one array
     return SimulationResult(
@@ -715,7 +715,7 @@ def simulate(
         edges=_frozen(edges),
         leader=p.leader,
         method=label,
-        rtol={**ROUTE_RTOL, "adaptive": ADAPTIVE_RTOL}[route],
+        rtol=rtol,
         K=_frozen(p.K),
         F=_frozen(p.F),
     )
