@@ -48,11 +48,12 @@ def check_method(spec: Spec, method: str) -> None:
                                      f"solve_ivp; expected auto, found {method}")
 
 
-def run_simulation(ver: Verification, method: str = "auto", spec: Spec | None = None):
+def run_simulation(ver: Verification, method: str = "auto", spec: Spec | None = None, progress=None):
     """Simulate the closed loop with the verified gains (see ``simulate.simulate``).
 
     ``spec`` (default ``ver.spec``) may differ from the embedded one in its
-    ``simulation`` section only (e.g. :func:`with_horizon`).
+    ``simulation`` section only (e.g. :func:`with_horizon`); ``progress`` is passed to
+    the simulator (a callable told the fraction done).
 
     Raises
     ------
@@ -77,7 +78,7 @@ def run_simulation(ver: Verification, method: str = "auto", spec: Spec | None = 
             c0=gains.get("c0") if spec.design.mode is Mode.ADAPTIVE else None,
             leader=spec.design.leader if spec.design.mode is Mode.LEADER_FOLLOWER else None,
             x0=x0, w0=w0, horizon=spec.simulation.horizon, samples=spec.simulation.samples,
-            method=method, D=spec.system.D, tolerance=spec.simulation.tolerance,
+            method=method, D=spec.system.D, tolerance=spec.simulation.tolerance, progress=progress,
         )
     except RuntimeError as exc:
         raise SimulationError("simulation", f"the integrator failed ({exc})") from None
@@ -96,15 +97,20 @@ def _ratio(series: np.ndarray, floor: float) -> tuple[float, float, float]:
     return ref, last, last / ref
 
 
+def _largest(a: np.ndarray) -> float:
+    """``max |a|`` without an ``|a|`` copy (the trajectories may be gigabytes)."""
+    return max(float(a.max()), -float(a.min())) if a.size else 0.0
+
+
 def _floor(sim) -> float:
     """What a disagreement is indistinguishable from 0 below: rtol x the largest state."""
-    return sim.rtol * max(float(np.abs(sim.x).max()), float(np.abs(sim.w).max()))
+    return sim.rtol * max(_largest(sim.x), _largest(sim.w))
 
 
 def _resolution(spec: Spec, sim) -> str:
     """Why a failed ratio may be noise: the states grew past what the route resolves."""
     start = max(float(np.abs(sim.x[0]).max()), float(np.abs(sim.w[0]).max()), 1e-300)
-    growth = max(float(np.abs(sim.x).max()), float(np.abs(sim.w).max())) / start
+    growth = max(_largest(sim.x), _largest(sim.w)) / start
     limit = resolvable_growth(spec.simulation.tolerance, sim.rtol) if sim.rtol > 0 else np.inf
     if growth <= limit:
         return ""
@@ -127,7 +133,14 @@ def _leader_open_loop(spec: Spec, sim) -> Check:
     lead, names = sim.leader, spec.graph.agents
     A_H, _ = augmented(spec.system.A, spec.system.D, spec.system.S)
     v0 = np.concatenate([sim.x[0, lead], sim.w[0, lead]])
-    want = np.stack([sla.expm(A_H * t) @ v0 for t in sim.t])
+    # expm of the uniform sample step, then repeated products: T - 1 products add about
+    # T eps relative (4e-14 at 401 samples), far below LEADER_RTOL; one expm, not T
+    # (T dense expm calls took seconds on a loaded machine)
+    step = sla.expm(A_H * float(sim.t[1] - sim.t[0])) if sim.t.size > 1 else np.eye(v0.size)
+    want = np.empty((sim.t.size, v0.size))
+    want[0] = v0
+    for k in range(1, sim.t.size):
+        want[k] = step @ want[k - 1]
     got = np.concatenate([sim.x[:, lead], sim.w[:, lead]], axis=1)
     dev = float(np.abs(got - want).max() / max(1.0, float(np.abs(want).max())))
     return Check.of("sim.leader_open_loop", "leader takes no control (open-loop trajectory)", dev <= LEADER_RTOL, dev, LEADER_RTOL,
