@@ -24,7 +24,8 @@ from cdr_design.design.feedback import Feedback, choose_feedback
 from cdr_design.design.graph import Spectrum, follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum
 from cdr_design.design.spectrum import SpectralBound
 from cdr_design.design.lemma3 import Lemma3Result, lemma3
-from cdr_design.design.observer import ObserverDesign, augmented, lmi_observer, riccati_observer
+from cdr_design.design.observer import ObserverDesign, augmented, riccati_observer
+from cdr_design.design.observer_route import RouteChoice, design_observer
 from cdr_design.rules import digits
 from cdr_design.spec import Coupling, Mode, Recipe, Spec, spec_sha256
 
@@ -40,9 +41,12 @@ class Design:
     spec : Spec
     assumptions : tuple of AssumptionCheck
     observer : ObserverDesign
-        The design's Q and G (from the LMI, on ``A_H + beta I`` when a decay rate is set).
+        The design's Q and G (on ``A_H + beta I`` when a decay rate is set), from the route
+        ``observer_route`` says (``observer.method``).
     riccati : ObserverDesign or None
-        The solver-free Riccati cross-check of (4) (docs/maths.md, M3).
+        The solver-free Riccati cross-check (W = I) of an LMI design (docs/maths.md, M3);
+        None when the Riccati route is the design (the LMI cross-check is then not run:
+        it would cost what the route avoids).
     feedback : Feedback
     spectrum : Spectrum or None
         Nonzero eigenvalues of L (leaderless, adaptive) or of Lbar (leader-follower, dense only).
@@ -56,6 +60,10 @@ class Design:
         Every route's c_min side by side, with decay rates (docs/maths.md, M12).
     certificate : CertificateReport
         The verifier's checks, run on ``document()``.
+    observer_route : RouteChoice or None
+        ``design.observer`` as asked, the route chosen first and why.
+    observer_fallback : str or None
+        Why auto's Riccati Q was not used and the LMI solved instead (None: no fallback).
     """
 
     spec: Spec
@@ -71,6 +79,8 @@ class Design:
     notes: tuple[str, ...]
     conservatism: Conservatism | None = None
     certificate: CertificateReport | None = None
+    observer_route: RouteChoice | None = None
+    observer_fallback: str | None = None
 
     @property
     def mode(self) -> Mode:
@@ -129,9 +139,17 @@ class Design:
             "norm_G_x": float(np.linalg.norm(ob.G_x, 2)),
             "norm_G_w": float(np.linalg.norm(ob.G_w, 2)),
         }
+        if self.observer_route is not None:
+            out["observer_route"] = {"requested": self.observer_route.requested.value, "route": ob.method,
+                                     "reason": self.observer_route.reason, "solver": ob.solver}
+            if self.observer_fallback is not None:
+                out["observer_route"]["fallback"] = self.observer_fallback
         if self.riccati is not None:
             out["riccati_lmi_max_eig"] = self.riccati.lmi_max_eig
             out["riccati_decay_rate"] = self.riccati.decay_rate
+        elif ob.method == "riccati":
+            out["lmi_cross_check"] = ("not run: Q is the Riccati route's (docs/maths.md, M3), certified on its "
+                                      "own; the LMI SDP would cost what this route avoids")
         if self.spectrum is not None:
             out["alpha"] = self.spectrum.least_real_part
             out["spectrum_complete"] = self.spectrum.complete
@@ -249,7 +267,7 @@ def _provenance(d: Design) -> dict:
         "solver": d.observer.solver,
         "solver_status": d.observer.status,
         "observer_method": d.observer.method,
-        "sdp_margin_mu": d.observer.target_margin,
+        "sdp_margin_mu": d.observer.target_margin if d.observer.method == "lmi" else None,
         "spec_sha256": spec_sha256(d.spec),
         "source": d.spec.source,
     }
@@ -327,9 +345,12 @@ def _design(spec: Spec, cross_check: bool) -> Design:
     if mode is not Mode.ADAPTIVE and spec.design.c0 is not None:
         notes.append(f"design.c0 = {spec.design.c0:g} is read in adaptive mode only; ignored here.")
     feedback = choose_feedback(sysm.A, sysm.B, spec.design.K, decay_rate=beta)
-    observer = lmi_observer(A_H, H, decay_rate=beta, gain_bound=spec.design.gain_bound)
+    chosen = design_observer(A_H, H, spec.design.observer, decay_rate=beta, gain_bound=spec.design.gain_bound)
+    observer = chosen.observer
+    if chosen.fallback is not None:
+        notes.append(f"design.observer auto: {chosen.fallback}.")
     riccati = None
-    if cross_check:  # a cross-check may warn; it never vetoes a certified design
+    if cross_check and observer.method == "lmi":  # a cross-check may warn; it never vetoes a certified design
         try:
             riccati = riccati_observer(A_H, H, decay_rate=beta)
         except DesignError as exc:
@@ -344,7 +365,8 @@ def _design(spec: Spec, cross_check: bool) -> Design:
         conservatism = conservatism_report(spec, A_H, H, observer, coupling, l3, tried, matrix)
     result = Design(spec=spec, assumptions=tuple(checks), observer=observer, riccati=riccati,
                     feedback=feedback, spectrum=spectrum, lemma3=l3, lemma3_tried=tuple(tried),
-                    coupling=coupling, c0=c0, notes=tuple(notes), conservatism=conservatism)
+                    coupling=coupling, c0=c0, notes=tuple(notes), conservatism=conservatism,
+                    observer_route=chosen.choice, observer_fallback=chosen.fallback)
     report = check_document(result.document(), spec)
     if not report.ok:
         failed = "; ".join(f"{ch.name}: {ch.detail}" for ch in report.failed)

@@ -115,6 +115,12 @@ def format_report(d: Design) -> str:
     ]
     if d.riccati is not None:
         lines.append(_row("Riccati cross-check (M3): lambda_max(M)", f"{m['riccati_lmi_max_eig']:.6g}"))
+    elif ob.method == "riccati":
+        lines.append(_row("LMI cross-check", "not run (the Riccati route's Q is certified on its own)"))
+    if d.observer_route is not None:
+        choice = d.observer_route
+        lines.append(_row(f"route (design.observer {choice.requested.value})",
+                          f"{ob.method}: {choice.reason}" + ("; fell back to the LMI" if d.observer_fallback else "")))
     lines += [
         "",
         f"Feedback K ({d.feedback.source})",

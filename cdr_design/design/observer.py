@@ -8,14 +8,16 @@ scale with Q <= I and maximises one margin for both inequalities::
 
     maximise mu  subject to  mu I <= Q <= I,  Q A_H + A_H' Q - 2 H'H <= -mu I
 
-solved with cvxpy + Clarabel (imported lazily).  Whatever the solver's status, the
+solved with cvxpy + Clarabel (imported lazily; SCS above :data:`CLARABEL_MAX_ORDER`).  Whatever the solver's status, the
 result is accepted only when the inequalities re-check in numpy with a margin above
 rounding, and only when the observer it defines, ``A_H - G H``, is Hurwitz beyond the
 rounding of its own eigenvalues (:func:`cdr_design.rules.hurwitz`): a decay rate
 below that is not one, and the message then says the problem is numerically
 ill-conditioned at its scale (the norms of A, D and S), never "not observable".
-``riccati_observer`` is the solver-free route of ``docs/maths.md``, M3, run beside the
-LMI as an independent cross-check and reported in the margins.
+``riccati_observer`` is the solver-free route of ``docs/maths.md``, M3: with ``W = I``
+it runs beside the LMI as an independent cross-check reported in the margins; with the
+weight of :mod:`cdr_design.design.riccati` it is the design itself for large orders
+(:mod:`cdr_design.design.observer_route` chooses).
 
 **Decay rate beta** (``design.decay_rate``).  The same SDP on ``A_H + beta I``: with
 ``M_beta = Q (A_H + beta I) + (A_H + beta I)' Q - 2 H'H < 0``, the identity of
@@ -64,7 +66,7 @@ from cdr_design.rules import (STORED_ROUNDINGS, gain_norm, gain_target, hurwitz,
                               sym_eig_extremes, symmetrise)
 
 __all__ = ["augmented", "ObserverDesign", "lmi_observer", "riccati_observer", "lmi_matrix",
-           "GAIN_ROOM", "least_gain_bound", "LeastGainBound"]
+           "GAIN_ROOM", "least_gain_bound", "LeastGainBound", "CLARABEL_MAX_ORDER", "SCS_EPS", "sdp_solvers"]
 
 #: With a gain bound g, Q is sought in ``[I / g', max(1, GAIN_ROOM / g') I]``: the
 #: condition number of Q may reach ``max(GAIN_ROOM, g')``.  A room knob (the price is
@@ -266,14 +268,42 @@ def _numerical(A_H: np.ndarray, n: int) -> str:
             "rescale the states, the disturbance or time so that these norms are comparable")
 
 
-def _solve(prob, what: str, field: str, numerical: str, cap_text: str):
-    """Solve with Clarabel; map every status other than a solution to a DesignError."""
+#: Orders n + s up to which the SDPs use Clarabel (an interior-point method: accurate,
+#: and under a second there); above it SCS (first order), whose cost grows far more slowly.
+#: Measured on this 2-core machine (one BLAS thread), the margin SDP on seeded plants with
+#: oscillator exosystems: k = 24 Clarabel 0.35 s, SCS 0.04-0.09 s; k = 48 Clarabel 6.4 s, SCS
+#: 0.4 s; k = 96 Clarabel over 150 s, SCS 7.1 s; SCS's lambda_max(M) agreed with Clarabel's to
+#: 1e-8 at k = 48.  The answer is judged by the same re-check whatever the solver, and a
+#: SCS answer that does not re-check is solved again with Clarabel.  The paper's example
+#: (k = 6) and every shipped config stay on Clarabel, so their numbers do not move.
+CLARABEL_MAX_ORDER = 24
+
+#: SCS's stopping tolerances (absolute and relative).  Not an acceptance rule: the returned
+#: Q is re-checked beyond rounding like any other; tighter than SCS's default so that the
+#: margin it returns is within 1e-6 of the optimum.
+SCS_EPS = 1e-6
+
+
+def sdp_solvers(k: int) -> tuple[str, ...]:
+    """The solvers tried, in order, for an SDP in a k x k Q (:data:`CLARABEL_MAX_ORDER`)."""
+    return ("CLARABEL",) if k <= CLARABEL_MAX_ORDER else ("SCS", "CLARABEL")
+
+
+class _Infeasible(DesignError):
+    """A solver's 'infeasible' status: an answer about the problem, not a solver failure, so
+    another solver is not asked again."""
+
+
+def _solve(prob, what: str, field: str, numerical: str, cap_text: str, solver: str = "CLARABEL"):
+    """Solve with ``solver``; map every status other than a solution to a DesignError."""
     import cvxpy as cp
 
+    opts = {"eps_abs": SCS_EPS, "eps_rel": SCS_EPS} if solver == "SCS" else {}
+    name = {"CLARABEL": "Clarabel"}.get(solver, solver)
     try:
-        prob.solve(solver=cp.CLARABEL)
+        prob.solve(solver=solver, **opts)
     except cp.error.SolverError as exc:
-        raise DesignError(field, f"{what}: Clarabel failed ({exc}). {numerical}; no gains written.") from None
+        raise DesignError(field, f"{what}: {name} failed ({exc}). {numerical}; no gains written.") from None
     status = str(prob.status)
     accepted = {cp.OPTIMAL, cp.OPTIMAL_INACCURATE}
     if status not in accepted or any(v.value is None for v in prob.variables()):
@@ -284,11 +314,27 @@ def _solve(prob, what: str, field: str, numerical: str, cap_text: str):
             cp.UNBOUNDED_INACCURATE: f"unbounded (inaccurate): {numerical}",
             cp.USER_LIMIT: f"stopped at a user limit: {numerical}",
         }.get(status, f"no solution: {numerical}")
-        raise DesignError(field, f"{what}: Clarabel status '{status}' ({meaning}); no gains written.")
+        kind = _Infeasible if status == cp.INFEASIBLE else DesignError
+        raise kind(field, f"{what}: {name} status '{status}' ({meaning}); no gains written.")
     return status
 
 
-def _margin_sdp(A_H: np.ndarray, H: np.ndarray, beta: float, g_target: float | None):
+def _solve_first(prob, what: str, field: str, numerical: str, cap_text: str, k: int):
+    """:func:`_solve` with each of :func:`sdp_solvers` in turn until one returns a solution:
+    ``(status, solver)``; the last solver's error if none does (an 'infeasible' at once)."""
+    solvers = sdp_solvers(k)
+    for i, solver in enumerate(solvers):
+        try:
+            return _solve(prob, what, field, numerical, cap_text, solver), solver
+        except _Infeasible:
+            raise
+        except DesignError:
+            if i == len(solvers) - 1:
+                raise
+    raise AssertionError("unreachable")
+
+
+def _margin_sdp(A_H: np.ndarray, H: np.ndarray, beta: float, g_target: float | None, solver: str):
     """maximise mu s.t. mu I <= Q <= q_cap I, M_beta(Q) <= -mu I (and Q >= I / g'): (Q, mu, status)."""
     import cvxpy as cp  # lazy: `--help` and the certificate path never import it
 
@@ -304,7 +350,8 @@ def _margin_sdp(A_H: np.ndarray, H: np.ndarray, beta: float, g_target: float | N
         constraints.append(Q >> eye / g_target)
     prob = cp.Problem(cp.Maximize(mu), constraints)
     cap_text = "mu I <= Q <= I" if cap == 1.0 else f"mu I <= Q <= {cap:g} I"
-    status = _solve(prob, f"observer LMI (4){_at(beta)}", _field(beta), _numerical(A_H, H.shape[0]), cap_text)
+    status = _solve(prob, f"observer LMI (4){_at(beta)}", _field(beta), _numerical(A_H, H.shape[0]), cap_text,
+                    solver)
     return np.asarray(Q.value), float(mu.value), status
 
 
@@ -323,11 +370,9 @@ def lmi_observer(A_H: np.ndarray, H: np.ndarray, *, decay_rate: float = 0.0,
     beta, g = _check_objectives(decay_rate, gain_bound)
     g_target = None if g is None else gain_target(g)
     if g is None:
-        Q, mu, status = _margin_sdp(A_H, H, beta, None)
-        return _certify(Q, A_H, H, "lmi", "CLARABEL", status, mu, beta=beta)
+        return _margin_design(A_H, H, beta, None, None)
     try:
-        Q, mu, status = _margin_sdp(A_H, H, beta, g_target)
-        return _certify(Q, A_H, H, "lmi", "CLARABEL", status, mu, beta=beta, gain_bound=g)
+        return _margin_design(A_H, H, beta, g_target, g)
     except DesignError as exc:
         failure = exc
     least = least_gain_bound(A_H, H, decay_rate=beta)  # raises, mapped, if it cannot be found
@@ -344,6 +389,23 @@ def lmi_observer(A_H: np.ndarray, H: np.ndarray, *, decay_rate: float = 0.0,
         f"{least.margin:.2g}; its Q gives ||G||_2 = {least.norm_G:.4g}; Q >= I/g with "
         f"cond(Q) <= {GAIN_ROOM:g}, docs/maths.md, M2, M4). Raise gain_bound or lower decay_rate."
     ) from None
+
+
+def _margin_design(A_H: np.ndarray, H: np.ndarray, beta: float, g_target: float | None,
+                   g: float | None) -> ObserverDesign:
+    """The margin SDP solved and certified with each of :func:`sdp_solvers` in turn: the
+    first certified answer, or the last solver's DesignError."""
+    solvers = sdp_solvers(A_H.shape[0])
+    for i, solver in enumerate(solvers):
+        try:
+            Q, mu, status = _margin_sdp(A_H, H, beta, g_target, solver)
+            return _certify(Q, A_H, H, "lmi", solver, status, mu, beta=beta, gain_bound=g)
+        except _Infeasible:
+            raise
+        except DesignError:  # inaccurate, or an answer that does not re-check: ask the next solver
+            if i == len(solvers) - 1:
+                raise
+    raise AssertionError("unreachable")
 
 
 @dataclass(frozen=True)
@@ -409,7 +471,7 @@ def least_gain_bound(A_H: np.ndarray, H: np.ndarray, *, decay_rate: float = 0.0)
     N = P @ A_b + A_b.T @ P - 2.0 * g * H.T @ H
     room = cp.Problem(cp.Minimize(g), [P >> eye, P << GAIN_ROOM * eye, (N + N.T) / 2 << 0])
     try:
-        _solve(room, what, "design.gain_bound", numerical, "I <= P <= GAIN_ROOM I")
+        _solve_first(room, what, "design.gain_bound", numerical, "I <= P <= GAIN_ROOM I", k)
         found = float(g.value) <= GAIN_ROOM
     except DesignError:
         found = False  # no Q with cond(Q) <= GAIN_ROOM meets the rate: only the unit cap can
@@ -420,7 +482,7 @@ def least_gain_bound(A_H: np.ndarray, H: np.ndarray, *, decay_rate: float = 0.0)
         t = cp.Variable()
         M = Qv @ A_b + A_b.T @ Qv - 2.0 * H.T @ H
         unit = cp.Problem(cp.Maximize(t), [Qv >> t * eye, Qv << eye, (M + M.T) / 2 << 0])
-        _solve(unit, what, "design.gain_bound", numerical, "t I <= Q <= I")
+        _solve_first(unit, what, "design.gain_bound", numerical, "t I <= Q <= I", k)
         if not float(t.value) > 0:
             raise DesignError("design.gain_bound", f"{what}: the SDP found no Q > 0 (t = {float(t.value):.3e}). "
                                                    f"{numerical}.")
@@ -435,8 +497,9 @@ def riccati_observer(A_H: np.ndarray, H: np.ndarray, weight: float = 1.0, *,
     """``docs/maths.md``, M3, on ``A_b = A_H + decay_rate I``: Q = Y^-1 with
     A_b Y + Y A_b' - Y H'H Y + W = 0, W = weight I.
 
-    Then ``Q A_b + A_b' Q - 2 H'H = -Q (W + Y H'H Y) Q < 0``.  No SDP solver needed; a
-    cross-check only.
+    Then ``Q A_b + A_b' Q - 2 H'H = -Q W Q - H'H < 0``.  No SDP solver needed.  ``weight``
+    1 is the cross-check beside the LMI; the Riccati design route chooses its own
+    (:func:`cdr_design.design.riccati.riccati_design`).
     """
     beta, _ = _check_objectives(decay_rate, None)
     k = A_H.shape[0]

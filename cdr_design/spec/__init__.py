@@ -2,9 +2,9 @@
 parser (``parser``), the memory estimate it checks before allocating (``limits``) and
 the frozen data model with its normalisation (``model``)."""
 
-from cdr_design.spec.model import (CChoice, Coupling, DesignSpec, Graph, KChoice, Mode, Recipe, SimulationSpec, Spec, System,
+from cdr_design.spec.model import (CChoice, Coupling, DesignSpec, Graph, KChoice, Mode, ObserverRoute, Recipe, SimulationSpec, Spec, System,
                                    spec_sha256)
 from cdr_design.spec.parser import load_spec, parse_spec
 
-__all__ = ["Mode", "Recipe", "KChoice", "Coupling", "CChoice", "System", "Graph", "DesignSpec", "SimulationSpec", "Spec",
+__all__ = ["Mode", "Recipe", "KChoice", "Coupling", "CChoice", "ObserverRoute", "System", "Graph", "DesignSpec", "SimulationSpec", "Spec",
            "parse_spec", "load_spec", "spec_sha256"]

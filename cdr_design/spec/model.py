@@ -22,7 +22,7 @@ import scipy.sparse
 
 from cdr_design.spec.fields import agents_phrase
 
-__all__ = ["Mode", "Recipe", "Coupling", "CChoice", "System", "Graph", "DesignSpec", "SimulationSpec", "Spec", "spec_sha256",
+__all__ = ["Mode", "Recipe", "Coupling", "CChoice", "ObserverRoute", "System", "Graph", "DesignSpec", "SimulationSpec", "Spec", "spec_sha256",
            "KChoice", "K_CHOICES", "DEFAULT_HORIZON", "DEFAULT_SEED", "DEFAULT_TOLERANCE", "DEFAULT_SAMPLES",
            "DEFAULT_C0"]
 
@@ -61,6 +61,20 @@ class Coupling(str, Enum):
     LEMMA3 = "lemma3"
     SPECTRAL = "spectral"
     EXACT = "exact"
+
+
+class ObserverRoute(str, Enum):
+    """How the observer's Q of LMI (4) is found (``design.observer``; docs/maths.md, M2-M3).
+
+    ``lmi``: the margin SDP (cvxpy + Clarabel); ``riccati``: Q = Y^-1 from the stabilising
+    Riccati solution on ``A_H + beta I`` (no SDP); ``auto``: chosen by the order n + s and
+    the objectives (:func:`cdr_design.design.observer_route.choose_route`).  Whatever the
+    route, Q is certified and re-checked the same way.
+    """
+
+    AUTO = "auto"
+    LMI = "lmi"
+    RICCATI = "riccati"
 
 
 class CChoice(str, Enum):
@@ -259,6 +273,8 @@ class DesignSpec(_ArrayEq):
         beta >= 0: every observer error and disagreement must decay like exp(-beta t).
     gain_bound : float or None
         g > 0: ``||G||_2 <= g``.
+    observer : ObserverRoute
+        How Q is found (``design.observer``; default ``AUTO``).
     """
 
     mode: Mode
@@ -270,13 +286,19 @@ class DesignSpec(_ArrayEq):
     coupling: Coupling = Coupling.AUTO
     decay_rate: float | None = None
     gain_bound: float | None = None
+    observer: ObserverRoute = ObserverRoute.AUTO
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "mode", Mode(self.mode))
         object.__setattr__(self, "recipe", Recipe(self.recipe))
         object.__setattr__(self, "coupling", Coupling(self.coupling))
+        object.__setattr__(self, "observer", ObserverRoute(self.observer))
         if isinstance(self.c, str):
             object.__setattr__(self, "c", CChoice(self.c))
+        if isinstance(self.K, str):
+            object.__setattr__(self, "K", KChoice(self.K))
+        else:
+            object.__setattr__(self, "K", _frozen(self.K))
 
     @property
     def fastest(self) -> bool:
@@ -292,11 +314,8 @@ class DesignSpec(_ArrayEq):
     def uses_release2(self) -> bool:
         """Whether the spec uses a design key that cdr-gains/1 did not have."""
         return (self.coupling is not Coupling.AUTO or self.decay_rate is not None
-                or self.gain_bound is not None or isinstance(self.c, CChoice))
-        if isinstance(self.K, str):
-            object.__setattr__(self, "K", KChoice(self.K))
-        else:
-            object.__setattr__(self, "K", _frozen(self.K))
+                or self.gain_bound is not None or isinstance(self.c, CChoice)
+                or self.observer is not ObserverRoute.AUTO)
 
 
 @dataclass(frozen=True, eq=False)
@@ -361,8 +380,8 @@ class Spec(_ArrayEq):
             gave them; the graph is ``agents`` (names) plus ``edges``
             ``[from, to, weight]`` in (receiver, sender) order; ``design.leader``
             is a name; keys that do not belong to the mode are ``null``.  The design
-            keys added with cdr-gains/2 (``coupling``, ``decay_rate``, ``gain_bound``)
-            appear only when set, so a spec that does not use them normalises (and
+            keys added with cdr-gains/2 (``coupling``, ``decay_rate``, ``gain_bound``,
+            ``observer``) appear only when set, so a spec that does not use them normalises (and
             hashes) exactly as it did in cdr-gains/1.
         """
         sy, g, d, sim = self.system, self.graph, self.design, self.simulation
@@ -385,6 +404,8 @@ class Spec(_ArrayEq):
             design["decay_rate"] = d.decay_rate
         if d.gain_bound is not None:
             design["gain_bound"] = d.gain_bound
+        if d.observer is not ObserverRoute.AUTO:
+            design["observer"] = d.observer.value
         return {
             "name": self.name,
             "description": self.description,

@@ -30,7 +30,7 @@ import numpy as np
 from cdr_design.errors import SpecError
 from cdr_design.spec.fields import (GAIN_BOUND_RANGE, MAX_DECAY_RATE, MAX_INTEGER, MAX_GAIN, MAX_HORIZON, WEIGHT_RANGE, agents_phrase, at_most, cols, column_hint, describe, fmt, integer, labels, matrix, positive, real, row_hint, rows, section, square, string, weight)
 from cdr_design.spec.model import (DEFAULT_C0, DEFAULT_HORIZON, DEFAULT_SAMPLES, DEFAULT_SEED,
-                                   DEFAULT_TOLERANCE, K_CHOICES, CChoice, Coupling, DesignSpec, KChoice, Graph, Mode, Recipe,
+                                   DEFAULT_TOLERANCE, K_CHOICES, CChoice, Coupling, DesignSpec, KChoice, Graph, Mode, ObserverRoute, Recipe,
                                    SimulationSpec, Spec, System)
 from cdr_design.spec.limits import check_memory
 from cdr_design.spec.yamlio import load_yaml_file
@@ -41,7 +41,7 @@ from cdr_design.rules import MATCHED_RTOL, matched_residual
 _TOP = ("name", "description", "system", "graph", "design", "simulation")
 _SYSTEM = ("A", "B", "S", "F", "D", "states", "inputs")
 _GRAPH = ("agents", "edges", "adjacency")
-_DESIGN = ("mode", "leader", "K", "c", "c0", "recipe", "coupling", "decay_rate", "gain_bound")
+_DESIGN = ("mode", "leader", "K", "c", "c0", "recipe", "coupling", "decay_rate", "gain_bound", "observer")
 _SIMULATION = ("horizon", "seed", "x0", "w0", "tolerance", "samples")
 
 
@@ -398,8 +398,22 @@ def _parse_design(sec: Any, system: System, graph: Graph) -> DesignSpec:
             )
         recipe = Recipe(raw_recipe)
 
+    observer = ObserverRoute.AUTO
+    raw_observer = sec.get("observer")
+    if raw_observer is not None:
+        if not isinstance(raw_observer, str) or raw_observer not in {r.value for r in ObserverRoute}:
+            raise SpecError("design.observer",
+                            f"expected one of {', '.join(r.value for r in ObserverRoute)} (how the observer's Q "
+                            f"of LMI (4) is found), found {describe(raw_observer)}")
+        observer = ObserverRoute(raw_observer)
+    if observer is ObserverRoute.RICCATI and gain_bound is not None:
+        raise SpecError("design.observer",
+                        "'riccati' cannot honour design.gain_bound: the bound ||G||_2 <= g is certified by the "
+                        "LMI's constraint Q >= I / g (docs/maths.md, M15), which the Riccati solution does not "
+                        "impose. Use design.observer lmi or auto with a gain_bound, or drop the gain_bound")
+
     return DesignSpec(mode=mode, leader=leader, K=K, c=c, c0=c0, recipe=recipe, coupling=coupling,
-                      decay_rate=decay_rate, gain_bound=gain_bound)
+                      decay_rate=decay_rate, gain_bound=gain_bound, observer=observer)
 
 
 def _peek_samples(sec: Any) -> tuple[int, bool]:
