@@ -176,7 +176,9 @@ def _default_c_checks(doc, spec, c, lower, lemma3_c_min, A_H, H, G, enc) -> list
     sp_c_min = 1.0 / lower if lower is not None else None
     mins = [m for m in (sp_c_min, lemma3_c_min) if m is not None]
     grid = None
-    if enc.certified and mins:
+    # the grid threshold only matters to 'fastest' and to the exact route's default c: 25
+    # eigenvalue problems of order n + s per centre, 0.15 s at n + s = 96, not spent otherwise
+    if enc.certified and mins and (d.fastest or d.coupling is Coupling.EXACT):
         grid = grid_threshold(A_H, G, H, enc.centers, min(mins))
     if d.fastest:
         fast = doc["certificates"]["coupling"].get("fastest")
