@@ -77,6 +77,7 @@ def test_riccati_with_a_gain_bound_is_refused_by_the_rule_too():
     assert info.value.field == "design.observer"
 
 
+@pytest.mark.numerics
 def test_paper_example_keeps_the_lmi_route(yf22_design):
     ob = yf22_design.observer
     assert ob.method == "lmi" and ob.solver == "CLARABEL"
@@ -93,6 +94,7 @@ def test_paper_example_keeps_the_lmi_route(yf22_design):
 # ------------------------------------------------------- the Riccati route's certificate
 
 
+@pytest.mark.numerics
 def test_riccati_design_is_certified_and_says_so(riccati_design_k28):
     d = riccati_design_k28
     ob = d.observer
@@ -115,6 +117,7 @@ def test_riccati_design_is_certified_and_says_so(riccati_design_k28):
     assert d.certificate.ok
 
 
+@pytest.mark.numerics
 def test_riccati_gains_file_verifies_and_a_tampered_q_fails(riccati_design_k28, tmp_path):
     doc = riccati_design_k28.document()
     path = tmp_path / "gains.json"
@@ -136,6 +139,7 @@ def test_riccati_gains_file_verifies_and_a_tampered_q_fails(riccati_design_k28, 
     assert "observer.Q_positive" in failed
 
 
+@pytest.mark.numerics
 def test_riccati_route_meets_a_decay_rate_by_construction():
     spec = parse_spec(order_doc(28, decay_rate=0.3))
     d = design(spec)
@@ -154,6 +158,7 @@ def _broken_riccati(monkeypatch):
     monkeypatch.setattr(observer_module, "sla", fake)
 
 
+@pytest.mark.numerics
 def test_auto_falls_back_to_the_lmi_when_the_riccati_q_fails(monkeypatch):
     _broken_riccati(monkeypatch)
     d = design(parse_spec(order_doc(28)))
@@ -173,6 +178,7 @@ def test_explicit_riccati_that_fails_is_a_design_error(monkeypatch):
     assert "Riccati route's Q did not certify" in info.value.message and "lambda_min(Q)" in info.value.message
 
 
+@pytest.mark.numerics
 def test_explicit_lmi_at_a_large_order_uses_scs_and_certifies():
     spec = parse_spec(order_doc(28))
     A_H, H = augmented(spec.system.A, spec.system.D, spec.system.S)
