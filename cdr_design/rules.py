@@ -220,7 +220,10 @@ def _pbh_least(S: np.ndarray, C: np.ndarray) -> float:
     scale = s_norm if s_norm > 0 else 1.0
     c_unit = _unit(C).astype(complex)
     worst = np.inf
-    for lam in np.linalg.eigvals(S):
+    # S and C are real: the stacked matrix at conj(lambda) is the conjugate of the one at lambda,
+    # with the same singular values, and LAPACK returns a real matrix's complex eigenvalues in
+    # exactly conjugate pairs, so the lower half plane adds nothing (half the SVDs at k = 96)
+    for lam in (lam for lam in np.linalg.eigvals(S) if lam.imag >= 0):
         stacked = np.vstack([(lam * np.eye(k) - S) / scale, c_unit])
         worst = min(worst, float(np.linalg.svd(stacked, compute_uv=False)[-1]))
     return worst
