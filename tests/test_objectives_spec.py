@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from cdr_design.errors import SpecError
-from cdr_design.spec import CChoice, Coupling, parse_spec, spec_sha256
+from cdr_design.spec import CChoice, Coupling, ObserverRoute, parse_spec, spec_sha256
 from cdr_design.spec.yamlio import load_yaml
 from conftest import CONFIGS, load_config
 
@@ -50,7 +50,8 @@ def test_specs_without_the_new_keys_hash_as_in_release_one():
     for name in ("yf22", "yf22_leaderless", "lemma3_counterexample"):
         doc = json.loads((DATA / f"release1_{name}.json").read_text())
         spec = parse_spec(doc["spec"])
-        assert "coupling" not in spec.normalised()["design"]
+        assert not {"coupling", "observer"} & set(spec.normalised()["design"])
+        assert spec.design.observer is ObserverRoute.AUTO and not spec.design.uses_release2
         assert spec_sha256(spec) == doc["provenance"]["spec_sha256"]
 
 
