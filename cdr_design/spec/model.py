@@ -66,10 +66,10 @@ class Coupling(str, Enum):
 class ObserverRoute(str, Enum):
     """How the observer's Q of LMI (4) is found (``design.observer``; docs/maths.md, M2-M3).
 
-    ``lmi``: the margin SDP (cvxpy + Clarabel); ``riccati``: Q = Y^-1 from the stabilising
-    Riccati solution on ``A_H + beta I`` (no SDP); ``auto``: chosen by the order n + s and
-    the objectives (:func:`cdr_design.design.observer_route.choose_route`).  Whatever the
-    route, Q is certified and re-checked the same way.
+    ``lmi``: the margin SDP (cvxpy; Clarabel, SCS above order 24); ``riccati``: Q = Y^-1
+    from the stabilising Riccati solution on ``A_H + beta I`` (no SDP); ``auto``: chosen by
+    the order n + s and the objectives (:func:`cdr_design.design.observer_route.choose_route`).
+    Whatever the route, Q is certified and re-checked the same way.
     """
 
     AUTO = "auto"
