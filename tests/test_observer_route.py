@@ -227,3 +227,18 @@ def test_observer_key_enters_the_normalised_spec_only_when_set(yf22_doc):
     assert spec_sha256(lmi) != spec_sha256(plain)
     again = parse_spec(lmi.normalised())
     assert again == lmi and again.design.observer is LMI
+
+
+@pytest.mark.numerics
+def test_a_riccati_q_is_proven_exactly_like_an_lmi_one(yf22_doc):
+    """design.observer riccati on the paper's example: the numpy re-check holds and the exact
+    proof (docs/maths.md, M16) proves every claim, the observer's included (the same proof
+    runs at k = 48 and 96: bench/observer.py's problems, 15 s and 11 min)."""
+    from cdr_design.proof.document import prove_document
+
+    yf22_doc["design"]["observer"] = "riccati"
+    d = design(parse_spec(yf22_doc))
+    assert d.observer.method == "riccati" and d.certificate.ok
+    report = prove_document(d.document())
+    assert report.proven, report.summary()
+    assert any(p.key.startswith("exact.observer.") for p in report.proofs)
