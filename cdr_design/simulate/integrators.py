@@ -36,7 +36,6 @@ Routes
 
 from __future__ import annotations
 
-import contextlib
 import math
 from dataclasses import dataclass
 from typing import Callable
@@ -48,6 +47,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg
 
 from cdr_design.errors import SimulationError
+from cdr_design.threads import one_blas_thread
 from cdr_design.simulate.operator import ClosedLoop
 
 __all__ = ["Propagation", "Progress", "EXPM_MAX_STATES", "SERIES_MAX_STRENGTH_TIME", "SERIES_RTOL",
@@ -372,26 +372,15 @@ def _integrate_stiff(A_cl: sp.csr_matrix, out: np.ndarray, t: np.ndarray,
 _ASSEMBLED = {"expm": _integrate_expm, "sparse": _integrate_sparse}
 
 
-def _one_blas_thread():
-    """BLAS limited to one thread for the run (threadpoolctl, when installed).
-
-    The routes multiply small dense blocks (N x d by d x (K+1)d, or a 600 x 600 matrix
-    by a vector) thousands of times.  Measured on this 2-core machine under load
-    (N = 10,000, d = 12, K = 23, 50 steps): 6.1 s in those products with OpenBLAS's two
-    threads, 0.23 s with one.
-    """
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - the products are then only slower
-        return contextlib.nullcontext()
-    return threadpool_limits(limits=1, user_api="blas")
-
-
 def integrate(op: ClosedLoop, route: str, out: np.ndarray, t: np.ndarray,
               progress: Progress | None = None) -> tuple[str, float]:
     """Fill ``out`` (T, N, d; ``out[0]`` the initial state) along ``route``; return its
     label and relative accuracy (:data:`ROUTE_RTOL`, or what the stiff engine reports)."""
-    with _one_blas_thread():
+    # The routes multiply small dense blocks (N x d by d x (K+1)d, or a 600 x 600 matrix
+    # by a vector) thousands of times; measured on this 2-core machine under load
+    # (N = 10,000, d = 12, K = 23, 50 steps): 6.1 s in those products with OpenBLAS's two
+    # threads, 0.23 s with one (cdr_design.threads says why).
+    with one_blas_thread():
         if route == "series":
             return _integrate_series(op, out, t, progress), ROUTE_RTOL[route]
         if route == "bdf":
