@@ -220,3 +220,12 @@ def test_skipped_exact_check_above_the_dense_limit(r1, tmp_path, monkeypatch):
     assert result.exit_code == 0, result.output
     row = next(line.strip() for line in result.output.splitlines() if "  error dynamics: exact check  " in line)
     assert row.startswith("skipped ")
+
+
+@pytest.mark.parametrize("key, value", [("observer", "riccati"), ("coupling", "spectral")])
+def test_a_release2_design_key_in_a_release1_spec_is_named(r1, key, value):
+    """The refusal lists the release-2 design keys from their one home (design.observer was
+    missing from a hand-kept list)."""
+    r1["spec"]["design"][key] = value
+    err = refusal(r1)
+    assert err.field == "spec.design" and f"design.{key}" in str(err)

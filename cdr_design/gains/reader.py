@@ -325,7 +325,7 @@ def validate_document(doc: dict, spec) -> None:
     dims = _dims(spec)
     fmt = doc.get("format")
     if fmt == LEGACY_FORMAT and spec.design.uses_release2:
-        raise SpecError("spec.design", f"a {LEGACY_FORMAT} document's spec uses design.coupling, "
-                                       "design.decay_rate, design.gain_bound or c: fastest, which "
+        raise SpecError("spec.design", f"a {LEGACY_FORMAT} document's spec uses one of "
+                                       f"{', '.join(spec.design.RELEASE2_KEYS)}, which "
                                        f"{LEGACY_FORMAT} did not have; expected {FORMAT}")
     _record(document_schema(mode, dims["followers"], fmt, spec.design.gain_bound is not None), doc, "", dims)

@@ -322,9 +322,13 @@ class DesignSpec(_ArrayEq):
         """``design.c`` when it is a number, else None."""
         return None if self.c is None or isinstance(self.c, CChoice) else float(self.c)
 
+    #: What :attr:`uses_release2` looks for, as messages name it.
+    RELEASE2_KEYS = ("design.coupling", "design.decay_rate", "design.gain_bound", "design.observer",
+                     "design.c: fastest")
+
     @property
     def uses_release2(self) -> bool:
-        """Whether the spec uses a design key that cdr-gains/1 did not have."""
+        """Whether the spec uses a design key that cdr-gains/1 did not have (:attr:`RELEASE2_KEYS`)."""
         return (self.coupling is not Coupling.AUTO or self.decay_rate is not None
                 or self.gain_bound is not None or isinstance(self.c, CChoice)
                 or self.observer is not ObserverRoute.AUTO)
