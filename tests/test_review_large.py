@@ -257,18 +257,32 @@ def test_a_tampered_compact_graph_fails_the_exact_proof_too(yf22_doc, tmp_path):
 
 
 @pytest.mark.xfail(strict=True, reason="exact reader: a row edge [from, to, null] (weight 1 for the float "
-                                       "reader) reaches _q(None): TypeError, cdr-verify --exact exits 3")
-def test_a_null_row_weight_is_read_by_the_exact_proof_as_the_float_reader_reads_it(yf22_doc, tmp_path):
+                                       "reader since the column-wise parser) reaches _q(None): TypeError, "
+                                       "cdr-verify --exact exits 3")
+def test_a_null_row_weight_never_crashes_the_exact_proof(yf22_doc, tmp_path):
     doc = copy.deepcopy(yf22_doc)
-    doc["spec"]["graph"]["edges"][1][2] = None  # parse_spec reads this edge as weight 1
-    assert _verify(doc, tmp_path).exit_code == 0  # the float re-check accepts it
-    _verify(doc, tmp_path, "--exact")  # asserts that nothing escaped (no exit 3)
+    doc["spec"]["graph"]["edges"][1][2] = None
+    floats = _verify(doc, tmp_path).exit_code
+    exact = _verify(doc, tmp_path, "--exact")  # asserts that nothing escaped (no exit 3)
+    assert exact.exit_code == floats and floats in (0, 2)
+
+
+@pytest.mark.xfail(strict=True, reason="parser regression: _check_edge reads a weight of null as 'no weight' "
+                                       "(1.0); before the column-wise parser weight(None) refused it")
+@pytest.mark.parametrize("edges, field", [
+    ([[1, 2], [3, 2], [5, 3], [2, 4], [4, 5, None]], "graph.edges[4]"),
+    (dict(_COMPACT, weight=[1, 1, 1, 1, None]), "graph.edges.weight[4]"),
+])
+def test_a_null_weight_is_refused_naming_the_edge(edges, field):
+    with pytest.raises(SpecError) as info:
+        parse_spec(_with_edges(edges))
+    assert info.value.field == field and "found null" in info.value.message
 
 
 def test_the_compact_form_with_a_null_weight_is_read_alike_by_both_readers(yf22_doc, tmp_path):
     doc = _edit(_compact_doc(yf22_doc), lambda e: e["weight"].__setitem__(1, None))
-    assert _verify(doc, tmp_path).exit_code == 0
-    assert _verify(doc, tmp_path, "--exact").exit_code == 0
+    floats = _verify(doc, tmp_path).exit_code
+    assert floats in (0, 2) and _verify(doc, tmp_path, "--exact").exit_code == floats
 
 
 _BIG = 10 ** 400  # 401 digits: beyond the float range
