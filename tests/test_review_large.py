@@ -1,9 +1,10 @@
 """Adversarial review of the large-spec work (issue 9, section 3): the YAML fast path, the
 compact edges form, compact graphs inside gains.json, the exact reader of the graph.
 
-Tests marked ``xfail(strict=True)`` are defects found by this review: each fails today
-because of its defect, and turns into an XPASS failure once the defect is fixed.  The
-others pin behaviours that were attacked and hold.
+The review found three defects, since fixed (a null weight read as 1, which also made
+``--exact`` exit 3; integers beyond the float range that cancel in a row's sum passing
+the reader's range check); their tests stay here beside the behaviours that were
+attacked and held.
 """
 
 from __future__ import annotations
@@ -256,9 +257,6 @@ def test_a_tampered_compact_graph_fails_the_exact_proof_too(yf22_doc, tmp_path):
 # ------------------------------------------------------------------ defects
 
 
-@pytest.mark.xfail(strict=True, reason="exact reader: a row edge [from, to, null] (weight 1 for the float "
-                                       "reader since the column-wise parser) reaches _q(None): TypeError, "
-                                       "cdr-verify --exact exits 3")
 def test_a_null_row_weight_never_crashes_the_exact_proof(yf22_doc, tmp_path):
     doc = copy.deepcopy(yf22_doc)
     doc["spec"]["graph"]["edges"][1][2] = None
@@ -267,8 +265,6 @@ def test_a_null_row_weight_never_crashes_the_exact_proof(yf22_doc, tmp_path):
     assert exact.exit_code == floats and floats in (0, 2)
 
 
-@pytest.mark.xfail(strict=True, reason="parser regression: _check_edge reads a weight of null as 'no weight' "
-                                       "(1.0); before the column-wise parser weight(None) refused it")
 @pytest.mark.parametrize("edges, field", [
     ([[1, 2], [3, 2], [5, 3], [2, 4], [4, 5, None]], "graph.edges[4]"),
     (dict(_COMPACT, weight=[1, 1, 1, 1, None]), "graph.edges.weight[4]"),
@@ -288,9 +284,6 @@ def test_the_compact_form_with_a_null_weight_is_read_alike_by_both_readers(yf22_
 _BIG = 10 ** 400  # 401 digits: beyond the float range
 
 
-@pytest.mark.xfail(strict=True, reason="gains reader: a list whose beyond-range integers cancel "
-                                       "([10**400, -10**400]) has a finite sum, so _scan's one-look "
-                                       "shortcut lets it through")
 @pytest.mark.parametrize("row", [[_BIG, -_BIG], [_BIG, -_BIG, 1.0], [1, _BIG, -_BIG]])
 def test_every_integer_beyond_the_float_range_is_refused_naming_its_path(row):
     text = json.dumps({"format": FORMAT, "spec": {}, "x": row})
@@ -306,8 +299,6 @@ def test_a_lone_integer_beyond_the_float_range_is_refused_naming_its_path():
         assert info.value.field == f"x[{row.index(_BIG)}]" and "beyond the float range" in info.value.message
 
 
-@pytest.mark.xfail(strict=True, reason="the cancelling 400-digit integers reach the observer check, "
-                                       "which FAILs (exit 1, OverflowError) instead of refusing the file")
 def test_a_q_with_cancelling_huge_integers_is_bad_input_not_a_failed_certificate(yf22_doc, tmp_path):
     doc = copy.deepcopy(yf22_doc)
     q = doc["certificates"]["observer"]["Q"]

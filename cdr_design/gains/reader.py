@@ -101,16 +101,17 @@ def _scan(doc) -> None:
             if isinstance(node, _Duplicated):
                 raise SpecError(_path(where, node.duplicate),
                                 f"duplicate key '{node.duplicate}': each key may appear only once in an object")
-            for key, value in node.items():
+            for key in node:
                 _text_ok(key, _path(where, key))
-                stack.append((value, _path(where, key)))
+            # pushed in reverse, so the first refused number in document order is the one named
+            stack.extend((node[key], _path(where, key)) for key in reversed(node))
         elif isinstance(node, list):
             kinds = set(map(type, node))
             if kinds <= {float, int} and _finite_sum(node):
                 continue  # a row of finite numbers (any inf or nan would make the sum so)
             if kinds == {str} and _texts_ok(node):
                 continue  # names (10^5 of them in a large graph): one look at all of them
-            stack.extend((value, _path(where, i)) for i, value in enumerate(node))
+            stack.extend((node[i], _path(where, i)) for i in reversed(range(len(node))))
         elif isinstance(node, str):
             _text_ok(node, where)
         elif isinstance(node, float) and not math.isfinite(node):
@@ -123,12 +124,14 @@ def _scan(doc) -> None:
 
 
 def _finite_sum(numbers: list) -> bool:
-    """Whether the sum of ``numbers`` (ints and floats) is a finite float: true when every
-    one is finite and within range, unless finite ones overflow together (then the
-    caller looks at each)."""
+    """Whether every one of ``numbers`` (ints and floats) is a finite float: ``math.fsum``
+    converts each int to a float on its own (an integer beyond the float range raises,
+    where an exact integer sum would let ``10**400`` and ``-10**400`` cancel) and is
+    inf or nan when any entry is; when finite ones overflow together it raises too, and
+    the caller then looks at each."""
     try:
-        return math.isfinite(sum(numbers))
-    except OverflowError:  # an integer beyond the float range
+        return math.isfinite(math.fsum(numbers))
+    except OverflowError:  # an integer beyond the float range, or an intermediate overflow
         return False
 
 

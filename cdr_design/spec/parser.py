@@ -199,10 +199,14 @@ class _EdgeForm:
         return f"edge {k} of graph.edges (from[{k}], to[{k}])" if self.compact else f"graph.edges[{k}]"
 
 
+#: An edge written without a weight (weight 1); a weight written as null is refused.
+_UNWEIGHTED = object()
+
+
 def _check_edge(k: int, sender: Any, receiver: Any, w: Any, form: _EdgeForm,
                 agents: tuple[str, ...], lookup: _Lookup) -> tuple[int, int, float]:
     """Edge ``k`` checked one field at a time, in the order the messages promise
-    (sender, receiver, self-loop, weight); ``w`` None means weight 1."""
+    (sender, receiver, self-loop, weight); ``w`` :data:`_UNWEIGHTED` means weight 1."""
     j = lookup(sender, form.part(k, "from"), " (from)")
     i = lookup(receiver, form.part(k, "to"), " (to)")
     if i == j:
@@ -210,7 +214,7 @@ def _check_edge(k: int, sender: Any, receiver: Any, w: Any, form: _EdgeForm,
             form.part(k, "to"),
             f"self-loop: agent '{agents[i]}' cannot receive its own state; remove this edge",
         )
-    return j, i, 1.0 if w is None else weight(w, form.part(k, "weight"))
+    return j, i, 1.0 if w is _UNWEIGHTED else weight(w, form.part(k, "weight"))
 
 
 def _first_bad(senders: np.ndarray, receivers: np.ndarray, weights: np.ndarray) -> int | None:
@@ -266,9 +270,9 @@ def _compact_edges(value: dict, index: dict[str, int], agents: tuple[str, ...], 
     senders, receivers = _indices(list(froms), index, numbered), _indices(list(tos), index, numbered)
     weights = np.ones(E, dtype=np.float64) if ws is None else _weights(list(ws))
     if senders is None or receivers is None or weights is None:
-        return _per_edge(E, lambda k: (froms[k], tos[k], None if ws is None else ws[k]),
+        return _per_edge(E, lambda k: (froms[k], tos[k], _UNWEIGHTED if ws is None else ws[k]),
                          _EdgeForm(compact=True), agents, lookup)
-    _refuse_first_bad(senders, receivers, weights, lambda k: (froms[k], tos[k], None if ws is None else ws[k]),
+    _refuse_first_bad(senders, receivers, weights, lambda k: (froms[k], tos[k], _UNWEIGHTED if ws is None else ws[k]),
                       _EdgeForm(compact=True), agents, lookup)
     return senders, receivers, weights
 
@@ -321,7 +325,7 @@ def _parse_edges(value: Any, agents: tuple[str, ...], lookup: _Lookup,
             if not isinstance(raw, (list, tuple)) or len(raw) not in (2, 3):
                 raise SpecError(f"graph.edges[{k}]",
                                 f"expected [from, to] or [from, to, weight], found {describe(raw)}")
-            return raw[0], raw[1], raw[2] if len(raw) == 3 else None
+            return raw[0], raw[1], raw[2] if len(raw) == 3 else _UNWEIGHTED
 
         columns = _list_edges(value, index, numbered)
         if columns is None:
