@@ -744,3 +744,60 @@ def robust_lyapunov(X: np.ndarray, Ms, perturbations) -> Verdict:
         if not verdict.holds:
             break
     return worst
+
+
+# ---- the stiff LTI propagator (cdr_design.simulate.stiff)
+# Added for the constant-step rational propagator: when a time grid counts as uniform,
+# and when its a-posteriori error estimate lets it claim a relative accuracy.
+
+__all__ += ["GRID_STEP_ULPS", "uniform_grid", "STIFF_TARGET", "STIFF_SAFETY", "STIFF_RTOL_FLOOR",
+            "stiff_accepted", "stiff_rtol"]
+
+#: A uniform grid's steps may differ from its mean step by this many units of
+#: roundoff of its largest time.
+GRID_STEP_ULPS = 64.0
+
+
+def uniform_grid(t: np.ndarray) -> Verdict:
+    """``max_k |t_{k+1} - t_k - h| <= GRID_STEP_ULPS eps max|t|`` with ``h = (t[-1] - t[0]) / (T - 1)``.
+
+    ``np.linspace`` (or ``t0 + k h``) rounds each time to within a couple of ulps of
+    the largest time, so a difference of two of them is off by a few ulps of
+    ``max |t|``, not of ``h``: the bound is relative to the times that were rounded.
+    64 ulps is generous for that and still far below any grid a caller meant to be
+    non-uniform (a step off by 1e-12 of 40 s is 5e-14 s).  ``value`` is the worst
+    deviation, ``bound`` the allowance.
+    """
+    t = np.asarray(t, dtype=float)
+    h = (t[-1] - t[0]) / (t.size - 1)
+    dev = float(np.abs(np.diff(t) - h).max())
+    bound = GRID_STEP_ULPS * EPS * float(np.abs(t).max())
+    return Verdict(bool(dev <= bound), dev, bound, bound - dev)
+
+
+#: The stiff propagator accepts a run whose a-posteriori global error estimate is at
+#: most this, relative to ``max |y|`` over the run; else it halves its substep.
+STIFF_TARGET = 1e-8
+#: It then claims ``STIFF_SAFETY`` times the estimate (an estimate from half-step and
+#: cross-method differences can be low by a small factor), ...
+STIFF_SAFETY = 10.0
+#: ... and never less than this: the rounding of about a thousand partial-fraction
+#: steps, each amplifying ``eps`` by the sum of |residue / pole| (about 70).
+STIFF_RTOL_FLOOR = 1e-10
+
+
+def stiff_accepted(estimate: float) -> Verdict:
+    """``estimate <= STIFF_TARGET``: the run's estimated error (relative to max |y|) is small enough.
+
+    The claim made from it (:func:`stiff_rtol`) is then at most ``STIFF_SAFETY x
+    STIFF_TARGET = 1e-7``, a decade inside the 1e-6 the simulation verdicts assume
+    of an exact route's noise.
+    """
+    estimate = float(estimate)
+    ok = bool(np.isfinite(estimate) and estimate <= STIFF_TARGET)
+    return Verdict(ok, estimate, STIFF_TARGET, STIFF_TARGET - estimate)
+
+
+def stiff_rtol(estimate: float) -> float:
+    """The relative accuracy claimed for an accepted run: ``max(STIFF_SAFETY estimate, STIFF_RTOL_FLOOR)``."""
+    return max(STIFF_SAFETY * float(estimate), STIFF_RTOL_FLOOR)

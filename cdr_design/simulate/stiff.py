@@ -1,0 +1,446 @@
+"""A constant-step rational propagator for stiff linear time-invariant systems ``y' = A y``.
+
+The fixed-gain closed loops are LTI, ``A`` sparse, and very stiff at a large coupling
+gain: observer-error modes decay at ``c lambda(L) ||G H||`` (thousands per second at the
+Lemma 3 gain c = 745), while the plant and the exosystem keep slow modes, undamped
+oscillators among them, and the uncontrolled leader may have unstable ones.
+:func:`propagate` advances ``y`` over a uniform output grid with ``m`` constant
+substeps ``h = H / m`` per output step ``H`` (``m = 1`` unless the error check asks for
+more), each an approximation ``y <- r(h A) y`` of ``exp(h A)`` by a rational function
+evaluated in partial fractions::
+
+    r(h A) y = sum_k c_k (h A - z_k I)^-1 y = 2 Re sum_{Im z_k > 0} c_k (h A - z_k I)^-1 y + (real poles)
+
+Because A is constant and so is h, each ``h A - z_k I`` is factorised ONCE (sparse LU,
+SuperLU with the minimum-degree ordering of ``A + A'``); every step is then only
+triangular solves.  Two rational functions are used:
+
+``UNIFORM``: the Caratheodory-Fejer type (14, 14) approximation of ``exp`` on the negative
+    real axis (Trefethen, Weideman and Schmelzer, BIT 46, 2006: near-best, computed here
+    from its definition by an FFT and an SVD, not copied from a table).  It is accurate
+    to about 1e-13 on ALL of ``(-inf, 0]`` (measured on import: :data:`UNIFORM`'s
+    ``real_axis_error``), so the stiff modes are *resolved*, whatever ``h lambda`` is
+    (no reliance on damping, no "intermediate" band ``|h lambda| ~ 1-10`` where a
+    low-order method is neither accurate nor damping), and to 1e-12 on the slow modes
+    near the origin (``|h lambda| <= 0.2`` on the imaginary axis, ``h lambda`` up to 0.05
+    on the positive axis).  Cost: 7 complex solves a step.
+``PADE``: the (4, 5) Pade approximation, L-stable (|r| <= 1 on the left half-plane,
+    ``r(-inf) = 0``), accurate to order 10 at the origin (2e-16 at ``h lambda = 0.2 i``)
+    but not on stiff or intermediate modes.  Cost: one real and two complex solves.
+
+The run starts with ``UNIFORM``, which propagates the stiff transient exactly (to its
+1e-13).  At output steps 1, 2, 4, 8, ... it probes ``PADE`` from the same state: once a
+Pade step agrees with the uniform step to :data:`SWITCH_TOL` (the stiff and intermediate
+components have died out, to that tolerance of ``max |y|``), the rest of the run uses
+``PADE``, three times cheaper, and L-stability keeps the dead components dead.
+
+The accuracy claim is evidence: three a-posteriori measurements, each a maximum
+absolute difference relative to ``max |y|`` over the whole run (the issue's contract
+is relative to the largest state, so a difference is judged on that scale):
+
+* ``start_error``: the first substep redone as :data:`START_REFINE` substeps (uniform);
+* ``switch_error``: the Pade probe against the uniform step at the switch;
+* ``end_error``: the last output interval redone with the uniform approximation.
+
+Their sum over the steps each stands for, ``error_estimate = start_error x (uniform
+steps) + max(switch_error, end_error) x (Pade steps)``, must pass
+:func:`cdr_design.rules.stiff_accepted`, else the substep is halved and the run redone
+(at most :data:`MAX_SUBSTEPS` substeps per output step; then a ``SimulationError``).
+The claimed ``rtol`` is :func:`cdr_design.rules.stiff_rtol` of it.
+
+Measured (``bench/stiff.py``, this 2-core machine): the 1,000-agent YF-22 formation,
+leader-follower, c = 745 (M = 11,994 states), 40 s, 401 samples: see the bench for
+the current numbers; at the time of writing about 4 s (best of 3) against 45-124 s for
+``solve_ivp(BDF)`` at rtol 1e-8 with the sparse Jacobian.  Against dense
+``expm(A h)`` products on 40-agent networks at c = 745 (stiff), leaderless, unstable
+and non-stiff cases the error is below 1e-10 of ``max |y|`` (``tests/test_stiff.py``).
+
+Rounding: the partial fractions of ``UNIFORM`` amplify ``eps`` by ``sum |c_k / z_k|``
+(about 66), so a step is accurate to about 1e-14 and a thousand steps to about 1e-11;
+the claim never goes below :data:`cdr_design.rules.STIFF_RTOL_FLOOR`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import scipy.linalg
+import scipy.sparse as sp
+import scipy.sparse.linalg
+
+from cdr_design.errors import SimulationError
+from cdr_design.rules import stiff_accepted, stiff_rtol, uniform_grid
+
+__all__ = ["Rational", "UNIFORM", "PADE", "SWITCH_TOL", "START_REFINE", "MAX_SUBSTEPS", "Propagation", "propagate"]
+
+#: The Pade probe must agree with the uniform step to this (relative to max |y| so
+#: far, per output step) before the run switches: over 400 steps that adds about
+#: 1e-9, a tenth of :data:`cdr_design.rules.STIFF_TARGET`; ``end_error`` checks it at the end.
+SWITCH_TOL = 2.5e-12
+#: The start check redoes the first substep as this many: it resolves the transient
+#: 16 times more finely, and a mode that the step h damps out wrongly (an undamped
+#: oscillation with ``|h lambda|`` up to about 200, where both ``r(h lambda)`` and
+#: ``r(h lambda / 16)`` are far from 1) shows up as a difference.  A step-doubling check
+#: (h against h/2) would miss it: both damp it to nothing and agree.
+START_REFINE = 16
+#: Substeps per output step are 1, 2, 4, ... up to this; beyond it the run fails.
+MAX_SUBSTEPS = 8
+#: Seconds between two progress reports.
+PROGRESS_EVERY = 0.1
+#: SuperLU's column ordering: minimum degree on ``A + A'``.  Measured on the 1,000-agent
+#: formation (complex ``h A - z I``): 0.11 s a factorisation and 3 ms a solve, against
+#: 0.9 s / 3 ms for COLAMD and 3.9 s / 6 ms for the natural order.
+ORDERING = "MMD_AT_PLUS_A"
+
+
+# ------------------------------------------------------------- rational functions
+
+
+@dataclass(frozen=True)
+class Rational:
+    """``r(z) = sum_k residues[k] / (z - poles[k])``, an approximation of ``exp(z)``.
+
+    Poles come in conjugate pairs (or are real) and so do the residues, so ``r(hA) y``
+    is real for real ``A`` and ``y``; only the poles with ``Im >= 0`` are factorised.
+
+    Attributes
+    ----------
+    name : str
+    poles, residues : ndarray of complex
+    real_axis_error : float
+        ``max |r(x) - exp(x)|`` over 4,000 points ``x`` in ``[-1e4, 0]``
+        (log-spaced, and 0), measured when the function was built.
+    amplification : float
+        ``sum_k |residues[k] / poles[k]|``: how much a partial-fraction evaluation near
+        the origin amplifies the rounding of one solve.
+    """
+
+    name: str
+    poles: np.ndarray
+    residues: np.ndarray
+    real_axis_error: float
+    amplification: float
+
+    def __call__(self, z) -> np.ndarray:
+        z = np.asarray(z, dtype=complex)
+        return (self.residues / (z[..., None] - self.poles)).sum(axis=-1)
+
+    @classmethod
+    def of(cls, name: str, poles: np.ndarray, residues: np.ndarray) -> "Rational":
+        poles, residues = np.asarray(poles, complex), np.asarray(residues, complex)
+        x = np.concatenate([[0.0], -np.logspace(-6, 4, 4000)])
+        probe = cls(name, poles, residues, 0.0, 0.0)
+        err = float(np.abs(probe(x) - np.exp(x)).max())
+        return cls(name, poles, residues, err, float(np.abs(residues / poles).sum()))
+
+
+def _caratheodory_fejer(n: int, K: int = 75, nf: int = 1024, scale: float = 9.0) -> Rational:
+    """The type (n, n) Caratheodory-Fejer approximation of ``exp`` on ``(-inf, 0]``, less its constant.
+
+    Trefethen, Weideman and Schmelzer (BIT 46, 2006, Fig. 4.1): ``(-inf, 0]`` is mapped to
+    the unit interval by ``x = scale (t - 1) / (t + 1)``, the Chebyshev coefficients of the
+    transplanted ``exp`` are computed by FFT, and the CF approximant comes from the
+    ``(n + 1)``-th singular vector of their Hankel matrix; its poles and residues are mapped
+    back.  The constant term (``r(-inf)``, of the size of the error) is dropped, so
+    ``r(-inf) = 0`` exactly.
+    """
+    w = np.exp(2j * np.pi * np.arange(nf) / nf)
+    t = w.real
+    with np.errstate(divide="ignore", over="ignore"):
+        F = np.exp(scale * (t - 1.0) / (t + 1.0 + 1e-16))
+    c = np.fft.fft(F).real / nf
+    f = np.polyval(c[K::-1], w)
+    U, S, Vh = np.linalg.svd(scipy.linalg.hankel(c[1 : K + 1]))
+    s, u, v = S[n], U[::-1, n], Vh[n].conj()
+    pad = np.zeros(nf - K)
+    b = np.fft.fft(np.concatenate([u, pad])) / np.fft.fft(np.concatenate([v, pad]))
+    rt = f - s * w**K * b
+    roots = np.roots(v)
+    qk = roots[np.abs(roots) > 1.0]
+    pt = rt * np.polyval(np.poly(qk), w)
+    ptc = (np.fft.fft(pt) / nf).real[n::-1]
+    ck = np.array([np.polyval(ptc, q) / np.polyval(np.poly(np.delete(qk, k)), q) for k, q in enumerate(qk)])
+    zk = scale * (qk - 1.0) ** 2 / (qk + 1.0) ** 2
+    ck = 4.0 * ck * zk / (qk**2 - 1.0)
+    return Rational.of(f"Caratheodory-Fejer ({n},{n})", zk, ck)
+
+
+def _pade(k: int) -> Rational:
+    """The (k, k + 1) Pade approximation of ``exp`` (L-stable), in partial fractions.
+
+    ``N(z) = sum_i (2k+1-i)! k! / ((2k+1)! i! (k-i)!) z^i``,
+    ``D(z) = sum_i (2k+1-i)! (k+1)! / ((2k+1)! i! (k+1-i)!) (-z)^i``; the residue at a
+    root ``p`` of D is ``N(p) / D'(p)``.
+    """
+    j, f = k + 1, math.factorial
+    num = np.array([f(k + j - i) * f(k) / (f(k + j) * f(i) * f(k - i)) for i in range(k + 1)])
+    den = np.array([f(k + j - i) * f(j) / (f(k + j) * f(i) * f(j - i)) * (-1.0) ** i for i in range(j + 1)])
+    N, D = np.polynomial.Polynomial(num), np.polynomial.Polynomial(den)
+    poles = D.roots()
+    poles = np.where(np.abs(poles.imag) <= 1e-12 * np.abs(poles), poles.real, poles)
+    return Rational.of(f"Pade ({k},{j})", poles, N(poles) / D.deriv()(poles))
+
+
+#: Resolves every mode near the negative real axis, stiff or not (7 complex solves).
+UNIFORM: Rational = _caratheodory_fejer(14)
+#: Accurate near the origin, L-stable elsewhere (1 real + 2 complex solves).
+PADE: Rational = _pade(4)
+
+
+# ---------------------------------------------------------------- one factorised step
+
+
+class _Step:
+    """``y -> r(h A) y`` with every ``h A - z_k I`` factorised once (not frozen: holds LU objects)."""
+
+    def __init__(self, A: sp.csc_matrix, h: float, r: Rational):
+        keep = r.poles.imag >= 0
+        self.h, self.rational = h, r
+        eye = sp.identity(A.shape[0], format="csc")
+        hA = (h * A).tocsc()
+        self.terms = []
+        for z, c in zip(r.poles[keep], r.residues[keep]):
+            if z.imag == 0:
+                lu = _factor((hA - z.real * eye).tocsc(), z)
+                self.terms.append((lu, float(c.real), False))
+            else:
+                lu = _factor((hA.astype(complex) - z * eye).tocsc(), z)
+                self.terms.append((lu, complex(c), True))
+        self.nonzeros = sum(lu.nnz for lu, _, _ in self.terms)
+
+    def __call__(self, y: np.ndarray, times: int = 1) -> np.ndarray:
+        for _ in range(times):
+            out = np.zeros_like(y)
+            for lu, c, pair in self.terms:
+                if pair:
+                    out += 2.0 * (c * lu.solve(y.astype(complex))).real
+                else:
+                    out += c * lu.solve(y)
+            y = out
+        return y
+
+
+def _factor(mat: sp.csc_matrix, z: complex):
+    try:
+        return scipy.sparse.linalg.splu(mat, permc_spec=ORDERING)
+    except RuntimeError as exc:  # SuperLU: "Factor is exactly singular"
+        raise SimulationError(
+            "simulation",
+            f"the stiff propagator could not factorise h A - z I at the pole z = {z:.6g} of its "
+            f"rational step ({exc}): h A has that eigenvalue, so this step size cannot be used; "
+            "use another integrator (--method) or another number of samples") from None
+
+
+# ---------------------------------------------------------------------- result
+
+
+@dataclass(frozen=True)
+class Propagation:
+    """A propagated trajectory and the evidence for its accuracy (``y`` is read-only).
+
+    Attributes
+    ----------
+    y : ndarray, shape (T, M)
+        ``y[k]`` approximates ``exp(A (t_k - t_0)) y0``.
+    label : str
+        One line: method, step, accuracy claim.
+    rtol : float
+        Claimed accuracy, relative to ``max |y|`` over the run.
+    substeps : int
+        Constant substeps per output step (``h = H / substeps``).
+    step : float
+        The substep ``h``.
+    uniform_steps : int
+        Output steps taken with :data:`UNIFORM` (the rest with :data:`PADE`).
+    start_error, switch_error, end_error : float
+        The a-posteriori differences (see the module docstring), relative to ``max |y|``;
+        ``switch_error`` is 0 when the run never switched.
+    error_estimate : float
+        Their sum over the steps each stands for.
+    attempts : int
+        Runs made (each halving the substep).
+    lu_nonzeros : int
+        Nonzeros of the LU factors held at once (memory: about 20 bytes each, complex
+        value and index).
+    seconds : float
+        Wall-clock seconds of the whole propagation.
+    """
+
+    y: np.ndarray
+    label: str
+    rtol: float
+    substeps: int
+    step: float
+    uniform_steps: int
+    start_error: float
+    switch_error: float
+    end_error: float
+    error_estimate: float
+    attempts: int
+    lu_nonzeros: int
+    seconds: float
+
+
+# ------------------------------------------------------------------- the run
+
+
+class _Progress:
+    """Throttled, monotone progress reports (a retry does not move the bar back)."""
+
+    def __init__(self, report: Callable[[float], None] | None):
+        self.report, self.last_time, self.last = report, -math.inf, 0.0
+
+    def __call__(self, fraction: float, force: bool = False) -> None:
+        if self.report is None:
+            return
+        now = time.monotonic()
+        fraction = max(self.last, min(1.0, fraction))
+        if force or now - self.last_time >= PROGRESS_EVERY:
+            self.last_time, self.last = now, fraction
+            self.report(fraction)
+
+
+def _checked(A, y0, t) -> tuple[sp.csc_matrix, np.ndarray, np.ndarray]:
+    """Cheap validation (caller bugs are ``ValueError``s, not ``SimulationError``s)."""
+    if not sp.issparse(A) or A.ndim != 2 or A.shape[0] != A.shape[1]:
+        raise ValueError(f"A: expected a square scipy.sparse matrix, found {type(A).__name__} {getattr(A, 'shape', '')}")
+    if np.iscomplexobj(A.data) if hasattr(A, "data") else False:
+        raise ValueError("A: expected a real matrix")
+    A = sp.csc_matrix(A, dtype=float)
+    y0 = np.asarray(y0, dtype=float)
+    if y0.shape != (A.shape[0],):
+        raise ValueError(f"y0: expected shape ({A.shape[0]},), found {y0.shape}")
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or t.size < 2 or not np.all(np.isfinite(t)) or not t[-1] > t[0]:
+        raise ValueError(f"t: expected an increasing 1-D grid of at least 2 finite times, found shape {t.shape}")
+    if not (np.all(np.isfinite(A.data)) and np.all(np.isfinite(y0))):
+        raise ValueError("A, y0: entries must be finite")
+    grid = uniform_grid(t)
+    if not grid.holds:
+        raise ValueError(f"t: the stiff propagator needs a uniform grid; a step differs from the mean step "
+                         f"by {grid.value:.3g}, more than {grid.bound:.3g} (rule cdr_design.rules.uniform_grid)")
+    return A, y0, t
+
+
+def propagate(A: sp.spmatrix, y0: np.ndarray, t: np.ndarray, *,
+              progress: Callable[[float], None] | None = None) -> Propagation:
+    """``y(t_k) = exp(A (t_k - t_0)) y0`` on a uniform grid, for stiff or non-stiff real ``A``.
+
+    Parameters
+    ----------
+    A : scipy.sparse matrix, shape (M, M)
+        Real and finite.
+    y0 : ndarray, shape (M,)
+    t : ndarray, shape (T,)
+        Uniform (:func:`cdr_design.rules.uniform_grid`), increasing, T >= 2.
+    progress : callable, optional
+        Called with fractions in ``[0, 1]``, nondecreasing, at most every
+        :data:`PROGRESS_EVERY` seconds, ending with exactly 1.0.
+
+    Returns
+    -------
+    Propagation
+
+    Raises
+    ------
+    ValueError
+        A malformed argument (a caller bug).
+    cdr_design.errors.SimulationError
+        A singular factorisation, a non-finite result, or no substep up to
+        :data:`MAX_SUBSTEPS` that meets :func:`cdr_design.rules.stiff_accepted`.
+    """
+    started = time.perf_counter()
+    A, y0, t = _checked(A, y0, t)
+    H = (t[-1] - t[0]) / (t.size - 1)
+    bar = _Progress(progress)
+    bar(0.0, force=True)
+    if not np.any(y0):
+        y = np.zeros((t.size, y0.size))
+        y.flags.writeable = False
+        bar(1.0, force=True)
+        return Propagation(y, "stiff: y0 = 0, so y = 0 (exact)", stiff_rtol(0.0), 1, H, 0, 0.0, 0.0, 0.0, 0.0, 0, 0,
+                           time.perf_counter() - started)
+    m, attempts, worst = 1, 0, math.nan
+    while m <= MAX_SUBSTEPS:
+        attempts += 1
+        run = _run(A, y0, t.size, H, m, bar)
+        if "y" in run and stiff_accepted(run["estimate"]).holds:
+            break
+        worst = run["estimate"]
+        m *= 2
+    else:
+        raise SimulationError(
+            "simulation",
+            f"the stiff propagator could not reach its accuracy target: with {MAX_SUBSTEPS} substeps per "
+            f"output step its a-posteriori error estimate is {worst:.3g} "
+            "of max |y| (rule cdr_design.rules.stiff_accepted); A has modes it cannot resolve at this step "
+            "(fast oscillations or fast growth): use more samples or another integrator")
+    bar(1.0, force=True)
+    y = run["y"]
+    y.flags.writeable = False
+    rtol = stiff_rtol(run["estimate"])
+    h = H / m
+    switched = run["uniform_steps"] < t.size - 1
+    method = (f"{UNIFORM.name} for {run['uniform_steps']} output step(s), then {PADE.name}" if switched
+              else f"{UNIFORM.name} throughout")
+    label = (f"stiff: constant-step rational exp(hA), {method}, partial fractions on sparse LU, h={h:.3g} "
+             f"({m} per output step), a-posteriori error {run['estimate']:.1e}, claims rtol {rtol:.0e}")
+    return Propagation(
+        y=y, label=label, rtol=rtol, substeps=m, step=h, uniform_steps=run["uniform_steps"],
+        start_error=run["start"], switch_error=run["switch"], end_error=run["end"],
+        error_estimate=run["estimate"], attempts=attempts, lu_nonzeros=run["nonzeros"],
+        seconds=time.perf_counter() - started)
+
+
+def _finite(y: np.ndarray, k: int) -> np.ndarray:
+    if not np.all(np.isfinite(y)):
+        raise SimulationError("simulation", f"the stiff propagation overflowed by output step {k}: the "
+                              "trajectory grows beyond floating point (an unstable mode over a long horizon)")
+    return y
+
+
+def _run(A: sp.csc_matrix, y0: np.ndarray, T: int, H: float, m: int, bar: _Progress) -> dict:
+    """One attempt with ``m`` substeps per output step (only ``estimate`` when the start check fails)."""
+    h = H / m
+    y = np.empty((T, y0.size))
+    y[0] = y0
+    fine = _Step(A, h / START_REFINE, UNIFORM)  # freed before the run's own factors are made
+    y_fine = _finite(fine(y0, START_REFINE), 1)  # the first substep, finely
+    del fine
+    uniform = _Step(A, h, UNIFORM)
+    y_coarse = _finite(uniform(y0), 1)
+    start_abs = float(np.abs(y_coarse - y_fine).max())
+    y[1] = _finite(uniform(y_fine, m - 1), 1)
+    nonzeros = uniform.nonzeros
+    scale = max(float(np.abs(y0).max()), float(np.abs(y_fine).max()), float(np.abs(y[1]).max()))
+    if not stiff_accepted(start_abs / scale).holds:
+        return {"estimate": start_abs / scale}
+    pade, switch_abs, switched_at, probe_at = None, 0.0, None, 1
+    for k in range(1, T - 1):
+        bar(k / (T - 1))
+        if switched_at is None:
+            y[k + 1] = _finite(uniform(y[k], m), k + 1)
+            if k == probe_at:
+                probe_at *= 2
+                if pade is None:
+                    pade = _Step(A, h, PADE)
+                    nonzeros += pade.nonzeros
+                diff = float(np.abs(pade(y[k], m) - y[k + 1]).max())
+                scale = max(scale, float(np.abs(y[: k + 2]).max()))
+                if diff <= SWITCH_TOL * scale:
+                    switched_at, switch_abs = k + 1, diff
+        else:
+            y[k + 1] = _finite(pade(y[k], m), k + 1)
+    end_abs = 0.0
+    if switched_at is not None and switched_at < T - 1:
+        end_abs = float(np.abs(uniform(y[T - 2], m) - y[T - 1]).max())
+    uniform_steps = T - 1 if switched_at is None else switched_at
+    scale = float(np.abs(y).max())
+    start, switch, end = start_abs / scale, switch_abs / scale, end_abs / scale
+    estimate = start * uniform_steps + max(switch, end) * (T - 1 - uniform_steps)
+    return {"y": y, "start": start, "switch": switch, "end": end, "estimate": estimate,
+            "uniform_steps": uniform_steps, "nonzeros": nonzeros}
