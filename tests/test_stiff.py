@@ -81,6 +81,7 @@ def gains(yf22_design):
     (40, "leader-follower", 745.0, False),   # the stiff case: rates up to ~2e4 / s
     (20, "leader-follower", 5000.0, False),  # stiffer still
     (30, "leaderless", 745.0, True),         # a zero-mean mode and undirected coupling
+    (30, "leader-follower", 20.0, False),    # intermediate rates, |H lambda| ~ 1-50
     (30, "leader-follower", 1.1, False),     # not stiff: the engine must still be right
 ])
 def test_matches_dense_expm(gains, N, mode, c, undirected):
@@ -230,6 +231,8 @@ def test_bad_shapes_are_value_errors():
         propagate(sp.identity(2, format="csr"), np.ones(3), np.linspace(0, 1, 3))
     with pytest.raises(ValueError, match="square"):
         propagate(np.eye(2), np.ones(2), np.linspace(0, 1, 3))
+    with pytest.raises(ValueError, match="real"):
+        propagate(sp.identity(2, format="csr"), np.ones(2) * 1j, np.linspace(0, 1, 3))
 
 
 def test_linspace_grid_is_uniform_to_the_rule():

@@ -35,15 +35,17 @@ components have died out, to that tolerance of ``max |y|``), the rest of the run
 ``PADE``, three times cheaper, and L-stability keeps the dead components dead.
 
 The accuracy claim is evidence: three a-posteriori measurements, each a maximum
-absolute difference relative to ``max |y|`` over the whole run (the issue's contract
-is relative to the largest state, so a difference is judged on that scale):
+absolute difference relative to ``max |y|`` up to the time it is measured (the issue's
+contract is relative to the largest state; an error made while the state was small
+grows with it if it grows, so it is judged on the scale of its own time, which can
+only overestimate it on the scale of the whole run):
 
 * ``start_error``: the first substep redone as :data:`START_REFINE` substeps (uniform);
 * ``switch_error``: the Pade probe against the uniform step at the switch;
 * ``end_error``: the last output interval redone with the uniform approximation.
 
 Their sum over the steps each stands for, ``error_estimate = start_error x (uniform
-steps) + max(switch_error, end_error) x (Pade steps)``, must pass
+substeps) + max(switch_error, end_error) x (Pade output steps)``, must pass
 :func:`cdr_design.rules.stiff_accepted`, else the substep is halved and the run redone
 (at most :data:`MAX_SUBSTEPS` substeps per output step; then a ``SimulationError``).
 The claimed ``rtol`` is :func:`cdr_design.rules.stiff_rtol` of it.
@@ -174,15 +176,32 @@ def _pade(k: int) -> Rational:
 
     ``N(z) = sum_i (2k+1-i)! k! / ((2k+1)! i! (k-i)!) z^i``,
     ``D(z) = sum_i (2k+1-i)! (k+1)! / ((2k+1)! i! (k+1-i)!) (-z)^i``; the residue at a
-    root ``p`` of D is ``N(p) / D'(p)``.
+    root ``p`` of D is ``N(p) / D'(p)``.  The coefficients are exact rationals and the
+    roots and residues are computed in 128-bit ball arithmetic (python-flint), then
+    rounded once: in double precision (numpy's companion-matrix roots) ``r(0)`` was off
+    by 1.5e-12, an error every step repeats.
     """
+    from flint import acb, arb, ctx, fmpq, fmpq_poly
+
     j, f = k + 1, math.factorial
-    num = np.array([f(k + j - i) * f(k) / (f(k + j) * f(i) * f(k - i)) for i in range(k + 1)])
-    den = np.array([f(k + j - i) * f(j) / (f(k + j) * f(i) * f(j - i)) * (-1.0) ** i for i in range(j + 1)])
-    N, D = np.polynomial.Polynomial(num), np.polynomial.Polynomial(den)
-    poles = D.roots()
-    poles = np.where(np.abs(poles.imag) <= 1e-12 * np.abs(poles), poles.real, poles)
-    return Rational.of(f"Pade ({k},{j})", poles, N(poles) / D.deriv()(poles))
+    num = [fmpq(f(k + j - i) * f(k), f(k + j) * f(i) * f(k - i)) for i in range(k + 1)]
+    den = [fmpq(f(k + j - i) * f(j) * (-1) ** i, f(k + j) * f(i) * f(j - i)) for i in range(j + 1)]
+    dden = [d * i for i, d in enumerate(den)][1:]
+
+    def at(coeffs, z):
+        out = acb(0)
+        for c in reversed(coeffs):
+            out = out * z + acb(arb(c))
+        return out
+
+    prec, ctx.prec = ctx.prec, 128
+    try:
+        roots = [p for p, _ in fmpq_poly(den).complex_roots()]
+        poles = np.array([complex(p) for p in roots])
+        residues = np.array([complex(at(num, p) / at(dden, p)) for p in roots])
+    finally:
+        ctx.prec = prec
+    return Rational.of(f"Pade ({k},{j})", poles, residues)
 
 
 #: Resolves every mode near the negative real axis, stiff or not (7 complex solves).
@@ -257,7 +276,8 @@ class Propagation:
     uniform_steps : int
         Output steps taken with :data:`UNIFORM` (the rest with :data:`PADE`).
     start_error, switch_error, end_error : float
-        The a-posteriori differences (see the module docstring), relative to ``max |y|``;
+        The a-posteriori differences (see the module docstring), relative to ``max |y|``
+        up to their time;
         ``switch_error`` is 0 when the run never switched.
     error_estimate : float
         Their sum over the steps each stands for.
@@ -308,8 +328,8 @@ def _checked(A, y0, t) -> tuple[sp.csc_matrix, np.ndarray, np.ndarray]:
     """Cheap validation (caller bugs are ``ValueError``s, not ``SimulationError``s)."""
     if not sp.issparse(A) or A.ndim != 2 or A.shape[0] != A.shape[1]:
         raise ValueError(f"A: expected a square scipy.sparse matrix, found {type(A).__name__} {getattr(A, 'shape', '')}")
-    if np.iscomplexobj(A.data) if hasattr(A, "data") else False:
-        raise ValueError("A: expected a real matrix")
+    if A.dtype.kind == "c" or np.iscomplexobj(y0):
+        raise ValueError("A, y0: expected real entries")
     A = sp.csc_matrix(A, dtype=float)
     y0 = np.asarray(y0, dtype=float)
     if y0.shape != (A.shape[0],):
@@ -417,9 +437,10 @@ def _run(A: sp.csc_matrix, y0: np.ndarray, T: int, H: float, m: int, bar: _Progr
     y[1] = _finite(uniform(y_fine, m - 1), 1)
     nonzeros = uniform.nonzeros
     scale = max(float(np.abs(y0).max()), float(np.abs(y_fine).max()), float(np.abs(y[1]).max()))
-    if not stiff_accepted(start_abs / scale).holds:
-        return {"estimate": start_abs / scale}
-    pade, switch_abs, switched_at, probe_at = None, 0.0, None, 1
+    if not stiff_accepted(start_abs / scale * m).holds:
+        return {"estimate": start_abs / scale * m}
+    start = start_abs / scale
+    pade, switch, switched_at, probe_at = None, 0.0, None, 1
     for k in range(1, T - 1):
         bar(k / (T - 1))
         if switched_at is None:
@@ -432,15 +453,14 @@ def _run(A: sp.csc_matrix, y0: np.ndarray, T: int, H: float, m: int, bar: _Progr
                 diff = float(np.abs(pade(y[k], m) - y[k + 1]).max())
                 scale = max(scale, float(np.abs(y[: k + 2]).max()))
                 if diff <= SWITCH_TOL * scale:
-                    switched_at, switch_abs = k + 1, diff
+                    switched_at, switch = k + 1, diff / scale
         else:
             y[k + 1] = _finite(pade(y[k], m), k + 1)
     end_abs = 0.0
     if switched_at is not None and switched_at < T - 1:
         end_abs = float(np.abs(uniform(y[T - 2], m) - y[T - 1]).max())
     uniform_steps = T - 1 if switched_at is None else switched_at
-    scale = float(np.abs(y).max())
-    start, switch, end = start_abs / scale, switch_abs / scale, end_abs / scale
-    estimate = start * uniform_steps + max(switch, end) * (T - 1 - uniform_steps)
+    end = end_abs / float(np.abs(y).max())
+    estimate = start * m * uniform_steps + max(switch, end) * (T - 1 - uniform_steps)
     return {"y": y, "start": start, "switch": switch, "end": end, "estimate": estimate,
             "uniform_steps": uniform_steps, "nonzeros": nonzeros}
