@@ -801,3 +801,34 @@ def stiff_accepted(estimate: float) -> Verdict:
 def stiff_rtol(estimate: float) -> float:
     """The relative accuracy claimed for an accepted run: ``max(STIFF_SAFETY estimate, STIFF_RTOL_FLOOR)``."""
     return max(STIFF_SAFETY * float(estimate), STIFF_RTOL_FLOOR)
+
+__all__ += ["STIFF_PHASE_LIMIT", "STIFF_NEGLIGIBLE_DECAY", "stiff_resolvable"]
+
+#: The stiff propagator's start check sees a mode that its step damps wrongly only
+#: while ``|Im(H lambda)|`` is at most about 150 (``H`` the output step); this limit
+#: leaves a margin.
+STIFF_PHASE_LIMIT = 100.0
+#: A mode that decays by ``exp(-23) = 1e-10`` or more within one output step is
+#: negligible after it, however it is propagated (its error is at most 1e-10 of the
+#: state it started from, a hundredth of STIFF_TARGET).
+STIFF_NEGLIGIBLE_DECAY = 23.0
+
+
+def stiff_resolvable(eigenvalues, H: float) -> Verdict:
+    """The stiff propagator can be trusted on modes with these eigenvalues at output step ``H``.
+
+    Every rational step of a bounded number of substeps damps a mode far outside its
+    accurate region to nothing, and a refined rerun damps it too: the two agree, and no
+    a-posteriori check can see that the mode should have survived.  For the propagator
+    (:mod:`cdr_design.simulate.stiff`) that happens beyond ``|Im(H lambda)| ~ 150``
+    (measured: its start check still sees a difference at 150, none at 200).  So a mode
+    is resolvable iff it is negligible after one output step (``Re(H lambda) <=
+    -STIFF_NEGLIGIBLE_DECAY``) or ``|Im(H lambda)| <= STIFF_PHASE_LIMIT``.  The caller,
+    who knows the slow modes (the exosystem S, the plant A, A - BK: cheap small
+    eigenproblems), applies this before choosing that route.  ``value`` is the worst
+    ``|Im(H lambda)|`` among the modes that are not negligible, ``bound`` the limit.
+    """
+    z = np.asarray(eigenvalues, dtype=complex).ravel() * float(H)
+    live = z[z.real > -STIFF_NEGLIGIBLE_DECAY]
+    worst = float(np.abs(live.imag).max()) if live.size else 0.0
+    return Verdict(bool(worst <= STIFF_PHASE_LIMIT), worst, STIFF_PHASE_LIMIT, STIFF_PHASE_LIMIT - worst)

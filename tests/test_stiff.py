@@ -20,6 +20,7 @@ import pytest
 import scipy.linalg
 import scipy.sparse as sp
 
+from cdr_design import rules
 from cdr_design.errors import SimulationError
 from cdr_design.simulate import simulator as sim
 from cdr_design.simulate import stiff
@@ -30,10 +31,14 @@ pytestmark = pytest.mark.numerics
 CONTRACT = 1e-6  # the issue's accuracy contract, relative to max |y|
 
 
-def formation(N: int, undirected: bool = False, seed: int = 0) -> np.ndarray:
-    """Adjacency (row = receiver): agent i receives from 1-3 agents of smaller index."""
+def formation(N: int, undirected: bool | str = False, seed: int = 0) -> np.ndarray:
+    """Adjacency (row = receiver): agent i receives from 1-3 agents of smaller index
+    (``undirected``: from one, both ways; ``"ring"``: a directed ring, i from i - 1)."""
     rng = np.random.default_rng(seed)
     adj = np.zeros((N, N))
+    if undirected == "ring":
+        adj[np.arange(N), np.arange(N) - 1] = 1.0
+        return adj
     for i in range(1, N):
         for j in rng.integers(0, i, size=1 if undirected else rng.integers(1, 4)):
             adj[i, j] = 1.0
@@ -77,15 +82,17 @@ def gains(yf22_design):
 # ------------------------------------------------------------ accuracy against expm
 
 
-@pytest.mark.parametrize("N, mode, c, undirected", [
-    (40, "leader-follower", 745.0, False),   # the issue's stiff case: rates up to ~2e4 / s
-    (20, "leader-follower", 5000.0, False),  # stiffer still
-    (30, "leaderless", 745.0, True),         # a zero-mean mode and undirected coupling
-    (30, "leader-follower", 20.0, False),    # intermediate rates, |H lambda| ~ 1-50
-    (30, "leader-follower", 1.1, False),     # not stiff: the engine must still be right
+@pytest.mark.parametrize("N, mode, c, undirected, horizon", [
+    (40, "leader-follower", 745.0, False, 40.0),   # the issue's stiff case: rates up to ~2e4 / s
+    (20, "leader-follower", 5000.0, False, 20.0),  # stiffer still
+    (20, "leaderless", 745.0, True, 20.0),         # a zero-mean mode and undirected coupling
+    (12, "leaderless", 745.0, "ring", 20.0),       # complex Laplacian eigenvalues: stiff AND oscillating
+    (20, "leader-follower", 20.0, False, 20.0),    # intermediate rates, |H lambda| ~ 1-50
+    (20, "leader-follower", 1.1, False, 20.0),     # not stiff: the engine must still be right
 ])
-def test_matches_dense_expm(gains, N, mode, c, undirected):
-    A_cl, y0, t = closed_loop(gains, N, mode, c, undirected=undirected)
+def test_matches_dense_expm(gains, N, mode, c, undirected, horizon):
+    A_cl, y0, t = closed_loop(gains, N, mode, c, undirected=undirected, horizon=horizon,
+                              samples=int(10 * horizon) + 1)
     out = propagate(A_cl, y0, t)
     err = relative_error(out.y, exact(A_cl, y0, t))
     assert err <= CONTRACT
@@ -97,7 +104,7 @@ def test_matches_dense_expm(gains, N, mode, c, undirected):
 def test_stiff_case_is_stiff_and_switches_to_pade(gains):
     """The c = 745 network has stiff rates (|h lambda| >> 1) and slow undamped ones, and
     the run spends a few steps resolving the transient before the cheap Pade steps."""
-    A_cl, y0, t = closed_loop(gains, 20, "leader-follower", 745.0)
+    A_cl, y0, t = closed_loop(gains, 20, "leader-follower", 745.0, horizon=20.0, samples=201)
     lam = np.linalg.eigvals(A_cl.toarray())
     H = t[1] - t[0]
     assert (-lam.real).max() * H > 50  # stiff
@@ -107,6 +114,22 @@ def test_stiff_case_is_stiff_and_switches_to_pade(gains):
     assert 1 <= out.uniform_steps < t.size - 1
     assert out.start_error > 0 and out.switch_error > 0
     assert "Pade (4,5)" in out.label and "claims rtol" in out.label
+
+
+def test_stiff_oscillating_ring_takes_the_pade_route(gains):
+    """A directed 20-ring at c = 745 has observer modes ~80 degrees from the negative
+    axis (H lambda ~ -29 - 184 i): the uniform route cannot resolve them up to 8
+    substeps, the A-stable Pade route can, and its step-doubling checks say so."""
+    A_cl, y0, t = closed_loop(gains, 20, "leaderless", 745.0, undirected="ring", horizon=2.0, samples=21)
+    lam = np.linalg.eigvals(A_cl.toarray()) * (t[1] - t[0])
+    stiff_oscillating = lam[(lam.real < -20) & (lam.real > -40)]
+    assert np.abs(stiff_oscillating.imag / stiff_oscillating.real).max() > 5
+    out = propagate(A_cl, y0, t)
+    assert out.route == "pade" and out.substeps >= 16 and out.attempts > len(
+        [r for r, _ in stiff.LADDER if r == "uniform"])
+    err = relative_error(out.y, exact(A_cl, y0, t))
+    assert err <= CONTRACT and err <= out.rtol
+    assert "Pade (4,5) throughout" in out.label
 
 
 def test_unstable_mode(gains):
@@ -135,13 +158,27 @@ def test_fast_oscillation_halves_the_substep():
     assert err <= out.rtol <= 1e-7
 
 
-def test_unresolvable_oscillation_is_a_simulation_error():
-    """omega H = 40: detected by the start check (resolved at h / 16), but not resolved by
-    the rational step even at MAX_SUBSTEPS (omega h = 5)."""
-    A = sp.csr_matrix(np.array([[0.0, 400.0], [-400.0, 0.0]]))
+def test_unresolved_oscillation_is_a_simulation_error():
+    """omega H = 150: seen by the start check (at h / 16 the mode is not damped as it is
+    at h), but not resolved even at MAX_SUBSTEPS (Pade's error at omega h = 0.6 i, over
+    the run's 2,560 substeps, is above the target)."""
+    A = sp.csr_matrix(np.array([[0.0, 1500.0], [-1500.0, 0.0]]))
     with pytest.raises(SimulationError) as err:
         propagate(A, np.array([1.0, 0.0]), np.linspace(0.0, 1.0, 11))
     assert err.value.field == "simulation" and "accuracy target" in err.value.message
+
+
+def test_resolvable_rule_marks_what_no_check_can_see():
+    """Far beyond the limit (omega H = 400) every refinement damps the mode out and the
+    checks agree: only the caller's a-priori rule can refuse it."""
+    H = 0.1
+    assert rules.stiff_resolvable([2j, -2j, -0.284], H).holds  # the YF-22 exosystem and plant
+    assert rules.stiff_resolvable([-1e4 + 4000j], H).holds  # decays by exp(-1000) in a step
+    fast = rules.stiff_resolvable([4000j, -4000j], H)
+    assert not fast.holds and fast.value == pytest.approx(400.0)
+    out = propagate(sp.csr_matrix(np.array([[0.0, 4000.0], [-4000.0, 0.0]])), np.array([1.0, 0.0]),
+                    np.linspace(0.0, 1.0, 11))
+    assert np.abs(out.y[-1]).max() < 1e-6  # wrongly damped, and nothing inside could tell
 
 
 # ------------------------------------------------------------------ the two functions

@@ -77,20 +77,30 @@ import scipy.sparse.linalg
 from cdr_design.errors import SimulationError
 from cdr_design.rules import stiff_accepted, stiff_rtol, uniform_grid
 
-__all__ = ["Rational", "UNIFORM", "PADE", "SWITCH_TOL", "START_REFINE", "MAX_SUBSTEPS", "Propagation", "propagate"]
+__all__ = ["Rational", "UNIFORM", "PADE", "SWITCH_TOL", "START_REFINE", "LADDER", "MAX_SUBSTEPS", "Propagation", "propagate"]
 
 #: The Pade probe must agree with the uniform step to this (relative to max |y| so
 #: far, per output step) before the run switches: over 400 steps that adds about
 #: 1e-9, a tenth of :data:`cdr_design.rules.STIFF_TARGET`; ``end_error`` checks it at the end.
 SWITCH_TOL = 2.5e-12
-#: The start check redoes the first substep as this many: it resolves the transient
-#: 16 times more finely, and a mode that the step h damps out wrongly (an undamped
-#: oscillation with ``|h lambda|`` up to about 200, where both ``r(h lambda)`` and
-#: ``r(h lambda / 16)`` are far from 1) shows up as a difference.  A step-doubling check
-#: (h against h/2) would miss it: both damp it to nothing and agree.
+#: The uniform route's start check redoes the first output interval with substeps this
+#: many times smaller: it resolves the transient 16 times more finely, and a mode that
+#: the step h damps out wrongly (an undamped oscillation with ``|h lambda|`` up to about
+#: 150, where ``r(h lambda)`` is near 0 but ``r(h lambda / 16)`` is not) shows up as a
+#: difference.  A step-doubling check (h against h/2) would miss it: both damp it to
+#: nothing and agree.
 START_REFINE = 16
-#: Substeps per output step are 1, 2, 4, ... up to this; beyond it the run fails.
-MAX_SUBSTEPS = 8
+#: The attempts, in order: the uniform route (uniform start, then Pade) with 1, 2, 4 and
+#: 8 substeps per output step; then the Pade route (Pade throughout, A-stable, checked by
+#: step doubling) with 16 to 256.  The uniform approximation is not A-stable: modes that
+#: are stiff AND fast-oscillating (a directed ring at c = 745 has ``H lambda ~ -29 - 184
+#: i``, 81 degrees from the negative axis) are inside its accurate region only at ``|h
+#: lambda| >~ 100`` or ``<~ 1``, and between those it can amplify (``|r(iy)|`` reaches
+#: 2.7); Pade, ``|r| <= 1`` on the whole left half-plane, damps them at any step.
+LADDER: tuple[tuple[str, int], ...] = (("uniform", 1), ("uniform", 2), ("uniform", 4), ("uniform", 8),
+                                       ("pade", 16), ("pade", 32), ("pade", 64), ("pade", 128), ("pade", 256))
+#: The most substeps per output step any attempt uses; beyond it the run fails.
+MAX_SUBSTEPS = LADDER[-1][1]
 #: Seconds between two progress reports.
 PROGRESS_EVERY = 0.1
 #: SuperLU's column ordering: minimum degree on ``A + A'``.  Measured on the 1,000-agent
@@ -269,12 +279,16 @@ class Propagation:
         One line: method, step, accuracy claim.
     rtol : float
         Claimed accuracy, relative to ``max |y|`` over the run.
+    route : str
+        ``"uniform"`` (uniform start, then Pade) or ``"pade"`` (Pade throughout); see
+        :data:`LADDER`.
     substeps : int
         Constant substeps per output step (``h = H / substeps``).
     step : float
         The substep ``h``.
     uniform_steps : int
-        Output steps taken with :data:`UNIFORM` (the rest with :data:`PADE`).
+        Output steps taken with :data:`UNIFORM` (the rest with :data:`PADE`; 0 on the
+        Pade route).
     start_error, switch_error, end_error : float
         The a-posteriori differences (see the module docstring), relative to ``max |y|``
         up to their time;
@@ -293,6 +307,7 @@ class Propagation:
     y: np.ndarray
     label: str
     rtol: float
+    route: str
     substeps: int
     step: float
     uniform_steps: int
@@ -382,16 +397,15 @@ def propagate(A: sp.spmatrix, y0: np.ndarray, t: np.ndarray, *,
         y = np.zeros((t.size, y0.size))
         y.flags.writeable = False
         bar(1.0, force=True)
-        return Propagation(y, "stiff: y0 = 0, so y = 0 (exact)", stiff_rtol(0.0), 1, H, 0, 0.0, 0.0, 0.0, 0.0, 0, 0,
-                           time.perf_counter() - started)
-    m, attempts, worst = 1, 0, math.nan
-    while m <= MAX_SUBSTEPS:
+        return Propagation(y, "stiff: y0 = 0, so y = 0 (exact)", stiff_rtol(0.0), "none", 1, H, 0, 0.0, 0.0,
+                           0.0, 0.0, 0, 0, time.perf_counter() - started)
+    attempts, worst = 0, math.nan
+    for route, m in LADDER:
         attempts += 1
-        run = _run(A, y0, t.size, H, m, bar)
+        run = _run(A, y0, t.size, H, m, route, bar)
         if "y" in run and stiff_accepted(run["estimate"]).holds:
             break
         worst = run["estimate"]
-        m *= 2
     else:
         raise SimulationError(
             "simulation",
@@ -404,13 +418,16 @@ def propagate(A: sp.spmatrix, y0: np.ndarray, t: np.ndarray, *,
     y.flags.writeable = False
     rtol = stiff_rtol(run["estimate"])
     h = H / m
-    switched = run["uniform_steps"] < t.size - 1
-    method = (f"{UNIFORM.name} for {run['uniform_steps']} output step(s), then {PADE.name}" if switched
-              else f"{UNIFORM.name} throughout")
+    if route == "pade":
+        method = f"{PADE.name} throughout (checked by step doubling)"
+    elif run["uniform_steps"] < t.size - 1:
+        method = f"{UNIFORM.name} for {run['uniform_steps']} output step(s), then {PADE.name}"
+    else:
+        method = f"{UNIFORM.name} throughout"
     label = (f"stiff: constant-step rational exp(hA), {method}, partial fractions on sparse LU, h={h:.3g} "
              f"({m} per output step), a-posteriori error {run['estimate']:.1e}, claims rtol {rtol:.0e}")
     return Propagation(
-        y=y, label=label, rtol=rtol, substeps=m, step=h, uniform_steps=run["uniform_steps"],
+        y=y, label=label, rtol=rtol, route=route, substeps=m, step=h, uniform_steps=run["uniform_steps"],
         start_error=run["start"], switch_error=run["switch"], end_error=run["end"],
         error_estimate=run["estimate"], attempts=attempts, lu_nonzeros=run["nonzeros"],
         seconds=time.perf_counter() - started)
@@ -423,28 +440,39 @@ def _finite(y: np.ndarray, k: int) -> np.ndarray:
     return y
 
 
-def _run(A: sp.csc_matrix, y0: np.ndarray, T: int, H: float, m: int, bar: _Progress) -> dict:
-    """One attempt with ``m`` substeps per output step (only ``estimate`` when the start check fails)."""
+def _run(A: sp.csc_matrix, y0: np.ndarray, T: int, H: float, m: int, route: str, bar: _Progress) -> dict:
+    """One attempt, ``m`` substeps per output step (only ``estimate`` when the start check fails).
+
+    ``route == "uniform"``: the first output interval is computed twice, with the uniform
+    approximation at ``h`` and at ``h / START_REFINE``; the run goes on with it, probing
+    Pade at output steps 1, 2, 4, ..., and switches once the probe agrees.
+    ``route == "pade"``: Pade throughout, the first and last output intervals redone at
+    ``h / 2``.  Each difference is per output step and relative to ``max |y|`` so far.
+    """
     h = H / m
+    lead, ratio = (UNIFORM, START_REFINE) if route == "uniform" else (PADE, 2)
     y = np.empty((T, y0.size))
     y[0] = y0
-    fine = _Step(A, h / START_REFINE, UNIFORM)  # freed before the run's own factors are made
-    y_fine = _finite(fine(y0, START_REFINE), 1)  # the first substep, finely
-    del fine
-    uniform = _Step(A, h, UNIFORM)
-    y_coarse = _finite(uniform(y0), 1)
-    start_abs = float(np.abs(y_coarse - y_fine).max())
-    y[1] = _finite(uniform(y_fine, m - 1), 1)
-    nonzeros = uniform.nonzeros
-    scale = max(float(np.abs(y0).max()), float(np.abs(y_fine).max()), float(np.abs(y[1]).max()))
-    if not stiff_accepted(start_abs / scale * m).holds:
-        return {"estimate": start_abs / scale * m}
+    fine = _Step(A, h / ratio, lead)
+    y[1] = _finite(fine(y0, ratio * m), 1)
+    nonzeros = fine.nonzeros
+    if route == "uniform":
+        del fine  # freed before the run's own factors are made
+        nonzeros = 0
+    main = _Step(A, h, lead)
+    nonzeros += main.nonzeros
+    start_abs = float(np.abs(_finite(main(y0, m), 1) - y[1]).max())
+    scale = max(float(np.abs(y0).max()), float(np.abs(y[1]).max()))
     start = start_abs / scale
+    if not stiff_accepted(start).holds:
+        return {"estimate": start}
     pade, switch, switched_at, probe_at = None, 0.0, None, 1
+    if route == "pade":
+        pade, switched_at = main, 1
     for k in range(1, T - 1):
         bar(k / (T - 1))
         if switched_at is None:
-            y[k + 1] = _finite(uniform(y[k], m), k + 1)
+            y[k + 1] = _finite(main(y[k], m), k + 1)
             if k == probe_at:
                 probe_at *= 2
                 if pade is None:
@@ -458,9 +486,10 @@ def _run(A: sp.csc_matrix, y0: np.ndarray, T: int, H: float, m: int, bar: _Progr
             y[k + 1] = _finite(pade(y[k], m), k + 1)
     end_abs = 0.0
     if switched_at is not None and switched_at < T - 1:
-        end_abs = float(np.abs(uniform(y[T - 2], m) - y[T - 1]).max())
-    uniform_steps = T - 1 if switched_at is None else switched_at
+        check = main(y[T - 2], m) if route == "uniform" else fine(y[T - 2], ratio * m)
+        end_abs = float(np.abs(check - y[T - 1]).max())
+    lead_steps = T - 1 if switched_at is None else switched_at
     end = end_abs / float(np.abs(y).max())
-    estimate = start * m * uniform_steps + max(switch, end) * (T - 1 - uniform_steps)
+    estimate = start * lead_steps + max(switch, end) * (T - 1 - lead_steps)
     return {"y": y, "start": start, "switch": switch, "end": end, "estimate": estimate,
-            "uniform_steps": uniform_steps, "nonzeros": nonzeros}
+            "uniform_steps": lead_steps if route == "uniform" else 0, "nonzeros": nonzeros}
