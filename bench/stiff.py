@@ -23,11 +23,13 @@ import numpy as np
 import scipy.integrate
 import scipy.sparse.linalg
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+for folder in (str(ROOT), str(HERE)):  # bench/ first: common.py, bench.py as modules
+    if folder not in sys.path:
+        sys.path.insert(0, folder)
 
-from bench.common import Row, best_of  # noqa: E402
+from common import Row, best_of  # noqa: E402
 
 N_AGENTS = 1000
 HORIZON, SAMPLES = 40.0, 401
@@ -35,7 +37,7 @@ HORIZON, SAMPLES = 40.0, 401
 
 def problem(N: int = N_AGENTS):
     """(A_cl, y0, t, c) of the formation, as the simulator assembles it."""
-    from bench.bench import spec_for
+    from bench import spec_for  # bench/bench.py
     from cdr_design.pipeline import design
     from cdr_design.simulate import simulator as sim
     from cdr_design.simulate.initial import initial_states

@@ -24,7 +24,7 @@ from cdr_design import rules
 from cdr_design.errors import SimulationError
 from cdr_design.simulate import simulator as sim
 from cdr_design.simulate import stiff
-from cdr_design.simulate.stiff import PADE, UNIFORM, Propagation, propagate
+from cdr_design.simulate.stiff import PADE, UNIFORM, Propagation, Route, propagate
 
 pytestmark = pytest.mark.numerics
 
@@ -110,7 +110,7 @@ def test_stiff_case_is_stiff_and_switches_to_pade(gains):
     assert (-lam.real).max() * H > 50  # stiff
     assert np.abs(lam.real).min() < 1e-9 and np.abs(lam.imag).max() > 1.0  # undamped oscillators
     out = propagate(A_cl, y0, t)
-    assert out.substeps == 1
+    assert out.route is Route.UNIFORM and out.substeps == 1
     assert 1 <= out.uniform_steps < t.size - 1
     assert out.start_error > 0 and out.switch_error > 0
     assert "Pade (4,5)" in out.label and "claims rtol" in out.label
@@ -125,8 +125,8 @@ def test_stiff_oscillating_ring_takes_the_pade_route(gains):
     stiff_oscillating = lam[(lam.real < -20) & (lam.real > -40)]
     assert np.abs(stiff_oscillating.imag / stiff_oscillating.real).max() > 5
     out = propagate(A_cl, y0, t)
-    assert out.route == "pade" and out.substeps >= 16 and out.attempts > len(
-        [r for r, _ in stiff.LADDER if r == "uniform"])
+    assert out.route is Route.PADE and out.substeps >= 16 and out.attempts > len(
+        [r for r, _ in stiff.LADDER if r is Route.UNIFORM])
     err = relative_error(out.y, exact(A_cl, y0, t))
     assert err <= CONTRACT and err <= out.rtol
     assert "Pade (4,5) throughout" in out.label

@@ -1,65 +1,90 @@
 """A constant-step rational propagator for stiff linear time-invariant systems ``y' = A y``.
 
 The fixed-gain closed loops are LTI, ``A`` sparse, and very stiff at a large coupling
-gain: observer-error modes decay at ``c lambda(L) ||G H||`` (thousands per second at the
-Lemma 3 gain c = 745), while the plant and the exosystem keep slow modes, undamped
-oscillators among them, and the uncontrolled leader may have unstable ones.
-:func:`propagate` advances ``y`` over a uniform output grid with ``m`` constant
-substeps ``h = H / m`` per output step ``H`` (``m = 1`` unless the error check asks for
-more), each an approximation ``y <- r(h A) y`` of ``exp(h A)`` by a rational function
-evaluated in partial fractions::
+gain: observer-error modes decay at ``c lambda(L) ||G H||`` (880 to 19,000 per second at
+the Lemma 3 gain c = 745 on the YF-22 formation), while the plant and the exosystem keep
+slow modes, undamped oscillators among them (``+-2 i``), and the uncontrolled leader may
+have unstable ones.  :func:`propagate` advances ``y`` over a uniform output grid (step
+``H``) with ``m`` constant substeps ``h = H / m`` per output step, each an approximation
+``y <- r(h A) y`` of ``exp(h A)`` by a rational function in partial fractions::
 
     r(h A) y = sum_k c_k (h A - z_k I)^-1 y = 2 Re sum_{Im z_k > 0} c_k (h A - z_k I)^-1 y + (real poles)
 
-Because A is constant and so is h, each ``h A - z_k I`` is factorised ONCE (sparse LU,
-SuperLU with the minimum-degree ordering of ``A + A'``); every step is then only
-triangular solves.  Two rational functions are used:
+A and h are constant, so each ``h A - z_k I`` is factorised ONCE (SuperLU, minimum-degree
+ordering of ``A + A'``: :data:`ORDERING`); every step is then only triangular solves.
+Two rational functions:
 
 ``UNIFORM``: the Caratheodory-Fejer type (14, 14) approximation of ``exp`` on the negative
-    real axis (Trefethen, Weideman and Schmelzer, BIT 46, 2006: near-best, computed here
-    from its definition by an FFT and an SVD, not copied from a table).  It is accurate
-    to about 1e-13 on ALL of ``(-inf, 0]`` (measured on import: :data:`UNIFORM`'s
-    ``real_axis_error``), so the stiff modes are *resolved*, whatever ``h lambda`` is
-    (no reliance on damping, no "intermediate" band ``|h lambda| ~ 1-10`` where a
-    low-order method is neither accurate nor damping), and to 1e-12 on the slow modes
-    near the origin (``|h lambda| <= 0.2`` on the imaginary axis, ``h lambda`` up to 0.05
-    on the positive axis).  Cost: 7 complex solves a step.
-``PADE``: the (4, 5) Pade approximation, L-stable (|r| <= 1 on the left half-plane,
-    ``r(-inf) = 0``), accurate to order 10 at the origin (2e-16 at ``h lambda = 0.2 i``)
-    but not on stiff or intermediate modes.  Cost: one real and two complex solves.
+    real axis (Trefethen, Weideman and Schmelzer, BIT 46, 2006: near-best; computed here
+    from its definition, an FFT and an SVD, not copied from a table).  Accurate to 1.1e-13
+    on ALL of ``(-inf, 0]`` (measured on import, ``UNIFORM.real_axis_error``), to 1e-12
+    at ``|h lambda| <= 0.2`` on the imaginary axis, and it damps complex stiff modes up to
+    75 degrees off the axis to below 1e-11 once ``|h lambda| >= 100``.  So stiff modes are
+    *resolved* whatever ``h lambda`` is: no reliance on damping and no "intermediate"
+    band ``|h lambda| ~ 1-10`` where a low-order method is neither accurate nor damping.
+    It is not A-stable (``|r(iy)|`` reaches 2.7 near ``y = 10``).  7 complex solves a step.
+``PADE``: the (4, 5) Pade approximation: A- and L-stable (``|r| <= 1`` on the left
+    half-plane, ``r(-inf) = 0``), error 2e-14 at ``|h lambda| = 0.2`` (poles and residues
+    in ball arithmetic), but ``r(-88) = 0.03`` where ``exp(-88) = 6e-39``: a single step
+    cannot take a stiff transient.  One real and two complex solves a step.
 
-The run starts with ``UNIFORM``, which propagates the stiff transient exactly (to its
-1e-13).  At output steps 1, 2, 4, 8, ... it probes ``PADE`` from the same state: once a
-Pade step agrees with the uniform step to :data:`SWITCH_TOL` (the stiff and intermediate
-components have died out, to that tolerance of ``max |y|``), the rest of the run uses
-``PADE``, three times cheaper, and L-stability keeps the dead components dead.
+Routes (:data:`LADDER`, tried in order until the a-posteriori estimate passes
+:func:`cdr_design.rules.stiff_accepted`):
 
-The accuracy claim is evidence: three a-posteriori measurements, each a maximum
-absolute difference relative to ``max |y|`` up to the time it is measured (the issue's
-contract is relative to the largest state; an error made while the state was small
-grows with it if it grows, so it is judged on the scale of its own time, which can
-only overestimate it on the scale of the whole run):
+``Route.UNIFORM`` (m = 1, 2, 4, 8)
+    ``UNIFORM`` propagates the stiff transient; at output steps 1, 2, 4, 8, ... a ``PADE``
+    step from the same state is probed, and once it agrees to :data:`SWITCH_TOL` (the
+    stiff and intermediate components have died out) the rest of the run uses ``PADE``,
+    three times cheaper, and L-stability keeps the dead components dead.
+``Route.PADE`` (m = 16 ... 256)
+    ``PADE`` throughout, for modes that are stiff AND fast-oscillating (a directed ring
+    at c = 745: ``H lambda ~ -29 - 184 i``), where ``UNIFORM`` is inaccurate and can
+    amplify at every step it tries, while ``PADE`` damps them at any step and resolves
+    the transient over m substeps.
 
-* ``start_error``: the first substep redone as :data:`START_REFINE` substeps (uniform);
+The accuracy claim is evidence: a-posteriori differences, each per output step and
+relative to ``max |y|`` up to the time it is measured (the issue's contract is relative
+to the largest state; an error made while the state was small grows with it if it
+grows, so it is judged on the scale of its own time, which can only overestimate it on
+the scale of the whole run):
+
+* ``start_error``: the first output interval redone with substeps :data:`START_REFINE`
+  (uniform route) or 2 (Pade route) times smaller;
 * ``switch_error``: the Pade probe against the uniform step at the switch;
-* ``end_error``: the last output interval redone with the uniform approximation.
+* ``end_error``: the last output interval redone with the uniform step (uniform route)
+  or half the substep (Pade route).
 
-Their sum over the steps each stands for, ``error_estimate = start_error x (uniform
-substeps) + max(switch_error, end_error) x (Pade output steps)``, must pass
-:func:`cdr_design.rules.stiff_accepted`, else the substep is halved and the run redone
-(at most :data:`MAX_SUBSTEPS` substeps per output step; then a ``SimulationError``).
-The claimed ``rtol`` is :func:`cdr_design.rules.stiff_rtol` of it.
+``error_estimate = start_error x (steps before the switch) + max(switch_error,
+end_error) x (Pade steps)``; the claimed ``rtol`` is :func:`cdr_design.rules.stiff_rtol`
+of it (ten times it, at least 1e-10).  Measured against dense ``expm(A H)`` products
+(``tests/test_stiff.py``: 20-40 agents at c = 745 and 5000, leaderless undirected, a
+directed ring, intermediate c = 20, non-stiff c = 1.1, an unstable plant): errors 4e-12
+to 6e-11 of ``max |y|``, estimates 3e-10 to 9e-10, claims 3e-9 to 9e-9.
 
-Measured (``bench/stiff.py``, this 2-core machine): the 1,000-agent YF-22 formation,
-leader-follower, c = 745 (M = 11,994 states), 40 s, 401 samples: see the bench for
-the current numbers; at the time of writing about 4 s (best of 3) against 45-124 s for
-``solve_ivp(BDF)`` at rtol 1e-8 with the sparse Jacobian.  Against dense
-``expm(A h)`` products on 40-agent networks at c = 745 (stiff), leaderless, unstable
-and non-stiff cases the error is below 1e-10 of ``max |y|`` (``tests/test_stiff.py``).
+Limit: a mode far outside every step's accurate region is damped to nothing by the step
+and by its refinement alike, and no a-posteriori check can see that it should have
+survived; for an undamped mode that happens beyond ``|Im(H lambda)| ~ 150`` (omega =
+1,500 rad/s at H = 0.1 s).  :func:`cdr_design.rules.stiff_resolvable` states the a-priori
+condition the caller (who knows the slow modes: eig S, eig A, eig(A - BK)) must check.
 
-Rounding: the partial fractions of ``UNIFORM`` amplify ``eps`` by ``sum |c_k / z_k|``
-(about 66), so a step is accurate to about 1e-14 and a thousand steps to about 1e-11;
-the claim never goes below :data:`cdr_design.rules.STIFF_RTOL_FLOOR`.
+Why this method (measured on this 2-core machine, shared, the 1,000-agent YF-22
+formation, leader-follower, c = 745, M = 11,994, 40 s, 401 samples; ``bench/stiff.py``):
+
+* ``solve_ivp(BDF)`` with the sparse Jacobian, rtol 1e-8 (today's route): 45-124 s.
+* ``expm_multiply``: its cost grows with ``||A||_1 t`` (1.4e5 per second here): 16 s
+  for the first second alone.
+* ``UNIFORM`` throughout: 7 complex solves (3 ms each) a step, about 8.5 s.
+* the uniform route as above: 9 ``UNIFORM`` steps, then ``PADE`` (7 ms a step):
+  about 4.5 s on an idle machine, 17 factorisations (0.11 s each) included; the
+  a-posteriori estimate 7e-10, claim 7e-9; it agrees with ``expm_multiply`` to 4e-12 of
+  ``max |y|`` over the first second (the whole stiff transient) and with itself at 4
+  substeps per output step to 5.5e-12 over the whole run.
+* The LU factors held at once: about 6.1 million nonzeros (~120 MiB), plus ``y``
+  (401 x 11,994 doubles, 38 MB).
+
+Rounding: the partial fractions amplify ``eps`` by ``sum |c_k / z_k|`` (66 for
+``UNIFORM``, 102 for ``PADE``), so a step is accurate to about 1e-14 and a thousand
+steps to about 1e-11; the claim never goes below :data:`cdr_design.rules.STIFF_RTOL_FLOOR`.
 """
 
 from __future__ import annotations
@@ -67,6 +92,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from enum import Enum
 from typing import Callable
 
 import numpy as np
@@ -77,7 +103,17 @@ import scipy.sparse.linalg
 from cdr_design.errors import SimulationError
 from cdr_design.rules import stiff_accepted, stiff_rtol, uniform_grid
 
-__all__ = ["Rational", "UNIFORM", "PADE", "SWITCH_TOL", "START_REFINE", "LADDER", "MAX_SUBSTEPS", "Propagation", "propagate"]
+__all__ = ["Rational", "UNIFORM", "PADE", "Route", "SWITCH_TOL", "START_REFINE", "LADDER", "MAX_SUBSTEPS",
+           "Propagation", "propagate"]
+
+
+class Route(Enum):
+    """How a run propagates (module docstring, "Routes")."""
+
+    UNIFORM = "uniform"  # the uniform approximation through the stiff transient, then Pade
+    PADE = "pade"  # Pade throughout, checked by step doubling
+    NONE = "none"  # y0 = 0: nothing to propagate
+
 
 #: The Pade probe must agree with the uniform step to this (relative to max |y| so
 #: far, per output step) before the run switches: over 400 steps that adds about
@@ -97,8 +133,8 @@ START_REFINE = 16
 #: i``, 81 degrees from the negative axis) are inside its accurate region only at ``|h
 #: lambda| >~ 100`` or ``<~ 1``, and between those it can amplify (``|r(iy)|`` reaches
 #: 2.7); Pade, ``|r| <= 1`` on the whole left half-plane, damps them at any step.
-LADDER: tuple[tuple[str, int], ...] = (("uniform", 1), ("uniform", 2), ("uniform", 4), ("uniform", 8),
-                                       ("pade", 16), ("pade", 32), ("pade", 64), ("pade", 128), ("pade", 256))
+LADDER: tuple[tuple[Route, int], ...] = (tuple((Route.UNIFORM, m) for m in (1, 2, 4, 8))
+                                         + tuple((Route.PADE, m) for m in (16, 32, 64, 128, 256)))
 #: The most substeps per output step any attempt uses; beyond it the run fails.
 MAX_SUBSTEPS = LADDER[-1][1]
 #: Seconds between two progress reports.
@@ -279,8 +315,8 @@ class Propagation:
         One line: method, step, accuracy claim.
     rtol : float
         Claimed accuracy, relative to ``max |y|`` over the run.
-    route : str
-        ``"uniform"`` (uniform start, then Pade) or ``"pade"`` (Pade throughout); see
+    route : Route
+        ``UNIFORM`` (uniform start, then Pade) or ``PADE`` (Pade throughout); see
         :data:`LADDER`.
     substeps : int
         Constant substeps per output step (``h = H / substeps``).
@@ -307,7 +343,7 @@ class Propagation:
     y: np.ndarray
     label: str
     rtol: float
-    route: str
+    route: Route
     substeps: int
     step: float
     uniform_steps: int
@@ -397,7 +433,7 @@ def propagate(A: sp.spmatrix, y0: np.ndarray, t: np.ndarray, *,
         y = np.zeros((t.size, y0.size))
         y.flags.writeable = False
         bar(1.0, force=True)
-        return Propagation(y, "stiff: y0 = 0, so y = 0 (exact)", stiff_rtol(0.0), "none", 1, H, 0, 0.0, 0.0,
+        return Propagation(y, "stiff: y0 = 0, so y = 0 (exact)", stiff_rtol(0.0), Route.NONE, 1, H, 0, 0.0, 0.0,
                            0.0, 0.0, 0, 0, time.perf_counter() - started)
     attempts, worst = 0, math.nan
     for route, m in LADDER:
@@ -418,7 +454,7 @@ def propagate(A: sp.spmatrix, y0: np.ndarray, t: np.ndarray, *,
     y.flags.writeable = False
     rtol = stiff_rtol(run["estimate"])
     h = H / m
-    if route == "pade":
+    if route is Route.PADE:
         method = f"{PADE.name} throughout (checked by step doubling)"
     elif run["uniform_steps"] < t.size - 1:
         method = f"{UNIFORM.name} for {run['uniform_steps']} output step(s), then {PADE.name}"
@@ -440,23 +476,23 @@ def _finite(y: np.ndarray, k: int) -> np.ndarray:
     return y
 
 
-def _run(A: sp.csc_matrix, y0: np.ndarray, T: int, H: float, m: int, route: str, bar: _Progress) -> dict:
+def _run(A: sp.csc_matrix, y0: np.ndarray, T: int, H: float, m: int, route: Route, bar: _Progress) -> dict:
     """One attempt, ``m`` substeps per output step (only ``estimate`` when the start check fails).
 
-    ``route == "uniform"``: the first output interval is computed twice, with the uniform
+    ``Route.UNIFORM``: the first output interval is computed twice, with the uniform
     approximation at ``h`` and at ``h / START_REFINE``; the run goes on with it, probing
     Pade at output steps 1, 2, 4, ..., and switches once the probe agrees.
-    ``route == "pade"``: Pade throughout, the first and last output intervals redone at
+    ``Route.PADE``: Pade throughout, the first and last output intervals redone at
     ``h / 2``.  Each difference is per output step and relative to ``max |y|`` so far.
     """
     h = H / m
-    lead, ratio = (UNIFORM, START_REFINE) if route == "uniform" else (PADE, 2)
+    lead, ratio = (UNIFORM, START_REFINE) if route is Route.UNIFORM else (PADE, 2)
     y = np.empty((T, y0.size))
     y[0] = y0
     fine = _Step(A, h / ratio, lead)
     y[1] = _finite(fine(y0, ratio * m), 1)
     nonzeros = fine.nonzeros
-    if route == "uniform":
+    if route is Route.UNIFORM:
         del fine  # freed before the run's own factors are made
         nonzeros = 0
     main = _Step(A, h, lead)
@@ -467,7 +503,7 @@ def _run(A: sp.csc_matrix, y0: np.ndarray, T: int, H: float, m: int, route: str,
     if not stiff_accepted(start).holds:
         return {"estimate": start}
     pade, switch, switched_at, probe_at = None, 0.0, None, 1
-    if route == "pade":
+    if route is Route.PADE:
         pade, switched_at = main, 1
     for k in range(1, T - 1):
         bar(k / (T - 1))
@@ -486,10 +522,10 @@ def _run(A: sp.csc_matrix, y0: np.ndarray, T: int, H: float, m: int, route: str,
             y[k + 1] = _finite(pade(y[k], m), k + 1)
     end_abs = 0.0
     if switched_at is not None and switched_at < T - 1:
-        check = main(y[T - 2], m) if route == "uniform" else fine(y[T - 2], ratio * m)
+        check = main(y[T - 2], m) if route is Route.UNIFORM else fine(y[T - 2], ratio * m)
         end_abs = float(np.abs(check - y[T - 1]).max())
     lead_steps = T - 1 if switched_at is None else switched_at
     end = end_abs / float(np.abs(y).max())
     estimate = start * lead_steps + max(switch, end) * (T - 1 - lead_steps)
     return {"y": y, "start": start, "switch": switch, "end": end, "estimate": estimate,
-            "uniform_steps": lead_steps if route == "uniform" else 0, "nonzeros": nonzeros}
+            "uniform_steps": lead_steps if route is Route.UNIFORM else 0, "nonzeros": nonzeros}
