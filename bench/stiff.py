@@ -71,8 +71,14 @@ def rows(repeats: int = 3) -> list[Row]:
 
     A, y0, t, c = problem()
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    runs = []
-    seconds = best_of(lambda: runs.append(propagate(A, y0, t)), repeats)
+    runs, cpu = [], []
+
+    def timed():
+        c0 = time.process_time()
+        runs.append(propagate(A, y0, t))
+        cpu.append(time.process_time() - c0)
+
+    seconds = best_of(timed, repeats)
     out = runs[-1]
     rss = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - rss0) / 1024.0
     t0 = time.perf_counter()
@@ -82,7 +88,8 @@ def rows(repeats: int = 3) -> list[Row]:
     vs_bdf = float(np.abs(out.y - ref).max()) / scale
     workload = (f"{N_AGENTS:,} YF-22 agents, leader-follower, c = {c:.4g} (M = {y0.size:,}), "
                 f"{HORIZON:g} s, {SAMPLES} samples")
-    note = (f"best of {repeats}; {out.substeps} substep(s) per output step, {out.uniform_steps} uniform "
+    note = (f"best of {repeats} ({min(cpu):.2f} CPU s: SuperLU is single-threaded, so on a shared machine the "
+            f"wall time is the CPU time over the core share); {out.substeps} substep(s) per output step, {out.uniform_steps} uniform "
             f"(CF) steps then Pade; a-posteriori error {out.error_estimate:.1e}, claims rtol {out.rtol:.0e}; "
             f"|stiff - BDF| = {vs_bdf:.1e} of max|y| (BDF's own error at rtol 1e-8); LU factors "
             f"{out.lu_nonzeros:,} nonzeros (~{out.lu_nonzeros * 20 / 2**20:.0f} MiB), peak RSS +{rss:.0f} MiB")
