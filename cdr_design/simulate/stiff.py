@@ -19,7 +19,7 @@ Two rational functions:
     from its definition, an FFT and an SVD, not copied from a table).  Accurate to 1.1e-13
     on ALL of ``(-inf, 0]`` (measured on import, ``UNIFORM.real_axis_error``), to 1e-12
     at ``|h lambda| <= 0.2`` on the imaginary axis, and it damps complex stiff modes up to
-    75 degrees off the axis to below 1e-11 once ``|h lambda| >= 100``.  So stiff modes are
+    75 degrees off the axis to below 1e-10 once ``|h lambda| >= 100`` (5e-11 at 75 degrees).  So stiff modes are
     *resolved* whatever ``h lambda`` is: no reliance on damping and no "intermediate"
     band ``|h lambda| ~ 1-10`` where a low-order method is neither accurate nor damping.
     It is not A-stable (``|r(iy)|`` reaches 2.7 near ``y = 10``).  7 complex solves a step.
@@ -67,20 +67,26 @@ survived; for an undamped mode that happens beyond ``|Im(H lambda)| ~ 150`` (ome
 1,500 rad/s at H = 0.1 s).  :func:`cdr_design.rules.stiff_resolvable` states the a-priori
 condition the caller (who knows the slow modes: eig S, eig A, eig(A - BK)) must check.
 
-Why this method (measured on this 2-core machine, shared, the 1,000-agent YF-22
-formation, leader-follower, c = 745, M = 11,994, 40 s, 401 samples; ``bench/stiff.py``):
+Why this method (measured on this 2-core machine, shared with other work, on the
+1,000-agent YF-22 formation, leader-follower, c = 745, M = 11,994, 40 s, 401 samples;
+``bench/stiff.py``; SuperLU is single-threaded, so CPU seconds are what an unshared
+core would take):
 
-* ``solve_ivp(BDF)`` with the sparse Jacobian, rtol 1e-8 (today's route): 45-124 s.
-* ``expm_multiply``: its cost grows with ``||A||_1 t`` (1.4e5 per second here): 16 s
-  for the first second alone.
-* ``UNIFORM`` throughout: 7 complex solves (3 ms each) a step, about 8.5 s.
-* the uniform route as above: 9 ``UNIFORM`` steps, then ``PADE`` (7 ms a step):
-  about 4.5 s on an idle machine, 17 factorisations (0.11 s each) included; the
-  a-posteriori estimate 7e-10, claim 7e-9; it agrees with ``expm_multiply`` to 4e-12 of
-  ``max |y|`` over the first second (the whole stiff transient) and with itself at 4
-  substeps per output step to 5.5e-12 over the whole run.
-* The LU factors held at once: about 6.1 million nonzeros (~120 MiB), plus ``y``
-  (401 x 11,994 doubles, 38 MB).
+* ``solve_ivp(BDF)`` with the sparse Jacobian, rtol 1e-8 (today's route): 45-124 s
+  idle, 195 s at load 8; it differs from the result below by 3.3e-7 of ``max |y|``
+  (its own error).
+* ``expm_multiply``: cost grows with ``||A||_1 t`` (1.4e5 per second here): 16-28 s for
+  the first second alone.
+* ``UNIFORM`` throughout (7 complex solves of 3 ms a step): 11.9 CPU s.
+* the uniform route as above (9 ``UNIFORM`` steps, then ``PADE`` at 7 ms a step):
+  4.4 CPU s, 17 factorisations of 0.11 s included (wall 4.4 s idle; 10.8 s best of 3 at
+  load 8, when BDF took 195 s).  Estimate 7.2e-10, claim 7e-9.  Measured: 3.8e-12 of
+  ``max |y|`` from ``expm_multiply`` over the first second (the whole stiff
+  transient); 8.7e-12 from the Pade route at 16 substeps (6,400 steps of another
+  rational function) and 5.5e-12 from the uniform route at 4 substeps, over the whole
+  40 s.
+* Memory: the LU factors held at once, 6.05 million nonzeros (~115 MiB), plus ``y``
+  (401 x 11,994 doubles, 38 MB); peak RSS grew by 284 MiB in the bench.
 
 Rounding: the partial fractions amplify ``eps`` by ``sum |c_k / z_k|`` (66 for
 ``UNIFORM``, 102 for ``PADE``), so a step is accurate to about 1e-14 and a thousand
