@@ -285,10 +285,10 @@ class _Step:
 
     def __call__(self, y: np.ndarray, times: int = 1) -> np.ndarray:
         for _ in range(times):
-            out = np.zeros_like(y)
+            out, yc = np.zeros_like(y), y.astype(complex)
             for lu, c, pair in self.terms:
                 if pair:
-                    out += 2.0 * (c * lu.solve(y.astype(complex))).real
+                    out += 2.0 * (c * lu.solve(yc)).real
                 else:
                     out += c * lu.solve(y)
             y = out
