@@ -15,6 +15,8 @@ formation of N agents, each follower receiving from 1-3 agents of smaller index
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 import scipy.linalg
@@ -235,6 +237,16 @@ def test_result_is_frozen_with_evidence(gains):
     with pytest.raises(AttributeError):
         out.rtol = 0.0  # type: ignore[misc]
     assert out.lu_nonzeros >= A_cl.nnz and out.seconds > 0
+
+
+def test_overflow_is_a_simulation_error_without_warnings():
+    """exp(50 t) passes the largest double near t = 14: a SimulationError, and nothing
+    printed on the way (numpy's overflow warnings would reach cdr-verify's stderr)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(SimulationError) as err:
+            propagate(sp.csr_matrix(np.array([[50.0]])), np.ones(1), np.linspace(0.0, 40.0, 401))
+    assert err.value.field == "simulation" and "overflowed" in err.value.message
 
 
 def test_zero_initial_state_stays_zero():

@@ -444,7 +444,8 @@ def propagate(A: sp.spmatrix, y0: np.ndarray, t: np.ndarray, *,
     attempts, worst = 0, math.nan
     for route, m in LADDER:
         attempts += 1
-        run = _run(A, y0, t.size, H, m, route, bar)
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported by _finite
+            run = _run(A, y0, t.size, H, m, route, bar)
         if "y" in run and stiff_accepted(run["estimate"]).holds:
             break
         worst = run["estimate"]
