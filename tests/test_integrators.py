@@ -105,19 +105,19 @@ def test_plan_keeps_the_remainder_within_budget_and_splits_strong_steps():
 
 
 @pytest.mark.numerics
-def test_stiff_propagate_returns_a_propagation_that_matches_expm():
+def test_bdf_propagate_returns_a_propagation_that_matches_expm():
     rng = np.random.default_rng(8)
     A = sp.csr_matrix(rng.standard_normal((12, 12)) - 4.0 * np.eye(12))
     y0 = rng.standard_normal(12)
     t = np.linspace(0.0, 2.0, 11)
-    prop = ig.stiff_propagate(A, y0, t)
+    prop = ig.bdf_propagate(A, y0, t)
     want = np.array([scipy.linalg.expm(A.toarray() * tk) @ y0 for tk in t])
-    assert prop.y.shape == (11, 12) and prop.rtol == ig.BDF_RTOL and prop.label.startswith("bdf:")
+    assert prop.y.shape == (11, 12) and prop.rtol == ig.BDF_CLAIM and prop.label.startswith("bdf:")
     # BDF at rtol 1e-8 over 20 time constants: 1e-6 of the largest state (the contract)
     assert np.abs(prop.y - want).max() <= 1e-6 * np.abs(want).max()
 
 
-@pytest.mark.parametrize("method", ["expm", "series", "bdf"])
+@pytest.mark.parametrize("method", ["expm", "series", "stiff", "bdf"])
 def test_every_route_reports_progress_up_to_one(method):
     p = _plant(9)
     adj = _digraph(8, 10)
@@ -151,8 +151,8 @@ def test_the_result_carries_the_stiff_engines_own_accuracy(monkeypatch):
     place, stiff_propagate), not a table entry; the series' is ROUTE_RTOL["series"]."""
     real = ig.stiff_propagate
 
-    def engine(A, y0, t, *, progress=None):
-        prop = real(A, y0, t, progress=progress)
+    def engine(op, y0, t, *, progress=None):
+        prop = real(op, y0, t, progress=progress)
         return ig.Propagation(prop.y, "stiff: test engine", 3e-7)
 
     monkeypatch.setattr(ig, "stiff_propagate", engine)
@@ -161,7 +161,46 @@ def test_the_result_carries_the_stiff_engines_own_accuracy(monkeypatch):
     kw = dict(mode="leader-follower", A=p["A"], B=p["B"], S=p["S"], F=p["F"], adjacency=_digraph(6, 16),
               K=p["K"], G_x=p["G_x"], G_w=p["G_w"], c=2.0, c0=None, leader=0, x0=rng.standard_normal((6, 3)),
               w0=rng.standard_normal((6, 2)), horizon=1.0, samples=5)
-    stiff = simulate(**kw, method="bdf")
+    stiff = simulate(**kw, method="stiff")
     assert (stiff.method, stiff.rtol) == ("stiff: test engine", 3e-7)
     assert np.all(stiff.chi[:, 0] == 0.0)  # the leader's observer, zeroed after any engine
     assert simulate(**kw, method="series").rtol == ig.ROUTE_RTOL["series"]
+
+
+def _stiff_kw(seed: int) -> dict:
+    p = _plant(seed)
+    rng = np.random.default_rng(seed + 1)
+    return dict(mode="leader-follower", A=p["A"], B=p["B"], S=p["S"], F=p["F"], adjacency=_digraph(6, seed + 2),
+                K=p["K"], G_x=p["G_x"], G_w=p["G_w"], c=50.0, c0=None, leader=0,
+                x0=rng.standard_normal((6, 3)), w0=rng.standard_normal((6, 2)), horizon=2.0, samples=11)
+
+
+def test_the_stiff_route_is_the_rational_propagator_and_matches_expm():
+    kw = _stiff_kw(20)
+    stiff, exact = simulate(**kw, method="stiff"), simulate(**kw, method="expm")
+    assert not stiff.method.startswith("bdf")
+    scale = np.abs(exact.x).max()
+    assert np.abs(stiff.x - exact.x).max() <= 1e-6 * scale and np.abs(stiff.chi - exact.chi).max() <= 1e-6 * scale
+    assert stiff.rtol <= 1e-6
+
+
+def test_the_stiff_route_falls_back_to_bdf_and_says_why(monkeypatch):
+    """A failure of the rational propagator (a SimulationError: singular LU, no attempt met
+    its target) and a local mode it cannot resolve both give BDF, with the reason."""
+    import cdr_design.simulate.stiff as stiff_module
+    from cdr_design.errors import SimulationError
+
+    kw = _stiff_kw(22)
+    exact = simulate(**kw, method="expm")
+
+    def broken(*args, **kwargs):
+        raise SimulationError("simulation", "no attempt met the target (test)")
+
+    monkeypatch.setattr(stiff_module, "propagate", broken)
+    got = simulate(**kw, method="stiff")
+    assert got.method.startswith("bdf:") and "rational propagator failed: no attempt met the target" in got.method
+    assert np.abs(got.x - exact.x).max() <= 1e-6 * np.abs(exact.x).max()
+    monkeypatch.undo()
+    fast = dict(kw, S=np.array([[0.0, 2000.0], [-2000.0, 0.0]]))  # 200 rad per 0.2 s output step
+    got = simulate(**fast, method="stiff")
+    assert got.method.startswith("bdf:") and "rules.stiff_resolvable" in got.method

@@ -24,3 +24,11 @@ def test_exact_proof_of_an_adaptive_document_whose_agents_are_a_count():
     assert by_key["exact.graph.symmetric"].outcome is Outcome.PROVEN
     assert by_key["exact.graph.connected"].outcome is Outcome.PROVEN
     assert report.proven
+
+
+def test_cli_methods_are_the_simulators():
+    """--method's choices and the simulator's METHODS are one list."""
+    from cdr_design.cli.verify import Method
+    from cdr_design.simulate.simulator import METHODS
+
+    assert tuple(m.value for m in Method) == METHODS

@@ -347,7 +347,8 @@ def test_adaptive_run_reports_progress():
 
 @pytest.mark.numerics
 @pytest.mark.parametrize("mode", ["leaderless", "leader-follower"])
-@pytest.mark.parametrize("method, c", [("series", 5.0), ("series", 60.0), ("sparse", 5.0), ("bdf", 60.0)])
+@pytest.mark.parametrize("method, c", [("series", 5.0), ("series", 60.0), ("sparse", 5.0), ("stiff", 60.0),
+                                       ("bdf", 60.0)])
 def test_sparse_routes_match_expm_on_moderate_network(mode, method, c):
     """40 agents (<= 400 states), 10 s, 101 samples: the Laplacian series (also at a
     large c, where it takes substeps), expm_multiply, and BDF with a large (stiff) c,
@@ -369,13 +370,13 @@ def test_auto_method_picks_the_stiff_route_when_the_coupling_is_strong():
     n = sim.EXPM_MAX_STATES + 1
     limit = sim.SERIES_MAX_STRENGTH_TIME
     assert choose_route(n, 10.0, 0.99 * limit / 10.0) == "series"
-    assert choose_route(n, 10.0, 1.01 * limit / 10.0) == "bdf"
+    assert choose_route(n, 10.0, 1.01 * limit / 10.0) == "stiff"
     assert choose_route(n - 1, 10.0, 1e9) == "expm"
 
 
 def test_a_large_c_sends_auto_to_the_stiff_route():
     """The same network at c = 1 and at the c that makes kappa T ten times the limit
-    (kappa is linear in c): series, then bdf."""
+    (kappa is linear in c): series, then the stiff route."""
     from cdr_design.simulate.integrators import coupling_strength
     from cdr_design.simulate.operator import closed_loop
 
@@ -388,7 +389,7 @@ def test_a_large_c_sends_auto_to_the_stiff_route():
     stiff_c = 10.0 * sim.SERIES_MAX_STRENGTH_TIME / (coupling_strength(op) * 0.2)
     routes = [simulate(**kwargs(plant, "leaderless", adj, c=c, horizon=0.2, samples=3)).method.split(":")[0]
               for c in (1.0, stiff_c)]
-    assert routes == ["series", "bdf"]
+    assert routes == ["series", "stiff"]
 
 
 def test_auto_method_switches_at_expm_max_states():

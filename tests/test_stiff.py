@@ -58,7 +58,8 @@ def closed_loop(gains, N: int, mode: str, c: float, *, A=None, undirected=False,
                       gains["G_w"], c, None, 0 if mode == "leader-follower" else None,
                       rng.standard_normal((N, A.shape[0])), rng.standard_normal((N, sys_.S.shape[0])),
                       horizon, samples)
-    return sim._closed_loop_matrix(p), sim._initial_state(p), p.t
+    op = sim._operator(p, p.c)
+    return op.assembled(), sim._trajectory_array(p)[0].ravel(), p.t
 
 
 def exact(A_cl, y0, t) -> np.ndarray:

@@ -25,6 +25,7 @@ class Method(str, Enum):
     expm = "expm"
     series = "series"
     sparse = "sparse"
+    stiff = "stiff"
     bdf = "bdf"
 
 
@@ -66,7 +67,9 @@ def verify_command(
     method: Annotated[Method, typer.Option(help="Integrator of the fixed-gain designs: auto (chosen from the "
                                                 "closed loop's size and coupling strength), expm (dense, "
                                                 "exact), series (Laplacian series on the structured "
-                                                "operator), sparse (expm_multiply), bdf (the stiff route).")
+                                                "operator), sparse (expm_multiply), stiff (rational steps "
+                                                "with sparse LU, for a large coupling gain), bdf (solve_ivp "
+                                                "BDF).")
                       ] = Method.auto,
     horizon: Annotated[float | None, typer.Option("--horizon", metavar="T",
                                                   help="Simulate T seconds (overrides simulation.horizon).")] = None,

@@ -27,9 +27,13 @@ Routes
 ``"sparse"``
     ``scipy.sparse.linalg.expm_multiply`` on the assembled sparse matrix: kept as a
     choice (``--method sparse``) and as the bench's baseline; ``"auto"`` no longer picks it.
+``"stiff"``
+    The stiff route: :func:`stiff_propagate` on the assembled sparse matrix, the rational
+    propagator of :mod:`cdr_design.simulate.stiff` (docs/maths.md, M18), with BDF as its
+    fallback.
 ``"bdf"``
-    The stiff route: :func:`stiff_propagate` on the assembled sparse matrix (today
-    ``solve_ivp`` BDF with it as the exact Jacobian, rtol :data:`BDF_RTOL`).
+    ``solve_ivp`` BDF with the sparse matrix as its exact Jacobian, rtol :data:`BDF_RTOL`
+    (:func:`bdf_propagate`): the fallback, and a choice (``--method bdf``).
 
 :func:`choose_route` picks one from the operator's measured properties.
 """
@@ -47,6 +51,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg
 
 from cdr_design.errors import SimulationError
+from cdr_design.rules import stiff_resolvable
 from cdr_design.threads import one_blas_thread
 from cdr_design.simulate.operator import ClosedLoop
 
@@ -68,13 +73,14 @@ EXPM_MAX_STATES: int = 600
 #: of what the series expands in: its cost grows about linearly with ``kappa * horizon``
 #: (substeps of ``kappa h <= SERIES_STEP_STRENGTH``, each of about 20-35 sparse
 #: products), while the stiff route's barely depends on it.  Measured with the stiff
-#: route's BDF placeholder (YF-22 formation, 1,000 followers, 40 s, 401 samples, one
-#: run each on this 2-core machine under load from other jobs; the gains of the default
-#: design, c varied): kappa T = 2,400 (c = 1.1) series 1.7 s, BDF 98 s; 43,000 (c = 20)
-#: 4.7 s and 64 s; 130,000 (c = 60) 28 s and 60 s; 324,000 (c = 150) 36 s and 49 s.
-#: The limit leaves room for a faster stiff engine.  Retune when it
-#: replaces the placeholder: the crossover is where the two costs meet.
-SERIES_MAX_STRENGTH_TIME: float = 1.5e5
+#: route (YF-22 formation, 1,000 followers, 40 s, 401 samples, the gains of the
+#: default design with c varied; one run each, this 2-core machine, lightly loaded):
+#: kappa T = 43,000 (c = 20) series 2.3 s, stiff 4.1 s; 130,000 (c = 60) 6.7 s and
+#: 4.2 s; 324,000 (c = 150) 16.8 s and 4.2 s.  Both costs grow linearly in N on a
+#: formation, so the crossover, near 80,000, does not move with N; the stiff route's
+#: LU fill and its Pade fallback (stiff and fast-oscillating modes) make it the less
+#: predictable of the two, so the series keeps the middle.
+SERIES_MAX_STRENGTH_TIME: float = 8e4
 #: Largest ``kappa h`` of one series step: a longer output step is split into
 #: substeps.  The terms of a step of ``kappa h`` about x shrink like ``x^k / k!`` times
 #: the transient growth of ``expm(t M)``, so a longer step needs more terms per second
@@ -96,13 +102,22 @@ SERIES_MAX_TERMS: int = 64
 #: numbers far outside any design reach it (kappa h / SERIES_STEP_STRENGTH is the
 #: count the strength asks for; halving beyond it means the local block's terms grow).
 SERIES_MAX_SUBSTEPS: int = 2 ** 16
-#: Relative tolerance of the BDF placeholder of the stiff route (absolute: BDF_ATOL_SCALE * max |y0|).
-BDF_RTOL: float = 1e-8
-BDF_ATOL_SCALE: float = 1e-12
+#: Relative tolerance of the BDF fallback (absolute: BDF_ATOL_SCALE * max |y0|).  BDF's
+#: error control is local: it does not bound the global error, which grows with the
+#: horizon and the unstable modes.  Measured against dense expm on small stiff cases
+#: (6 agents, c = 50, 2 s, errors relative to the largest state over the run): rtol
+#: 1e-8 gave up to 5e-5, 1e-10 up to 1.1e-6, 1e-11 up to 1.6e-7.  So 1e-11, and the
+#: route claims :data:`BDF_CLAIM`.  It is the fallback only (the rational propagator
+#: is the stiff route), so its cost matters less than its honesty.
+BDF_RTOL: float = 1e-11
+BDF_ATOL_SCALE: float = 1e-14
+#: The accuracy the BDF route claims (relative to the largest state): the accuracy
+#: contract, six times the worst global error measured above.
+BDF_CLAIM: float = 1e-6
 #: Relative accuracy of each route (what the verdicts treat as noise).  The exact
 #: routes are accurate to rounding accumulated over a few hundred steps (1e-12); the
-#: series to its truncation budget plus that; BDF and the adaptive RK45 to their rtol.
-ROUTE_RTOL = {"expm": 1e-12, "series": SERIES_RTOL + 1e-12, "sparse": 1e-12, "bdf": BDF_RTOL}
+#: series to its truncation budget plus that; BDF to :data:`BDF_CLAIM`.
+ROUTE_RTOL = {"expm": 1e-12, "series": SERIES_RTOL + 1e-12, "sparse": 1e-12, "bdf": BDF_CLAIM}
 
 
 @dataclass(frozen=True)
@@ -156,7 +171,7 @@ def choose_route(states: int, strength: float, horizon: float) -> str:
     """
     if states <= EXPM_MAX_STATES:
         return "expm"
-    return "series" if strength * horizon <= SERIES_MAX_STRENGTH_TIME else "bdf"
+    return "series" if strength * horizon <= SERIES_MAX_STRENGTH_TIME else "stiff"
 
 
 # --------------------------------------------------------------------------- series
@@ -335,14 +350,12 @@ def _integrate_sparse(A_cl: sp.csr_matrix, out: np.ndarray, t: np.ndarray, progr
     return "sparse: scipy.sparse.linalg.expm_multiply on the output grid (exact to double precision)"
 
 
-def stiff_propagate(A_sparse: sp.spmatrix, y0: np.ndarray, t: np.ndarray, *,
-                    progress: Progress | None = None) -> Propagation:
-    """THE stiff route, on the assembled sparse closed loop: ``y' = A y``, ``y(t0) = y0``.
-
-    A placeholder for ``cdr_design.simulate.stiff.propagate`` (same signature and
-    result): ``solve_ivp`` BDF with ``A`` as its exact Jacobian, rtol :data:`BDF_RTOL`.
-    At rtol 1e-8 it is accurate to about 1e-6 (relative) over a 40 s horizon on a
-    1,000-agent network, what :data:`cdr_design.rules.LEADER_RTOL` allows for.
+def bdf_propagate(A_sparse: sp.spmatrix, y0: np.ndarray, t: np.ndarray, *,
+                  progress: Progress | None = None) -> Propagation:
+    """``solve_ivp`` BDF with ``A`` as its exact Jacobian, rtol :data:`BDF_RTOL`: the stiff
+    route's fallback (and ``--method bdf``), claiming :data:`BDF_CLAIM`.  It is slow: at
+    rtol 1e-8 a 1,000-agent, 40 s run at c = 745 took 195 s on a loaded machine where
+    the rational propagator took 4-11 s.
     """
     A_csc = sp.csc_matrix(A_sparse)
     atol = BDF_ATOL_SCALE * max(float(np.abs(y0).max()), 1.0)
@@ -357,14 +370,42 @@ def stiff_propagate(A_sparse: sp.spmatrix, y0: np.ndarray, t: np.ndarray, *,
                                     rtol=BDF_RTOL, atol=atol)
     if not sol.success:
         raise SimulationError("simulation", f"BDF integration failed: {sol.message}")
-    return Propagation(sol.y.T, f"bdf: solve_ivp BDF, sparse Jacobian, rtol={BDF_RTOL:g}, atol={atol:.1e}",
-                       BDF_RTOL)
+    return Propagation(sol.y.T, f"bdf: solve_ivp BDF, sparse Jacobian, rtol={BDF_RTOL:g}, atol={atol:.1e} "
+                                f"(accurate to about {BDF_CLAIM:g})", BDF_CLAIM)
 
 
-def _integrate_stiff(A_cl: sp.csr_matrix, out: np.ndarray, t: np.ndarray,
-                     progress: Progress | None) -> tuple[str, float]:
+def stiff_propagate(op: ClosedLoop, y0: np.ndarray, t: np.ndarray, *,
+                    progress: Progress | None = None) -> Propagation:
+    """THE stiff route, on the assembled sparse closed loop: ``y' = A y``, ``y(t0) = y0``.
+
+    The rational propagator (:func:`cdr_design.simulate.stiff.propagate`: constant
+    substeps, LU factorisations made once, its accuracy claim backed by a-posteriori
+    checks) where :func:`cdr_design.rules.stiff_resolvable` trusts it on the slow modes,
+    the eigenvalues of the local block M (those of A, S and A - BK; the coupling only
+    adds decay to the observer error, docs/maths.md, M4); otherwise, or when it reports
+    a failure, :func:`bdf_propagate`, and the label says why.
+    """
+    from cdr_design.simulate.stiff import propagate
+
+    A_cl = op.assembled()
+    H = float(t[1] - t[0])
+    fit = stiff_resolvable(np.linalg.eigvals(op.M), H)
+    if fit.holds:
+        try:
+            return propagate(A_cl, y0, t, progress=progress)
+        except SimulationError as exc:
+            why = f"the rational propagator failed: {exc.message}"
+    else:
+        why = (f"a local mode turns {fit.value:.3g} rad per output step, beyond the rational "
+               f"propagator's {fit.bound:g} (rules.stiff_resolvable)")
+    prop = bdf_propagate(A_cl, y0, t, progress=progress)
+    return Propagation(prop.y, f"{prop.label} ({why})", prop.rtol)
+
+
+def _integrate_stiff(op: ClosedLoop, out: np.ndarray, t: np.ndarray, progress: Progress | None,
+                     engine: Callable[..., Propagation]) -> tuple[str, float]:
     flat = out.reshape(t.size, -1)
-    prop = stiff_propagate(A_cl, flat[0].copy(), t, progress=progress)
+    prop = engine(op, flat[0].copy(), t, progress=progress)
     flat[:] = prop.y
     return prop.label, prop.rtol
 
@@ -383,8 +424,12 @@ def integrate(op: ClosedLoop, route: str, out: np.ndarray, t: np.ndarray,
     with one_blas_thread():
         if route == "series":
             return _integrate_series(op, out, t, progress), ROUTE_RTOL[route]
-        if route == "bdf":
-            label, rtol = _integrate_stiff(op.assembled(), out, t, progress)
+        if route == "stiff":
+            label, rtol = _integrate_stiff(op, out, t, progress, stiff_propagate)
+        elif route == "bdf":
+            label, rtol = _integrate_stiff(op, out, t, progress,
+                                           lambda o, y0, tt, progress: bdf_propagate(o.assembled(), y0, tt,
+                                                                                      progress=progress))
         else:
             label, rtol = _ASSEMBLED[route](op.assembled(), out, t, progress), ROUTE_RTOL[route]
     if op.leader is not None:

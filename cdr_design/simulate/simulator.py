@@ -99,7 +99,7 @@ __all__ = [
 MODES: tuple[str, ...] = tuple(m.value for m in Mode)
 #: Integrator choices for the fixed-gain (LTI) designs.
 #: ``"auto"`` is :func:`cdr_design.simulate.integrators.choose_route`.
-METHODS: tuple[str, ...] = ("auto", "expm", "series", "sparse", "bdf")
+METHODS: tuple[str, ...] = ("auto", "expm", "series", "sparse", "stiff", "bdf")
 #: ``solve_ivp`` method for the adaptive design.
 ADAPTIVE_METHOD: str = "RK45"
 #: Relative tolerance of the adaptive design's integrator.
@@ -670,11 +670,11 @@ def simulate(
         The consensus tolerance the result will be judged against (adaptive design:
         the integration stops once the states have grown too far to resolve it, see
         :func:`cdr_design.rules.resolvable_growth`).
-    method : {"auto", "expm", "series", "sparse", "bdf"}
+    method : {"auto", "expm", "series", "sparse", "stiff", "bdf"}
         Integrator of the fixed-gain designs (:mod:`cdr_design.simulate.integrators`):
         dense ``expm`` of the output step, the Laplacian ``series`` on the structured
-        operator, sparse ``expm_multiply``, or the stiff route (``bdf``, on the assembled
-        sparse matrix); ``"auto"`` is :func:`~cdr_design.simulate.integrators.choose_route`.
+        operator, sparse ``expm_multiply``, the stiff route (``stiff``: rational steps with
+        sparse LU, on the assembled matrix) or ``bdf`` (solve_ivp BDF, its fallback); ``"auto"`` is :func:`~cdr_design.simulate.integrators.choose_route`.
         The adaptive design accepts only ``"auto"`` (it always uses ``solve_ivp``).
     progress : callable or None
         Called with the fraction of the run done (in [0, 1]) as it goes.
