@@ -1,7 +1,7 @@
 """make bench, observer area: the observer design as the order k = n + s grows (issue 9, part 2).
 
 Problems: ``order_doc(k)``, n = k - 4 stable-ish states (a seeded Gaussian A / sqrt(n) - 1.5 I,
-as bench.py's ``order24_doc``) and two oscillator modes (omega = 1, 2.5), leader-follower on
+as bench/workloads.py's ``order_doc``) and two oscillator modes (omega = 1, 2.5), leader-follower on
 a seeded 10-agent formation.  Each row's baseline is measured in the same run: the
 previous method on the same problem (the LMI with Clarabel, or the SDP the Riccati route
 replaces).  ``python bench/observer.py`` prints the rows; ``--sdp`` also prints the SDP

@@ -39,7 +39,7 @@ RK45_RTOL, RK45_ATOL_SCALE = 1e-7, 1e-9
 
 
 def _problem(N: int, horizon: float, samples: int, **design_keys) -> dict:
-    from bench import spec_for  # bench.py's formation graph and YF-22 spec
+    from workloads import spec_for  # the formation graph and YF-22 spec
     from cdr_design.pipeline import design
     from cdr_design.simulate.initial import initial_states
 

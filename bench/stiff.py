@@ -37,7 +37,7 @@ HORIZON, SAMPLES = 40.0, 401
 
 def problem(N: int = N_AGENTS):
     """(A_cl, y0, t, c) of the formation, as the simulator assembles it."""
-    from bench import spec_for  # bench/bench.py
+    from workloads import spec_for
     from cdr_design.pipeline import design
     from cdr_design.simulate import simulator as sim
     from cdr_design.simulate.initial import initial_states

@@ -9,7 +9,7 @@ Routes
     Dense ``scipy.linalg.expm(A_cl h)`` of the assembled closed loop for the output step
     ``h``, then repeated products: exact, for small networks (:data:`EXPM_MAX_STATES`).
 ``"series"``
-    The Laplacian series, on the structured operator (never assembled).  Because
+    The Laplacian series (docs/maths.md, M17), on the structured operator (never assembled).  Because
     ``I (x) M`` and ``L (x) C`` multiply as ``L^k (x) (words in M and C)``,
     ``expm(h (I (x) M + L (x) C)) = sum_k L^k (x) Phi_k(h)`` where ``Phi_k`` is the
     coefficient of ``lambda^k`` in ``expm(h (M + lambda C))``: ``d x d`` matrices, computed
