@@ -417,3 +417,77 @@ def test_ctrl_c_while_writing_keeps_the_previous_runs_figures(docs, tmp_path, mo
         main()
     assert exc.value.code == 130
     assert (figs / "fig1_first_state.png").read_bytes() == b"previous run"
+
+
+# ------------------------------------------------------- unstable plant (the leader diverges)
+
+
+@pytest.fixture(scope="module")
+def unstable_lf(tmp_path_factory):
+    """The paper's formation with A[0, 0] = +0.5: a valid leader-follower design (Theorem 6
+    needs no stable A), whose leader takes no control and diverges like e^(0.5 t)."""
+    from cdr_design.pipeline import design
+
+    spec = yaml.safe_load((CONFIGS / "yf22.yaml").read_text())
+    spec["system"]["A"][0][0] = 0.5
+    doc = design(parse_spec(spec)).document()
+    path = tmp_path_factory.mktemp("unstable") / "g.json"
+    path.write_text(json.dumps(doc))
+    sysd, g = doc["spec"]["system"], doc["gains"]
+    gains = {k: np.array(sysd[k], dtype=float) for k in "ABSF"}
+    gains.update({k: np.array(g[k], dtype=float) for k in ("K", "G_x", "G_w")})
+    adj = np.zeros((5, 5))
+    for e in doc["spec"]["graph"]["edges"]:
+        adj[int(e[1]) - 1, int(e[0]) - 1] = e[2] if len(e) > 2 else 1.0
+    return dict(path=path, gains=gains, adj=adj, c=g["c"])
+
+
+class _Budget(Exception):
+    """Raised by the progress callback once the integrator has evaluated too often."""
+
+
+@pytest.mark.xfail(strict=True, reason="the stiff route (BDF, atol 1e-12 of the initial state) grinds "
+                   "once a diverging leader's states outgrow what rtol 1e-8 can resolve: the spec's own "
+                   "40 s horizon takes minutes on 5 agents (25 s: 34,000 evaluations; 40 s: over 150 s "
+                   "measured), where the adaptive design stops at rules.resolvable_growth with a "
+                   "SimulationError. Auto takes this route beyond 600 states when kappa T > 1.5e5")
+def test_stiff_route_on_a_diverging_leader_stops_or_finishes(unstable_lf):
+    calls = 0
+
+    def budget(_fraction):
+        nonlocal calls
+        calls += 1
+        if calls > 30_000:  # a count of evaluations, not a time: 10 s takes 2,000
+            raise _Budget
+
+    rng = np.random.default_rng(0)
+    try:
+        simulate(mode="leader-follower", **unstable_lf["gains"], adjacency=unstable_lf["adj"],
+                 c=unstable_lf["c"], c0=None, leader=0, x0=rng.standard_normal((5, 4)),
+                 w0=rng.standard_normal((5, 2)), horizon=40.0, samples=41, method="bdf", progress=budget)
+    except SimulationError:
+        pass  # stopped, saying why: what the adaptive design does
+
+
+@pytest.mark.xfail(strict=True, reason="a fixed-gain run whose states overflow (diverging leader over "
+                   "--horizon 2000: e^1000) is judged on NaN: 'consensus reached nan nan', 'the states "
+                   "grew nan times'; it should say the trajectory left the floating-point range (or stop "
+                   "at rules.resolvable_growth as the adaptive design does)")
+def test_an_overflowing_fixed_gain_run_is_not_judged_on_nan(unstable_lf):
+    from cdr_design.cli.verify import app
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = CliRunner().invoke(app, [str(unstable_lf["path"]), "-q", "--horizon", "2000"])
+    assert res.exit_code == 1  # holds today: the run fails
+    assert not re.search(r"\bnan\b", res.output, re.IGNORECASE)
+
+
+def test_a_diverging_leader_over_the_specs_horizon_is_judged_with_an_explanation(unstable_lf):
+    """Over 40 s (growth 1e9) the default route (expm) runs, fails consensus and says the
+    disagreement is not resolvable at that growth: exit 1, numbers, no NaN."""
+    from cdr_design.cli.verify import app
+
+    res = CliRunner().invoke(app, [str(unstable_lf["path"]), "-q"])
+    assert res.exit_code == 1 and "not resolvable" in res.output
+    assert not re.search(r"\bnan\b", res.output, re.IGNORECASE)
