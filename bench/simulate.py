@@ -120,11 +120,17 @@ def stiff() -> list[Row]:
     t0 = time.perf_counter()
     res = simulate(**kw)
     ours = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    simulate(**kw, method="bdf")
-    previous = time.perf_counter() - t0
+    import cdr_design.simulate.integrators as ig
+
+    rtol, ig.BDF_RTOL = ig.BDF_RTOL, 1e-8  # the previous default's settings (now BDF is a fallback at 1e-11)
+    try:
+        t0 = time.perf_counter()
+        simulate(**kw, method="bdf")
+        previous = time.perf_counter() - t0
+    finally:
+        ig.BDF_RTOL = rtol
     return [Row("simulate", f"1,000 followers, 40 s, 401 samples, c = {kw['c']:.4g} (Lemma 3, stiff)", ours,
-                "previous default: solve_ivp BDF, sparse Jacobian (1 run)", previous, "< 10 s", ours < 10.0,
+                "previous default: solve_ivp BDF rtol 1e-8, sparse Jacobian (1 run)", previous, "< 10 s", ours < 10.0,
                 f"route {res.method.split(',')[0]} (1 run)")]
 
 

@@ -48,7 +48,8 @@ def problem(N: int = N_AGENTS):
     p = sim._validate("leader-follower", d.spec.system.A, d.spec.system.B, d.spec.system.S, np.array(g["F"]),
                       d.spec.graph.adjacency(), np.array(g["K"]), np.array(g["G_x"]), np.array(g["G_w"]),
                       g["c"], None, 0, x0, w0, HORIZON, SAMPLES)
-    return sim._closed_loop_matrix(p), sim._initial_state(p), p.t, float(g["c"])
+    op = sim._operator(p, p.c)
+    return op.assembled(), sim._trajectory_array(p)[0].ravel(), p.t, float(g["c"])
 
 
 def bdf(A, y0, t, rtol: float = 1e-8) -> np.ndarray:

@@ -151,8 +151,8 @@ def test_the_result_carries_the_stiff_engines_own_accuracy(monkeypatch):
     place, stiff_propagate), not a table entry; the series' is ROUTE_RTOL["series"]."""
     real = ig.stiff_propagate
 
-    def engine(op, y0, t, *, progress=None):
-        prop = real(op, y0, t, progress=progress)
+    def engine(op, y0, t, *, progress=None, growth=None):
+        prop = real(op, y0, t, progress=progress, growth=growth)
         return ig.Propagation(prop.y, "stiff: test engine", 3e-7)
 
     monkeypatch.setattr(ig, "stiff_propagate", engine)

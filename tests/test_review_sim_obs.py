@@ -77,11 +77,6 @@ def _assert_matches_expm(gains, adj, c, horizon, samples, leader=0, method="seri
 
 
 @pytest.mark.numerics
-@pytest.mark.xfail(strict=True, reason="series route: plan_series weighs the terms by ||L_s||_inf^k "
-                   "(Python float power) and computes Phi_k in C = c P R unscaled, so the same closed "
-                   "loop c L split as heavy weights and small c overflows (weight 1e5: OverflowError "
-                   "'(34, Numerical result out of range)') or as light weights and large c gives "
-                   "non-finite terms; exit 1 on a valid, mild problem (kappa T = 450)")
 @pytest.mark.parametrize("scale", [1e5, 1e-6])
 def test_series_depends_on_c_L_only_not_on_how_it_is_split(yf22_gains, scale):
     """``c L`` is what the closed loop sees: weights times 1e5 with c / 1e5 is the same
@@ -91,9 +86,6 @@ def test_series_depends_on_c_L_only_not_on_how_it_is_split(yf22_gains, scale):
 
 
 @pytest.mark.numerics
-@pytest.mark.xfail(strict=True, reason="auto picks the series beyond 600 states and the series overflows "
-                   "on edge weights 1e5 (with c = 1e-4: kappa T = 90, a mild problem), so the default "
-                   "cdr-verify path refuses a valid network with 'OverflowError: (34, ...)'")
 def test_auto_route_simulates_a_heavy_weight_network(yf22_gains):
     adj = _chain(51, weight=1e5)  # 51 x 12 = 612 states: past EXPM_MAX_STATES
     L = sp.csr_matrix(np.diag(adj.sum(axis=1)) - adj)
@@ -103,15 +95,11 @@ def test_auto_route_simulates_a_heavy_weight_network(yf22_gains):
     _assert_matches_expm(yf22_gains, adj, 1e-4, 1.0, 3, method="auto")
 
 
-@pytest.mark.xfail(strict=True, reason="series: when the coupling strength alone asks for more than "
-                   "SERIES_MAX_SUBSTEPS substeps, the message says 'terms too large' although every "
-                   "term is finite and small; it should say the step count is the limit and name the "
-                   "stiff route (--method bdf)")
 def test_series_refusal_for_too_many_substeps_says_why(yf22_gains):
     adj = _chain(4, weight=1e6)  # kappa h / 16 = 1e6 x 18 x 0.5 / 16: beyond 2**16 substeps
     with pytest.raises(SimulationError) as info:
         _run(yf22_gains, adj, 1.0, 1.0, 3, "series")
-    assert "terms too large" not in str(info.value) and "bdf" in str(info.value)
+    assert "terms too large" not in str(info.value) and "--method stiff" in str(info.value)
 
 
 # ------------------------------------------------------------- what holds (series)
@@ -155,7 +143,7 @@ def test_choose_route_at_its_thresholds():
     T = ig.SERIES_MAX_STRENGTH_TIME
     assert ig.choose_route(ig.EXPM_MAX_STATES, 1e9, 1.0) == "expm"
     assert ig.choose_route(ig.EXPM_MAX_STATES + 1, T, 1.0) == "series"
-    assert ig.choose_route(ig.EXPM_MAX_STATES + 1, T * (1 + 1e-12), 1.0) == "bdf"
+    assert ig.choose_route(ig.EXPM_MAX_STATES + 1, T * (1 + 1e-12), 1.0) == "stiff"
     assert ig.choose_route(ig.EXPM_MAX_STATES + 1, 0.0, 1e300) == "series"
 
 
@@ -457,7 +445,7 @@ def test_stiff_route_on_a_diverging_leader_stops_or_finishes(unstable_lf):
     def budget(_fraction):
         nonlocal calls
         calls += 1
-        if calls > 30_000:  # a count of evaluations, not a time: 10 s takes 2,000
+        if calls > 5_000:  # a count of evaluations, not a time: 10 s took 2,000 at rtol 1e-8
             raise _Budget
 
     rng = np.random.default_rng(0)
@@ -469,10 +457,6 @@ def test_stiff_route_on_a_diverging_leader_stops_or_finishes(unstable_lf):
         pass  # stopped, saying why: what the adaptive design does
 
 
-@pytest.mark.xfail(strict=True, reason="a fixed-gain run whose states overflow (diverging leader over "
-                   "--horizon 2000: e^1000) is judged on NaN: 'consensus reached nan nan', 'the states "
-                   "grew nan times'; it should say the trajectory left the floating-point range (or stop "
-                   "at rules.resolvable_growth as the adaptive design does)")
 def test_an_overflowing_fixed_gain_run_is_not_judged_on_nan(unstable_lf):
     from cdr_design.cli.verify import app
 

@@ -110,6 +110,11 @@ SERIES_MAX_SUBSTEPS: int = 2 ** 16
 #: route claims :data:`BDF_CLAIM`.  It is the fallback only (the rational propagator
 #: is the stiff route), so its cost matters less than its honesty.
 BDF_RTOL: float = 1e-11
+#: BDF's absolute tolerance, times max |y0|.  Known limit: on a diverging trajectory
+#: (an uncontrolled, unstable leader) BDF grinds once eps max |y| passes it, until the
+#: growth stop (rules.resolvable_growth at BDF_RTOL) ends the run; a larger atol (1e-7)
+#: would cure that but failed the 1e-6 accuracy contract.  BDF is the fallback only:
+#: the stiff route's rational propagator handles unstable modes.
 BDF_ATOL_SCALE: float = 1e-14
 #: The accuracy the BDF route claims (relative to the largest state): the accuracy
 #: contract, six times the worst global error measured above.
@@ -236,17 +241,26 @@ def plan_series(op: ClosedLoop, h_out: float, steps: int) -> SeriesPlan:
     C = op.coupling_block()
     Ms = op.M + sigma * C
     kappa = weight * _inf(C)
+    # Expand in the normalised L_s / w (inf-norm 1) with C scaled by w: the same series
+    # (L_s^k (x) Phi_k = (L_s / w)^k (x) w^k Phi_k), with no power of w ever formed, so only
+    # c L matters and not how it is split between c and the edge weights.
+    if weight > 0:
+        Ls, C = (Ls / weight).tocsr(), C * weight
     substeps = max(1, math.ceil(h_out * kappa / SERIES_STEP_STRENGTH))
     while True:
         h = h_out / substeps
         budget = SERIES_RTOL / (steps * substeps)
-        Phi = series_terms(Ms, C, h, SERIES_MAX_TERMS, weight)
-        if not np.all(np.isfinite(Phi)) or substeps > SERIES_MAX_SUBSTEPS:
+        if substeps > SERIES_MAX_SUBSTEPS:
+            raise FloatingPointError(
+                f"the Laplacian series would need more than {SERIES_MAX_SUBSTEPS} substeps per sample "
+                f"(step {h:.3g} s; coupling strength {kappa:.3g} per second): use --method stiff")
+        Phi = series_terms(Ms, C, h, SERIES_MAX_TERMS, 1.0)
+        if not np.all(np.isfinite(Phi)):
             # an ArithmeticError: the simulator reports it as a SimulationError (exit 1)
             raise FloatingPointError(
                 f"the Laplacian series does not converge for these numbers (step {h:.3g} s, "
-                f"{substeps} substeps per sample, terms {'not finite' if not np.all(np.isfinite(Phi)) else 'too large'})")
-        sizes = np.array([weight ** k * _inf(Phi[k]) for k in range(Phi.shape[0])])
+                f"{substeps} substeps per sample, terms not finite)")
+        sizes = np.array([_inf(Phi[k]) for k in range(Phi.shape[0])])
         # remainder[k] = sum of the computed terms after k
         remainder = np.append(np.cumsum(sizes[::-1])[::-1][1:], 0.0)
         for K in range(SERIES_MAX_TERMS - SERIES_MARGIN):
@@ -351,14 +365,19 @@ def _integrate_sparse(A_cl: sp.csr_matrix, out: np.ndarray, t: np.ndarray, progr
 
 
 def bdf_propagate(A_sparse: sp.spmatrix, y0: np.ndarray, t: np.ndarray, *,
-                  progress: Progress | None = None) -> Propagation:
+                  progress: Progress | None = None, growth: float | None = None) -> Propagation:
     """``solve_ivp`` BDF with ``A`` as its exact Jacobian, rtol :data:`BDF_RTOL`: the stiff
     route's fallback (and ``--method bdf``), claiming :data:`BDF_CLAIM`.  It is slow: at
     rtol 1e-8 a 1,000-agent, 40 s run at c = 745 took 195 s on a loaded machine where
     the rational propagator took 4-11 s.
+
+    ``growth``: stop with a SimulationError once ``max |y|`` passes ``growth`` times its
+    initial size (:func:`cdr_design.rules.resolvable_growth`): BDF's absolute tolerance
+    is fixed at the start, and a diverging trajectory (an uncontrolled, unstable leader)
+    makes it grind on ever smaller steps for a disagreement it can no longer resolve.
     """
     A_csc = sp.csc_matrix(A_sparse)
-    atol = BDF_ATOL_SCALE * max(float(np.abs(y0).max()), 1.0)
+    atol = BDF_ATOL_SCALE * max(float(np.abs(y0).max()), 1.0)  # see BDF_ATOL_SCALE
     span = float(t[-1] - t[0])
 
     def rhs(time: float, y: np.ndarray) -> np.ndarray:
@@ -366,8 +385,24 @@ def bdf_propagate(A_sparse: sp.spmatrix, y0: np.ndarray, t: np.ndarray, *,
             progress((time - t[0]) / span)
         return A_csc @ y
 
+    events = []
+    if growth is not None:
+        limit = growth * max(1.0, float(np.abs(y0).max()))
+
+        def grown(_time: float, y: np.ndarray) -> float:
+            return limit - float(np.abs(y).max())
+
+        grown.terminal = True
+        events = [grown]
     sol = scipy.integrate.solve_ivp(rhs, (t[0], t[-1]), y0, method="BDF", t_eval=t, jac=A_csc,
-                                    rtol=BDF_RTOL, atol=atol)
+                                    rtol=BDF_RTOL, atol=atol, events=events or None)
+    if sol.status == 1:
+        raise SimulationError(
+            "simulation", f"the states grew to {growth:g} times their initial size by t = "
+                          f"{float(sol.t_events[0][0]):.3g} s, beyond which BDF's accuracy ({BDF_CLAIM:g}) "
+                          "cannot resolve the consensus tolerance: the network diverges (its common or "
+                          "leader trajectory follows an unstable A). Shorten simulation.horizon (--horizon), "
+                          "or use --method expm or series")
     if not sol.success:
         raise SimulationError("simulation", f"BDF integration failed: {sol.message}")
     return Propagation(sol.y.T, f"bdf: solve_ivp BDF, sparse Jacobian, rtol={BDF_RTOL:g}, atol={atol:.1e} "
@@ -375,7 +410,7 @@ def bdf_propagate(A_sparse: sp.spmatrix, y0: np.ndarray, t: np.ndarray, *,
 
 
 def stiff_propagate(op: ClosedLoop, y0: np.ndarray, t: np.ndarray, *,
-                    progress: Progress | None = None) -> Propagation:
+                    progress: Progress | None = None, growth: float | None = None) -> Propagation:
     """THE stiff route, on the assembled sparse closed loop: ``y' = A y``, ``y(t0) = y0``.
 
     The rational propagator (:func:`cdr_design.simulate.stiff.propagate`: constant
@@ -398,14 +433,14 @@ def stiff_propagate(op: ClosedLoop, y0: np.ndarray, t: np.ndarray, *,
     else:
         why = (f"a local mode turns {fit.value:.3g} rad per output step, beyond the rational "
                f"propagator's {fit.bound:g} (rules.stiff_resolvable)")
-    prop = bdf_propagate(A_cl, y0, t, progress=progress)
+    prop = bdf_propagate(A_cl, y0, t, progress=progress, growth=growth)
     return Propagation(prop.y, f"{prop.label} ({why})", prop.rtol)
 
 
 def _integrate_stiff(op: ClosedLoop, out: np.ndarray, t: np.ndarray, progress: Progress | None,
-                     engine: Callable[..., Propagation]) -> tuple[str, float]:
+                     engine: Callable[..., Propagation], growth: float | None) -> tuple[str, float]:
     flat = out.reshape(t.size, -1)
-    prop = engine(op, flat[0].copy(), t, progress=progress)
+    prop = engine(op, flat[0].copy(), t, progress=progress, growth=growth)
     flat[:] = prop.y
     return prop.label, prop.rtol
 
@@ -414,9 +449,10 @@ _ASSEMBLED = {"expm": _integrate_expm, "sparse": _integrate_sparse}
 
 
 def integrate(op: ClosedLoop, route: str, out: np.ndarray, t: np.ndarray,
-              progress: Progress | None = None) -> tuple[str, float]:
+              progress: Progress | None = None, growth: float | None = None) -> tuple[str, float]:
     """Fill ``out`` (T, N, d; ``out[0]`` the initial state) along ``route``; return its
-    label and relative accuracy (:data:`ROUTE_RTOL`, or what the stiff engine reports)."""
+    label and relative accuracy (:data:`ROUTE_RTOL`, or what the stiff engine reports).
+    ``growth``: BDF stops there (:func:`bdf_propagate`)."""
     # The routes multiply small dense blocks (N x d by d x (K+1)d, or a 600 x 600 matrix
     # by a vector) thousands of times; measured on this 2-core machine under load
     # (N = 10,000, d = 12, K = 23, 50 steps): 6.1 s in those products with OpenBLAS's two
@@ -425,11 +461,12 @@ def integrate(op: ClosedLoop, route: str, out: np.ndarray, t: np.ndarray,
         if route == "series":
             return _integrate_series(op, out, t, progress), ROUTE_RTOL[route]
         if route == "stiff":
-            label, rtol = _integrate_stiff(op, out, t, progress, stiff_propagate)
+            label, rtol = _integrate_stiff(op, out, t, progress, stiff_propagate, growth)
         elif route == "bdf":
-            label, rtol = _integrate_stiff(op, out, t, progress,
-                                           lambda o, y0, tt, progress: bdf_propagate(o.assembled(), y0, tt,
-                                                                                      progress=progress))
+            label, rtol = _integrate_stiff(
+                op, out, t, progress,
+                lambda o, y0, tt, progress, growth: bdf_propagate(o.assembled(), y0, tt, progress=progress,
+                                                                  growth=growth), growth)
         else:
             label, rtol = _ASSEMBLED[route](op.assembled(), out, t, progress), ROUTE_RTOL[route]
     if op.leader is not None:

@@ -77,7 +77,7 @@ import scipy.sparse.linalg  # noqa: F401 - tests patch the integrators' scipy th
 from cdr_design.errors import SimulationError, SpecError
 from cdr_design.design.graph import laplacian
 from cdr_design.rules import edge_asymmetry, resolvable_growth, spectral_abscissa
-from cdr_design.simulate.integrators import (BDF_ATOL_SCALE, BDF_RTOL, EXPM_MAX_STATES, ROUTE_RTOL,
+from cdr_design.simulate.integrators import (BDF_ATOL_SCALE, BDF_CLAIM, BDF_RTOL, EXPM_MAX_STATES, ROUTE_RTOL,
                                              SERIES_MAX_STRENGTH_TIME, Progress, choose_route,
                                              coupling_strength, integrate)
 from cdr_design.simulate.operator import ClosedLoop, closed_loop
@@ -406,14 +406,27 @@ def _trajectory_array(p: _Problem) -> np.ndarray:
     return out
 
 
-def _simulate_lti(p: _Problem, method: str, progress: Progress | None) -> tuple[np.ndarray, str, float]:
-    """Fixed-gain designs: trajectories (T, N, d), the label and the route's relative accuracy."""
+def _simulate_lti(p: _Problem, method: str, progress: Progress | None,
+                  tolerance: float) -> tuple[np.ndarray, str, float]:
+    """Fixed-gain designs: trajectories (T, N, d), the label and the route's relative accuracy.
+
+    A trajectory that leaves the floating-point range (a diverging network over a long
+    horizon) is a SimulationError that says when, not a verdict judged on inf and nan.
+    """
     op = _operator(p, p.c)
     if method == "auto":
         method = choose_route(op.states, coupling_strength(op), float(p.t[-1] - p.t[0]))
     out = _trajectory_array(p)
     with _numerical_failures(method):
-        label, rtol = integrate(op, method, out, p.t, progress)
+        label, rtol = integrate(op, method, out, p.t, progress,
+                                growth=resolvable_growth(tolerance, BDF_RTOL))
+    for k in range(p.t.size):  # one sample at a time: no full-size temporary
+        if not np.isfinite(out[k]).all():
+            raise SimulationError(
+                "simulation", f"the states left the floating-point range by t = {p.t[k]:.4g} s: the network "
+                              f"diverges (A's spectral abscissa is {spectral_abscissa(p.A):.3g}; an uncontrolled "
+                              "leader, or the common trajectory, follows A). Shorten simulation.horizon "
+                              "(--horizon).")
     return out, label, rtol
 
 
@@ -701,7 +714,7 @@ def simulate(
         states, gains, edges, label = _simulate_adaptive(p, tolerance, progress)
         rtol = ADAPTIVE_RTOL
     else:
-        states, label, rtol = _simulate_lti(p, method, progress)
+        states, label, rtol = _simulate_lti(p, method, progress, tolerance)
     n, s = p.n, p.s
     states.flags.writeable = False  # x, w, chi, z below are views of this one array
     return SimulationResult(
