@@ -23,7 +23,11 @@ sys.path.insert(1, str(HERE.parent))
 
 from common import Row  # noqa: E402
 
-AREAS = ("simulate", "stiff", "observer", "large", "design", "exact")
+#: ``stiff`` (the rational propagator alone, against BDF and expm_multiply on the same
+#: matrix) is left out of the default run: ``simulate`` times the same 1,000-agent stiff
+#: problem end to end against the same BDF baseline.  ``python bench/bench.py stiff``.
+AREAS = ("simulate", "observer", "large", "design", "exact", "stiff")
+DEFAULT = AREAS[:-1]
 
 
 def machine() -> str:
@@ -56,7 +60,7 @@ def table(rows: list[Row]) -> str:
 
 
 def main(argv: list[str]) -> int:
-    areas = argv or list(AREAS)
+    areas = argv or list(DEFAULT)
     unknown = [a for a in areas if a not in AREAS]
     if unknown:
         print(f"bench: unknown area {unknown[0]!r}; expected some of {', '.join(AREAS)}", file=sys.stderr)

@@ -35,7 +35,10 @@ sys.path.insert(0, str(ROOT / "bench"))
 
 from common import Row, best_of  # noqa: E402
 
+#: RK45's tolerances: the loosest that meets the accuracy contract (1e-6 of the largest
+#: state: it reaches about 4e-8), and a tight pair nearer the series route's own 1e-12.
 RK45_RTOL, RK45_ATOL_SCALE = 1e-7, 1e-9
+RK45_TIGHT = 1e-10, 1e-12
 
 
 def _problem(N: int, horizon: float, samples: int, **design_keys) -> dict:
@@ -69,13 +72,13 @@ def _states(res) -> np.ndarray:
     return np.concatenate([res.x, res.w, res.chi, res.z], axis=2).reshape(res.t.size, -1)
 
 
-def _rk45(kw: dict) -> np.ndarray:
+def _rk45(kw: dict, rtol: float = RK45_RTOL, atol_scale: float = RK45_ATOL_SCALE) -> np.ndarray:
     import scipy.integrate
 
     A, y0 = _assembled(kw)
     t = np.linspace(0.0, kw["horizon"], kw["samples"])
     sol = scipy.integrate.solve_ivp(lambda _t, y: A @ y, (0.0, t[-1]), y0, method="RK45", t_eval=t,
-                                    rtol=RK45_RTOL, atol=RK45_ATOL_SCALE * np.abs(y0).max())
+                                    rtol=rtol, atol=atol_scale * np.abs(y0).max())
     return sol.y.T
 
 
@@ -103,13 +106,19 @@ def ten_thousand() -> tuple[list[Row], float]:
     t0 = time.perf_counter()
     rk = _rk45(kw)
     t_rk = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    rk_tight = _rk45(kw, *RK45_TIGHT)
+    t_tight = time.perf_counter() - t0
     err_ours, err_rk = _relative(_states(res), exact), _relative(rk, exact)
+    err_tight = _relative(rk_tight, exact)
     work = f"10,000 YF-22 followers, 20 s, 201 samples, c = {kw['c']:.3g}"
     note = f"ours best of 3 ({res.method.split(',')[0]}); max error vs expm_multiply {err_ours:.1e} relative"
     rows = [Row("simulate", work, ours, "expm_multiply, assembled sparse (1 run)", t_em,
                 "< 3 s and >= 4x", ours < 3.0 and t_em / ours >= 4.0, note),
             Row("simulate", work, ours, f"solve_ivp RK45 rtol {RK45_RTOL:g}, assembled sparse (1 run)", t_rk,
-                ">= 10x", t_rk / ours >= 10.0, f"RK45's error vs expm_multiply {err_rk:.1e} relative")]
+                ">= 10x", t_rk / ours >= 10.0, f"RK45's error vs expm_multiply {err_rk:.1e} relative"),
+            Row("simulate", work, ours, f"solve_ivp RK45 rtol {RK45_TIGHT[0]:g}, assembled sparse (1 run)", t_tight,
+                ">= 10x", t_tight / ours >= 10.0, f"RK45's error vs expm_multiply {err_tight:.1e} relative")]
     return rows, ours
 
 
@@ -122,13 +131,15 @@ def stiff() -> list[Row]:
     ours = time.perf_counter() - t0
     import cdr_design.simulate.integrators as ig
 
-    rtol, ig.BDF_RTOL = ig.BDF_RTOL, 1e-8  # the previous default's settings (now BDF is a fallback at 1e-11)
+    # the previous default's settings (BDF is now a fallback, at rtol 1e-11)
+    saved = ig.BDF_RTOL, ig.BDF_ATOL_SCALE
+    ig.BDF_RTOL, ig.BDF_ATOL_SCALE = 1e-8, 1e-12
     try:
         t0 = time.perf_counter()
         simulate(**kw, method="bdf")
         previous = time.perf_counter() - t0
     finally:
-        ig.BDF_RTOL = rtol
+        ig.BDF_RTOL, ig.BDF_ATOL_SCALE = saved
     return [Row("simulate", f"1,000 followers, 40 s, 401 samples, c = {kw['c']:.4g} (Lemma 3, stiff)", ours,
                 "previous default: solve_ivp BDF rtol 1e-8, sparse Jacobian (1 run)", previous, "< 10 s", ours < 10.0,
                 f"route {res.method.split(',')[0]} (1 run)")]
