@@ -381,10 +381,6 @@ def test_no_progress_line_when_stderr_is_not_a_terminal(docs, tmp_path, monkeypa
     assert "simulating" not in out.err and "%" not in out.err and "\r" not in out.err
 
 
-@pytest.mark.xfail(strict=True, reason="write_outputs takes back an interrupted set by unlinking the "
-                   "files it renamed into place, so a rerun interrupted after its first figure deletes "
-                   "the previous run's figure of the same name: Ctrl-C leaves neither the old nor the "
-                   "new output, while the message says 'no output was written'")
 def test_ctrl_c_while_writing_keeps_the_previous_runs_figures(docs, tmp_path, monkeypatch, capsys):
     import sys
 
@@ -405,6 +401,7 @@ def test_ctrl_c_while_writing_keeps_the_previous_runs_figures(docs, tmp_path, mo
         main()
     assert exc.value.code == 130
     assert (figs / "fig1_first_state.png").read_bytes() == b"previous run"
+    assert sorted(p.name for p in figs.iterdir()) == ["fig1_first_state.png"]  # no backup left behind
 
 
 # ------------------------------------------------------- unstable plant (the leader diverges)

@@ -9,6 +9,7 @@ the option, raised before the (possibly long) simulation wherever it can be.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -103,13 +104,46 @@ def write_outputs(spec, sim, plots: Path | None, save: Path | None) -> tuple[Pat
     this call already wrote are removed again.
     """
     written: list[Path] = []
+    backups = _back_up(plots, save)
     try:
         _write_outputs(spec, sim, plots, save, written)
     except BaseException:
-        for path in written:
-            path.unlink(missing_ok=True)
+        for path in written:  # the previous run's file comes back where there was one
+            if path in backups:
+                os.replace(backups.pop(path), path)
+            else:
+                path.unlink(missing_ok=True)
         raise
+    finally:
+        for backup in backups.values():
+            backup.unlink(missing_ok=True)
     return tuple(written)
+
+
+#: Name prefix of the hard-link backups :func:`write_outputs` keeps while it writes.
+_BACKUP_PREFIX = ".cdr-verify-previous-"
+
+
+def _back_up(plots: Path | None, save: Path | None) -> dict[Path, Path]:
+    """Hard links to the files a run may replace (the folder's PNG figures, the --save file):
+    taking back an interrupted set restores them instead of leaving nothing.  A link costs
+    no copy; where the file system has none, the file is not backed up (it is then lost
+    on an interrupt, as it would be replaced on success)."""
+    targets = []
+    if plots is not None and plots.is_dir():
+        targets += [p for p in plots.glob("*.png") if p.is_file() and not p.is_symlink()]
+    if save is not None and save.is_file() and not save.is_symlink():
+        targets.append(save)
+    backups: dict[Path, Path] = {}
+    for path in targets:
+        backup = path.with_name(f"{_BACKUP_PREFIX}{os.getpid()}-{path.name}")
+        try:
+            backup.unlink(missing_ok=True)
+            os.link(path, backup)
+        except OSError:
+            continue
+        backups[path] = backup
+    return backups
 
 
 def _write_outputs(spec, sim, plots: Path | None, save: Path | None, written: list[Path]) -> None:
