@@ -10,7 +10,8 @@ Rows (issue 9, section 1), each against a baseline measured in the same run:
   which makes it accurate to about the simulator's 1e-6 contract (its measured error is
   printed); expm_multiply is accurate to double precision, as the series (about 1e-12).
 * 1,000 followers, 40 s, 401 samples at Lemma 3's c (about 745, stiff): the stiff route
-  (today's BDF placeholder) against the previous default, which was the same BDF.
+  (the rational propagator of simulate/stiff.py) against the previous default, solve_ivp
+  BDF at rtol 1e-8 (now only the fallback, at 1e-11).
 * 100,000 followers, 20 s, 101 samples (0.2 s apart: one copy of the trajectories is
   0.97 GB), in a fresh process: seconds of ``simulate`` and the verdicts' disagreement
   and observer-error series, and the process's peak RSS (design included); the

@@ -53,7 +53,7 @@ def problem(N: int = N_AGENTS):
 
 
 def bdf(A, y0, t, rtol: float = 1e-8) -> np.ndarray:
-    """Today's stiff route (simulator._integrate_bdf's settings)."""
+    """The previous stiff route's settings (solve_ivp BDF, rtol 1e-8, atol 1e-12 max|y0|)."""
     A_csc = A.tocsc()
     atol = 1e-12 * max(float(np.abs(y0).max()), 1.0) * rtol / 1e-8
     sol = scipy.integrate.solve_ivp(lambda _t, y: A_csc @ y, (t[0], t[-1]), y0, method="BDF", t_eval=t,

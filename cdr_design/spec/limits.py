@@ -15,13 +15,16 @@ This module is the one home of the memory estimate and its constants.  What it c
   observers of every agent at every sample), held :data:`SIMULATION_COPIES` times at
   most (the simulator fills one (T, N, d) array whose views are the result's x, w, chi
   and z, u is computed on demand and the verdicts work on blocks of samples, so the
-  series route holds 1.2 copies, measured; the stiff route's BDF placeholder holds
-  solve_ivp's output and its list of samples besides, 3.2 copies with its matrix and
-  LU, measured), plus the sparse closed-loop matrix, about
+  series route holds 1.2 copies, measured; the BDF fallback holds solve_ivp's output
+  and its list of samples besides, 3.2 copies with its matrix and LU, measured), plus
+  the sparse closed-loop matrix, about
   ``(N + E) x (2(n + s))^2`` entries of 16 bytes (value and index) held
   :data:`CLOSED_LOOP_COPIES` times (assembly, CSR/CSC, the integrator's copy),
   and for small networks the dense matrices of the exact ``expm`` route
   (:data:`EXPM_COPIES` of at most :data:`EXPM_STATES` squared float64).
+  Not counted: the stiff route's sparse LU factors (simulate/stiff.py), whose fill
+  depends on the graph (6 million nonzeros, about 115 MiB, for the 1,000-agent
+  formation at Lemma 3's c); only a large network at a large c reaches that route.
 
 Measured (tracemalloc peak, YF-22 plant n = 4, s = 2, leader-follower, 401 samples):
 the design of a 2,000-agent, 4,060-edge formation 29 MB and of a 10,000-agent,
