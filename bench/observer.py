@@ -25,6 +25,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))  # run as a script or imported by bench/bench.py: ``common`` either way
 
 from common import Row, best_of  # noqa: E402
+from workloads import order_system  # noqa: E402
 
 import cdr_design.design.observer as observer_module  # noqa: E402
 from cdr_design.design.observer import augmented, lmi_observer  # noqa: E402
@@ -36,20 +37,11 @@ __all__ = ["order_doc", "rows", "observer_table", "sdp_table"]
 
 
 def order_doc(k: int, N: int = 10, seed: int = 1, **design_keys) -> dict:
-    """A k = n + s problem (n = k - 4, s = 4) on a seeded N-agent formation (follower i
-    receives from 1-3 agents of smaller index), leader 1."""
-    rng = np.random.default_rng(seed)
-    n = k - 4
-    A = rng.standard_normal((n, n)) / np.sqrt(n) - 1.5 * np.eye(n)
-    B = rng.standard_normal((n, 2))
-    S = np.zeros((4, 4))
-    S[:2, :2] = [[0.0, 1.0], [-1.0, 0.0]]
-    S[2:, 2:] = [[0.0, 2.5], [-2.5, 0.0]]
-    F = rng.standard_normal((2, 4))
+    """:func:`workloads.order_system` on a seeded N-agent formation (follower i receives
+    from 1-3 agents of smaller index), leader 1."""
     g = np.random.default_rng(0)
     edges = sorted({(int(j), i) for i in range(2, N + 1) for j in g.integers(1, i, size=g.integers(1, 4))})
-    return {"name": f"order{k}",
-            "system": {"A": A.round(6).tolist(), "B": B.round(6).tolist(), "S": S.tolist(), "F": F.round(6).tolist()},
+    return {"name": f"order{k}", "system": order_system(k, seed),
             "graph": {"agents": N, "edges": [list(e) for e in edges]},
             "design": {"mode": "leader-follower", "leader": 1, **design_keys}}
 

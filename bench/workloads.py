@@ -63,8 +63,9 @@ def ring_doc(N: int) -> dict:
     return doc
 
 
-def order_doc(N: int, k: int, seed: int = 1) -> dict:
-    """A k = n + s problem (n = k - 4 stable states, two oscillator modes) on a seeded formation."""
+def order_system(k: int, seed: int = 1) -> dict:
+    """The ``system`` section of a k = n + s problem: n = k - 4 stable-ish random states,
+    two oscillator modes (omega = 1, 2.5), m = 2, seeded; entries rounded to 6 digits."""
     rng = np.random.default_rng(seed)
     n = k - 4
     A = rng.standard_normal((n, n)) / np.sqrt(n) - 1.5 * np.eye(n)
@@ -73,6 +74,11 @@ def order_doc(N: int, k: int, seed: int = 1) -> dict:
     S[:2, :2] = [[0.0, 1.0], [-1.0, 0.0]]
     S[2:, 2:] = [[0.0, 2.5], [-2.5, 0.0]]
     F = rng.standard_normal((2, 4))
+    return {"A": A.round(6).tolist(), "B": B.round(6).tolist(), "S": S.tolist(), "F": F.round(6).tolist()}
+
+
+def order_doc(N: int, k: int, seed: int = 1) -> dict:
+    """:func:`order_system` on the seeded formation of N agents (leader-follower)."""
     doc = spec_doc(N, "leader-follower")
-    doc["system"] = {"A": A.round(6).tolist(), "B": B.round(6).tolist(), "S": S.tolist(), "F": F.round(6).tolist()}
+    doc["system"] = order_system(k, seed)
     return doc

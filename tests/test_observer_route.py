@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import copy
 import json
+import sys
 import types
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,23 +26,16 @@ from cdr_design.rules import negative_definite, positive_definite
 from cdr_design.spec import ObserverRoute, parse_spec, spec_sha256
 from conftest import load_config
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+from workloads import order_system  # noqa: E402  (the bench's plant generator: one home)
+
 AUTO, LMI, RICCATI = ObserverRoute.AUTO, ObserverRoute.LMI, ObserverRoute.RICCATI
 
 
 def order_doc(k: int, N: int = 4, **design_keys) -> dict:
-    """A k = n + s problem (n = k - 4 stable-ish states, two oscillator modes; the
-    generator of bench/observer.py) on a leader-follower chain of N agents."""
-    rng = np.random.default_rng(1)
-    n = k - 4
-    A = rng.standard_normal((n, n)) / np.sqrt(n) - 1.5 * np.eye(n)
-    B = rng.standard_normal((n, 2))
-    S = np.zeros((4, 4))
-    S[:2, :2] = [[0.0, 1.0], [-1.0, 0.0]]
-    S[2:, 2:] = [[0.0, 2.5], [-2.5, 0.0]]
-    F = rng.standard_normal((2, 4))
-    return {"name": f"order{k}",
-            "system": {"A": A.round(6).tolist(), "B": B.round(6).tolist(), "S": S.tolist(),
-                       "F": F.round(6).tolist()},
+    """bench/workloads.py's k = n + s plant (n = k - 4 stable-ish states, two oscillator
+    modes) on a leader-follower chain of N agents."""
+    return {"name": f"order{k}", "system": order_system(k),
             "graph": {"agents": N, "edges": [[i, i + 1] for i in range(1, N)]},
             "design": {"mode": "leader-follower", "leader": 1, **design_keys}}
 

@@ -10,13 +10,14 @@ from __future__ import annotations
 import difflib
 import math
 import numbers
+from enum import Enum
 from typing import Any, Callable
 
 import numpy as np
 
 from cdr_design.errors import SpecError
 
-__all__ = ["describe", "plural", "agents_phrase", "fmt", "is_real", "real", "positive", "at_most", "weight", "integer", "string", "section", "column_hint", "row_hint", "matrix", "rows", "cols", "square", "labels", "MAX_ENTRY", "WEIGHT_RANGE", "MAX_GAIN", "MAX_HORIZON", "MAX_INTEGER"]
+__all__ = ["describe", "plural", "agents_phrase", "fmt", "is_real", "real", "positive", "at_most", "weight", "integer", "string", "choice", "section", "column_hint", "row_hint", "matrix", "rows", "cols", "square", "labels", "MAX_ENTRY", "WEIGHT_RANGE", "MAX_GAIN", "MAX_HORIZON", "MAX_INTEGER"]
 
 # --------------------------------------------------------------------- messages
 
@@ -140,6 +141,16 @@ def string(value: Any, where: str) -> str:
     if not isinstance(value, str):
         raise SpecError(where, f"expected a string, found {describe(value)}")
     return value
+
+
+def choice(value: Any, where: str, options: type[Enum], what: str = "") -> Enum:
+    """One of an Enum's values, written as its string (``what``: what the choice decides,
+    shown in parentheses in the message)."""
+    if not isinstance(value, str) or value not in {o.value for o in options}:
+        about = f" ({what})" if what else ""
+        raise SpecError(where, f"expected one of {', '.join(o.value for o in options)}{about}, "
+                               f"found {describe(value)}")
+    return options(value)
 
 
 def section(

@@ -30,7 +30,7 @@ from typing import Any, Callable
 import numpy as np
 
 from cdr_design.errors import SpecError
-from cdr_design.spec.fields import (GAIN_BOUND_RANGE, MAX_DECAY_RATE, MAX_INTEGER, MAX_GAIN, MAX_HORIZON, WEIGHT_RANGE, agents_phrase, at_most, cols, column_hint, describe, fmt, integer, labels, matrix, positive, real, row_hint, rows, section, square, string, weight)
+from cdr_design.spec.fields import (GAIN_BOUND_RANGE, MAX_DECAY_RATE, MAX_INTEGER, MAX_GAIN, MAX_HORIZON, WEIGHT_RANGE, agents_phrase, at_most, choice, cols, column_hint, describe, fmt, integer, labels, matrix, positive, real, row_hint, rows, section, square, string, weight)
 from cdr_design.spec.model import (DEFAULT_C0, DEFAULT_HORIZON, DEFAULT_SAMPLES, DEFAULT_SEED,
                                    DEFAULT_TOLERANCE, K_CHOICES, CChoice, Coupling, DesignSpec, KChoice, Graph, Mode, ObserverRoute, Recipe,
                                    SimulationSpec, Spec, System)
@@ -465,11 +465,7 @@ def _parse_graph(sec: Any, limit: _Limit) -> Graph:
 
 def _parse_design(sec: Any, system: System, graph: Graph) -> DesignSpec:
     sec = section(sec, "design", _DESIGN, ("mode",))
-    raw = sec["mode"]
-    choices = ", ".join(m.value for m in Mode)
-    if not isinstance(raw, str) or raw not in {m.value for m in Mode}:
-        raise SpecError("design.mode", f"expected one of {choices}, found {describe(raw)}")
-    mode = Mode(raw)
+    mode = choice(sec["mode"], "design.mode", Mode)
 
     def only(key: str, allowed_mode: Mode) -> Any:
         value = sec.get(key)
@@ -514,11 +510,7 @@ def _parse_design(sec: Any, system: System, graph: Graph) -> DesignSpec:
     raw_coupling = fixed_gain_only("coupling", "there is no fixed c to certify (the coupling gains "
                                    f"adapt); it is read in {fixed} mode")
     if raw_coupling is not None:
-        if not isinstance(raw_coupling, str) or raw_coupling not in {k.value for k in Coupling}:
-            raise SpecError("design.coupling",
-                            f"expected one of {', '.join(k.value for k in Coupling)} (the route that "
-                            f"certifies c), found {describe(raw_coupling)}")
-        coupling = Coupling(raw_coupling)
+        coupling = choice(raw_coupling, "design.coupling", Coupling, "the route that certifies c")
 
     c = fixed_gain_only("c", "the coupling gains adapt on their own; c0 is the adaptive-mode knob")
     words = ", ".join(w.value for w in CChoice)
@@ -565,22 +557,12 @@ def _parse_design(sec: Any, system: System, graph: Graph) -> DesignSpec:
     recipe = Recipe.AUTO
     raw_recipe = only("recipe", Mode.LEADER_FOLLOWER)
     if raw_recipe is not None:
-        if not isinstance(raw_recipe, str) or raw_recipe not in {r.value for r in Recipe}:
-            raise SpecError(
-                "design.recipe",
-                f"expected one of {', '.join(r.value for r in Recipe)}, "
-                f"found {describe(raw_recipe)}",
-            )
-        recipe = Recipe(raw_recipe)
+        recipe = choice(raw_recipe, "design.recipe", Recipe)
 
     observer = ObserverRoute.AUTO
     raw_observer = sec.get("observer")
     if raw_observer is not None:
-        if not isinstance(raw_observer, str) or raw_observer not in {r.value for r in ObserverRoute}:
-            raise SpecError("design.observer",
-                            f"expected one of {', '.join(r.value for r in ObserverRoute)} (how the observer's Q "
-                            f"of LMI (4) is found), found {describe(raw_observer)}")
-        observer = ObserverRoute(raw_observer)
+        observer = choice(raw_observer, "design.observer", ObserverRoute, "how the observer's Q of LMI (4) is found")
     if observer is ObserverRoute.RICCATI and gain_bound is not None:
         raise SpecError("design.observer",
                         "'riccati' cannot honour design.gain_bound: the bound ||G||_2 <= g is certified by the "
