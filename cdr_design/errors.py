@@ -60,9 +60,22 @@ class OutputError(InputError):
 
 
 class AssumptionError(CdrError):
-    """A well-formed problem that violates one of the paper's assumptions."""
+    """A well-formed problem that violates one of the paper's assumptions.
+
+    ``assumption`` names it as the assumption checks do (``"1"``, ``"2"``, ``"lemma1"``,
+    ``"3"``, ``"5"``, ``"6"``), or is ``""`` when not known.
+    """
 
     exit_code = 1
+
+    def __init__(self, field: str, message: str | None = None, *, assumption: str = ""):
+        super().__init__(field, message)
+        self.assumption = assumption
+
+    def under(self, prefix: str) -> "AssumptionError":
+        moved = super().under(prefix)
+        moved.assumption = self.assumption
+        return moved
 
 
 class DesignError(CdrError):

@@ -7,8 +7,6 @@ is the ``gains.json`` content, which is re-checked by ``certify.checks.check_doc
 
 from __future__ import annotations
 
-import importlib.metadata
-import platform
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -29,6 +27,7 @@ from cdr_design.design.observer_route import RouteChoice, design_observer
 from cdr_design.rules import digits
 from cdr_design.spec import Coupling, Mode, Recipe, Spec, spec_sha256
 from cdr_design.threads import one_blas_thread
+from cdr_design.versions import versions
 
 __all__ = ["Design", "design", "DEFAULT_C_FACTOR"]
 
@@ -252,19 +251,10 @@ def _finite(x: float) -> float | None:
     return float(x) if np.isfinite(x) else None
 
 
-def _version(name: str) -> str | None:
-    try:
-        return importlib.metadata.version(name)
-    except importlib.metadata.PackageNotFoundError:
-        return None
-
-
 def _provenance(d: Design) -> dict:
     return {
         "package": "cdr_design",
-        "versions": {name: _version(name) for name in
-                     ("cdr_design", "numpy", "scipy", "cvxpy", "clarabel", "pyyaml", "typer")}
-                    | {"python": platform.python_version()},
+        "versions": versions(("cdr_design", "numpy", "scipy", "cvxpy", "clarabel", "pyyaml", "typer")),
         "solver": d.observer.solver,
         "solver_status": d.observer.status,
         "observer_method": d.observer.method,

@@ -15,7 +15,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "cdr_design"
 #: Lowest first.  A module may import its own layer's other modules and any lower layer.
 LAYERS = [
     {"cdr_design.errors"},
-    {"cdr_design.rules", "cdr_design.files", "cdr_design.threads"},
+    {"cdr_design.rules", "cdr_design.files", "cdr_design.threads", "cdr_design.versions"},
     {"cdr_design.spec"},
     {"cdr_design.design"},
     {"cdr_design.gains"},

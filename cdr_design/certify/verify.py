@@ -19,7 +19,7 @@ from cdr_design.gains.reader import parse_gains_text, read_gains_text
 from cdr_design.spec import Spec, load_spec, parse_spec, spec_sha256
 from cdr_design.threads import one_blas_thread
 
-__all__ = ["Verification", "check_gains"]
+__all__ = ["Verification", "check_gains", "check_gains_text"]
 
 
 
@@ -92,9 +92,13 @@ def check_gains(gains_path: str | Path, spec_path: str | Path | None = None) -> 
         embedded spec (or ``spec_path``) is not a valid spec (exit 2).  Failed
         checks do not raise: see ``ok``.
     """
-    text = read_gains_text(gains_path)
-    doc = parse_gains_text(text, str(gains_path))
-    spec = _embedded_spec(doc, str(gains_path))
+    return check_gains_text(read_gains_text(gains_path), str(gains_path), spec_path)
+
+
+def check_gains_text(text: str, source: str, spec_path: str | Path | None = None) -> Verification:
+    """:func:`check_gains` of a gains document's JSON text; ``source`` names it in errors."""
+    doc = parse_gains_text(text, source)
+    spec = _embedded_spec(doc, source)
     with one_blas_thread():  # small dense re-checks (cdr_design/threads.py)
         report = check_document(doc, spec)  # validates the schema first (exit 2), then judges
     spec_checks = _spec_checks(doc, spec, Path(spec_path) if spec_path is not None else None)

@@ -176,5 +176,5 @@ def require(checks) -> None:
     """Raise AssumptionError with the first failed check's message."""
     for check in checks:
         if not check.holds:
-            raise AssumptionError(check.detail)
+            raise AssumptionError("", check.detail, assumption=check.key)
 

@@ -34,13 +34,19 @@ class TerminalProgress:
         self._width = 0
 
     def __call__(self, fraction: float) -> None:
+        self.show(f"{100.0 * min(max(fraction, 0.0), 1.0):3.0f}%")
+
+    def show(self, status: str, *, force: bool = False) -> None:
+        """Write ``"\r<label>: <status>"`` (padded over a longer previous line), timing
+        permitting; ``force`` ignores the timing (a change the user should see now)."""
         now = self._clock()
-        if now - self._start < self._delay or (self._last is not None and now - self._last < self._interval):
+        if not force and (now - self._start < self._delay
+                          or (self._last is not None and now - self._last < self._interval)):
             return
         self._last = now
-        text = f"\r{self._label}: {100.0 * min(max(fraction, 0.0), 1.0):3.0f}%"
-        self._width = max(self._width, len(text) - 1)
-        self._stream.write(text)
+        text = f"{self._label}: {status}"
+        self._stream.write("\r" + text.ljust(self._width))
+        self._width = max(self._width, len(text))
         self._stream.flush()
 
     @property

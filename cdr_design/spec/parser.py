@@ -47,6 +47,12 @@ _COMPACT = ("from", "to", "weight")
 _DESIGN = ("mode", "leader", "K", "c", "c0", "recipe", "coupling", "decay_rate", "gain_bound", "observer")
 _SIMULATION = ("horizon", "seed", "x0", "w0", "tolerance", "samples")
 
+#: The spec format's keys: the top-level ones, and each section's (a study's dotted paths
+#: are checked against these: cdr_design.sweep.study).
+TOP_KEYS: tuple[str, ...] = _TOP
+SECTION_KEYS: dict[str, tuple[str, ...]] = {"system": _SYSTEM, "graph": _GRAPH, "design": _DESIGN,
+                                            "simulation": _SIMULATION}
+
 
 def _parse_system(sec: Any) -> System:
     sec = section(sec, "system", _SYSTEM, ("A", "B", "S"))

@@ -1,0 +1,126 @@
+"""One point of a study, run in-process on a Dask worker (or anywhere): :func:`run_point`.
+
+The point's resolved spec is parsed, designed (``pipeline.design``, which re-checks its
+own document), and then, as the study asks: its gains document is re-checked from its
+JSON text by the verifier (``certificates``, no cvxpy on that path), simulated and
+judged (``simulate``), and proven in exact arithmetic (``exact``).  The heavy modules
+(cvxpy with them) are imported on the first point a worker runs and stay imported: a
+worker is a long-lived process, so the import is paid once per worker, not per point.
+
+A point that fails is a result, not an error: :func:`run_point` returns its outcome
+(:class:`~cdr_design.sweep.columns.Outcome`) and one-line message, and the sweep goes
+on.  Only an unexpected exception is ``error`` (a bug, not reused by a rerun).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from typing import Any
+
+import numpy as np
+
+from cdr_design.errors import (AssumptionError, CertificateError, DesignError, InputError,
+                               SimulationError)
+from cdr_design.sweep.columns import MEASURED, Outcome
+
+__all__ = ["run_point", "worker_name"]
+
+
+def worker_name() -> str:
+    """The Dask worker's name (or ``local``) and this process's id."""
+    try:
+        from distributed import get_worker
+
+        name = str(get_worker().name)
+    except (ImportError, ValueError):
+        name = "local"
+    return f"{name} (pid {os.getpid()})"
+
+
+def _line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def _measure(payload: dict, row: dict) -> None:
+    from cdr_design.pipeline import design
+    from cdr_design.spec import Mode, parse_spec
+
+    measures = payload["measures"]
+    spec = parse_spec(payload["document"], source=payload["source"])
+    row.update(mode=spec.design.mode.value, N=spec.graph.N, edges=spec.graph.E)
+    result = design(spec)
+    if result.coupling is not None:
+        row.update(route=result.route.value, c_min=result.c_min, c=result.c)
+        decay = result.decay
+        row.update(decay_rate=decay["rate"], error_rate=decay["error_rate"],
+                   error_abscissa=result.error_abscissa)
+        for bound in result.conservatism.rows:
+            column = f"c_min_{bound.route.value}"
+            chosen = bound.note == "chosen recipe" or row.get(column) is None
+            if column in row and chosen:  # lemma3: the chosen recipe's (listed first)
+                row[column] = bound.c_min
+    elif spec.design.mode is Mode.ADAPTIVE:
+        row["decay_rate"] = result.feedback.rate
+    document = result.document()
+    if "certificates" in measures or "simulate" in measures or "exact" in measures:
+        from cdr_design.certify.verify import check_gains_text
+        from cdr_design.gains.writer import json_text
+
+        text = json_text(document)
+        ver = check_gains_text(text, payload["source"])
+        if "certificates" in measures and not ver.ok:
+            failed = "; ".join(f"{c.key}: {c.detail}" for c in ver.checks if c.failed)
+            raise CertificateError("", f"the re-check failed: {failed}")
+        if "simulate" in measures:
+            from cdr_design.simulate.outputs import simulate_verified
+
+            run = simulate_verified(ver)
+            consensus = next((c for c in run.checks if c.key == "sim.consensus"), None)
+            row["consensus_ratio"] = consensus.value if consensus is not None else None
+            if run.failed:
+                raise SimulationError("", "the simulation's verdicts failed: "
+                                      + "; ".join(f"{c.key}: {c.detail}" for c in run.checks if c.failed))
+        if "exact" in measures:
+            from cdr_design.proof.document import prove_text
+
+            report = prove_text(text)
+            row["proof"] = "refuted" if report.refuted else ("not proven" if report.unproven else "proven")
+            if not report.proven:
+                row["outcome"] = Outcome.NOT_PROVEN.value
+                row["message"] = _line(report.summary() + ": " + "; ".join(
+                    f"{p.name}: {p.detail}" for p in report.refuted + report.unproven))
+
+
+def run_point(payload: dict) -> dict[str, Any]:
+    """Run one point; return its measured columns (:data:`columns.MEASURED`).
+
+    ``payload``: ``document`` (the resolved spec), ``measures`` (names of
+    :class:`~cdr_design.sweep.study.Measure`) and ``source`` (what errors call it).
+    Never raises for a point's own failure (see the module docstring).
+    """
+    start = time.perf_counter()
+    row: dict[str, Any] = {name: None for name, _ in MEASURED}
+    outcome, message, assumption = Outcome.OK, None, None
+    try:
+        with np.errstate(all="ignore"):
+            _measure(payload, row)
+    except AssumptionError as exc:
+        outcome, message, assumption = Outcome.ASSUMPTION, str(exc), exc.assumption or None
+    except DesignError as exc:
+        outcome, message = Outcome.INFEASIBLE, str(exc)
+    except InputError as exc:
+        outcome, message = Outcome.BAD_INPUT, str(exc)
+    except CertificateError as exc:
+        outcome, message = Outcome.NOT_VERIFIED, str(exc)
+    except SimulationError as exc:
+        outcome, message = Outcome.NO_CONSENSUS, str(exc)
+    except Exception as exc:  # noqa: BLE001 - a bug: recorded, and the sweep goes on
+        outcome, message = Outcome.ERROR, f"internal error ({type(exc).__name__}: {exc})"
+    if row["outcome"] is None:
+        row["outcome"] = outcome.value
+        row["message"] = _line(message) if message else None
+    row["assumption"] = assumption
+    row["seconds"] = time.perf_counter() - start
+    row["worker"] = worker_name()
+    return row
