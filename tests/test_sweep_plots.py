@@ -91,6 +91,7 @@ def test_c_min_lines_are_the_medians_over_seeds_with_a_min_max_band_on_log_axes(
             assert lo == pytest.approx(min(values), rel=REL)
             assert hi == pytest.approx(max(values), rel=REL)
     assert ax.get_xlabel() == "N (agents)"
+    assert ax.get_legend().get_title().get_text() == "median; band: min..max over seeds"
     assert "exact (grid)" not in [t.get_text() for t in ax.get_legend().get_texts()]
 
 
@@ -115,6 +116,7 @@ def test_c_min_has_one_line_per_route_and_combination_pooling_removals_and_namin
     assert found["lemma3, design.c=10"].get_ydata()[1] == pytest.approx(statistics.median(at), rel=REL)
     assert band_extent(band(ax, "lemma3, design.c=10"), 200) == pytest.approx((min(at), max(at)), rel=REL)
     assert "ring" in ax.get_title()
+    assert ax.get_legend().get_title().get_text().endswith("over seeds and removed links")
 
 
 def test_c_min_legend_is_capped_but_every_line_is_drawn():
@@ -171,7 +173,7 @@ def test_decay_figure_categorical_x_is_points_per_category_in_study_order():
     assert list(line.get_xdata()) == [0.0, 1.0, 2.0]
     expected = [statistics.median(_rate(k, s) for s in range(4)) for k in range(3)]
     assert list(line.get_ydata()) == pytest.approx(expected, rel=REL)
-    spread = band(ax, "median over seeds").get_segments()
+    spread = band(ax, "median").get_segments()
     for k, seg in enumerate(spread):
         rates = [_rate(k, s) for s in range(4)]
         assert (seg[0][0], seg[0][1], seg[1][1]) == pytest.approx((k, min(rates), max(rates)), rel=REL)
@@ -308,8 +310,11 @@ def test_summary_counts_results_and_gives_group_medians():
     text = summary_table(rows, ("graph.agents", "graph.seed", "design.c"))
     lines = text.splitlines()
     counts = _counts(lines)
-    assert counts == {"result": "points", "ok": "3", "assumption 6": "2", "assumption 3": "1",
-                      "infeasible": "1", "total": "7"}
+    assert counts == {"result": "points", "ok": "3", "assumption": "3", "assumption 6": "2",
+                      "assumption 3": "1", "infeasible": "1", "total": "7"}
+    names = [_cells(line)[0] for line in lines[4:10]]
+    assert names == ["ok", "assumption", "assumption 6", "assumption 3", "infeasible", "total"]
+    assert lines[6].startswith("  assumption 6")  # under its outcome
     header = next(line for line in lines if line.startswith("graph.agents"))
     assert _cells(header) == ["graph.agents", "design.c", "points", "ok", "failed",
                               "median c_min", "median decay rate"]

@@ -19,12 +19,12 @@ from pathlib import Path
 
 from cdr_design.errors import OutputError
 from cdr_design.sweep.summary import (
-    SEEDS, Row, distinct, failed, finite, group_columns, groups, natural_key, result,
-    result_order, varying,
+    Row, distinct, finite, group_columns, groups, natural_key, result, result_order, short,
+    varying,
 )
 
 __all__ = [
-    "ROUTES", "LEGEND_LINES", "CONTINGENCY_LABELS", "FILES",
+    "ROUTES", "LEGEND_LINES", "CONTINGENCY_LABELS", "TICK_WIDTH", "FILES",
     "c_min_figure", "decay_figure", "contingency_figure", "write_plots",
 ]
 
@@ -38,6 +38,9 @@ LEGEND_LINES = 12
 #: The contingency chart shows at most this many removed-link sets: those with most
 #: failed points (a bar per set stops being readable beyond this at a page's width).
 CONTINGENCY_LABELS = 60
+
+#: A category's tick label has at most this many characters (summary.short).
+TICK_WIDTH = 28
 
 _AGENTS = "graph.agents"
 _FAMILY = "graph.family"
@@ -113,6 +116,11 @@ def _width(combo_columns) -> float:
     return 9.5 if combo_columns else 8.0
 
 
+def _pooled(rows: Sequence[Row], varied: Sequence[str]) -> str:
+    """What a line's spread is over: the seeds, and the removed links when they vary."""
+    return "over seeds and removed links" if varying(rows, (_REMOVED,)) and _REMOVED in varied else "over seeds"
+
+
 def _note(ax, text: str) -> None:
     ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", fontsize=9)
 
@@ -141,9 +149,9 @@ def c_min_figure(rows: Sequence[Row], varied: Sequence[str]):
         by_n = groups(members, (_AGENTS,))
         for r, (column, route) in enumerate(ROUTES):
             xs, meds, los, his = [], [], [], []
-            for (n,), at_n in sorted(by_n.items(), key=lambda item: item[0][0] or 0):
+            for (n,), at_n in sorted((k, v) for k, v in by_n.items() if k[0] is not None):
                 values = finite(at_n, column, positive=True)
-                if n is None or not values:
+                if not values:
                     continue
                 med, lo, hi = _spread(values)
                 xs.append(float(n)), meds.append(med), los.append(lo), his.append(hi)
@@ -161,8 +169,10 @@ def c_min_figure(rows: Sequence[Row], varied: Sequence[str]):
     ax.set_yscale("log")
     ns = sorted(float(n) for n in distinct(rows, _AGENTS))
     if len(ns) <= 12:
-        ax.set_xticks(ns, labels=[f"{n:g}" for n in ns])
-        ax.minorticks_off()
+        from matplotlib.ticker import NullLocator
+
+        ax.set_xticks(ns, labels=[f"{n:g}" for n in ns])  # the study's N, not powers of ten
+        ax.xaxis.set_minor_locator(NullLocator())
     ax.set_xlabel("N (agents)")
     ax.set_ylabel("c_min: least certified coupling gain")
     title = "c_min versus network size"
@@ -171,7 +181,7 @@ def c_min_figure(rows: Sequence[Row], varied: Sequence[str]):
         title += ": " + ", ".join(families[:4]) + (f" and {len(families) - 4} more" if len(families) > 4 else "")
     ax.set_title(title, fontsize=10)
     if drawn:
-        _legend(ax, drawn, "median over seeds; band: min..max")
+        _legend(ax, drawn, "median; band: min..max " + _pooled(rows, varied))
     else:
         _note(ax, "no point has a c_min")
     return fig
@@ -200,7 +210,7 @@ def _decay_panel(ax, rows: list[Row], varied: Sequence[str], x: str) -> None:
         position = {v: float(k) for k, v in enumerate(values)}
     combo_columns = varying(rows, group_columns(varied, (x, _REMOVED)))
     by_combo = groups(rows, combo_columns)
-    width = 0.6 / max(1, min(len(by_combo), LEGEND_LINES))
+    width = 0.6 / max(1, len(by_combo))
     drawn = 0
     for j, (combo, members) in enumerate(by_combo.items()):
         by_x = groups(members, (x,))
@@ -212,13 +222,13 @@ def _decay_panel(ax, rows: list[Row], varied: Sequence[str], x: str) -> None:
                 xs.append(position[v]), meds.append(med), los.append(lo), his.append(hi)
         if not xs:
             continue
-        label = _combo_label(combo_columns, combo) if combo_columns else "median over seeds"
+        label = _combo_label(combo_columns, combo) if combo_columns else "median"
         colour = _PALETTE[j % len(_PALETTE)]
         if numeric:
             (line,) = ax.plot(xs, meds, marker="o", ms=4, lw=1.3, color=colour)
             band = ax.fill_between(xs, los, his, color=colour, alpha=0.18, lw=0)
         else:
-            shift = (min(j, LEGEND_LINES - 1) - (min(len(by_combo), LEGEND_LINES) - 1) / 2) * width
+            shift = (j - (len(by_combo) - 1) / 2) * width  # side by side within a category
             xs = [p + shift for p in xs]
             (line,) = ax.plot(xs, meds, marker="o", ms=5, ls="none", color=colour)
             band = ax.vlines(xs, los, his, color=colour, lw=1.5)
@@ -231,7 +241,7 @@ def _decay_panel(ax, rows: list[Row], varied: Sequence[str], x: str) -> None:
         if lo > 0 and max(position.values()) > 10 * lo:
             ax.set_xscale("log")
     else:
-        ax.set_xticks(range(len(order)), labels=[str(v) for v in order],
+        ax.set_xticks(range(len(order)), labels=[short(str(v), TICK_WIDTH) for v in order],
                       rotation=30 if len(order) > 4 or max(len(str(v)) for v in order) > 8 else 0,
                       ha="right" if len(order) > 4 else "center", fontsize=8)
         ax.set_xlim(-0.5, len(order) - 0.5)
@@ -239,7 +249,7 @@ def _decay_panel(ax, rows: list[Row], varied: Sequence[str], x: str) -> None:
     ax.set_ylabel("certified decay rate (1/s)")
     ax.set_title(f"certified decay rate versus {x}", fontsize=10)
     if drawn:
-        _legend(ax, drawn, "band: min..max over seeds")
+        _legend(ax, drawn, "median; " + ("band" if numeric else "bar") + ": min..max " + _pooled(rows, varied))
     else:
         _note(ax, "no point has a certified decay rate")
 

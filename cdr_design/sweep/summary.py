@@ -22,7 +22,7 @@ from cdr_design.sweep.columns import Outcome
 
 __all__ = [
     "SEEDS", "Row", "group_columns", "distinct", "varying", "group_key", "groups",
-    "finite", "result", "result_order", "failed", "natural_key", "summary_table", "GROUP_LINES",
+    "finite", "result", "result_order", "failed", "natural_key", "short", "VALUE_WIDTH", "summary_table", "GROUP_LINES",
 ]
 
 Row = Mapping[str, object]
@@ -32,6 +32,9 @@ SEEDS = ("graph.seed", "failures.seed")
 
 #: At most this many group lines in the summary; the rest are counted on one line.
 GROUP_LINES = 40
+
+#: A varied value is shown with at most this many characters (:func:`short`).
+VALUE_WIDTH = 40
 
 _NONE = "-"
 
@@ -134,8 +137,14 @@ def _median(values: list[float]) -> str:
     return f"{statistics.median(values):#.4g}" if values else _NONE
 
 
+def short(text: str, width: int) -> str:
+    """``text`` cut to ``width`` characters, ending in ``...`` when cut (a matrix
+    written out can be longer than a terminal line or a tick label)."""
+    return text if len(text) <= width else text[: width - 3] + "..."
+
+
 def _text(value) -> str:
-    return _NONE if value is None else str(value)
+    return _NONE if value is None else short(str(value), VALUE_WIDTH)
 
 
 def _table(header: Sequence[str], lines: Sequence[Sequence[str]], right: Sequence[bool]) -> list[str]:
@@ -153,8 +162,9 @@ def _table(header: Sequence[str], lines: Sequence[Sequence[str]], right: Sequenc
 def summary_table(rows: Sequence[Row], varied: Sequence[str]) -> str:
     """The study's summary for the terminal.
 
-    First the number of points per result (``ok``, ``assumption 6``, ...,
-    :func:`result`) and the total; then one line per group of the non-seed varied values
+    First the number of points per outcome, the failed assumptions each on its own
+    line under ``assumption`` (``assumption 6``, ..., as :func:`result` names them), and
+    the total; then one line per group of the non-seed varied values
     (study order): points, ok, failed, the median c_min and the median certified decay
     rate over the group's points that have one (4 significant digits, ``-`` when none).
     At most :data:`GROUP_LINES` group lines, then ``... and K more groups``.
@@ -162,7 +172,17 @@ def summary_table(rows: Sequence[Row], varied: Sequence[str]) -> str:
     rows = list(rows)
     counts = Counter(result(row) for row in rows)
     out = [f"{len(rows)} point{'s' if len(rows) != 1 else ''}", ""]
-    lines = [[name, str(counts[name])] for name in result_order(result(r) for r in rows)]
+    lines = []
+    prefix = Outcome.ASSUMPTION.value + " "
+    assumptions = sum(n for name, n in counts.items() if name.startswith(prefix))
+    for name in result_order(counts.elements()):
+        if not name.startswith(prefix):
+            lines.append([name, str(counts[name])])
+            continue
+        if assumptions:  # the outcome's total, then one line per failed assumption
+            lines.append([Outcome.ASSUMPTION.value, str(assumptions)])
+            assumptions = 0
+        lines.append(["  " + name, str(counts[name])])
     lines.append(["total", str(len(rows))])
     out += _table(["result", "points"], lines, [False, True])
 
