@@ -3,6 +3,7 @@ metadata, so that asking does not import them: a sweep's client never loads cvxp
 
 from __future__ import annotations
 
+import functools
 import importlib.metadata
 import platform
 
@@ -10,7 +11,13 @@ __all__ = ["versions"]
 
 
 def versions(names: tuple[str, ...]) -> dict[str, str | None]:
-    """``{name: version or None}`` for each distribution, plus ``python``."""
+    """``{name: version or None}`` for each distribution, plus ``python`` (a new dict)."""
+    return dict(_versions(tuple(names)))
+
+
+@functools.lru_cache(maxsize=None)
+def _versions(names: tuple[str, ...]) -> tuple[tuple[str, str | None], ...]:
+    # read once per process: the metadata lookup costs ~10 ms (a sweep designs thousands of points)
     out: dict[str, str | None] = {}
     for name in names:
         try:
@@ -18,4 +25,4 @@ def versions(names: tuple[str, ...]) -> dict[str, str | None]:
         except importlib.metadata.PackageNotFoundError:
             out[name] = None
     out["python"] = platform.python_version()
-    return out
+    return tuple(out.items())

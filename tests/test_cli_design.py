@@ -75,7 +75,7 @@ BAD_INPUTS = {
     "self-loop": (_mutate(lambda d: d["graph"]["edges"].append([3, 3])),
                   "graph.edges[5]: self-loop: agent '3' cannot receive its own state"),
     "bool as number": (_mutate(lambda d: d["design"].update(c=True)),
-                       "design.c: expected a coupling gain > 0 or fastest, found the boolean true"),
+                       "design.c: expected a coupling gain > 0 or auto, fastest, found the boolean true"),
     "1-D B": (_mutate(lambda d: d["system"].update(B=[20.168, 0.544, -39.085, 0])),
               "system.B: expected a list of rows (an n x m matrix); for a single input write"),
     "huge c": (_mutate(lambda d: d["design"].update(c=1.0e308)), "design.c: expected a coupling gain of at most"),
@@ -289,4 +289,4 @@ def test_main_prints_a_bad_input_as_one_paragraph(tmp_path, monkeypatch, capsys)
         main()
     assert info.value.code == 2
     err = capsys.readouterr().err
-    assert err == "cdr-design: error: design.c: expected a coupling gain > 0 or fastest, found 'ten' (a string)\n"
+    assert err == "cdr-design: error: design.c: expected a coupling gain > 0 or auto, fastest, found 'ten' (a string)\n"

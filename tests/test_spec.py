@@ -952,3 +952,16 @@ def test_column_wise_and_per_edge_edge_reading_agree_on_a_good_graph():
     d_slow["graph"] = {"agents": [str(k) for k in range(1, N + 1)],
                        "edges": [[np.int64(e[0]), str(e[1])] + e[2:] for e in edges]}
     assert parse_spec(d_fast) == parse_spec(d_slow)
+
+
+def test_c_auto_is_the_default_and_hashes_as_an_omitted_c(yf22_doc):
+    from cdr_design.spec import spec_sha256
+
+    del yf22_doc["design"]["c"]
+    omitted = parse_spec(yf22_doc)
+    yf22_doc["design"]["c"] = "auto"
+    auto = parse_spec(yf22_doc)
+    assert auto.design.c is None and spec_sha256(auto) == spec_sha256(omitted)
+    yf22_doc["design"]["c"] = "automatic"
+    with pytest.raises(SpecError, match=r"design.c: expected a coupling gain > 0 or auto, fastest"):
+        parse_spec(yf22_doc)

@@ -90,8 +90,13 @@ class ObserverRoute(str, Enum):
 
 
 class CChoice(str, Enum):
-    """``design.c`` given as a word instead of a number."""
+    """``design.c`` given as a word instead of a number.
 
+    ``auto`` is the default (1.1 x the least certified c_min), the same as leaving ``c``
+    out: the parser reads it as absent, so it normalises and hashes as an omitted key.
+    """
+
+    AUTO = "auto"
     FASTEST = "fastest"
 
 

@@ -524,6 +524,9 @@ def _parse_design(sec: Any, system: System, graph: Graph) -> DesignSpec:
         if c not in {w.value for w in CChoice}:
             raise SpecError("design.c", f"expected a coupling gain > 0 or {words}, found {describe(c)}")
         c = CChoice(c)
+    if c is CChoice.AUTO:
+        c = None  # the default; normalised as an omitted key
+    elif isinstance(c, CChoice):
         if coupling in (Coupling.LEMMA3, Coupling.SPECTRAL):
             raise SpecError(
                 "design.c",

@@ -53,11 +53,13 @@ def study_id(keys: Iterable[str], columns: tuple[str, ...]) -> str:
 
 
 def _cell(value: Any) -> str:
+    """A cell's text: floats as their shortest round-trip repr; text on one line (a row
+    is one line, so that a torn row can only be the last line)."""
     if value is None:
         return ""
     if isinstance(value, float):
         return repr(value) if math.isfinite(value) else str(value)
-    return str(value)
+    return " ".join(str(value).split()) if isinstance(value, str) and not str(value).isprintable() else str(value)
 
 
 def _typed(name: str, text: str) -> Any:

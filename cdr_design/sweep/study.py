@@ -151,11 +151,23 @@ def _values(value: Any, where: str) -> tuple:
         raise SpecError(where, f"expected at most {MAX_SEEDS} values, found {len(value)}")
     seen: dict[str, int] = {}
     for k, v in enumerate(value):
-        text = json.dumps(v, sort_keys=True, default=repr)
+        text = json.dumps(_canonical(v), sort_keys=True, default=repr)
         if text in seen:
-            raise SpecError(f"{where}[{k}]", f"repeats {where}[{seen[text]}] ({text}): the same point twice")
+            raise SpecError(f"{where}[{k}]", f"repeats {where}[{seen[text]}] ({json.dumps(v, default=repr)}): "
+                                             "the same point twice")
         seen[text] = k
     return tuple(value)
+
+
+def _canonical(v: Any) -> Any:
+    """A value as the spec reads it: 10 and 10.0 are the same number (a boolean is not one)."""
+    if isinstance(v, numbers.Real) and not isinstance(v, bool):
+        return float(v)
+    if isinstance(v, list):
+        return [_canonical(x) for x in v]
+    if isinstance(v, dict):
+        return {str(k): _canonical(x) for k, x in v.items()}
+    return v
 
 
 def _integers(value: Any, where: str, minimum: int) -> tuple[int, ...]:
