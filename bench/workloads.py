@@ -19,14 +19,11 @@ if str(ROOT) not in sys.path:
 
 
 def formation_edges(N: int, undirected: bool, seed: int = 0) -> list:
-    rng = np.random.default_rng(seed)
-    edges = set()
-    for i in range(2, N + 1):
-        for j in rng.integers(1, i, size=1 if undirected else rng.integers(1, 4)):
-            edges.add((int(j), i))
-            if undirected:
-                edges.add((i, int(j)))
-    return sorted(edges)
+    """The seeded formation of N agents (cdr_design.sweep.graphs, family ``formation``):
+    in-degree 1..3 directed, a random spanning tree in both directions when undirected."""
+    from cdr_design.sweep.graphs import generate
+
+    return list(generate("formation", N, seed, undirected=undirected, in_degree=1 if undirected else 3))
 
 
 def paper_doc() -> dict:
