@@ -78,8 +78,8 @@ Edges = tuple[tuple[int, int], ...]
 class Parameter:
     """One parameter of a family: its type, default (``None`` = required) and range.
 
-    ``minimum`` and ``maximum`` are inclusive unless ``exclusive_minimum``; ``even``
-    asks for an even integer.  :meth:`expected` is the phrase the refusals use.
+    ``minimum`` and ``maximum`` are inclusive unless ``exclusive_minimum``
+    (``maximum = math.inf``: no upper bound); ``even`` asks for an even integer.  :meth:`expected` is the phrase the refusals use.
     """
 
     name: str
