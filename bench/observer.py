@@ -25,7 +25,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))  # run as a script or imported by bench/bench.py: ``common`` either way
 
 from common import Row, best_of  # noqa: E402
-from workloads import order_system  # noqa: E402
+from workloads import formation_edges, order_system  # noqa: E402
 
 import cdr_design.design.observer as observer_module  # noqa: E402
 from cdr_design.design.observer import augmented, lmi_observer  # noqa: E402
@@ -39,8 +39,7 @@ __all__ = ["order_doc", "rows", "observer_table", "sdp_table"]
 def order_doc(k: int, N: int = 10, seed: int = 1, **design_keys) -> dict:
     """:func:`workloads.order_system` on a seeded N-agent formation (follower i receives
     from 1-3 agents of smaller index), leader 1."""
-    g = np.random.default_rng(0)
-    edges = sorted({(int(j), i) for i in range(2, N + 1) for j in g.integers(1, i, size=g.integers(1, 4))})
+    edges = formation_edges(N, undirected=False, seed=0)
     return {"name": f"order{k}", "system": order_system(k, seed),
             "graph": {"agents": N, "edges": [list(e) for e in edges]},
             "design": {"mode": "leader-follower", "leader": 1, **design_keys}}

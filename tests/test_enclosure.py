@@ -256,13 +256,10 @@ def test_formation_of_100000_followers_is_three_discs():
 
 
 def formation_edges(N: int, seed: int = 0) -> list:
-    """bench/bench.py's generator (directed case): each follower receives from 1-3 agents of smaller index."""
-    rng = np.random.default_rng(seed)
-    edges = set()
-    for i in range(2, N + 1):
-        for j in rng.integers(1, i, size=rng.integers(1, 4)):
-            edges.add((int(j), i))
-    return sorted(edges)
+    """The bench's formation (directed): each follower receives from 1-3 agents of smaller index."""
+    from cdr_design.sweep.graphs import generate
+
+    return list(generate("formation", N, seed, undirected=False, in_degree=3))
 
 
 @functools.lru_cache(maxsize=1)

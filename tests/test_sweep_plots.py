@@ -97,38 +97,48 @@ def test_c_min_lines_are_the_medians_over_seeds_with_a_min_max_band_on_log_axes(
 
 def test_c_min_has_one_line_per_route_and_combination_pooling_removals_and_naming_the_family():
     rows = []
-    for c, scale in (("auto", 1.0), ("10", 3.0)):
+    for c, scale in (("0.1", 1.0), ("0.5", 3.0)):
         for n in (20, 200):
             for seed in range(2):
                 for removed in ("1->2", "2->3"):
                     value = scale * n + seed + (0.5 if removed == "2->3" else 0.0)
                     rows.append(row(graph__family="ring", graph__agents=n, graph__seed=seed,
-                                    failures__removed=removed, design__c=c,
+                                    failures__removed=removed, design__decay_rate=c,
                                     c_min_lemma3=value, c_min_exact=value / 7))
-    varied = ("graph.family", "graph.agents", "graph.seed", "failures.removed", "design.c")
+    varied = ("graph.family", "graph.agents", "graph.seed", "failures.removed", "design.decay_rate")
     ax = c_min_figure(rows, varied).axes[0]
     found = lines(ax)
     # graph.family takes one value: not a combination column; failures.removed is pooled
-    assert set(found) == {"lemma3, design.c=auto", "lemma3, design.c=10",
-                          "exact (grid), design.c=auto", "exact (grid), design.c=10"}
-    at = [r["c_min_lemma3"] for r in rows if r["design.c"] == "10" and r["graph.agents"] == 200]
+    assert set(found) == {"lemma3, design.decay_rate=0.1", "lemma3, design.decay_rate=0.5",
+                          "exact (grid), design.decay_rate=0.1", "exact (grid), design.decay_rate=0.5"}
+    at = [r["c_min_lemma3"] for r in rows if r["design.decay_rate"] == "0.5" and r["graph.agents"] == 200]
     assert len(at) == 4
-    assert found["lemma3, design.c=10"].get_ydata()[1] == pytest.approx(statistics.median(at), rel=REL)
-    assert band_extent(band(ax, "lemma3, design.c=10"), 200) == pytest.approx((min(at), max(at)), rel=REL)
+    assert found["lemma3, design.decay_rate=0.5"].get_ydata()[1] == pytest.approx(statistics.median(at), rel=REL)
+    assert band_extent(band(ax, "lemma3, design.decay_rate=0.5"), 200) == pytest.approx((min(at), max(at)), rel=REL)
     assert "ring" in ax.get_title()
     assert ax.get_legend().get_title().get_text().endswith("over seeds and removed links")
 
 
 def test_c_min_legend_is_capped_but_every_line_is_drawn():
     combos = LEGEND_LINES  # x 3 routes: more lines than the legend names
-    rows = [row(graph__agents=n, graph__seed=0, design__coupling=str(k),
+    rows = [row(graph__agents=n, graph__seed=0, design__decay_rate=str(k),
                 c_min_lemma3=1.0 + k + n, c_min_spectral=2.0 + k + n, c_min_exact=0.5 + k + n)
             for k in range(combos) for n in (5, 50)]
-    ax = c_min_figure(rows, ("graph.agents", "graph.seed", "design.coupling")).axes[0]
+    ax = c_min_figure(rows, ("graph.agents", "graph.seed", "design.decay_rate")).axes[0]
     assert len(lines(ax)) == 3 * combos
     legend = ax.get_legend()
     assert len(legend.get_texts()) == LEGEND_LINES
     assert f"first {LEGEND_LINES} of {3 * combos} lines" in legend.get_title().get_text()
+
+
+def test_c_min_pools_the_deployed_c_and_route_which_the_bounds_do_not_depend_on():
+    rows = [row(graph__agents=n, graph__seed=0, design__coupling=route, design__c=c,
+                c_min_lemma3=float(n) + (0.5 if route == "spectral" else 0.0))
+            for route in ("lemma3", "spectral") for c in ("auto", "10") for n in (5, 50)]
+    ax = c_min_figure(rows, ("graph.agents", "graph.seed", "design.coupling", "design.c")).axes[0]
+    found = lines(ax)
+    assert set(found) == {"lemma3"}
+    assert list(found["lemma3"].get_ydata()) == pytest.approx([5.25, 50.25], rel=REL)
 
 
 def test_c_min_figure_is_none_unless_n_takes_two_values():

@@ -21,7 +21,7 @@ import pytest
 
 from cdr_design.pipeline import design
 from cdr_design.spec import load_spec
-from cdr_design.sweep.columns import Outcome
+from cdr_design.sweep.columns import MEASURED, Outcome
 from conftest import CONFIGS
 
 BIN = Path(sys.executable).parent
@@ -287,11 +287,12 @@ def test_a_killed_sweep_keeps_its_finished_points_and_a_rerun_goes_on(tmp_path):
     kept = rows(out)
     assert 30 <= len(kept) < 200 and all(r["outcome"] in ("ok", "infeasible") for r in kept)
     proc = sweep(path, "-o", out, "--workers", 2)
-    distinct = len({r["key"] for r in kept})
-    assert f"{distinct} reused, {200 - distinct} run" in proc.stdout, proc.stdout
     table = rows(out)
+    distinct, every = len({r["key"] for r in kept}), len({r["key"] for r in table})
+    assert f"{distinct} reused, {every - distinct} run" in proc.stdout, proc.stdout
     assert len(table) == 200 and {r["key"] for r in kept} <= {r["key"] for r in table}
     old = {r["key"]: r for r in kept}
-    for r in table:
+    measured = [name for name, _ in MEASURED]
+    for r in table:  # reused as recorded (a key's rows differ only in seeds that drew the same graph)
         if r["key"] in old:
-            assert r == old[r["key"]]  # reused as recorded
+            assert [r[c] for c in measured] == [old[r["key"]][c] for c in measured]

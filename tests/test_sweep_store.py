@@ -129,3 +129,21 @@ def test_a_simulated_point_records_its_consensus_ratio(yf22_doc):
 def test_an_unexpected_exception_is_an_error_outcome_not_a_crash(yf22_doc):
     r = run_point({"document": yf22_doc, "measures": ["design"]})  # no source: a bug in the caller
     assert r["outcome"] == "error" and r["message"].startswith("internal error (KeyError")
+
+
+def test_the_progress_line_counts_done_failed_rate_eta_and_lost_workers(monkeypatch):
+    import io
+
+    from cdr_design.simulate.progress import TerminalProgress
+    from cdr_design.sweep import engine, session
+
+    monkeypatch.setattr(engine.time, "monotonic", lambda: 110.0)
+    stats = engine.RunStats(total=200, done=50, failed=3, seen={"a", "b", "c"}, lost={"a"}, start=100.0)
+    text = session._status(stats)  # 50 points in 10 s: 5/s, 150 left: 30 s
+    assert text == "50/200 points, 3 failed, 5/s, ETA 30s, 2 workers, 1 lost (their points run again)"
+    stream = io.StringIO()
+    bar = TerminalProgress(stream, "cdr-sweep", delay=0, interval=0)
+    bar.show("a long status line")
+    bar.show("short")
+    # the shorter line is padded over the longer one it replaces
+    assert stream.getvalue() == "\rcdr-sweep: a long status line" + "\r" + "cdr-sweep: short".ljust(29)

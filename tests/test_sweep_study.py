@@ -128,3 +128,12 @@ def test_generated_graphs_drop_the_bases_initial_states(tmp_path):
     study = load_study(tmp_path / "s.yaml")
     doc = resolve(study, expand(study)[0])
     assert "x0" not in doc["simulation"] and parse_spec(doc).graph.N == 7
+
+
+@pytest.mark.parametrize("path", sorted((CONFIGS.parent / "studies").glob("*.yaml")), ids=lambda p: p.stem)
+def test_every_shipped_study_expands_into_valid_specs(path):
+    study = load_study(path)
+    points = expand(study)
+    assert len(points) >= 5 and len({p.key for p in points}) == len(points)
+    for p in (points[0], points[-1]):
+        parse_spec(resolve(study, p))

@@ -125,6 +125,11 @@ def _note(ax, text: str) -> None:
     ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", fontsize=9)
 
 
+#: Spec paths that each route's c_min does not depend on (it depends on the graph and the
+#: observer's G, not on the deployed c or on which route certifies it): pooled, not lines.
+C_MIN_FREE = ("design.c", "design.coupling")
+
+
 def c_min_figure(rows: Sequence[Row], varied: Sequence[str]):
     """c_min versus N, one line per route and combination of the other varied values.
 
@@ -134,13 +139,13 @@ def c_min_figure(rows: Sequence[Row], varied: Sequence[str]):
     with their min..max as a shaded band; log-log, so only points with a positive
     finite value count.  A route with no value anywhere has no line.  When other
     non-seed varied columns take several values, each combination has its own lines,
-    labelled with it; the legend names at most :data:`LEGEND_LINES` of them.
+    labelled with it (except :data:`C_MIN_FREE`, which are pooled); the legend names at most :data:`LEGEND_LINES` of them.
     None unless ``graph.agents`` takes at least two values.
     """
     rows = list(rows)
     if _AGENTS not in varied or len(distinct(rows, _AGENTS)) < 2:
         return None
-    combo_columns = varying(rows, group_columns(varied, (_AGENTS, _REMOVED)))
+    combo_columns = varying(rows, group_columns(varied, (_AGENTS, _REMOVED) + C_MIN_FREE))
     by_combo = groups(rows, combo_columns)
     fig = _figure(_width(combo_columns), 4.8)
     ax = fig.add_subplot()

@@ -113,8 +113,10 @@ def _removals(study: Study, edges, names: tuple[str, ...] | None) -> list[tuple[
     if f.kind is FailureKind.NONE:
         return [((), "", None)]
     if f.kind is FailureKind.EACH_EDGE:
-        return [(r.links, _label(r.links, undirected, names), None)
-                for r in graphs.each_link(edges, undirected=undirected)]
+        # graphs.links, not each_link: the points keep the removed link only (each_link's
+        # copies of the remaining edges cost L^2 for L links)
+        return [((link,), _label((link,), undirected, names), None)
+                for link in graphs.links(edges, undirected)]
     out = []
     for seed in f.seeds:
         r = graphs.random_links(edges, f.count, seed, undirected=undirected)

@@ -145,8 +145,8 @@ def run_study(path: Path, out: Path, *, scheduler: str | None = None, workers: i
             where = (f"the scheduler at {cluster.address}" if cluster.kind == "scheduler"
                      else "a local cluster")
             say(f"running on {where} with {described['workers']} workers")
-            if cluster.dashboard:
-                say(f"dashboard: {cluster.dashboard}")
+            if cluster.kind == "scheduler" or cluster.dashboard:
+                say(f"dashboard: {cluster.dashboard or 'none (the scheduler serves no dashboard; install bokeh where it runs)'}")
             store.open()
             store.write_study(info | {"cluster": described, "finished": None})
             stats = engine.RunStats(total=len(todo))

@@ -25,8 +25,9 @@ import os
 from pathlib import Path
 from typing import Any, Iterable
 
-from cdr_design.errors import OutputError
-from cdr_design.gains.writer import write_bytes_atomic
+from cdr_design.errors import OutputError, SpecError
+from cdr_design.files import read_input_file
+from cdr_design.gains.writer import check_output_path, write_bytes_atomic
 from cdr_design.sweep.columns import FLOAT, INT, KEY, MEASURED, REUSABLE, column_type
 
 __all__ = ["Store", "POINTS_CSV", "POINTS_PARQUET", "STUDY_JSON", "study_id", "columns_of", "read_rows",
@@ -129,13 +130,16 @@ class Store:
             Field ``-o`` (exit 2).
         """
         f = self.folder
-        if f.exists() and not f.is_dir():
+        if f.is_symlink() or (f.exists() and not f.is_dir()):
             raise OutputError("-o", f"{str(f)!r} exists and is not a folder: expected a results folder")
+        if f.is_dir():  # each file we read or write is a regular file or a new path
+            for name in (POINTS_CSV, STUDY_JSON, POINTS_PARQUET):
+                check_output_path(f / name, "-o")
         info = f / STUDY_JSON
         if info.exists():
             try:
-                stored = json.loads(info.read_text()).get("study_id")
-            except (OSError, ValueError, AttributeError):
+                stored = json.loads(read_input_file(info, "results record").decode()).get("study_id")
+            except (SpecError, OSError, ValueError, AttributeError):
                 stored = None
             if stored != self.ident:
                 raise OutputError("-o", f"{str(f)!r} holds the results of another study (its {STUDY_JSON} "
