@@ -54,6 +54,10 @@ def refused(tmp_path: Path, text: str) -> SpecError:
     ("measure: [design, design]\n", "measure[1]", "twice"),
     ("vary:\n  design.c: [1]\n  design.c: [2]\n", "design.c", "duplicate"),
     ("extra: 1\n", "extra", "unknown key"),
+    ("vary:\n  graph: {family: erdos_renyi, agents: [100000000], p: 0.5}\n", "vary.graph.agents",
+     "need an estimated"),
+    ("vary:\n  graph: {family: formation, agents: [10, 20], seeds: {from: 0, to: 999999}}\n", "vary:",
+     "up to 2,000,000 points; at most 1,000,000"),
 ])
 def test_bad_studies_name_the_field(tmp_path, text, field, words):
     err = refused(tmp_path, text)

@@ -300,6 +300,26 @@ def generate(family: str, N: int, seed: int, *, undirected: bool, where: str = "
     return _edges(a, b, N, undirected)
 
 
+def edge_bound(family: str, N: int, *, undirected: bool, **params) -> int:
+    """A bound on the directed edges :func:`generate` gives, known before drawing them:
+    what the memory check of a study judges before a graph is built.  Exact for the
+    deterministic families and ``small_world`` (``N k``); ``formation``: ``in_degree``
+    per follower; ``erdos_renyi``: the mean plus 10 standard deviations of the binomial
+    count (a larger draw has probability below 1e-23), capped at every pair."""
+    values = check_parameters(family, params, "vary.graph")
+    both = 2 if undirected else 1
+    if family in ("ring", "path", "star"):
+        return both * N
+    if family == "formation":
+        return both * min(values["in_degree"], N) * (N - 1)
+    if family == "small_world":
+        return N * values["k"]
+    pairs = N * (N - 1) // (2 if undirected else 1)
+    p = values["p"]
+    mean = pairs * p
+    return both * min(pairs, int(mean + 10.0 * math.sqrt(mean * (1.0 - p)) + 10))
+
+
 # --------------------------------------------------------------------- failures
 
 

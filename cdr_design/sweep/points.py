@@ -17,12 +17,15 @@ import copy
 import hashlib
 import itertools
 import json
+import math
 from dataclasses import dataclass
 from typing import Any
 
+from cdr_design.errors import SpecError
 from cdr_design.spec import Mode
+from cdr_design.spec.limits import check_memory
 from cdr_design.sweep import graphs
-from cdr_design.sweep.study import BASE_FAMILY, FailureKind, Study
+from cdr_design.sweep.study import BASE_FAMILY, FailureKind, Measure, Study
 
 __all__ = ["Point", "Network", "KEY_FORMAT", "varied_columns", "expand", "resolve", "point_key", "cell_text"]
 
@@ -106,6 +109,20 @@ def _graph_edges(study: Study, family: str, N: int, seed: int | None, params) ->
     return graphs.generate(family, N, 0 if seed is None else seed, undirected=g.undirected, **dict(params))
 
 
+def _check_size(study: Study, N: int, params) -> None:
+    """Refuse a graph too large for this machine before it is drawn (the spec's memory
+    estimate, :mod:`cdr_design.spec.limits`, on a bound of its edges)."""
+    g, base = study.graph, study.base
+    edges = graphs.edge_bound(g.family, N, undirected=g.undirected, **dict(params))
+    sim = base.simulation
+    try:
+        check_memory(N, edges, base.system.n, base.system.s, sim.samples, samples_given=False,
+                     default_samples=sim.samples, simulation=Measure.SIMULATE in study.measures)
+    except SpecError as exc:
+        raise SpecError("vary.graph.agents", f"{N:,} agents ({g.family}, up to {edges:,} edges): "
+                                             f"{exc.message}") from None
+
+
 def _removals(study: Study, edges, names: tuple[str, ...] | None) -> list[tuple[tuple, str, int | None]]:
     """``(links, label, seed)`` per removal of ``study.failures`` from ``edges``."""
     f = study.failures
@@ -147,6 +164,7 @@ def _networks(study: Study):
         return
     for N in g.agents:
         for combo in g.combos:
+            _check_size(study, N, combo)
             for seed in (g.seeds if g.random else (None,)):
                 edges = _graph_edges(study, g.family, N, seed, combo)
                 for links, label, fseed in _removals(study, edges, None):
@@ -213,15 +231,44 @@ def point_key(document: dict, measures) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:KEY_DIGITS]
 
 
+#: Most points one study may have: each costs a design (a tenth of a second and up), and
+#: the client holds each point's key; a study beyond it is a typo or a job for several.
+MAX_POINTS = 1_000_000
+
+
+def _count_bound(study: Study) -> int:
+    """An upper bound on the points, known before any graph is drawn."""
+    paths = math.prod(len(p.values) for p in study.paths)
+    f, g = study.failures, study.graph
+    if g is None:
+        links = study.base.graph.E
+        graphs_ = [links]
+    else:
+        graphs_ = [graphs.edge_bound(g.family, N, undirected=g.undirected, **dict(combo))
+                   for N in g.agents for combo in g.combos] * len(g.seeds if g.random else (None,))
+    if f.kind is FailureKind.EACH_EDGE:
+        nets = sum(graphs_)
+    elif f.kind is FailureKind.RANDOM:
+        nets = len(graphs_) * len(f.seeds)
+    else:
+        nets = len(graphs_)
+    return nets * paths
+
+
 def expand(study: Study) -> tuple[Point, ...]:
     """Every point of the study, in order.
 
     Raises
     ------
     SpecError
-        A parameter that depends on N (``vary.graph.k`` >= N) or more links to remove
-        than a graph has (``vary.failures.random``), naming the field.
+        A parameter that depends on N (``vary.graph.k`` >= N), more links to remove
+        than a graph has (``vary.failures.random``), a graph too large for the machine
+        (``vary.graph.agents``) or more than :data:`MAX_POINTS` points (``vary``).
     """
+    bound = _count_bound(study)
+    if bound > MAX_POINTS:
+        raise SpecError("vary", f"the study has up to {bound:,} points; at most {MAX_POINTS:,} are run in one "
+                                "study: split it, or vary fewer values")
     axes = _axes(study)
     path_axes = {p.path: p.values for p in study.paths}
     paths_only = [a for a in axes if a != "network"]
