@@ -10,7 +10,7 @@ install: $(STAMP)
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --upgrade pip
-	$(BIN)/python -m pip install -e '.[test,sweep,parquet]'
+	$(BIN)/python -m pip install -e '.[test,sweep,parquet,control,networkx]'
 	touch $(STAMP)
 
 demo: $(STAMP)

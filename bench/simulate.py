@@ -45,7 +45,7 @@ RK45_TIGHT = 1e-10, 1e-12
 def _problem(N: int, horizon: float, samples: int, **design_keys) -> dict:
     from workloads import spec_for  # the formation graph and YF-22 spec
     from cdr_design.pipeline import design
-    from cdr_design.simulate.initial import initial_states
+    from cdr_design.simulation.initial import initial_states
 
     d = design(spec_for(N, "leader-follower", **design_keys))
     g = d.document()["gains"]
@@ -59,8 +59,8 @@ def _problem(N: int, horizon: float, samples: int, **design_keys) -> dict:
 
 def _assembled(kw: dict):
     """The assembled sparse closed loop and initial state, as the baselines see them."""
-    from cdr_design.design.graph import laplacian
-    from cdr_design.simulate.operator import closed_loop
+    from cdr_design.synthesis.graph import laplacian
+    from cdr_design.simulation.operator import closed_loop
 
     op = closed_loop(kw["A"], kw["B"], kw["D"], kw["S"], kw["K"], kw["F"], kw["G_x"], kw["G_w"],
                      laplacian(kw["adjacency"]), kw["c"], kw["leader"])
@@ -96,7 +96,7 @@ def _relative(a: np.ndarray, ref: np.ndarray) -> float:
 
 
 def ten_thousand() -> tuple[list[Row], float]:
-    from cdr_design.simulate.simulator import simulate
+    from cdr_design.simulation.simulator import simulate
 
     kw = _problem(10_000, 20.0, 201)
     res = simulate(**kw)
@@ -124,13 +124,13 @@ def ten_thousand() -> tuple[list[Row], float]:
 
 
 def stiff() -> list[Row]:
-    from cdr_design.simulate.simulator import simulate
+    from cdr_design.simulation.simulator import simulate
 
     kw = _problem(1000, 40.0, 401, coupling="lemma3")
     t0 = time.perf_counter()
     res = simulate(**kw)
     ours = time.perf_counter() - t0
-    import cdr_design.simulate.integrators as ig
+    import cdr_design.simulation.integrators as ig
 
     # the previous default's settings (BDF is now a fallback, at rtol 1e-11)
     saved = ig.BDF_RTOL, ig.BDF_ATOL_SCALE
@@ -150,11 +150,11 @@ _BIG = """
 import json, resource, sys, time
 sys.path.insert(0, {root!r}); sys.path.insert(0, {bench!r})
 from simulate import _problem
-from cdr_design.simulate.simulator import simulate
+from cdr_design.simulation.simulator import simulate
 kw = _problem(100_000, 20.0, 101)
 t0 = time.perf_counter()
 res = simulate(**kw)
-res.disagreement(); res.observer_error()
+res.disagreement; res.observer_error
 seconds = time.perf_counter() - t0
 print(json.dumps({{"seconds": seconds, "rss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
                   "method": res.method}}))

@@ -1,4 +1,4 @@
-"""The stiff LTI propagator (cdr_design.simulate.stiff) on the issue's workload.
+"""The stiff LTI propagator (cdr_design.simulation.stiff) on the issue's workload.
 
 The 1,000-agent YF-22 formation (each follower receives from 1-3 agents of smaller
 index, seeded), leader-follower, at the Lemma 3 coupling gain (c = 745), 40 s, 401
@@ -39,8 +39,8 @@ def problem(N: int = N_AGENTS):
     """(A_cl, y0, t, c) of the formation, as the simulator assembles it."""
     from workloads import spec_for
     from cdr_design.pipeline import design
-    from cdr_design.simulate import simulator as sim
-    from cdr_design.simulate.initial import initial_states
+    from cdr_design.simulation import simulator as sim
+    from cdr_design.simulation.initial import initial_states
 
     d = design(spec_for(N, "leader-follower", coupling="lemma3"))
     x0, w0 = initial_states(d.spec)
@@ -68,7 +68,7 @@ def expm_multiply(A, y0, t) -> np.ndarray:
 
 
 def rows(repeats: int = 3) -> list[Row]:
-    from cdr_design.simulate.stiff import propagate
+    from cdr_design.simulation.stiff import propagate
 
     A, y0, t, c = problem()
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss

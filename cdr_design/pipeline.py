@@ -7,23 +7,24 @@ is the ``gains.json`` content, which is re-checked by ``certify.checks.check_doc
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, replace
 
 import numpy as np
 
-from cdr_design.design.assumptions import AssumptionCheck, assumption3, require
+from cdr_design.synthesis.assumptions import AssumptionCheck, assumption3, require
 from cdr_design.certify.checks import CertificateReport, assumption_list, check_document
-from cdr_design.design.conservatism import Conservatism, conservatism_report
-from cdr_design.design.coupling import DEFAULT_C_FACTOR
-from cdr_design.design.routes import CouplingResult, certify_coupling
+from cdr_design.synthesis.conservatism import Conservatism, conservatism_report
+from cdr_design.synthesis.coupling import DEFAULT_C_FACTOR
+from cdr_design.synthesis.routes import CouplingResult, certify_coupling
 from cdr_design.errors import DesignError
 from cdr_design.gains.format import FORMAT, json_safe
-from cdr_design.design.feedback import Feedback, choose_feedback
-from cdr_design.design.graph import Spectrum, follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum
-from cdr_design.design.spectrum import SpectralBound
-from cdr_design.design.lemma3 import Lemma3Result, lemma3
-from cdr_design.design.observer import ObserverDesign, augmented, riccati_observer
-from cdr_design.design.observer_route import RouteChoice, design_observer
+from cdr_design.synthesis.feedback import Feedback, choose_feedback
+from cdr_design.synthesis.graph import Spectrum, follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum
+from cdr_design.synthesis.spectrum import SpectralBound
+from cdr_design.synthesis.lemma3 import Lemma3Result, lemma3
+from cdr_design.synthesis.observer import ObserverDesign, augmented, riccati_observer
+from cdr_design.synthesis.observer_route import RouteChoice, design_observer
 from cdr_design.rules import digits
 from cdr_design.spec import Coupling, Mode, Recipe, Spec, spec_sha256
 from cdr_design.threads import one_blas_thread
@@ -121,8 +122,9 @@ class Design:
         return {"required": self.spec.design.decay_rate, "error_rate": error, "error_route": best.value,
                 "feedback_rate": feedback, "rate": min(error, feedback)}
 
+    @functools.cached_property
     def margins(self) -> dict:
-        """The margin report's numbers (also stored under ``margins``)."""
+        """The margin report's numbers (also stored under ``margins``; computed once)."""
         ob = self.observer
         out = {
             "Q_min_eig": ob.Q_min_eig,
@@ -216,7 +218,7 @@ class Design:
             "gains": gains,
             "certificates": certificates,
             "assumptions": [json_safe(a.to_json()) for a in self.assumptions],
-            "margins": self.margins(),
+            "margins": self.margins,
             "notes": list(self.notes),
             "provenance": _provenance(self),
         }

@@ -92,7 +92,7 @@ def format_proofs(report) -> str:
 
 def format_report(d: Design) -> str:
     """A plain-text margin report for a certified design."""
-    m = d.margins()
+    m = d.margins
     spec = d.spec
     lines = [
         f"cdr-design: {spec.name} ({d.mode.value}, N = {spec.graph.N}, n = {spec.system.n}, "

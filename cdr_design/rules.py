@@ -302,7 +302,7 @@ SPECTRAL_STORE_RTOL = 1e-6
 #: and a test at that very rate on another machine, with a Lyapunov matrix that
 #: differs in its last bits, could fail.  The test's margin grows like the distance
 #: of the rate from the spectral abscissa, which the search leaves at 1e-9 to 1e-4 of
-#: the rate (design/exact.py), so 1e-5 more leaves at least a tenth of it as room; a
+#: the rate (synthesis/exact.py), so 1e-5 more leaves at least a tenth of it as room; a
 #: rate one part in 10^5 lower is not a loss anyone can measure.
 EXACT_STORE_RTOL = 1e-5
 
@@ -631,8 +631,8 @@ def lmi_rate(Q: np.ndarray, M_beta: np.ndarray, beta: float, roundings: int = 1)
 
 # ---- exact route (enclosures, Lyapunov rate certificates)
 # Rounding bounds and the one acceptance rule of the exact coupling route:
-# cdr_design/design/enclosure.py (certified eigenvalue discs of Lbar and L) and
-# cdr_design/design/exact.py (a certified decay rate of every block A_H - c mu G H,
+# cdr_design/synthesis/enclosure.py (certified eigenvalue discs of Lbar and L) and
+# cdr_design/synthesis/exact.py (a certified decay rate of every block A_H - c mu G H,
 # mu in a disc).  docs/maths.md, M6 and M4.  Every bound here is a proof step, not a
 # noise margin: an inequality that these functions accept holds for the exact matrices.
 
@@ -749,7 +749,7 @@ def robust_lyapunov(X: np.ndarray, Ms, perturbations) -> Verdict:
     return worst
 
 
-# ---- the stiff LTI propagator (cdr_design.simulate.stiff)
+# ---- the stiff LTI propagator (cdr_design.simulation.stiff)
 # Added for the constant-step rational propagator: when a time grid counts as uniform,
 # and when its a-posteriori error estimate lets it claim a relative accuracy.
 
@@ -823,7 +823,7 @@ def stiff_resolvable(eigenvalues, H: float) -> Verdict:
     Every rational step of a bounded number of substeps damps a mode far outside its
     accurate region to nothing, and a refined rerun damps it too: the two agree, and no
     a-posteriori check can see that the mode should have survived.  For the propagator
-    (:mod:`cdr_design.simulate.stiff`) that happens beyond ``|Im(H lambda)| ~ 150``
+    (:mod:`cdr_design.simulation.stiff`) that happens beyond ``|Im(H lambda)| ~ 150``
     (measured: its start check still sees a difference at 150, none at 200).  So a mode
     is resolvable iff it is negligible after one output step (``Re(H lambda) <=
     -STIFF_NEGLIGIBLE_DECAY``) or ``|Im(H lambda)| <= STIFF_PHASE_LIMIT``.  The caller,

@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 
 from cdr_design.certify.checks import check_document
-from cdr_design.design.observer import augmented
+from cdr_design.synthesis.observer import augmented
 from cdr_design.certify.evidence import Status
 from cdr_design.certify.verify import check_gains
 from cdr_design.errors import SpecError
 from cdr_design.gains.writer import write_json_atomic
 from cdr_design.spec import Coupling, Mode, parse_spec
-from cdr_design.design.coupling import c_rtol
+from cdr_design.synthesis.coupling import c_rtol
 
 
 def failed_keys(doc):

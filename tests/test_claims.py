@@ -343,7 +343,7 @@ def test_report_counts_skipped_and_informational_apart(monkeypatch):
     """A cdr-gains/1 file above the dense limit (lowered to 3: the release-1 yf22 file has 4
     followers) skips the exact error-dynamics check: the summary says so instead of counting
     it as holding."""
-    import cdr_design.design.graph as graph
+    import cdr_design.synthesis.graph as graph
 
     monkeypatch.setattr(graph, "DENSE_LIMIT", 3)
     doc = json.loads((DATA / "release1_yf22.json").read_text())

@@ -191,7 +191,7 @@ def test_c_equal_to_c_min_is_refused_as_zero_margin(tmp_path):
 @pytest.mark.parametrize("alpha", [1.0 - 2e-15, 1.0, 1.0 + 2e-15, 1.0 + 1e-9, 1.0 - 1e-9])
 def test_within_rounding_message_is_the_same_on_both_sides(alpha):
     """Unit check of the policy behind the flaky test: c = 1 against c_min = 1 / alpha."""
-    from cdr_design.design.coupling import bound_verdict, c_rtol
+    from cdr_design.synthesis.coupling import bound_verdict, c_rtol
     from cdr_design.spec import Mode
 
     holds, text = bound_verdict(1.0, 1.0 / alpha, c_rtol(Mode.LEADERLESS), "1 / alpha")

@@ -14,7 +14,7 @@ from cdr_design.certify.evidence import Status
 from cdr_design.cli.verify import app, main
 from cdr_design.gains.writer import write_json_atomic
 from cdr_design.certify.verify import check_gains
-from cdr_design.simulate.verdicts import run_simulation, verdicts
+from cdr_design.simulation.verdicts import run_simulation, verdicts
 from conftest import CONFIGS
 
 DATA = __import__("pathlib").Path(__file__).parent / "data"
@@ -54,7 +54,7 @@ def _error_coordinates_ratio(spec, gains, T):
     """
     import scipy.linalg as sla
 
-    from cdr_design.simulate.initial import initial_states
+    from cdr_design.simulation.initial import initial_states
 
     A, B, S = spec.system.A, spec.system.B, spec.system.S
     K, F = np.array(gains["K"]), np.array(gains["F"])
@@ -178,7 +178,7 @@ def test_certificates_only_does_not_import_cvxpy(gains_files):
     code = ("import sys\nfrom typer.testing import CliRunner\nfrom cdr_design.cli.verify import app\n"
             f"r = CliRunner().invoke(app, [{str(gains_files['yf22'])!r}, '--certificates-only'])\n"
             "assert r.exit_code == 0, r.output\n"
-            "print(sorted(m for m in ('cvxpy', 'matplotlib', 'cdr_design.simulate') if m in sys.modules))")
+            "print(sorted(m for m in ('cvxpy', 'matplotlib', 'cdr_design.simulation') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
 
@@ -211,7 +211,7 @@ def test_status_words_and_counts_apart(gains_files):
 def test_skipped_check_is_printed_as_skipped_and_does_not_fail(monkeypatch):
     """Only cdr-gains/1 skips a check on a well-formed, honest file (the exact error-dynamics
     check above the dense limit): the real release-1 yf22 file, 4 followers, limit 3."""
-    import cdr_design.design.graph as graph
+    import cdr_design.synthesis.graph as graph
 
     monkeypatch.setattr(graph, "DENSE_LIMIT", 3)  # 4 followers: the exact check is not run
     result = run([DATA / "release1_yf22.json", "--certificates-only"])
@@ -437,7 +437,7 @@ class _Terminal(__import__("io").StringIO):
 
 
 def test_progress_line_waits_for_its_delay_throttles_and_is_erased():
-    from cdr_design.simulate.progress import TerminalProgress
+    from cdr_design.simulation.progress import TerminalProgress
 
     clock, stream = _Clock(), _Terminal()
     progress = TerminalProgress(stream, "sim", delay=1.0, interval=0.5, clock=clock)
@@ -458,7 +458,7 @@ def test_progress_line_waits_for_its_delay_throttles_and_is_erased():
 def test_progress_only_on_a_terminal_and_not_when_quiet():
     import io
 
-    from cdr_design.simulate.progress import terminal_progress
+    from cdr_design.simulation.progress import terminal_progress
 
     for stream, quiet, shown in ((_Terminal(), False, True), (_Terminal(), True, False),
                                  (io.StringIO(), False, False)):
@@ -470,7 +470,7 @@ def test_progress_only_on_a_terminal_and_not_when_quiet():
 def test_cli_progress_goes_to_a_terminal_stderr_unless_quiet(gains_files, monkeypatch, quiet):
     import types
 
-    import cdr_design.simulate.progress as progress
+    import cdr_design.simulation.progress as progress
 
     terminal = _Terminal()
     monkeypatch.setattr(progress, "sys", types.SimpleNamespace(stderr=terminal))
@@ -487,7 +487,7 @@ def test_cli_progress_goes_to_a_terminal_stderr_unless_quiet(gains_files, monkey
 
 
 def test_cli_no_progress_when_stderr_is_not_a_terminal(gains_files, monkeypatch):
-    import cdr_design.simulate.progress as progress
+    import cdr_design.simulation.progress as progress
 
     monkeypatch.setattr(progress, "DELAY", 0.0)
     monkeypatch.setattr(progress, "INTERVAL", 0.0)

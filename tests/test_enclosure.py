@@ -1,4 +1,4 @@
-"""cdr_design.design.enclosure: certified discs around the eigenvalues of Lbar and L.
+"""cdr_design.synthesis.enclosure: certified discs around the eigenvalues of Lbar and L.
 
 Every test compares the discs with eigenvalues known another way: exactly (a
 triangular matrix's diagonal, closed forms, an integer similarity of a Jordan block)
@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from cdr_design.design import enclosure
-from cdr_design.design.enclosure import (Enclosure, bauer_fike, coarsened, cover, follower_enclosure,
+from cdr_design.synthesis import enclosure
+from cdr_design.synthesis.enclosure import (Enclosure, bauer_fike, coarsened, cover, follower_enclosure,
                                          laplacian_enclosure)
-from cdr_design.design.graph import follower_block, laplacian
+from cdr_design.synthesis.graph import follower_block, laplacian
 from cdr_design.rules import EPS, SQRT_EPS
 
 pytestmark = pytest.mark.numerics

@@ -1,4 +1,4 @@
-"""cdr_design.design.exact: certified decay rates over eigenvalue enclosures, the grid
+"""cdr_design.synthesis.exact: certified decay rates over eigenvalue enclosures, the grid
 threshold and the fastest c, on the paper's example and on synthetic cases with known answers.
 
 Tolerances: the certified rate may sit below the numeric one by the search's goal loss
@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from cdr_design.design.coupling import error_abscissa
-from cdr_design.design.enclosure import Enclosure, follower_enclosure, laplacian_enclosure
-from cdr_design.design.exact import (RATE_GOAL_LOSS, certified_rate, fastest_c, grid_threshold,
+from cdr_design.synthesis.coupling import error_abscissa
+from cdr_design.synthesis.enclosure import Enclosure, follower_enclosure, laplacian_enclosure
+from cdr_design.synthesis.exact import (RATE_GOAL_LOSS, certified_rate, fastest_c, grid_threshold,
                                      rate_estimate)
-from cdr_design.design.graph import follower_block, laplacian
-from cdr_design.design.observer import augmented, lmi_observer
+from cdr_design.synthesis.graph import follower_block, laplacian
+from cdr_design.synthesis.observer import augmented, lmi_observer
 from cdr_design.rules import robust_lyapunov
 from cdr_design.spec import load_spec
 from conftest import CONFIGS

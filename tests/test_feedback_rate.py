@@ -6,7 +6,7 @@ import pytest
 import scipy.linalg
 from numpy.testing import assert_allclose
 
-from cdr_design.design.feedback import choose_feedback
+from cdr_design.synthesis.feedback import choose_feedback
 from cdr_design.errors import DesignError, SpecError
 
 from conftest import load_config

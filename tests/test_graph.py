@@ -5,7 +5,7 @@ import pytest
 import scipy.sparse as sp
 from numpy.testing import assert_allclose
 
-from cdr_design.design.graph import (DENSE_LIMIT, follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum,
+from cdr_design.synthesis.graph import (DENSE_LIMIT, follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum,
                               source_components, unreached_from)
 
 PAPER_ADJ = sp.csr_array(np.array([[0, 0, 0, 0, 0], [1, 0, 1, 0, 0], [0, 0, 0, 0, 1],
@@ -114,8 +114,8 @@ def test_error_dynamics_spectrum_with_a_defective_double_eigenvalue(config_desig
     sqrt(eps ||.||), so matched eigenvalues must agree to 1e-6 of the matrix norm."""
     from scipy.optimize import linear_sum_assignment
 
-    from cdr_design.design.coupling import error_abscissa
-    from cdr_design.design.observer import augmented
+    from cdr_design.synthesis.coupling import error_abscissa
+    from cdr_design.synthesis.observer import augmented
 
     d = config_designs["yf22_leaderless"]
     sysm = d.spec.system

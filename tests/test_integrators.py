@@ -1,4 +1,4 @@
-"""The integrators of the fixed-gain closed loop (cdr_design.simulate.integrators).
+"""The integrators of the fixed-gain closed loop (cdr_design.simulation.integrators).
 
 The accuracy contract (each route against the dense exact expm, 1e-6 relative to the
 largest state over the run) is tested in tests/test_simulate.py; here the parts of the
@@ -14,9 +14,9 @@ import pytest
 import scipy.linalg
 import scipy.sparse as sp
 
-from cdr_design.simulate import integrators as ig
-from cdr_design.simulate.operator import closed_loop
-from cdr_design.simulate.simulator import simulate
+from cdr_design.simulation import integrators as ig
+from cdr_design.simulation.operator import closed_loop
+from cdr_design.simulation.simulator import simulate
 
 
 def _plant(seed: int, n: int = 3, s: int = 2, m: int = 2, mismatch: float = 0.0):
@@ -187,7 +187,7 @@ def test_the_stiff_route_is_the_rational_propagator_and_matches_expm():
 def test_the_stiff_route_falls_back_to_bdf_and_says_why(monkeypatch):
     """A failure of the rational propagator (a SimulationError: singular LU, no attempt met
     its target) and a local mode it cannot resolve both give BDF, with the reason."""
-    import cdr_design.simulate.stiff as stiff_module
+    import cdr_design.simulation.stiff as stiff_module
     from cdr_design.errors import SimulationError
 
     kw = _stiff_kw(22)

@@ -33,7 +33,7 @@ def _leftovers(folder):
 
 def test_ctrl_c_inside_the_simulation(gains, tmp_path, monkeypatch, capsys):
     """Interrupted in the integrator: no --save file, the --plots folder it created removed."""
-    import cdr_design.simulate.simulator as simulator
+    import cdr_design.simulation.simulator as simulator
     from cdr_design.cli.verify import main
 
     monkeypatch.setattr(simulator, "integrate", _interrupt)
@@ -48,7 +48,7 @@ def test_ctrl_c_inside_the_simulation(gains, tmp_path, monkeypatch, capsys):
 def test_ctrl_c_while_writing_the_outputs_takes_back_the_figures(gains, tmp_path, monkeypatch, capsys):
     """Interrupted after the first figure was in place (write_figures replaced by one that
     writes a real file through the atomic writer, then is interrupted): none is left."""
-    import cdr_design.simulate.plots as plots
+    import cdr_design.simulation.plots as plots
     from cdr_design.cli.verify import main
     from cdr_design.gains.writer import write_bytes_atomic
 

@@ -18,7 +18,7 @@ from cdr_design.certify.checks import check_document
 from cdr_design.certify.evidence import Status
 from cdr_design.certify.verify import check_gains
 from cdr_design.cli.verify import app
-from cdr_design.design.observer import augmented
+from cdr_design.synthesis.observer import augmented
 from cdr_design.errors import SpecError
 from cdr_design.gains.format import LEGACY_FORMAT
 from cdr_design.gains.writer import write_json_atomic
@@ -212,7 +212,7 @@ def test_a_release2_document_relabelled_release1_is_refused(docs):
 def test_skipped_exact_check_above_the_dense_limit(r1, tmp_path, monkeypatch):
     """Above DENSE_LIMIT followers the /1 exact error-dynamics check is not run: skipped, and
     the document still verifies (printed as skipped)."""
-    import cdr_design.design.graph as graph
+    import cdr_design.synthesis.graph as graph
 
     monkeypatch.setattr(graph, "DENSE_LIMIT", 3)  # 4 followers
     path = write_json_atomic(tmp_path / "g.json", r1)

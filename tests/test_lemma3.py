@@ -8,7 +8,7 @@ import scipy.sparse.linalg as spla
 from numpy.testing import assert_allclose
 
 from cdr_design.errors import DesignError
-from cdr_design.design.lemma3 import certified_r0, lemma3
+from cdr_design.synthesis.lemma3 import certified_r0, lemma3
 from cdr_design.rules import EPS
 
 PAPER_ADJ = np.array([[0, 0, 0, 0, 0], [1, 0, 1, 0, 0], [0, 0, 0, 0, 1],
@@ -121,8 +121,8 @@ def _random_rooted(n, seed, density=0.15):
 def test_gershgorin_path_is_below_the_true_lambda_min(monkeypatch, seed, recipe):
     """The sparse path forced on small graphs (DENSE_LIMIT lowered), so that the
     Gershgorin bound can be compared with the dense lambda_min it must not exceed."""
-    from cdr_design.design import lemma3 as lemma3_module
-    from cdr_design.design.lemma3 import recipe_p
+    from cdr_design.synthesis import lemma3 as lemma3_module
+    from cdr_design.synthesis.lemma3 import recipe_p
 
     adj = counterexample_adj() if seed == 0 else _random_rooted(30, seed)
     lbar = lbar_of(adj)
@@ -150,7 +150,7 @@ def test_leader_follower_design_above_the_dense_limit_is_certified_by_components
     eigenvalue exactly 1, one Jordan block of size 1,600): docs/maths.md, M6 (a), M12."""
     import yaml
 
-    from cdr_design.design.graph import DENSE_LIMIT
+    from cdr_design.synthesis.graph import DENSE_LIMIT
     from cdr_design.pipeline import design
     from cdr_design.spec import Coupling, parse_spec
     from conftest import CONFIGS

@@ -126,9 +126,9 @@ def test_the_estimate_covers_a_real_simulation(config_designs):
     20,001 samples (the trajectories dominate) lies between one copy of the
     trajectories and the estimate.  (Leaderless: the leader-follower verdict
     recomputes expm at every sample, which is slow under tracemalloc.)"""
-    from cdr_design.simulate.initial import initial_states
-    from cdr_design.simulate.simulator import simulate
-    from cdr_design.simulate.verdicts import verdicts
+    from cdr_design.simulation.initial import initial_states
+    from cdr_design.simulation.simulator import simulate
+    from cdr_design.simulation.verdicts import verdicts
 
     d = config_designs["yf22_leaderless"]
     spec, gains = d.spec, d.document()["gains"]
@@ -150,7 +150,7 @@ def test_the_estimate_covers_a_real_simulation(config_designs):
 
 
 def test_the_expm_bound_is_the_simulators():
-    from cdr_design.simulate.simulator import EXPM_MAX_STATES
+    from cdr_design.simulation.simulator import EXPM_MAX_STATES
 
     assert limits.EXPM_STATES == EXPM_MAX_STATES
 

@@ -8,7 +8,7 @@ from numpy.testing import assert_allclose
 import re
 
 from cdr_design.errors import DesignError, SpecError
-from cdr_design.design.observer import (augmented, least_gain_bound, lmi_matrix, lmi_observer,
+from cdr_design.synthesis.observer import (augmented, least_gain_bound, lmi_matrix, lmi_observer,
                                         riccati_observer)
 from cdr_design.rules import gain_norm, lmi_rate
 
@@ -323,7 +323,7 @@ def test_lmi_rate_rule_in_closed_form():
 def test_a_meetable_bound_that_fails_its_recheck_says_so_not_raise_the_bound(monkeypatch):
     """When g is above the least bound but the re-check of G refuses the design, the
     error must not tell the user to raise gain_bound: it names both numbers and the cause."""
-    import cdr_design.design.observer as observer
+    import cdr_design.synthesis.observer as observer
     from cdr_design.rules import Verdict
 
     monkeypatch.setattr(observer, "gain_norm", lambda G, g: Verdict(False, 9.0, g, g - 9.0))

@@ -14,11 +14,11 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-import cdr_design.design.observer as observer_module
+import cdr_design.synthesis.observer as observer_module
 from cdr_design.certify.checks import check_document
 from cdr_design.certify.verify import check_gains
-from cdr_design.design.observer import augmented, lmi_matrix
-from cdr_design.design.observer_route import AUTO_LMI_MAX_ORDER, choose_route, design_observer
+from cdr_design.synthesis.observer import augmented, lmi_matrix
+from cdr_design.synthesis.observer_route import AUTO_LMI_MAX_ORDER, choose_route, design_observer
 from cdr_design.errors import DesignError, SpecError
 from cdr_design.pipeline import design
 from cdr_design.report import format_report
@@ -77,7 +77,7 @@ def test_paper_example_keeps_the_lmi_route(yf22_design):
     ob = yf22_design.observer
     assert ob.method == "lmi" and ob.solver == "CLARABEL"
     assert yf22_design.riccati is not None  # the W = I cross-check still runs beside the LMI
-    m = yf22_design.margins()
+    m = yf22_design.margins
     assert m["observer_route"] == {"requested": "auto", "route": "lmi", "reason": "k = n + s = 6 <= 24",
                                    "solver": "CLARABEL"}
     assert "lmi_cross_check" not in m
@@ -101,7 +101,7 @@ def test_riccati_design_is_certified_and_says_so(riccati_design_k28):
     # rate and conditioning of the chosen weight (bench/observer.py measures the same):
     # not the last bits, just that the weight did its job (cond well below GAIN_ROOM = 1000)
     assert 0 < ob.rate and ob.cond < 100
-    m = d.margins()
+    m = d.margins
     assert m["observer_route"]["route"] == "riccati" and "> 24" in m["observer_route"]["reason"]
     assert m["lmi_cross_check"].startswith("not run")
     text = format_report(d)
@@ -160,7 +160,7 @@ def test_auto_falls_back_to_the_lmi_when_the_riccati_q_fails(monkeypatch):
     assert d.observer.method == "lmi"
     assert d.observer_fallback is not None and "did not certify" in d.observer_fallback
     assert any("auto solved the LMI instead" in note for note in d.notes)
-    assert d.margins()["observer_route"]["fallback"] == d.observer_fallback
+    assert d.margins["observer_route"]["fallback"] == d.observer_fallback
     assert "fell back to the LMI" in format_report(d)
     assert d.certificate.ok
 

@@ -1,4 +1,4 @@
-"""The shared closed-loop operator (cdr_design.simulate.operator) against per-agent loops.
+"""The shared closed-loop operator (cdr_design.simulation.operator) against per-agent loops.
 
 Tolerances: products of O(1) random numbers summed over a handful of terms agree to a few
 ulps; 1e-12 relative to the largest entry of the result is far above that and far below
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from cdr_design.simulate.operator import closed_loop
+from cdr_design.simulation.operator import closed_loop
 
 N, n, s, m = 6, 3, 2, 2
 

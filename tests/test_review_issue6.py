@@ -21,10 +21,10 @@ import yaml
 from typer.testing import CliRunner
 
 from cdr_design.certify.checks import check_document
-from cdr_design.design.enclosure import follower_enclosure
-from cdr_design.design.exact import feedback_rate_holds
-from cdr_design.design.feedback import _lqr, choose_feedback
-from cdr_design.design.graph import follower_block, laplacian
+from cdr_design.synthesis.enclosure import follower_enclosure
+from cdr_design.synthesis.exact import feedback_rate_holds
+from cdr_design.synthesis.feedback import _lqr, choose_feedback
+from cdr_design.synthesis.graph import follower_block, laplacian
 from cdr_design.pipeline import design
 from cdr_design.spec import parse_spec
 from conftest import load_config

@@ -29,6 +29,6 @@ def test_exact_proof_of_an_adaptive_document_whose_agents_are_a_count():
 def test_cli_methods_are_the_simulators():
     """--method's choices and the simulator's METHODS are one list."""
     from cdr_design.cli.verify import Method
-    from cdr_design.simulate.simulator import METHODS
+    from cdr_design.simulation.simulator import METHODS
 
     assert tuple(m.value for m in Method) == METHODS

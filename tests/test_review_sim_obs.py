@@ -23,12 +23,12 @@ import scipy.sparse as sp
 import yaml
 from typer.testing import CliRunner
 
-from cdr_design.design import observer_route as orr
+from cdr_design.synthesis import observer_route as orr
 from cdr_design.errors import DesignError, SimulationError, SpecError
-from cdr_design.simulate import integrators as ig
-from cdr_design.simulate.operator import closed_loop
-from cdr_design.simulate.progress import terminal_progress
-from cdr_design.simulate.simulator import simulate
+from cdr_design.simulation import integrators as ig
+from cdr_design.simulation.operator import closed_loop
+from cdr_design.simulation.progress import terminal_progress
+from cdr_design.simulation.simulator import simulate
 from cdr_design.spec import ObserverRoute, parse_spec, spec_sha256
 
 from conftest import CONFIGS
@@ -313,7 +313,7 @@ def test_the_document_and_report_tell_which_route_produced_q_after_a_fallback(mo
 
 
 def test_an_scs_answer_that_does_not_recheck_is_solved_again_with_clarabel(monkeypatch):
-    from cdr_design.design import observer as ob
+    from cdr_design.synthesis import observer as ob
 
     real = ob._margin_sdp
     asked: list[str] = []
@@ -332,7 +332,7 @@ def test_an_scs_answer_that_does_not_recheck_is_solved_again_with_clarabel(monke
 def test_riccati_meets_a_large_decay_rate_on_the_papers_observer_pair(docs):
     """M3: the Riccati solution on A_H + beta I certifies (4) at beta: measured up to 300
     (where the LMI's Q no longer re-checks; at 1000 both routes' margins are within rounding)."""
-    from cdr_design.design.riccati import riccati_design
+    from cdr_design.synthesis.riccati import riccati_design
 
     sysd = docs["yf22"]["spec"]["system"]
     A, B, S, F = (np.array(sysd[k], dtype=float) for k in "ABSF")
@@ -369,7 +369,7 @@ def test_no_progress_line_when_stderr_is_not_a_terminal(docs, tmp_path, monkeypa
     """Even with the delay and interval at zero (every sample would report): nothing on a pipe."""
     import sys
 
-    import cdr_design.simulate.progress as progress
+    import cdr_design.simulation.progress as progress
     from cdr_design.cli.verify import main
 
     monkeypatch.setattr(progress, "DELAY", 0.0)
@@ -384,7 +384,7 @@ def test_no_progress_line_when_stderr_is_not_a_terminal(docs, tmp_path, monkeypa
 def test_ctrl_c_while_writing_keeps_the_previous_runs_figures(docs, tmp_path, monkeypatch, capsys):
     import sys
 
-    import cdr_design.simulate.plots as plots
+    import cdr_design.simulation.plots as plots
     from cdr_design.cli.verify import main
     from cdr_design.gains.writer import write_bytes_atomic
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from cdr_design.certify.checks import check_document
-from cdr_design.design.graph import follower_block, laplacian
+from cdr_design.synthesis.graph import follower_block, laplacian
 from cdr_design.errors import DesignError
 from cdr_design.pipeline import design
 from cdr_design.spec import Coupling, parse_spec
@@ -158,8 +158,8 @@ def test_decay_rate_is_certified_and_recorded():
 
 def test_decay_rate_met_in_simulation():
     """Fit the slope of log disagreement over the second half of the horizon."""
-    from cdr_design.simulate.initial import initial_states
-    from cdr_design.simulate.simulator import simulate
+    from cdr_design.simulation.initial import initial_states
+    from cdr_design.simulation.simulator import simulate
 
     doc = load_config("yf22")
     doc["design"].update(decay_rate=0.8)
@@ -172,7 +172,7 @@ def test_decay_rate_met_in_simulation():
                    F=np.array(g["F"]), adjacency=d.spec.graph.adjacency(), K=np.array(g["K"]),
                    G_x=np.array(g["G_x"]), G_w=np.array(g["G_w"]), c=g["c"], c0=None, leader=0,
                    x0=x0, w0=w0, horizon=20.0, samples=401)
-    dis = sim.disagreement()
+    dis = sim.disagreement
     keep = (sim.t >= 6.0) & (dis > 1e-9 * dis.max())
     slope = np.polyfit(sim.t[keep], np.log(dis[keep]), 1)[0]
     assert slope < -0.8, slope
@@ -240,9 +240,9 @@ def test_fastest_c_moved_is_caught(docs):
     doc["gains"]["c"] *= 2.0
     assert {"coupling.exact.rate", "coupling.exact.abscissa"} <= _failed(doc, spec)
     # a consistent forgery: the exact claim re-certified at the moved c; only gains.c can catch it
-    from cdr_design.design.enclosure import follower_enclosure
-    from cdr_design.design.exact import certified_rate
-    from cdr_design.design.observer import augmented
+    from cdr_design.synthesis.enclosure import follower_enclosure
+    from cdr_design.synthesis.exact import certified_rate
+    from cdr_design.synthesis.observer import augmented
 
     A_H, H = augmented(spec.system.A, spec.system.D, spec.system.S)
     G = np.vstack([np.array(doc["gains"]["G_x"]), np.array(doc["gains"]["G_w"])])

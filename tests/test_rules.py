@@ -16,8 +16,8 @@ import scipy.sparse as sp
 import yaml
 
 from cdr_design import rules
-from cdr_design.design.assumptions import assumption2, assumption5
-from cdr_design.design.observer import augmented
+from cdr_design.synthesis.assumptions import assumption2, assumption5
+from cdr_design.synthesis.observer import augmented
 from cdr_design.errors import AssumptionError, SpecError
 from cdr_design.rules import EPS, SQRT_EPS
 from conftest import CONFIGS
@@ -176,8 +176,8 @@ def _tiny_asymmetry_spec(rel):
 
 
 def _simulate_spec(spec, gains_doc):
-    from cdr_design.simulate.initial import initial_states
-    from cdr_design.simulate.simulator import simulate
+    from cdr_design.simulation.initial import initial_states
+    from cdr_design.simulation.simulator import simulate
 
     g = gains_doc["gains"]
     x0, w0 = initial_states(spec)

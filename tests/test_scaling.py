@@ -11,10 +11,10 @@ import pytest
 import yaml
 
 from cdr_design.certify.checks import check_document
-from cdr_design.design.assumptions import assumption2, lemma1
-from cdr_design.design.coupling import error_abscissa
-from cdr_design.design.feedback import choose_feedback
-from cdr_design.design.observer import augmented
+from cdr_design.synthesis.assumptions import assumption2, lemma1
+from cdr_design.synthesis.coupling import error_abscissa
+from cdr_design.synthesis.feedback import choose_feedback
+from cdr_design.synthesis.observer import augmented
 from cdr_design.errors import DesignError
 from cdr_design.pipeline import design
 from cdr_design.rules import abscissa_rounding, hurwitz

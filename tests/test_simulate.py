@@ -1,4 +1,4 @@
-"""Tests of ``cdr_design.simulate``: the true closed loop of the three designs.
+"""Tests of ``cdr_design.simulation``: the true closed loop of the three designs.
 
 The independent reference for the fixed-gain designs is the error-coordinate form of
 the paper, assembled here with explicit loops and exponentiated densely: with
@@ -27,8 +27,8 @@ import scipy.sparse as sp
 from numpy.testing import assert_allclose
 
 from cdr_design.errors import SimulationError, SpecError
-from cdr_design.simulate import simulator as sim
-from cdr_design.simulate.simulator import simulate
+from cdr_design.simulation import simulator as sim
+from cdr_design.simulation.simulator import simulate
 
 # ------------------------------------------------------------------ test problems
 
@@ -365,7 +365,7 @@ def test_sparse_routes_match_expm_on_moderate_network(mode, method, c):
 
 def test_auto_method_picks_the_stiff_route_when_the_coupling_is_strong():
     """Above EXPM_MAX_STATES the choice follows kappa * horizon (kappa the coupling strength)."""
-    from cdr_design.simulate.integrators import choose_route
+    from cdr_design.simulation.integrators import choose_route
 
     n = sim.EXPM_MAX_STATES + 1
     limit = sim.SERIES_MAX_STRENGTH_TIME
@@ -377,8 +377,8 @@ def test_auto_method_picks_the_stiff_route_when_the_coupling_is_strong():
 def test_a_large_c_sends_auto_to_the_stiff_route():
     """The same network at c = 1 and at the c that makes kappa T ten times the limit
     (kappa is linear in c): series, then the stiff route."""
-    from cdr_design.simulate.integrators import coupling_strength
-    from cdr_design.simulate.operator import closed_loop
+    from cdr_design.simulation.integrators import coupling_strength
+    from cdr_design.simulation.operator import closed_loop
 
     plant = random_plant(7)
     d = 2 * (plant.n + plant.s)
@@ -434,7 +434,7 @@ def test_yf22_gain_conditions_hold():
 def test_yf22_reaches_consensus_and_observers_converge(mode, adj, extra):
     """Disagreement(T) / disagreement(0) < 1e-3; observer error(T) / error(0) < 1e-6."""
     res = simulate(**kwargs(yf22(), mode, adj, seed=11, horizon=40.0, samples=401, **extra))
-    dis, err = res.disagreement(), res.observer_error()
+    dis, err = res.disagreement, res.observer_error
     assert dis[-1] / dis[0] < 1e-3
     assert err[-1] / err[0] < 1e-6
     assert dis.shape == err.shape == res.t.shape
@@ -453,13 +453,13 @@ def test_disagreement_and_observer_error_definitions():
         for i in range(7)
         if i != leader
     )
-    assert_allclose([res.disagreement()[k], res.observer_error()[k]], [dis, err], rtol=1e-12)
+    assert_allclose([res.disagreement[k], res.observer_error[k]], [dis, err], rtol=1e-12)
     res = simulate(**kwargs(plant, "leaderless", adj, horizon=1.0, samples=6))
     e = np.concatenate([res.x[k] - res.chi[k], res.w[k] - res.z[k]], axis=1)
     xm, em = res.x[k].mean(axis=0), e.mean(axis=0)
     dis = max(np.linalg.norm(res.x[k, i] - xm) for i in range(7))
     err = max(np.linalg.norm(e[i] - em) for i in range(7))
-    assert_allclose([res.disagreement()[k], res.observer_error()[k]], [dis, err], rtol=1e-12)
+    assert_allclose([res.disagreement[k], res.observer_error[k]], [dis, err], rtol=1e-12)
 
 
 # ---------------------------------------------------------------------------- (4)
@@ -487,7 +487,7 @@ def test_leader_runs_open_loop_and_keeps_its_disturbance(case):
     gap = np.linalg.norm(res.x[tail, leader] - undisturbed, axis=1).max()
     assert gap > 0.1 * np.linalg.norm(kw["w0"][leader])
     # ... while the followers track the disturbed leader.
-    assert res.disagreement()[-1] < 1e-3 * gap
+    assert res.disagreement[-1] < 1e-3 * gap
 
 
 # ---------------------------------------------------------------------------- (5)
@@ -609,14 +609,14 @@ def test_adaptive_gains_monotone_symmetric_bounded_and_settling():
     assert np.all(g[-1] > 0.2) and np.all(np.isfinite(g)) and g.max() < 1e3
     tail = g[-1] - g[int(0.9 * (g.shape[0] - 1))]
     assert np.all(tail <= 1e-6 * g[-1])
-    assert res.disagreement()[-1] / res.disagreement()[0] < 1e-3
+    assert res.disagreement[-1] / res.disagreement[0] < 1e-3
 
 
 def test_adaptive_is_fully_distributed_regardless_of_c0():
     """Zero initial gains still reach consensus on the undirected YF-22 graph."""
     adj = ((YF22_ADJ + YF22_ADJ.T) > 0).astype(float)
     res = simulate(**kwargs(yf22(), "adaptive", adj, c0=0.0, seed=21, horizon=40.0, samples=201))
-    assert res.disagreement()[-1] / res.disagreement()[0] < 1e-3
+    assert res.disagreement[-1] / res.disagreement[0] < 1e-3
     assert np.all(res.gains[-1] > 0)
 
 
@@ -774,7 +774,7 @@ def test_thousand_agent_leader_follower_runs_fast():
     res = simulate(**kw)
     elapsed = time.perf_counter() - start
     assert res.method.startswith("series")
-    assert res.disagreement()[-1] / res.disagreement()[0] < 1e-3
+    assert res.disagreement[-1] / res.disagreement[0] < 1e-3
     print(f"1,000-agent leader-follower, 40 s: {elapsed:.1f} s ({res.method})")
 
 

@@ -11,8 +11,8 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from cdr_design.design.graph import DENSE_LIMIT, follower_block, laplacian
-from cdr_design.design.spectrum import SMALL_BLOCK, follower_bound, laplacian_bound
+from cdr_design.synthesis.graph import DENSE_LIMIT, follower_block, laplacian
+from cdr_design.synthesis.spectrum import SMALL_BLOCK, follower_bound, laplacian_bound
 from cdr_design.rules import SQRT_EPS
 from cdr_design.spec import load_spec
 
@@ -201,7 +201,7 @@ def test_refusals_are_honest():
 
 def test_design_reports_the_certified_bound(config_designs):
     d = config_designs["yf22"]
-    m = d.margins()
+    m = d.margins
     assert 5.53 <= m["spectral_c_bound"] <= 5.54
     assert "M-matrix certificate" in m["spectral_bound_method"]
     # never larger than Lemma 3's bound (M5)
@@ -232,7 +232,7 @@ def test_a_degree_rounded_up_is_not_trusted():
 
 
 def test_leaderless_design_reports_the_certified_bound(config_designs):
-    m = config_designs["yf22_leaderless"].margins()
+    m = config_designs["yf22_leaderless"].margins
     assert 1.0 <= m["spectral_c_bound"] <= 1.0 + CLOSE
     assert m["spectral_c_bound"] >= m["c_min"] * (1 - CLOSE)  # the same alpha, certified
     assert "Lyapunov" in m["spectral_bound_method"]

@@ -1,4 +1,4 @@
-"""Tests of ``cdr_design.simulate.stiff``: the constant-step rational propagator.
+"""Tests of ``cdr_design.simulation.stiff``: the constant-step rational propagator.
 
 The reference is the dense exact route: ``Phi = scipy.linalg.expm(A H)`` for the output
 step ``H`` and repeated products ``y_k = Phi y_{k-1}``, accurate to about 1e-13 per
@@ -24,9 +24,9 @@ import scipy.sparse as sp
 
 from cdr_design import rules
 from cdr_design.errors import SimulationError
-from cdr_design.simulate import simulator as sim
-from cdr_design.simulate import stiff
-from cdr_design.simulate.stiff import PADE, UNIFORM, Propagation, Route, propagate
+from cdr_design.simulation import simulator as sim
+from cdr_design.simulation import stiff
+from cdr_design.simulation.stiff import PADE, UNIFORM, Propagation, Route, propagate
 
 pytestmark = pytest.mark.numerics
 

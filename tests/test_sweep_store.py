@@ -134,7 +134,7 @@ def test_an_unexpected_exception_is_an_error_outcome_not_a_crash(yf22_doc):
 def test_the_progress_line_counts_done_failed_rate_eta_and_lost_workers(monkeypatch):
     import io
 
-    from cdr_design.simulate.progress import TerminalProgress
+    from cdr_design.simulation.progress import TerminalProgress
     from cdr_design.sweep import engine, session
 
     monkeypatch.setattr(engine.time, "monotonic", lambda: 110.0)

@@ -8,9 +8,9 @@ import pytest
 
 from cdr_design.certify.evidence import Check, Status
 from cdr_design.errors import InputError, OutputError
-from cdr_design.simulate.decay import decay_rate
-from cdr_design.simulate.outputs import check_horizon, prepare_outputs, simulate_verified
-from cdr_design.simulate.verdicts import explain, verdicts, with_horizon, run_simulation
+from cdr_design.simulation.decay import decay_rate
+from cdr_design.simulation.outputs import check_horizon, prepare_outputs, simulate_verified
+from cdr_design.simulation.verdicts import explain, verdicts, with_horizon, run_simulation
 from cdr_design.spec import parse_spec
 from conftest import load_config
 
@@ -85,7 +85,7 @@ def test_decay_rate_unknown_for_adaptive_and_above_the_dense_limit(config_design
     adaptive = config_designs["yf22_adaptive"]
     got = decay_rate(adaptive.spec, adaptive.document()["gains"])
     assert not got.known and got.time_to(1e-3) is None and "adaptive" in got.reason
-    import cdr_design.design.graph as graph
+    import cdr_design.synthesis.graph as graph
 
     monkeypatch.setattr(graph, "DENSE_LIMIT", 3)  # the paper's example has 4 followers
     got = decay_rate(yf22_design.spec, yf22_design.document()["gains"])
@@ -140,7 +140,7 @@ def test_explain_says_the_rate_is_unknown_and_counts_skipped_checks(monkeypatch)
     import json
     from pathlib import Path
 
-    import cdr_design.design.graph as graph
+    import cdr_design.synthesis.graph as graph
     from cdr_design.spec import parse_spec
 
     monkeypatch.setattr(graph, "DENSE_LIMIT", 3)

@@ -23,14 +23,14 @@ import numpy as np
 import scipy.sparse as sp
 
 from cdr_design.certify.evidence import CertificateReport, Check, Status
-from cdr_design.design.assumptions import (AssumptionCheck, assumption1, assumption2, assumption3,
+from cdr_design.synthesis.assumptions import (AssumptionCheck, assumption1, assumption2, assumption3,
                                            graph_assumptions, lemma1)
-from cdr_design.design.coupling import DEFAULT_C_FACTOR, c_rtol, default_c, error_abscissa
-from cdr_design.design.feedback import choose_feedback
-from cdr_design.design.graph import (DENSE_LIMIT, Spectrum, follower_block, laplacian, nonsingular_spectrum,
+from cdr_design.synthesis.coupling import DEFAULT_C_FACTOR, c_rtol, default_c, error_abscissa
+from cdr_design.synthesis.feedback import choose_feedback
+from cdr_design.synthesis.graph import (DENSE_LIMIT, Spectrum, follower_block, laplacian, nonsingular_spectrum,
                                      nonzero_spectrum)
-from cdr_design.design.lemma3 import Lemma3Result, certified_r0, lemma3, recipe_p
-from cdr_design.design.observer import augmented, lmi_matrix
+from cdr_design.synthesis.lemma3 import Lemma3Result, certified_r0, lemma3, recipe_p
+from cdr_design.synthesis.observer import augmented, lmi_matrix
 from cdr_design.errors import DesignError, InputError
 from cdr_design.certify.coupling_checks import coupling_checks, gain_checks, observer_rate_checks
 from cdr_design.gains.format import INFORMATIONAL, LEGACY_FORMAT, json_safe

@@ -6,11 +6,11 @@ another route would certify c.
 
 * ``lemma3``: its c_min is ``certificates.graph``'s (re-checked there) and c beats it.
 * ``spectral``: the verifier re-derives the certified lower bound on min Re(lambda)
-  (:mod:`cdr_design.design.spectrum`) and demands that it is at least the stored one
+  (:mod:`cdr_design.synthesis.spectrum`) and demands that it is at least the stored one
   (which the design stores a little lower, ``rules.spectral_lower_stored``), then
   ``c lower > 1`` beyond rounding.
 * ``exact``: the verifier re-derives the certified eigenvalue enclosure and proves,
-  by the robust Lyapunov test of :mod:`cdr_design.design.exact`, that every block
+  by the robust Lyapunov test of :mod:`cdr_design.synthesis.exact`, that every block
   ``A_H - c lambda G H`` has abscissa ``<= -rate`` over it, at the stored rate.
 * the route is the requested one, or (``auto``) the one :func:`routes.auto_route` names,
   and under ``auto`` a route left out must not certify c here;
@@ -25,11 +25,11 @@ from __future__ import annotations
 import numpy as np
 
 from cdr_design.certify.evidence import Check
-from cdr_design.design.coupling import DEFAULT_C_FACTOR, c_rtol, default_c
-from cdr_design.design.enclosure import follower_enclosure, laplacian_enclosure
-from cdr_design.design.observer import lmi_matrix
-from cdr_design.design.exact import certified_rate, fastest_c, feedback_rate_holds, grid_threshold
-from cdr_design.design.routes import auto_route, spectral_evidence
+from cdr_design.synthesis.coupling import DEFAULT_C_FACTOR, c_rtol, default_c
+from cdr_design.synthesis.enclosure import follower_enclosure, laplacian_enclosure
+from cdr_design.synthesis.observer import lmi_matrix
+from cdr_design.synthesis.exact import certified_rate, fastest_c, feedback_rate_holds, grid_threshold
+from cdr_design.synthesis.routes import auto_route, spectral_evidence
 from cdr_design.rules import (EPS, FASTEST_RTOL, SPECTRAL_STORE_RTOL, coupling, digits, gain_norm, lmi_rate,
                               reproduced, stored_rate)
 from cdr_design.spec import Coupling, Mode

@@ -3,7 +3,7 @@
 ``check_gains`` re-parses the embedded spec, checks that it is the problem named by
 the provenance hash (and, with ``spec_path``, the same problem as that file), and
 runs every certificate check of :func:`cdr_design.certify.checks.check_document`.
-No cvxpy on this path; the simulation lives in :mod:`cdr_design.simulate`.
+No cvxpy on this path; the simulation lives in :mod:`cdr_design.simulation`.
 """
 
 from __future__ import annotations
@@ -23,24 +23,35 @@ __all__ = ["Verification", "check_gains", "check_gains_text"]
 
 
 
-@dataclass(frozen=True)
-class Verification:
-    """A gains document, its re-parsed spec, and the checks it passed or failed."""
+@dataclass(frozen=True, init=False)
+class Verification(CertificateReport):
+    """A gains document, its re-parsed spec, and every check it passed or failed.
+
+    A :class:`CertificateReport` whose ``checks`` are the spec checks (the provenance
+    hash, and the ``--spec`` file when given) followed by the certificate's; ``exact`` is
+    the exact-arithmetic report when one was asked for (``cdr.verify(..., exact=True)``),
+    and then ``ok`` also needs every claim proven.
+    """
 
     document: dict
     spec: Spec
     spec_checks: tuple[Check, ...]
     certificate: CertificateReport
-    text: str | None = None  # the file's text, for the exact proof (numbers as written)
+    text: str | None  # the file's text, for the exact proof (numbers as written)
+    exact: object | None  # cdr_design.proof.document.ExactReport
 
-    @property
-    def checks(self) -> tuple[Check, ...]:
-        return self.spec_checks + self.certificate.checks
+    def __init__(self, document: dict, spec: Spec, spec_checks: tuple[Check, ...],
+                 certificate: CertificateReport, text: str | None = None, exact=None):
+        for name, value in (("checks", tuple(spec_checks) + certificate.checks), ("document", document),
+                            ("spec", spec), ("spec_checks", tuple(spec_checks)), ("certificate", certificate),
+                            ("text", text), ("exact", exact)):
+            object.__setattr__(self, name, value)
 
     @property
     def ok(self) -> bool:
-        """No check failed (a skipped check or an informational entry is not a failure)."""
-        return not any(c.failed for c in self.checks)
+        """No check failed (a skipped check or an informational entry is not a failure),
+        and, when ``exact`` is there, every claim is proven."""
+        return super().ok and (self.exact is None or self.exact.proven)
 
 
 def _embedded_spec(doc: dict, where: str) -> Spec:

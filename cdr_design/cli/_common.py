@@ -36,7 +36,7 @@ def interruptible(prog: str):
     Nothing half-written is left: every output is written to a temporary file and
     renamed into place (:func:`cdr_design.gains.writer.write_bytes_atomic`), which is
     removed when interrupted; cdr-verify's outputs are taken back as a set
-    (:func:`cdr_design.simulate.outputs.write_outputs`).  Inside the command body, so
+    (:func:`cdr_design.simulation.outputs.write_outputs`).  Inside the command body, so
     that Click does not turn the interrupt into its own "Aborted!" and exit 1.
     """
     def decorate(command: Callable[..., object]) -> Callable[..., object]:

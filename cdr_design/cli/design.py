@@ -34,26 +34,23 @@ def design_command(
 
     Exit codes: 0 designed, 1 an assumption or the design fails, 2 bad input,
     130 interrupted (Ctrl-C; no gains file written)."""
-    from cdr_design.pipeline import design
-    from cdr_design.gains.writer import check_output_path, write_json_atomic
-    from cdr_design.proof.document import self_proof
-    from cdr_design.report import format_report
-    from cdr_design.spec import load_spec
+    import cdr_design.api as api
+    from cdr_design.gains.writer import check_output_path
 
     try:
         check_output_path(output, "-o")  # before the design, not after it
-        problem = load_spec(spec)
-        result = design(problem)
-        document = result.document()
-        proof_note = self_proof(document, problem, output, enabled=not no_exact)  # refuted: DesignError
-        write_json_atomic(output, document, "-o")
+        result = api.design(api.load_spec(spec))
+        proof_note = result.self_proof(output, enabled=not no_exact)  # refuted: DesignError
+        result.save(output)
+    except OutputError as exc:  # the path is -o's here
+        raise fail("cdr-design", OutputError("-o", exc.message) if exc.field == "path" else exc) from None
     except CdrError as exc:
         raise fail("cdr-design", exc) from None
     except OSError as exc:
         raise fail("cdr-design", OutputError("-o", f"cannot write the gains file {str(output)!r}: "
                                                    f"{exc.strerror or exc}")) from None
     if not quiet:
-        typer.echo(format_report(result))
+        typer.echo(result.report())
         typer.echo(f"\nExact proof: {proof_note}")
     typer.echo(f"wrote {output}")
 

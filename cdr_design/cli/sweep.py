@@ -43,7 +43,7 @@ def sweep_command(
     Exit codes: 0 every point has a result (a point's own failure is a result), 1 some
     points were lost with their workers (a rerun runs them), 2 bad input, 3 a point hit
     an internal error (a bug), 130 interrupted (the points recorded so far are kept)."""
-    from cdr_design.simulate.progress import terminal_progress
+    from cdr_design.simulation.progress import terminal_progress
     from cdr_design.sweep.columns import Outcome
     from cdr_design.sweep.session import run_study
     from cdr_design.sweep.summary import summary_table

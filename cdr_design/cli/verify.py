@@ -19,7 +19,7 @@ app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, rich_mar
 
 
 class Method(str, Enum):
-    """``--method``: the integrator of the fixed-gain designs (cdr_design.simulate.integrators)."""
+    """``--method``: the integrator of the fixed-gain designs (cdr_design.simulation.integrators)."""
 
     auto = "auto"
     expm = "expm"
@@ -86,7 +86,7 @@ def verify_command(
     Exit codes: 0 no check fails, 1 a certificate or verdict fails, 2 bad input,
     130 interrupted (Ctrl-C; no output written).
     A check that was skipped or only informs does not fail, and is counted apart."""
-    from cdr_design.certify.verify import check_gains
+    import cdr_design.api as api
 
     try:
         if certificates_only:  # bad input first, before any work
@@ -96,11 +96,11 @@ def verify_command(
                 raise InputError(given[0], "needs the simulation, which --certificates-only skips: "
                                            f"drop {' and '.join(given)} or --certificates-only")
         else:
-            from cdr_design.simulate.outputs import check_horizon, check_outputs
+            from cdr_design.simulation.outputs import check_horizon, check_outputs
 
             horizon = None if horizon is None else check_horizon(horizon)
             check_outputs(plots, save)
-        ver = check_gains(gains, spec)
+        ver = api.verify(gains, spec=spec, exact=exact)
     except CdrError as exc:
         raise fail("cdr-verify", exc) from None
     typer.echo(f"cdr-verify: {gains} ({ver.spec.name}, {ver.spec.design.mode.value}, N = {ver.spec.graph.N})")
@@ -111,10 +111,9 @@ def verify_command(
         raise typer.Exit(1)
     proved = ""
     if exact:
-        from cdr_design.proof.document import prove_text
         from cdr_design.report import format_proofs
 
-        report = prove_text(ver.text)
+        report = ver.exact
         typer.echo("")
         typer.echo(format_proofs(report))
         if not report.proven:
@@ -125,8 +124,8 @@ def verify_command(
     if certificates_only:
         typer.echo(f"VERIFIED: {tally(ver.checks, 'certificate')}{proved}.")
         return
-    from cdr_design.simulate.outputs import simulate_verified
-    from cdr_design.simulate.progress import terminal_progress
+    from cdr_design.simulation.outputs import simulate_verified
+    from cdr_design.simulation.progress import terminal_progress
 
     try:
         with terminal_progress("cdr-verify: simulating", quiet=quiet) as progress:

@@ -183,7 +183,7 @@ _GAIN = Record({"bound": Number(), "norm_G": Number()})
 _ERROR_DYNAMICS = Record({"spectral_abscissa": Number(), "exact": Boolean(),
                           "eigenvalues_used": Integer(0)})
 
-#: The assumptions a document may list (``assumption`` key), see design/assumptions.py.
+#: The assumptions a document may list (``assumption`` key), see synthesis/assumptions.py.
 ASSUMPTION_KEYS = ("1", "2", "lemma1", "3", "5", "6")
 
 _ASSUMPTION = Record(

@@ -35,7 +35,7 @@ import scipy.sparse as sp
 import scipy.sparse.csgraph as csg
 from flint import fmpq, fmpq_mat
 
-from cdr_design.design.spectrum import positive_solution
+from cdr_design.synthesis.spectrum import positive_solution
 from cdr_design.proof.linalg import hurwitz, positive_definite, q, shifted, show
 from cdr_design.proof.outcome import Outcome
 

@@ -22,7 +22,7 @@ This module is the one home of the memory estimate and its constants.  What it c
   :data:`CLOSED_LOOP_COPIES` times (assembly, CSR/CSC, the integrator's copy),
   and for small networks the dense matrices of the exact ``expm`` route
   (:data:`EXPM_COPIES` of at most :data:`EXPM_STATES` squared float64).
-  Not counted: the stiff route's sparse LU factors (simulate/stiff.py), whose fill
+  Not counted: the stiff route's sparse LU factors (simulation/stiff.py), whose fill
   depends on the graph (6 million nonzeros, about 115 MiB, for the 1,000-agent
   formation at Lemma 3's c); only a large network at a large c reaches that route.
 
@@ -83,10 +83,10 @@ SIMULATION_COPIES = 3
 #: the bound hold about five of the measured matrix.
 CLOSED_LOOP_COPIES = 2
 #: Dense matrices of the small networks' exact route (``expm`` of the closed loop, at
-#: most ``EXPM_MAX_STATES`` square, see :mod:`cdr_design.simulate.simulator`): the
+#: most ``EXPM_MAX_STATES`` square, see :mod:`cdr_design.simulation.simulator`): the
 #: dense closed loop, its exponential and scipy's Pade work arrays.
 EXPM_COPIES = 8
-#: ``cdr_design.simulate.simulator.EXPM_MAX_STATES``, held here so that reading a spec
+#: ``cdr_design.simulation.simulator.EXPM_MAX_STATES``, held here so that reading a spec
 #: does not import the simulator (tests/test_limits.py checks the two agree).
 EXPM_STATES = 600
 

@@ -80,7 +80,7 @@ class ObserverRoute(str, Enum):
 
     ``lmi``: the margin SDP (cvxpy; Clarabel, SCS above order 24); ``riccati``: Q = Y^-1
     from the stabilising Riccati solution on ``A_H + beta I`` (no SDP); ``auto``: chosen by
-    the order n + s and the objectives (:func:`cdr_design.design.observer_route.choose_route`).
+    the order n + s and the objectives (:func:`cdr_design.synthesis.observer_route.choose_route`).
     Whatever the route, Q is certified and re-checked the same way.
     """
 

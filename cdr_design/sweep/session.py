@@ -20,7 +20,7 @@ import yaml
 
 from cdr_design.errors import OutputError
 from cdr_design.gains.writer import write_bytes_atomic
-from cdr_design.simulate.progress import TerminalProgress
+from cdr_design.simulation.progress import TerminalProgress
 from cdr_design.sweep import engine
 from cdr_design.sweep.columns import KEY, MEASURED, Outcome
 from cdr_design.sweep.points import Point, expand, resolve, varied_columns

@@ -73,7 +73,7 @@ def _measure(payload: dict, row: dict) -> None:
             failed = "; ".join(f"{c.key}: {c.detail}" for c in ver.checks if c.failed)
             raise CertificateError("", f"the re-check failed: {failed}")
         if "simulate" in measures:
-            from cdr_design.simulate.outputs import simulate_verified
+            from cdr_design.simulation.outputs import simulate_verified
 
             run = simulate_verified(ver)
             consensus = next((c for c in run.checks if c.key == "sim.consensus"), None)

@@ -1,7 +1,7 @@
 """Which route finds the observer's Q (``design.observer: lmi | riccati | auto``), and the
 design by that route with auto's fallback (``docs/maths.md``, M2-M3, M15).
 
-Both routes end in the same certificate (:func:`cdr_design.design.observer._certify`):
+Both routes end in the same certificate (:func:`cdr_design.synthesis.observer._certify`):
 Q > 0, (4) at beta and the unit observer re-checked beyond rounding, the rate stored
 with two rounding bounds; cdr-verify and ``--exact`` judge the stored Q the same way
 whichever route produced it.  The choice is about cost and about what each route can
@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cdr_design.design.observer import ObserverDesign, lmi_observer
-from cdr_design.design.riccati import riccati_design
+from cdr_design.synthesis.observer import ObserverDesign, lmi_observer
+from cdr_design.synthesis.riccati import riccati_design
 from cdr_design.errors import DesignError, SpecError
 from cdr_design.spec import ObserverRoute
 

@@ -18,7 +18,7 @@ import scipy.linalg as sla
 
 from cdr_design.spec import KChoice
 from cdr_design.errors import DesignError, SpecError
-from cdr_design.design.exact import certified_feedback_rate
+from cdr_design.synthesis.exact import certified_feedback_rate
 from cdr_design.rules import hurwitz
 
 __all__ = ["Feedback", "choose_feedback"]
@@ -30,7 +30,7 @@ class Feedback:
 
     ``decay_target`` is beta (0: none); ``rate`` the certified feedback rate: a number r
     (above beta when a rate is asked for) with ``abscissa(A - BK) < -r`` proven by a
-    Lyapunov matrix of ``A - BK + r I`` (:func:`cdr_design.design.exact.certified_feedback_rate`),
+    Lyapunov matrix of ``A - BK + r I`` (:func:`cdr_design.synthesis.exact.certified_feedback_rate`),
     not by computed eigenvalues, which an ill-conditioned closed loop moves far beyond any
     rounding margin.
     """

@@ -5,7 +5,7 @@ with ``W = w I`` and ``w = RICCATI_WEIGHT ||A_b||_2^2``.
 No SDP: one Riccati solve (O(k^3); 0.05 s at k = n + s = 96 on one BLAS thread, against
 minutes for the LMI's interior-point SDP).  M3 proves that every such Q satisfies (4) at
 beta, with ``M_beta = -Q W Q - H'H``; the Q returned is then certified exactly like the
-LMI's (:func:`cdr_design.design.observer.riccati_observer` re-checks Q > 0, M < 0,
+LMI's (:func:`cdr_design.synthesis.observer.riccati_observer` re-checks Q > 0, M < 0,
 M_beta < 0 and the unit observer beyond rounding, and stores the rate with two rounding
 bounds), so the weight is a design choice, never a tolerance.
 
@@ -23,14 +23,14 @@ every size measured, so rounding never decides.
 The rate this Q certifies (``-lambda_max(M_beta) / (2 lambda_max(Q))`` beyond beta) is
 smaller than the LMI's (0.02 against 0.10 at k = 48), because the SDP maximises that
 margin and the Riccati solution does not: the LMI remains the route where a margin
-matters to an objective (:mod:`cdr_design.design.observer_route`).
+matters to an objective (:mod:`cdr_design.synthesis.observer_route`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from cdr_design.design.observer import ObserverDesign, riccati_observer
+from cdr_design.synthesis.observer import ObserverDesign, riccati_observer
 
 __all__ = ["RICCATI_WEIGHT", "riccati_weight", "riccati_design"]
 

@@ -69,9 +69,9 @@ def decay_rate(spec: Spec, gains: dict) -> DecayRate:
     Dense spectra only: above ``DENSE_LIMIT`` agents (followers) the rate is
     reported unknown rather than guessed from the eigenvalues nearest zero.
     """
-    from cdr_design.design.coupling import error_abscissa
-    from cdr_design.design.graph import DENSE_LIMIT, follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum
-    from cdr_design.design.observer import augmented
+    from cdr_design.synthesis.coupling import error_abscissa
+    from cdr_design.synthesis.graph import DENSE_LIMIT, follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum
+    from cdr_design.synthesis.observer import augmented
     from cdr_design.rules import spectral_abscissa
 
     system, mode = spec.system, spec.design.mode

@@ -18,15 +18,15 @@ from cdr_design.certify.evidence import Check, Status
 from cdr_design.errors import InputError, SimulationError
 from cdr_design.rules import (GAIN_SETTLE_RTOL, LEADER_RTOL, SETTLE_FRACTION, nondecreasing_slack,
                               resolvable_growth, spectral_abscissa)
-from cdr_design.simulate.initial import initial_states
-from cdr_design.simulate.simulator import ADAPTIVE_RTOL
+from cdr_design.simulation.initial import initial_states
+from cdr_design.simulation.simulator import ADAPTIVE_RTOL
 from cdr_design.spec import Mode, Spec
 
 if TYPE_CHECKING:
     from cdr_design.certify.verify import Verification
-    from cdr_design.simulate.decay import DecayRate
+    from cdr_design.simulation.decay import DecayRate
 
-__all__ = ["run_simulation", "check_method", "with_horizon", "DECAY_KEYS", "verdicts", "explain", "SETTLE_FRACTION",
+__all__ = ["run_simulation", "simulate_gains", "check_method", "with_horizon", "DECAY_KEYS", "verdicts", "explain", "SETTLE_FRACTION",
            "GAIN_SETTLE_RTOL", "LEADER_RTOL", "RERUN_FACTOR"]
 
 #: The verdicts that a slow (certified) decay fails, and that ``explain`` explains.
@@ -62,10 +62,14 @@ def run_simulation(ver: Verification, method: str = "auto", spec: Spec | None = 
     SimulationError
         The integrator failed (exit 1).
     """
-    from cdr_design.simulate.simulator import simulate
+    return simulate_gains(ver.spec if spec is None else spec, ver.document["gains"], method, progress)
 
-    spec = ver.spec if spec is None else spec
-    gains = ver.document["gains"]
+
+def simulate_gains(spec: Spec, gains: dict, method: str = "auto", progress=None):
+    """Simulate ``spec``'s closed loop with ``gains`` (a gains document's ``gains``
+    section, already verified): :func:`run_simulation` without the document."""
+    from cdr_design.simulation.simulator import simulate
+
     check_method(spec, method)
     x0, w0 = initial_states(spec)
     mode = spec.design.mode.value  # the simulator takes plain arrays and strings
@@ -128,7 +132,7 @@ def _leader_open_loop(spec: Spec, sim) -> Check:
     """
     import scipy.linalg as sla
 
-    from cdr_design.design.observer import augmented
+    from cdr_design.synthesis.observer import augmented
 
     lead, names = sim.leader, spec.graph.agents
     A_H, _ = augmented(spec.system.A, spec.system.D, spec.system.S)
@@ -157,14 +161,14 @@ def verdicts(spec: Spec, sim) -> tuple[Check, ...]:
     noise = _resolution(spec, sim)
     # an unresolvable run shows nothing either way: both decay verdicts fail, with the reason
     floor = 0.0 if noise else _floor(sim)
-    first, last, ratio = _ratio(sim.disagreement(), floor)
+    first, last, ratio = _ratio(sim.disagreement, floor)
     ref = f"leader (agent {names[sim.leader]})" if sim.leader is not None else "network mean"
     ok = ratio <= tol and not noise
     out.append(Check.of("sim.consensus", "consensus reached", ok, ratio, tol, tol - ratio,
                         f"max distance to the {ref}: {first:.4g} at the start (or its peak, if 0 at "
                         f"t = 0), {last:.4g} at t = {sim.t[-1]:g} s; ratio {ratio:.3e} against tolerance "
                         f"{tol:g}" + ("" if ok else noise)))
-    first, last, ratio = _ratio(sim.observer_error(), floor)
+    first, last, ratio = _ratio(sim.observer_error, floor)
     ok = ratio <= tol and not noise
     out.append(Check.of("sim.observer_error", "observer error decayed", ok, ratio, tol, tol - ratio,
                         f"max observer-error disagreement {first:.4g} at the start, {last:.4g} at the "
@@ -212,7 +216,7 @@ def explain(spec: Spec, certificates: tuple[Check, ...], judged: tuple[Check, ..
 
     Only when the consensus or observer-error verdict failed and no certificate
     check failed: then the design is certified and slow, and the exact decay rate
-    (``decay``, see :mod:`cdr_design.simulate.decay`) predicts how long it needs.
+    (``decay``, see :mod:`cdr_design.simulation.decay`) predicts how long it needs.
     """
     from cdr_design.spec.fields import MAX_HORIZON
 

@@ -9,11 +9,11 @@ Each route rests on the identity ``Q G = H'`` (M4):
 ``spectral``
     ``c min Re(lambda) >= 1`` over the eigenvalues of Lbar (or the nonzero ones of L),
     with min Re(lambda) bounded from below by a certificate per strongly connected
-    component (:mod:`cdr_design.design.spectrum`, M6).
+    component (:mod:`cdr_design.synthesis.spectrum`, M6).
 ``exact``
     No bound on c: the chosen c itself, with every block ``A_H - c lambda G H`` proven
     to have abscissa ``<= -rate < 0`` for every lambda in certified enclosures of the
-    spectrum (:mod:`cdr_design.design.enclosure`, :mod:`cdr_design.design.exact`).
+    spectrum (:mod:`cdr_design.synthesis.enclosure`, :mod:`cdr_design.synthesis.exact`).
 
 ``auto`` evaluates every route the graph allows, claims each that certifies c and
 names the least conservative (exact, then spectral, then lemma3); with ``design.c``
@@ -28,10 +28,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cdr_design.design.coupling import bound_verdict, c_rtol, default_c
-from cdr_design.design.enclosure import Enclosure, follower_enclosure, laplacian_enclosure
-from cdr_design.design.exact import GridThreshold, RateCertificate, certified_rate, fastest_c, grid_threshold
-from cdr_design.design.spectrum import SpectralBound, follower_bound, laplacian_bound
+from cdr_design.synthesis.coupling import bound_verdict, c_rtol, default_c
+from cdr_design.synthesis.enclosure import Enclosure, follower_enclosure, laplacian_enclosure
+from cdr_design.synthesis.exact import GridThreshold, RateCertificate, certified_rate, fastest_c, grid_threshold
+from cdr_design.synthesis.spectrum import SpectralBound, follower_bound, laplacian_bound
 from cdr_design.errors import DesignError
 from cdr_design.rules import digits, exact_rate_stored, spectral_lower_stored
 from cdr_design.spec import Coupling, Mode

@@ -29,7 +29,7 @@ Routes
     choice (``--method sparse``) and as the bench's baseline; ``"auto"`` no longer picks it.
 ``"stiff"``
     The stiff route: :func:`stiff_propagate` on the assembled sparse matrix, the rational
-    propagator of :mod:`cdr_design.simulate.stiff` (docs/maths.md, M18), with BDF as its
+    propagator of :mod:`cdr_design.simulation.stiff` (docs/maths.md, M18), with BDF as its
     fallback.
 ``"bdf"``
     ``solve_ivp`` BDF with the sparse matrix as its exact Jacobian, rtol :data:`BDF_RTOL`
@@ -53,7 +53,7 @@ import scipy.sparse.linalg
 from cdr_design.errors import SimulationError
 from cdr_design.rules import stiff_resolvable
 from cdr_design.threads import one_blas_thread
-from cdr_design.simulate.operator import ClosedLoop
+from cdr_design.simulation.operator import ClosedLoop
 
 __all__ = ["Propagation", "Progress", "EXPM_MAX_STATES", "SERIES_MAX_STRENGTH_TIME", "SERIES_RTOL",
            "SERIES_MARGIN", "SERIES_MAX_TERMS", "SERIES_STEP_STRENGTH", "BDF_RTOL", "BDF_ATOL_SCALE",
@@ -413,14 +413,14 @@ def stiff_propagate(op: ClosedLoop, y0: np.ndarray, t: np.ndarray, *,
                     progress: Progress | None = None, growth: float | None = None) -> Propagation:
     """THE stiff route, on the assembled sparse closed loop: ``y' = A y``, ``y(t0) = y0``.
 
-    The rational propagator (:func:`cdr_design.simulate.stiff.propagate`: constant
+    The rational propagator (:func:`cdr_design.simulation.stiff.propagate`: constant
     substeps, LU factorisations made once, its accuracy claim backed by a-posteriori
     checks) where :func:`cdr_design.rules.stiff_resolvable` trusts it on the slow modes,
     the eigenvalues of the local block M (those of A, S and A - BK; the coupling only
     adds decay to the observer error, docs/maths.md, M4); otherwise, or when it reports
     a failure, :func:`bdf_propagate`, and the label says why.
     """
-    from cdr_design.simulate.stiff import propagate
+    from cdr_design.simulation.stiff import propagate
 
     A_cl = op.assembled()
     H = float(t[1] - t[0])

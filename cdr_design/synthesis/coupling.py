@@ -4,7 +4,7 @@ numeric error-dynamics abscissa over a dense spectrum (cdr-gains/1 documents).
 The rule that judges c against c_min is :func:`cdr_design.rules.coupling`; this
 module decides which tolerance applies to a mode and route, what c is when the spec
 omits it, and how a refusal reads.  The routes themselves are in
-:mod:`cdr_design.design.routes`.
+:mod:`cdr_design.synthesis.routes`.
 """
 
 from __future__ import annotations

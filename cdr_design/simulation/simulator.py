@@ -35,16 +35,16 @@ Observers start at zero.
 
 Integrators
 -----------
-All three designs share one closed-loop operator (:mod:`cdr_design.simulate.operator`):
+All three designs share one closed-loop operator (:mod:`cdr_design.simulation.operator`):
 on the (N, d) state matrix ``X`` (``d = 2(n + s)``, one row ``[x, w, chi, z]`` per agent),
 ``X' = X M' + (Lw (X R')) P'`` with a per-agent block M, the exchanged ``rho = x - chi``
 and a Laplacian ``Lw``: ``c L`` for the fixed-gain designs, the gain-weighted Laplacian
 of the adaptive one.  The trajectories fill one (T, N, d) array; the result's x, w,
 chi, z are read-only views of it and u is computed on demand.
 
-The fixed-gain designs are linear time-invariant; :mod:`cdr_design.simulate.integrators`
+The fixed-gain designs are linear time-invariant; :mod:`cdr_design.simulation.integrators`
 integrates them along one of four routes, ``"auto"`` choosing from the operator's
-measured size and coupling strength (:func:`~cdr_design.simulate.integrators.choose_route`):
+measured size and coupling strength (:func:`~cdr_design.simulation.integrators.choose_route`):
 dense ``expm`` of the assembled matrix for small networks, the Laplacian ``series`` on
 the structured operator (the default beyond), the stiff route (``bdf``, on the
 assembled sparse matrix) when a large c makes the coupling stiff; ``sparse``
@@ -63,6 +63,7 @@ where its disagreement can no longer be resolved (:func:`cdr_design.rules.resolv
 
 from __future__ import annotations
 
+import functools
 import dataclasses
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -75,12 +76,12 @@ import scipy.sparse as sp
 import scipy.sparse.linalg  # noqa: F401 - tests patch the integrators' scipy through this module
 
 from cdr_design.errors import SimulationError, SpecError
-from cdr_design.design.graph import laplacian
+from cdr_design.synthesis.graph import laplacian
 from cdr_design.rules import edge_asymmetry, resolvable_growth, spectral_abscissa
-from cdr_design.simulate.integrators import (BDF_ATOL_SCALE, BDF_CLAIM, BDF_RTOL, EXPM_MAX_STATES, ROUTE_RTOL,
+from cdr_design.simulation.integrators import (BDF_ATOL_SCALE, BDF_CLAIM, BDF_RTOL, EXPM_MAX_STATES, ROUTE_RTOL,
                                              SERIES_MAX_STRENGTH_TIME, Progress, choose_route,
                                              coupling_strength, integrate)
-from cdr_design.simulate.operator import ClosedLoop, closed_loop
+from cdr_design.simulation.operator import ClosedLoop, closed_loop
 from cdr_design.spec import Mode
 
 __all__ = [
@@ -98,7 +99,7 @@ __all__ = [
 #: The three designs: Theorem 4, Theorem 5, Theorem 6.
 MODES: tuple[str, ...] = tuple(m.value for m in Mode)
 #: Integrator choices for the fixed-gain (LTI) designs.
-#: ``"auto"`` is :func:`cdr_design.simulate.integrators.choose_route`.
+#: ``"auto"`` is :func:`cdr_design.simulation.integrators.choose_route`.
 METHODS: tuple[str, ...] = ("auto", "expm", "series", "sparse", "stiff", "bdf")
 #: ``solve_ivp`` method for the adaptive design.
 ADAPTIVE_METHOD: str = "RK45"
@@ -143,6 +144,10 @@ class SimulationResult:
         ``rtol`` times the largest state is below its noise.
     K, F : ndarray
         The feedback gains, from which :attr:`u` is computed.
+    spec : Spec or None
+        The spec simulated (set by ``cdr.simulate``; :meth:`plot` needs it).
+    checks : tuple of Check
+        The verdicts on the run (consensus, observer error, ...; set by ``cdr.simulate``).
     """
 
     mode: str
@@ -158,6 +163,24 @@ class SimulationResult:
     rtol: float = 0.0
     K: np.ndarray | None = None
     F: np.ndarray | None = None
+    spec: object = None
+    checks: tuple = ()
+
+    def plot(self) -> list:
+        """The run's figures (the paper's Figs. 1-3, the disagreement, the adaptive gains)
+        as matplotlib ``Figure`` objects: nothing is shown or saved (``fig.savefig``).
+
+        Raises
+        ------
+        SimulationError
+            Field ``spec``: a run made without its spec (``cdr.simulate`` sets it).
+        """
+        if self.spec is None:
+            raise SimulationError("spec", "plot() needs the spec this run simulated (agent names, states, "
+                                          "tolerance): simulate with cdr.simulate")
+        from cdr_design.simulation.plots import iter_figures
+
+        return [fig for _, fig in iter_figures(self.spec, self)]
 
     @property
     def u(self) -> np.ndarray:
@@ -169,8 +192,9 @@ class SimulationResult:
             u[:, self.leader] = 0.0
         return u
 
+    @functools.cached_property
     def disagreement(self) -> np.ndarray:
-        """Consensus error over time.
+        """Consensus error over time (computed once).
 
         Returns
         -------
@@ -180,8 +204,9 @@ class SimulationResult:
         """
         return self._per_block(self._disagreement)
 
+    @functools.cached_property
     def observer_error(self) -> np.ndarray:
-        """Observer error over time.
+        """Observer error over time (computed once).
 
         Returns
         -------
@@ -304,7 +329,7 @@ def _adjacency(value) -> sp.csr_matrix:
 
 
 def _laplacian(adj: sp.csr_matrix) -> sp.csr_matrix:
-    """``L = diag(adj @ 1) - adj`` (:func:`cdr_design.design.graph.laplacian`: one home), CSR."""
+    """``L = diag(adj @ 1) - adj`` (:func:`cdr_design.synthesis.graph.laplacian`: one home), CSR."""
     return sp.csr_matrix(laplacian(adj))
 
 
@@ -684,10 +709,10 @@ def simulate(
         the integration stops once the states have grown too far to resolve it, see
         :func:`cdr_design.rules.resolvable_growth`).
     method : {"auto", "expm", "series", "sparse", "stiff", "bdf"}
-        Integrator of the fixed-gain designs (:mod:`cdr_design.simulate.integrators`):
+        Integrator of the fixed-gain designs (:mod:`cdr_design.simulation.integrators`):
         dense ``expm`` of the output step, the Laplacian ``series`` on the structured
         operator, sparse ``expm_multiply``, the stiff route (``stiff``: rational steps with
-        sparse LU, on the assembled matrix) or ``bdf`` (solve_ivp BDF, its fallback); ``"auto"`` is :func:`~cdr_design.simulate.integrators.choose_route`.
+        sparse LU, on the assembled matrix) or ``bdf`` (solve_ivp BDF, its fallback); ``"auto"`` is :func:`~cdr_design.simulation.integrators.choose_route`.
         The adaptive design accepts only ``"auto"`` (it always uses ``solve_ivp``).
     progress : callable or None
         Called with the fraction of the run done (in [0, 1]) as it goes.

@@ -16,9 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cdr_design.design.coupling import DEFAULT_C_FACTOR
-from cdr_design.design.exact import rate_estimate
-from cdr_design.design.lemma3 import RECIPES, Lemma3Result, lemma3
+from cdr_design.synthesis.coupling import DEFAULT_C_FACTOR
+from cdr_design.synthesis.exact import rate_estimate
+from cdr_design.synthesis.lemma3 import RECIPES, Lemma3Result, lemma3
 from cdr_design.errors import DesignError
 from cdr_design.rules import DENSE_LIMIT
 from cdr_design.spec import Coupling, Mode, Recipe

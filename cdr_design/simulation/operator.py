@@ -17,7 +17,7 @@ with
   design (its right-hand side passes that product itself to :meth:`ClosedLoop.local`).
 
 The fixed-gain coupling ``L kron (c P R)`` is the Kronecker form that the series route
-(:mod:`cdr_design.simulate.integrators`) exponentiates without ever assembling it.  In the
+(:mod:`cdr_design.simulation.integrators`) exponentiates without ever assembling it.  In the
 leader-follower design the leader's row of ``L`` is zero (it receives from no one), so the
 same operator applies: its observer starts at zero and stays zero.
 

@@ -14,7 +14,7 @@ import scipy.sparse as sp
 from cdr_design.spec import Mode
 
 from cdr_design.errors import AssumptionError
-from cdr_design.design.graph import source_components, unreached_from
+from cdr_design.synthesis.graph import source_components, unreached_from
 from cdr_design.rules import (EDGE_SYMMETRY_ULPS, MATCHED_RTOL, STRUCTURE_RTOL, digits, edge_asymmetry,
                               imaginary_axis_bound, matched_residual, pbh_margin)
 
@@ -98,7 +98,7 @@ def lemma1(A_H: np.ndarray, H: np.ndarray) -> AssumptionCheck:
     :func:`cdr_design.rules.pbh_margin` takes the larger of the margin in the given
     coordinates and after diagonal balancing, so D x 1e8 or A x 1e4 (which cannot
     change observability) do not fail here; whether the LMI can then be solved at
-    that scale is the observer's to say (``cdr_design.design.observer``).
+    that scale is the observer's to say (``cdr_design.synthesis.observer``).
     """
     pbh = pbh_margin(A_H, H)
     detail = (f"(A_H, H) observable, relative PBH margin {pbh.value:.4g}" if pbh.holds else

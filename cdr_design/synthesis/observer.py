@@ -16,8 +16,8 @@ below that is not one, and the message then says the problem is numerically
 ill-conditioned at its scale (the norms of A, D and S), never "not observable".
 ``riccati_observer`` is the solver-free route of ``docs/maths.md``, M3: with ``W = I``
 it runs beside the LMI as an independent cross-check reported in the margins; with the
-weight of :mod:`cdr_design.design.riccati` it is the design itself for large orders
-(:mod:`cdr_design.design.observer_route` chooses).
+weight of :mod:`cdr_design.synthesis.riccati` it is the design itself for large orders
+(:mod:`cdr_design.synthesis.observer_route` chooses).
 
 **Decay rate beta** (``design.decay_rate``).  The same SDP on ``A_H + beta I``: with
 ``M_beta = Q (A_H + beta I) + (A_H + beta I)' Q - 2 H'H < 0``, the identity of
@@ -499,7 +499,7 @@ def riccati_observer(A_H: np.ndarray, H: np.ndarray, weight: float = 1.0, *,
 
     Then ``Q A_b + A_b' Q - 2 H'H = -Q W Q - H'H < 0``.  No SDP solver needed.  ``weight``
     1 is the cross-check beside the LMI; the Riccati design route chooses its own
-    (:func:`cdr_design.design.riccati.riccati_design`).
+    (:func:`cdr_design.synthesis.riccati.riccati_design`).
     """
     beta, _ = _check_objectives(decay_rate, None)
     k = A_H.shape[0]

@@ -4,7 +4,7 @@ docs/maths.md, M4: the network error dynamics ``I (x) A_H - c L (x) G H`` (over 
 nonzero eigenvalues of L) or ``I (x) A_H - c Lbar (x) G H`` are block triangular in a
 Schur basis of L (Lbar), so their spectrum is exactly the union over the eigenvalues
 lambda of spec(A_H - c lambda G H); Jordan blocks of L do not matter.  Here lambda is
-known only through a certified enclosure (:mod:`cdr_design.design.enclosure`, M6),
+known only through a certified enclosure (:mod:`cdr_design.synthesis.enclosure`, M6),
 and a rate is certified on a whole rectangle of the plane at once (a disc's or a
 cluster of discs' bounding box) by one Lyapunov matrix:
 
@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from cdr_design.design.enclosure import Enclosure, clusters, merged
+from cdr_design.synthesis.enclosure import Enclosure, clusters, merged
 from cdr_design.rules import (abscissa_rounding, affine_rounding, dot_rounding, robust_lyapunov,
                               rounded_up)
 

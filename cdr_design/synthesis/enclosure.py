@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from cdr_design.design.spectrum import _degree_rounding, _rows, _thousands
+from cdr_design.synthesis.spectrum import _degree_rounding, _rows, _thousands
 from cdr_design.rules import DENSE_LIMIT, EPS, dot_rounding, rounded_up
 
 __all__ = ["merged", "Enclosure", "follower_enclosure", "laplacian_enclosure", "coarsened", "clusters", "cover",

@@ -33,7 +33,7 @@ import scipy.sparse.linalg as spla
 
 from cdr_design.errors import DesignError
 from cdr_design.spec import Recipe
-from cdr_design.design.graph import DENSE_LIMIT
+from cdr_design.synthesis.graph import DENSE_LIMIT
 from cdr_design.rules import eig_rounding, gershgorin_slack
 
 __all__ = ["Lemma3Result", "lemma3", "certified_r0", "recipe_p", "RECIPES"]

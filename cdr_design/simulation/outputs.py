@@ -20,10 +20,10 @@ from cdr_design.gains.writer import check_output_path
 
 if TYPE_CHECKING:
     from cdr_design.certify.verify import Verification
-    from cdr_design.simulate.decay import DecayRate
-    from cdr_design.simulate.simulator import SimulationResult
+    from cdr_design.simulation.decay import DecayRate
+    from cdr_design.simulation.simulator import SimulationResult
 
-__all__ = ["SimulationRun", "check_horizon", "prepare_outputs", "remove_created", "write_outputs",
+__all__ = ["SimulationRun", "check_horizon", "check_simulation_memory", "prepare_outputs", "remove_created", "write_outputs",
            "simulate_verified"]
 
 
@@ -32,7 +32,7 @@ class SimulationRun:
     """A judged simulation of a verified document, and what was written.
 
     ``decay`` is computed only when a decay verdict failed (it explains it);
-    ``explanation`` is :func:`cdr_design.simulate.verdicts.explain`'s text or None.
+    ``explanation`` is :func:`cdr_design.simulation.verdicts.explain`'s text or None.
     """
 
     sim: SimulationResult
@@ -148,7 +148,7 @@ def _back_up(plots: Path | None, save: Path | None) -> dict[Path, Path]:
 
 def _write_outputs(spec, sim, plots: Path | None, save: Path | None, written: list[Path]) -> None:
     if plots is not None:
-        from cdr_design.simulate.plots import write_figures
+        from cdr_design.simulation.plots import write_figures
 
         try:
             write_figures(spec, sim, plots, written)
@@ -168,7 +168,7 @@ def _write_outputs(spec, sim, plots: Path | None, save: Path | None, written: li
             raise OutputError("--save", f"cannot write {exc.filename or save} ({exc.strerror or exc})") from None
 
 
-def _check_simulation_memory(spec) -> None:
+def check_simulation_memory(spec) -> None:
     """The memory check the embedded spec skipped: refused before simulating (exit 2)."""
     from cdr_design.spec.limits import check_memory
     from cdr_design.spec.model import DEFAULT_SAMPLES
@@ -197,10 +197,10 @@ def simulate_verified(ver: Verification, method: str = "auto", horizon: float | 
     SimulationError
         The integrator failed (exit 1).
     """
-    from cdr_design.simulate.verdicts import check_method, with_horizon
+    from cdr_design.simulation.verdicts import check_method, with_horizon
 
     spec = with_horizon(ver.spec, None if horizon is None else check_horizon(horizon))
-    _check_simulation_memory(spec)
+    check_simulation_memory(spec)
     check_method(spec, method)
     created = prepare_outputs(plots, save)
     try:
@@ -211,8 +211,8 @@ def simulate_verified(ver: Verification, method: str = "auto", horizon: float | 
 
 
 def _simulate_and_write(ver, spec, method, plots, save, progress) -> SimulationRun:
-    from cdr_design.simulate.decay import decay_rate
-    from cdr_design.simulate.verdicts import DECAY_KEYS, explain, run_simulation, verdicts
+    from cdr_design.simulation.decay import decay_rate
+    from cdr_design.simulation.verdicts import DECAY_KEYS, explain, run_simulation, verdicts
 
     sim = run_simulation(ver, method, spec, progress)
     judged = verdicts(spec, sim)

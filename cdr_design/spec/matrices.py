@@ -1,0 +1,179 @@
+"""A spec from Python objects: ``Spec.from_matrices(A, B, S, F=..., graph=..., mode=...)``.
+
+The arrays, the graph and the design keys are put into a spec document and read by the
+parser (:func:`cdr_design.spec.parser.parse_spec`), so every check, default, message and
+normalisation is the spec file's: a non-square ``A`` is ``system.A``'s error, a NaN is
+named by its entry (``system.A[1][0]``), a self-loop or a negative weight by its edge.
+
+Accepted forms:
+
+* ``A``: an n x n array, or a continuous-time ``control.StateSpace`` with ``B=None``
+  (A and B are the model's; its C and D are not used: the agents are full-state, and
+  the disturbance enters as ``D = B F`` given by ``F`` or ``D``);
+* ``graph``: an edge list ``[(from, to), ...]`` or ``[(from, to, weight), ...]`` (agent
+  ``to`` receives from ``from``), an N x N adjacency (numpy or ``scipy.sparse``;
+  ``a[i, j] > 0`` when agent i+1 receives from agent j+1, the paper's convention), or a
+  networkx ``DiGraph`` (an edge u -> v: v receives from u) or ``Graph`` (each edge both
+  ways), with the weight attribute ``weight`` (default ``"weight"``; absent: 1).
+  Agents are the nodes, in the graph's node order, named by the nodes (strings or
+  integers); with an edge list, pass ``agents=`` (a count or names) or they are the
+  numbers 1..N that the edges use.
+"""
+
+from __future__ import annotations
+
+import numbers
+from typing import Any
+
+import numpy as np
+
+from cdr_design.errors import SpecError
+from cdr_design.spec.fields import describe
+from cdr_design.spec.parser import parse_spec
+
+__all__ = ["from_matrices", "graph_section", "statespace_matrices"]
+
+_DESIGN_KEYS = ("leader", "K", "c", "c0", "recipe", "coupling", "decay_rate", "gain_bound", "observer")
+
+
+def _plain(value: Any) -> Any:
+    """Arrays as nested lists (the parser reads those), enums as their values."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if hasattr(value, "value") and isinstance(getattr(value, "value"), str):  # an Enum of the spec
+        return value.value
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def _is_statespace(obj: Any) -> bool:
+    return type(obj).__name__ == "StateSpace" and all(hasattr(obj, a) for a in ("A", "B", "dt"))
+
+
+def statespace_matrices(sys: Any, B: Any = None) -> tuple[np.ndarray, np.ndarray]:
+    """A and B of a continuous-time ``control.StateSpace`` (its C and D are not used).
+
+    Raises
+    ------
+    SpecError
+        ``system.B``: B given besides the StateSpace; ``system.A``: a discrete-time model
+        (``dt`` not 0); non-finite entries are named by the parser afterwards.
+    """
+    if B is not None:
+        raise SpecError("system.B", "expected B = None with a control.StateSpace in place of A (A and B are "
+                                    f"the model's), found {describe(_plain(B))}")
+    dt = getattr(sys, "dt", 0)
+    if dt not in (0, None) and dt is not False:
+        raise SpecError("system.A", f"expected a continuous-time StateSpace (dt = 0), found dt = {dt!r}: the "
+                                    "agents are designed in continuous time")
+    return np.asarray(sys.A, dtype=float), np.asarray(sys.B, dtype=float)
+
+
+def _networkx(graph: Any) -> bool:
+    module = type(graph).__module__ or ""
+    return module.startswith("networkx") and hasattr(graph, "nodes") and hasattr(graph, "edges")
+
+
+def graph_section(graph: Any, *, agents: Any = None, weight: str = "weight") -> dict:
+    """The ``graph`` section of a spec document for ``graph`` (the module docstring).
+
+    Raises
+    ------
+    SpecError
+        ``graph``: a form that is none of the accepted ones; the parser names the rest.
+    """
+    if _networkx(graph):
+        if agents is not None:
+            raise SpecError("graph.agents", "expected no agents= with a networkx graph: its nodes are the agents")
+        nodes = list(graph.nodes)
+        directed = bool(graph.is_directed())
+        edges = []
+        for u, v, data in graph.edges(data=True):
+            w = data.get(weight, 1.0) if isinstance(data, dict) else 1.0
+            edges.append([_plain(u), _plain(v), _plain(w)])
+            if not directed:
+                edges.append([_plain(v), _plain(u), _plain(w)])
+        return {"agents": [_plain(n) for n in nodes], "edges": edges}
+    try:
+        import scipy.sparse as sp
+
+        sparse = sp.issparse(graph)
+    except ImportError:  # pragma: no cover - scipy is a core dependency
+        sparse = False
+    if sparse or (isinstance(graph, np.ndarray) and graph.ndim == 2):
+        if sparse:
+            if graph.shape[0] != graph.shape[1]:
+                raise SpecError("graph.adjacency", f"expected a square N x N adjacency, found "
+                                                   f"{graph.shape[0]} x {graph.shape[1]}")
+            coo = graph.tocoo()
+            rows = [[int(j) + 1, int(i) + 1, float(w)] for i, j, w in zip(coo.row, coo.col, coo.data) if w != 0]
+            return {"agents": agents if agents is not None else int(graph.shape[0]), "edges": rows}
+        section = {"adjacency": graph.tolist()}
+        if agents is not None:
+            section["agents"] = _plain(agents)
+        return section
+    if isinstance(graph, (list, tuple)):
+        edges = [list(map(_plain, e)) if isinstance(e, (list, tuple, np.ndarray)) else _plain(e) for e in graph]
+        if agents is None:
+            ends = [x for e in edges if isinstance(e, list) for x in e[:2]]
+            numbered = ends and all(isinstance(x, numbers.Integral) and not isinstance(x, bool) for x in ends)
+            agents = max(ends) if numbered else sorted({str(x) for x in ends})
+        return {"agents": _plain(agents), "edges": edges}
+    raise SpecError("graph", "expected an edge list [(from, to[, weight]), ...], an N x N adjacency (numpy or "
+                             f"scipy.sparse) or a networkx Graph/DiGraph, found {describe(graph)}")
+
+
+def from_matrices(A: Any, B: Any, S: Any, F: Any = None, D: Any = None, *, graph: Any, mode: Any,
+                  agents: Any = None, weight: str = "weight", name: str = "spec", description: str | None = None,
+                  states: Any = None, inputs: Any = None, simulation: dict | None = None, **design: Any):
+    """A :class:`~cdr_design.spec.model.Spec` from arrays, a graph and design keys.
+
+    Parameters
+    ----------
+    A : array_like (n, n) or control.StateSpace
+        The agent's state matrix, or its continuous-time model (then ``B`` is None).
+    B : array_like (n, m) or None
+    S : array_like (s, s)
+        The exosystem (disturbance generator).
+    F, D : array_like, optional
+        The matched disturbance ``D = B F`` (m x s), or ``D`` (n x s); one at least.
+    graph : edge list, adjacency (numpy or scipy.sparse), or networkx Graph/DiGraph
+        See the module docstring; ``agents`` and ``weight`` as there.
+    mode : str or Mode
+        ``"leaderless"``, ``"adaptive"`` or ``"leader-follower"``.
+    name, description, states, inputs : optional
+        As in a spec file.
+    simulation : dict, optional
+        The spec's ``simulation`` section (horizon, seed, x0, w0, tolerance, samples).
+    **design
+        Any key of the spec's ``design`` section: ``leader``, ``K``, ``c``, ``c0``,
+        ``recipe``, ``coupling``, ``decay_rate``, ``gain_bound``, ``observer``.
+
+    Returns
+    -------
+    Spec
+
+    Raises
+    ------
+    SpecError
+        Naming the field as the spec loader does (``system.A``, ``graph.edges[2]``,
+        ``design.c``); an unknown design keyword is ``design.<name>``.
+    """
+    if _is_statespace(A):
+        A, B = statespace_matrices(A, B)
+    unknown = [k for k in design if k not in _DESIGN_KEYS]
+    if unknown:
+        raise SpecError(f"design.{unknown[0]}", f"unknown design key {unknown[0]!r}; expected one of "
+                                                f"{', '.join(_DESIGN_KEYS)}")
+    system = {"A": _plain(A), "B": _plain(B), "S": _plain(S)}
+    for key, value in (("F", F), ("D", D), ("states", states), ("inputs", inputs)):
+        if value is not None:
+            system[key] = _plain(value)
+    doc: dict[str, Any] = {"name": name, "system": system, "graph": graph_section(graph, agents=agents, weight=weight),
+                           "design": {"mode": _plain(mode)} | {k: _plain(v) for k, v in design.items()}}
+    if description is not None:
+        doc["description"] = description
+    if simulation is not None:
+        doc["simulation"] = {k: _plain(v) for k, v in dict(simulation).items()}
+    return parse_spec(doc, source="Spec.from_matrices")
