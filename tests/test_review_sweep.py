@@ -86,9 +86,6 @@ def test_a_bad_study_exits_2_naming_the_field_and_writes_nothing(tmp_path, vary,
 
 # --- defects ---------------------------------------------------------------------------
 
-@pytest.mark.xfail(strict=True, reason="agents: 1000000000000 passes the integer check (<= 2**63-1) and "
-                   "graphs.generate allocates an array of 10^12 agents: MemoryError, exit 3 from the "
-                   "console script, instead of a refusal naming vary.graph.agents")
 def test_a_number_of_agents_that_cannot_be_generated_is_refused_naming_the_field(tmp_path):
     study = folder_with(tmp_path, "base: yf22.yaml\nvary:\n  graph: {family: ring, agents: 1000000000000}\n")
     result, out = invoke(study, "-o", tmp_path / "out")
@@ -96,8 +93,6 @@ def test_a_number_of_agents_that_cannot_be_generated_is_refused_naming_the_field
     assert "error: vary.graph.agents:" in out
 
 
-@pytest.mark.xfail(strict=True, reason="run_study writes --emit-specs before engine.connect checks "
-                   "--workers (and --scheduler): the refused run exits 2 but leaves DIR/<key>.yaml behind")
 def test_a_refused_workers_option_writes_no_emitted_specs(tmp_path):
     study = folder_with(tmp_path, "base: yf22.yaml\nvary:\n  design.c: [10, 20]\n")
     result, out = invoke(study, "-o", tmp_path / "out", "--workers", 0, "--emit-specs", tmp_path / "specs")
@@ -106,9 +101,6 @@ def test_a_refused_workers_option_writes_no_emitted_specs(tmp_path):
     assert not (tmp_path / "specs").exists(), sorted(p.name for p in (tmp_path / "specs").iterdir())
 
 
-@pytest.mark.xfail(strict=True, reason="a study of 10^6 graph seeds x 10^6 failure seeds (10^12 points, "
-                   "each axis under MAX_SEEDS) is expanded point by point (a graph, a removal and a hash "
-                   "each) with no bound on the product: no message, no exit, for hours")
 def test_a_study_of_a_trillion_points_is_refused_before_it_is_expanded(tmp_path):
     study = folder_with(tmp_path, "base: yf22.yaml\nvary:\n"
                         "  graph: {family: formation, agents: 5, seeds: {from: 0, to: 999999}}\n"
@@ -123,27 +115,18 @@ def test_a_study_of_a_trillion_points_is_refused_before_it_is_expanded(tmp_path)
     assert not (tmp_path / "out").exists()
 
 
-@pytest.mark.xfail(strict=True, reason="points._document puts design.leader = 1 into every generated "
-                   "graph's spec when the BASE is leader-follower, even where the study's own design.mode "
-                   "makes the point leaderless or adaptive: each such point is 'bad input: design.leader: "
-                   "only allowed in leader-follower mode', a key the user never wrote")
-def test_varying_the_mode_with_a_generated_graph_gives_specs_of_that_mode(tmp_path):
-    study = load_study(folder_with(tmp_path, "base: yf22.yaml\nvary:\n"
-                                   "  graph: {family: star, agents: 4}\n"
-                                   "  design.mode: [leaderless, leader-follower]\n"))
-    points = expand(study)
-    assert [dict(p.assignments)["design.mode"] for p in points] == ["leaderless", "leader-follower"]
-    for p in points:
-        try:
-            spec = parse_spec(resolve(study, p), source=f"point {p.key}")
-        except SpecError as exc:
-            pytest.fail(f"the resolved spec of {dict(p.assignments)} is refused: {exc}")
-        assert spec.design.mode.value == dict(p.assignments)["design.mode"]
+def test_varying_the_mode_with_a_generated_graph_is_refused_naming_the_field(tmp_path):
+    """The review found every point of such a study 'bad input' (the base's leader kept in
+    leaderless points); a generated graph depends on the mode (the leader's incoming links
+    are dropped, adaptive graphs are undirected), so the lead's decision: refuse it."""
+    path = folder_with(tmp_path, "base: yf22.yaml\nvary:\n"
+                                 "  graph: {family: star, agents: 4}\n"
+                                 "  design.mode: [leaderless, leader-follower]\n")
+    with pytest.raises(SpecError) as info:
+        load_study(path)
+    assert info.value.field == "vary.design.mode" and "one study per mode" in info.value.message
 
 
-@pytest.mark.xfail(strict=True, reason="an empty study file (or a list) is described with the SPEC's "
-                   "keys ('expected a YAML mapping with keys name, system, graph, design'): a study's "
-                   "keys are name, description, base, vary, measure")
 @pytest.mark.parametrize("text", ["", "- base: yf22.yaml\n"])
 def test_a_study_that_is_not_a_mapping_is_described_as_a_study(tmp_path, text):
     study = folder_with(tmp_path, text)
@@ -153,9 +136,6 @@ def test_a_study_that_is_not_a_mapping_is_described_as_a_study(tmp_path, text):
     assert "system, graph, design" not in out, out
 
 
-@pytest.mark.xfail(strict=True, reason="-o at a symbolic link to a folder is refused with \"exists and "
-                   "is not a folder\", which is false and does not say what to change (it is a "
-                   "symbolic link)")
 def test_a_symlinked_results_folder_is_refused_as_a_symbolic_link(tmp_path):
     study = folder_with(tmp_path, "base: yf22.yaml\nvary:\n  design.c: [10, 20]\n")
     (tmp_path / "real").mkdir()
@@ -167,9 +147,6 @@ def test_a_symlinked_results_folder_is_refused_as_a_symbolic_link(tmp_path):
     assert "is not a folder" not in out, out
 
 
-@pytest.mark.xfail(strict=True, reason="--scheduler tcp://127.0.0.1:99999 (a port out of range) is not "
-                   "refused as a malformed address: dask retries until CONNECT_TIMEOUT (15 s) and the "
-                   "message says no scheduler answered within 15 s")
 def test_a_scheduler_address_with_an_impossible_port_is_refused_as_malformed(tmp_path, monkeypatch):
     monkeypatch.setattr(engine, "CONNECT_TIMEOUT", 1)  # keeps today's failure to a second
     study = folder_with(tmp_path, "base: yf22.yaml\nvary:\n  design.c: [10, 20]\n")

@@ -302,24 +302,23 @@ class _FastMiss(Exception):
     """The fast path does not apply to this document: read it again without it."""
 
 
-def _compose(text: str, source: str, fast_min: int | None) -> object:
+def _compose(text: str, source: str, fast_min: int | None, keys: str = _TOP_KEYS) -> object:
     """Compose, check and construct ``text``; through the fast path first when it applies."""
     fast = _fast_regions(text, fast_min) if fast_min is not None else None
     if fast is not None:
         try:
-            return _compose_once(fast[0], source, fast[1])
+            return _compose_once(fast[0], source, fast[1], keys)
         except (_FastMiss, SpecError):
             pass  # say what the document as written says, not the marked one
-    return _compose_once(text, source, None)
+    return _compose_once(text, source, None, keys)
 
 
-def _compose_once(text: str, source: str, found: dict[str, object] | None) -> object:
+def _compose_once(text: str, source: str, found: dict[str, object] | None, keys: str = _TOP_KEYS) -> object:
     loader = _LOADER(text)
     try:
         node = loader.get_single_node()
         if node is None:
-            raise SpecError(source, f"the document is empty: expected a YAML mapping with keys "
-                                    f"{_TOP_KEYS}")
+            raise SpecError(source, f"the document is empty: expected a YAML mapping with keys {keys}")
         if found is not None and not _use_fast_regions(node, found, next(iter(found)).rsplit("x", 1)[0]):
             raise _FastMiss()
         loader.check_duplicates(node)
@@ -339,7 +338,7 @@ def _compose_once(text: str, source: str, found: dict[str, object] | None) -> ob
         loader.dispose()
 
 
-def load_yaml(text: str, source: str, *, fast_min: int | None = FAST_PATH_MIN_CHARS) -> object:
+def load_yaml(text: str, source: str, *, fast_min: int | None = FAST_PATH_MIN_CHARS, keys: str = _TOP_KEYS) -> object:
     """Parse one YAML document whose top level must be a mapping.
 
     Parameters
@@ -362,8 +361,9 @@ def load_yaml(text: str, source: str, *, fast_min: int | None = FAST_PATH_MIN_CH
 
     ``fast_min``: the shortest numeric flow sequence read by ``json.loads`` (module
     docstring); None reads everything through PyYAML (the tests compare the two).
+    ``keys`` is what the messages say the top level holds (a spec's by default).
     """
-    data = _compose(text, source, fast_min)
+    data = _compose(text, source, fast_min, keys)
     if not isinstance(data, dict):
         kinds = {list: "a list", str: "a string", int: "a number", float: "a number",
                  bool: "a boolean"}
@@ -371,12 +371,12 @@ def load_yaml(text: str, source: str, *, fast_min: int | None = FAST_PATH_MIN_CH
         if not isinstance(data, list):
             found += f" ({data!r:.40})"
         raise SpecError(
-            source, f"expected a YAML mapping at the top level with keys {_TOP_KEYS}, found {found}"
+            source, f"expected a YAML mapping at the top level with keys {keys}, found {found}"
         )
     return data
 
 
-def load_yaml_file(path: str | os.PathLike[str]) -> object:
+def load_yaml_file(path: str | os.PathLike[str], *, what: str = "spec file", keys: str = _TOP_KEYS) -> object:
     """Read a UTF-8 YAML file and parse it with :func:`load_yaml`.
 
     Parameters
@@ -398,11 +398,11 @@ def load_yaml_file(path: str | os.PathLike[str]) -> object:
         or if :func:`load_yaml` refuses its text.  The field is the path.
     """
     p = Path(path)
-    raw = read_input_file(p, "spec file")
+    raw = read_input_file(p, what)
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise SpecError(
-            str(p), f"the spec file is not UTF-8 text (invalid byte at offset {exc.start})"
+            str(p), f"the {what} is not UTF-8 text (invalid byte at offset {exc.start})"
         ) from None
-    return load_yaml(text, str(p))
+    return load_yaml(text, str(p), keys=keys)

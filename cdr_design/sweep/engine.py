@@ -75,6 +75,29 @@ class Cluster:
                 self.cluster.close()
 
 
+def check_options(scheduler: str | None, workers: int | None) -> None:
+    """Refuse ``--workers`` and ``--scheduler`` values before anything is started or written.
+
+    Raises
+    ------
+    InputError
+        ``--workers``: below 1, or given with ``--scheduler``; ``--scheduler``: not an
+        address ``[protocol://]host:port`` with a port in 1..65535.
+    """
+    if scheduler is not None and workers is not None:
+        raise InputError("--workers", "sets the size of the local cluster; with --scheduler the "
+                                      "workers are the scheduler's (start them with dask worker)")
+    if workers is not None and workers < 1:
+        raise InputError("--workers", f"expected at least 1 worker, found {workers}")
+    if scheduler is not None:
+        rest = scheduler.split("://", 1)[-1]
+        host, _, port = rest.rpartition(":")
+        if not host or not port.isdigit() or not 0 < int(port) < 65536:
+            raise InputError("--scheduler", f"expected an address [protocol://]host:port with a port in "
+                                            f"1..65535 (dask scheduler prints it, e.g. tcp://10.0.0.5:8786), "
+                                            f"found {scheduler!r}")
+
+
 def connect(scheduler: str | None, workers: int | None) -> Cluster:
     """A LocalCluster of ``workers`` processes (default: the machine's cores), or a client
     of the scheduler at ``scheduler``.
@@ -84,13 +107,11 @@ def connect(scheduler: str | None, workers: int | None) -> Cluster:
     InputError
         Field ``--scheduler`` (no scheduler answers there) or ``--workers``.
     """
+    check_options(scheduler, workers)
     distributed = require_dask()
     for name in ("distributed", "bokeh", "tornado"):  # the sweep reports; the cluster's logs are noise
         logging.getLogger(name).setLevel(logging.ERROR)
     if scheduler is not None:
-        if workers is not None:
-            raise InputError("--workers", "sets the size of the local cluster; with --scheduler the "
-                                          "workers are the scheduler's (start them with dask worker)")
         try:
             client = distributed.Client(scheduler, timeout=CONNECT_TIMEOUT)
         except (OSError, TimeoutError, ValueError) as exc:
@@ -100,8 +121,6 @@ def connect(scheduler: str | None, workers: int | None) -> Cluster:
                              ) from None
         return Cluster(client, None, "scheduler", str(client.scheduler.address), _dashboard(client))
     count = workers if workers is not None else (os.cpu_count() or 1)
-    if count < 1:
-        raise InputError("--workers", f"expected at least 1 worker, found {count}")
     cluster = distributed.LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
                                        dashboard_address=None, silence_logs=logging.ERROR)
     client = distributed.Client(cluster)

@@ -105,8 +105,14 @@ def _base_graph(study: Study) -> tuple[tuple[str, ...], dict[tuple[int, int], fl
 
 
 def _graph_edges(study: Study, family: str, N: int, seed: int | None, params) -> tuple:
+    """The generated graph; in leader-follower mode without the leader's incoming links
+    (the leader, agent 1, receives from no one: Theorem 6), so that a ring, a random graph
+    or a small world is a network the leader drives rather than an Assumption 6 failure."""
     g = study.graph
-    return graphs.generate(family, N, 0 if seed is None else seed, undirected=g.undirected, **dict(params))
+    edges = graphs.generate(family, N, 0 if seed is None else seed, undirected=g.undirected, **dict(params))
+    if study.mode is Mode.LEADER_FOLLOWER:
+        edges = tuple(e for e in edges if e[1] != 1)
+    return edges
 
 
 def _check_size(study: Study, N: int, params) -> None:

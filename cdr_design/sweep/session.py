@@ -118,8 +118,9 @@ def run_study(path: Path, out: Path, *, scheduler: str | None = None, workers: i
     columns = columns_of(varied)
     store = Store(out, columns, study_id([p.key for p in points], columns))
     store.check()
-    if emit is not None:
-        say(f"wrote {emit_specs(study, points, emit)} resolved specs to {emit}/")
+    engine.check_options(scheduler, workers)
+    if emit is not None and emit.exists() and not emit.is_dir():
+        raise OutputError("--emit-specs", f"{str(emit)!r} exists and is not a folder")
     done = store.done()
     todo = list(dict.fromkeys(p.key for p in points if p.key not in done))
     distinct = len({p.key for p in points})
@@ -140,6 +141,14 @@ def run_study(path: Path, out: Path, *, scheduler: str | None = None, workers: i
     if todo:
         engine.require_dask()
         cluster = engine.connect(scheduler, workers)
+    if emit is not None:  # once nothing else can be refused
+        try:
+            say(f"wrote {emit_specs(study, points, emit)} resolved specs to {emit}/")
+        except BaseException:
+            if cluster is not None:
+                cluster.close()
+            raise
+    if todo:
         try:
             described = cluster.describe()
             where = (f"the scheduler at {cluster.address}" if cluster.kind == "scheduler"

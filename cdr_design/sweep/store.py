@@ -130,8 +130,14 @@ class Store:
             Field ``-o`` (exit 2).
         """
         f = self.folder
-        if f.is_symlink() or (f.exists() and not f.is_dir()):
+        if f.is_symlink():
+            raise OutputError("-o", f"{str(f)!r} is a symbolic link (to {os.readlink(f)!r}): name the folder "
+                                    "itself, so that the results are written where they are said to be")
+        if f.exists() and not f.is_dir():
             raise OutputError("-o", f"{str(f)!r} exists and is not a folder: expected a results folder")
+        parent = next((p for p in f.absolute().parents if p.exists()), None)
+        if parent is not None and not parent.is_dir():
+            raise OutputError("-o", f"{str(f)!r} cannot be created: {str(parent)!r} is not a folder")
         if f.is_dir():  # each file we read or write is a regular file or a new path
             for name in (POINTS_CSV, STUDY_JSON, POINTS_PARQUET):
                 check_output_path(f / name, "-o")

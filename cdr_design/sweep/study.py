@@ -338,6 +338,11 @@ def parse_study(doc: Any, source: str, folder: Path) -> Study:
         else:
             _path(key)
             paths.append(PathAxis(key, _values(value, f"vary.{key}")))
+    if graph is not None and any(p.path == "design.mode" for p in paths):
+        raise SpecError("vary.design.mode", "a generated graph depends on the mode (in leader-follower the "
+                                            "leader, agent 1, receives from no one; adaptive graphs are "
+                                            "undirected): vary design.mode with family base, or run one study "
+                                            "per mode")
     return Study(source=source, name=name, description=description, base_path=base_path,
                  base_document=base_doc, base=base, graph=graph, failures=failures, paths=tuple(paths),
                  measures=_measures(doc.get("measure")), order=tuple(vary), document=doc)
@@ -346,4 +351,4 @@ def parse_study(doc: Any, source: str, folder: Path) -> Study:
 def load_study(path: str | Path) -> Study:
     """Read and check a study file (:func:`parse_study`); ``base`` is relative to its folder."""
     p = Path(path)
-    return parse_study(load_yaml_file(p), str(p), p.parent)
+    return parse_study(load_yaml_file(p, what="study file", keys=", ".join(_TOP)), str(p), p.parent)
