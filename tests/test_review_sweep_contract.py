@@ -163,6 +163,24 @@ def test_c_min_of_every_route_is_the_design_reports_row(tmp_path):
             assert row["c_min"] == pytest.approx(d.c_min, rel=1e-9)
 
 
+@pytest.mark.numerics
+@pytest.mark.xfail(strict=True, reason="a point whose c is below the route's c_min is 'infeasible' with "
+                   "every measured column empty, though the design computed c_min for every route (the "
+                   "message quotes it): 'c_min for every route' is lost exactly where it is largest, so "
+                   "the c_min-versus-N plot and the summary's median c_min are biased low (the growth "
+                   "study with the paper's c = 10 drops 3 of its 30 Lemma 3 values)")
+def test_an_infeasible_point_still_records_the_c_min_of_every_route(tmp_path):
+    text = ("base: yf22.yaml\nvary:\n  graph: {family: formation, agents: [8], seeds: [4]}\n"
+            "  design.coupling: [lemma3]\n  design.c: [10, auto]\n")
+    study = load_study(write(tmp_path, text))
+    fixed, auto = (run(study, p) for p in expand(study))
+    assert auto["outcome"] == "ok" and auto["c_min_lemma3"] > 10  # so c = 10 is below Lemma 3's c_min
+    assert fixed["outcome"] == "infeasible" and "c_min" in fixed["message"]
+    # the same graph and route: c_min does not depend on c (same code, same inputs: rel 1e-9)
+    for column in ("c_min", "c_min_lemma3", "c_min_spectral"):
+        assert fixed[column] == pytest.approx(auto[column], rel=1e-9), column
+
+
 # ------------------------------------------------------------------ one real run on a terminal
 
 
