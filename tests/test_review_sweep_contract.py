@@ -77,11 +77,6 @@ def test_vary_is_nested_in_file_order_when_a_path_comes_before_the_graph(tmp_pat
                    ("spectral", 6)]
 
 
-@pytest.mark.xfail(strict=True, reason="leader-follower mode makes agent 1 the leader but keeps the "
-                   "generated edges into it: a ring, a small world or an undirected graph gives the "
-                   "leader an in-neighbour, so every such point fails Assumption 6 (the leader's row "
-                   "must be zero) instead of being designed; the family is useless in this mode and "
-                   "nothing says so")
 @pytest.mark.parametrize("graph", [
     "{family: ring, agents: [5]}",
     "{family: small_world, agents: [6], k: 2, beta: 0.2, seeds: [0]}",
@@ -106,10 +101,6 @@ def test_a_generated_leader_follower_graph_has_the_leader_as_a_root(tmp_path, gr
         assert row["outcome"] == "ok", row["message"]
 
 
-@pytest.mark.xfail(strict=True, reason="point_key hashes the document as written, so 10 and 10.0 (the same "
-                   "number to the spec, and to the study's own duplicate check, study._canonical) give "
-                   "different keys: a rerun after such an edit reuses nothing, and the changed study_id "
-                   "makes -o refuse the folder as 'another study'")
 def test_a_points_key_does_not_depend_on_how_a_number_is_written(tmp_path):
     a = expand(load_study(write(tmp_path, "base: yf22.yaml\nvary:\n  design.c: [10, 20]\n", "a.yaml")))
     b = expand(load_study(write(tmp_path, "base: yf22.yaml\nvary:\n  design.c: [10.0, 20.0]\n", "b.yaml")))
@@ -119,9 +110,6 @@ def test_a_points_key_does_not_depend_on_how_a_number_is_written(tmp_path):
     assert [p.key for p in a] == [p.key for p in b]  # ...so the same points
 
 
-@pytest.mark.xfail(strict=True, reason="session.run_study writes --emit-specs before it checks Dask, "
-                   "--workers and --scheduler, so a refused run (exit 2) leaves DIR full of specs; its "
-                   "docstring says everything that can be refused is refused before anything is written")
 def test_a_refused_run_writes_no_emitted_specs(tmp_path):
     from cdr_design.cli.sweep import app
 
@@ -164,11 +152,6 @@ def test_c_min_of_every_route_is_the_design_reports_row(tmp_path):
 
 
 @pytest.mark.numerics
-@pytest.mark.xfail(strict=True, reason="a point whose c is below the route's c_min is 'infeasible' with "
-                   "every measured column empty, though the design computed c_min for every route (the "
-                   "message quotes it): 'c_min for every route' is lost exactly where it is largest, so "
-                   "the c_min-versus-N plot and the summary's median c_min are biased low (the growth "
-                   "study with the paper's c = 10 drops 3 of its 30 Lemma 3 values)")
 def test_an_infeasible_point_still_records_the_c_min_of_every_route(tmp_path):
     text = ("base: yf22.yaml\nvary:\n  graph: {family: formation, agents: [8], seeds: [4]}\n"
             "  design.coupling: [lemma3]\n  design.c: [10, auto]\n")
@@ -250,11 +233,6 @@ def test_the_progress_line_on_a_terminal_shows_done_failed_rate_and_eta(terminal
     assert "12 points, 0 reused, 12 run" in stdout
 
 
-@pytest.mark.xfail(strict=True, reason="engine.connect passes dashboard_address=None to LocalCluster, "
-                   "which still starts the scheduler's HTTP server on :8787; when another cluster holds "
-                   "that port (a shared machine), distributed prints a UserWarning and a traceback-like "
-                   "'warnings.warn(' line on the user's terminal, despite the module silencing the "
-                   "cluster's logs")
 def test_the_local_cluster_prints_no_warning_when_port_8787_is_taken(terminal_run):
     _, terminal, _, _, _ = terminal_run
     assert "UserWarning" not in terminal and "8787" not in terminal, terminal
@@ -287,10 +265,6 @@ def test_every_ok_row_has_its_routes_c_min_in_c_min(terminal_run):
         assert r["route"] == r["design.coupling"] and r["c_min"] == r[f"c_min_{r['route']}"], r
 
 
-@pytest.mark.xfail(strict=True, reason="a rerun that reuses every point rewrites study.json with "
-                   "cluster: null, a new 'started' and its own versions: the record of the cluster and "
-                   "the software that computed the points is lost (the criteria: study.json holds the "
-                   "Dask cluster description)")
 def test_a_full_reuse_rerun_keeps_the_record_of_the_run_that_computed_the_points(terminal_run):
     folder, _, _, rerun, first = terminal_run
     assert "12 reused, 0 run" in rerun.stdout

@@ -112,7 +112,9 @@ def test_point_outcomes_name_what_failed(yf22_doc):
     low["design"]["c"] = 1
     low["design"]["coupling"] = "lemma3"
     r = run_point(payload(low))
-    assert r["outcome"] == "infeasible" and r["c_min"] is None and "design.c" in r["message"]
+    # infeasible, but the bounds are still measured: c = 1 is below Lemma 3's c_min = 9.31
+    assert r["outcome"] == "infeasible" and "design.c" in r["message"]
+    assert r["route"] == "lemma3" and r["c_min"] == pytest.approx(9.312952, rel=1e-6) and r["decay_rate"] is None
     bad = copy.deepcopy(yf22_doc)
     bad["design"]["c"] = "ten"
     r = run_point(payload(bad))

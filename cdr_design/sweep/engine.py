@@ -16,6 +16,7 @@ from __future__ import annotations
 import logging
 import os
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -120,11 +121,23 @@ def connect(scheduler: str | None, workers: int | None) -> Cluster:
                                             "an address such as tcp://host:8786 (dask scheduler prints it)"
                              ) from None
         return Cluster(client, None, "scheduler", str(client.scheduler.address), _dashboard(client))
-    count = workers if workers is not None else (os.cpu_count() or 1)
-    cluster = distributed.LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
-                                       dashboard_address=None, silence_logs=logging.ERROR)
+    count = workers if workers is not None else default_workers()
+    with warnings.catch_warnings():
+        # "Port 8787 is already in use ... hosting the HTTP server on port N instead": the
+        # scheduler's HTTP endpoint (no dashboard is served) moves; nothing for the user to do
+        warnings.simplefilter("ignore", UserWarning)
+        cluster = distributed.LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
+                                           dashboard_address=None, silence_logs=logging.ERROR)
     client = distributed.Client(cluster)
     return Cluster(client, cluster, "local", str(cluster.scheduler_address), None)
+
+
+def default_workers() -> int:
+    """The cores this process may run on (a container's share, not the host's count)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
 
 
 def _dashboard(client) -> str | None:
@@ -203,8 +216,12 @@ def run(study: Study, points: tuple[Point, ...], todo: list[str], cluster: Clust
             key = in_flight.pop(fut)
             if fut.status == "finished":
                 measured = fut.result()
-            else:
-                measured = _lost_row(fut.exception())
+            else:  # erred (the scheduler gave up on it: KilledWorker) or cancelled
+                try:
+                    exc = fut.exception()
+                except BaseException as cancelled:  # noqa: BLE001 - a cancelled future raises here
+                    exc = cancelled
+                measured = _lost_row(exc)
             fut.release()
             record(key, measured)
             stats.done += 1

@@ -174,8 +174,9 @@ def run_study(path: Path, out: Path, *, scheduler: str | None = None, workers: i
             if bar is not None:
                 bar.clear()
             cluster.close()
-    else:
+    else:  # nothing ran: the record of the run that computed the points stands
         store.open()
+        info = (store.previous_record() or info) | {"reused_by": _now()}
     rows = tuple(row_of(p) for p in points)
     written = [store.rewrite(list(rows))]
     parquet = store.write_parquet(list(rows))
@@ -187,8 +188,8 @@ def run_study(path: Path, out: Path, *, scheduler: str | None = None, workers: i
 
     written += write_plots(list(rows), varied, out)
     counts = dict(Counter(r["outcome"] for r in rows))
-    written.append(store.write_study(info | {"cluster": described, "finished": _now(), "counts": counts,
-                                             "reused": distinct - len(todo), "ran": len(todo),
-                                             "workers_lost": lost}))
+    if todo:
+        info = info | {"cluster": described, "finished": _now(), "ran": len(todo), "workers_lost": lost}
+    written.append(store.write_study(info | {"counts": counts, "reused": distinct - len(todo)}))
     return SweepResult(study, varied, rows, distinct - len(todo), len(todo), described, lost, tuple(written),
                        time.monotonic() - start)

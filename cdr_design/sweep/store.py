@@ -200,6 +200,16 @@ class Store:
         header = dict(zip(self.columns, self.columns))
         return write_bytes_atomic(self.csv_path, lambda fh: fh.write(_lines([header] + rows, self.columns)), "-o")
 
+    def previous_record(self) -> dict:
+        """The study.json already in the folder (without its format and id), or {}."""
+        try:
+            info = json.loads(read_input_file(self.folder / STUDY_JSON, "results record").decode())
+        except (SpecError, OSError, ValueError):
+            return {}
+        if not isinstance(info, dict):
+            return {}
+        return {k: v for k, v in info.items() if k not in ("format", "study_id")}
+
     def write_study(self, info: dict) -> Path:
         info = {"format": STUDY_FORMAT, "study_id": self.ident} | info
         text = json.dumps(info, indent=2, default=str) + "\n"

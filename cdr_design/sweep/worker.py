@@ -49,17 +49,18 @@ def _measure(payload: dict, row: dict) -> None:
     measures = payload["measures"]
     spec = parse_spec(payload["document"], source=payload["source"])
     row.update(mode=spec.design.mode.value, N=spec.graph.N, edges=spec.graph.E)
-    result = design(spec)
+    try:
+        result = design(spec)
+    except DesignError as exc:
+        if exc.field == "design.c" and isinstance(spec.design.c, float):
+            _bounds_without_c(spec, row)
+        raise
     if result.coupling is not None:
         row.update(route=result.route.value, c_min=result.c_min, c=result.c)
         decay = result.decay
         row.update(decay_rate=decay["rate"], error_rate=decay["error_rate"],
                    error_abscissa=result.error_abscissa)
-        for bound in result.conservatism.rows:
-            column = f"c_min_{bound.route.value}"
-            chosen = bound.note == "chosen recipe" or row.get(column) is None
-            if column in row and chosen:  # lemma3: the chosen recipe's (listed first)
-                row[column] = bound.c_min
+        _bounds(result, row)
     elif spec.design.mode is Mode.ADAPTIVE:
         row["decay_rate"] = result.feedback.rate
     document = result.document()
@@ -90,6 +91,37 @@ def _measure(payload: dict, row: dict) -> None:
                 row["outcome"] = Outcome.NOT_PROVEN.value
                 row["message"] = _line(report.summary() + ": " + "; ".join(
                     f"{p.name}: {p.detail}" for p in report.refuted + report.unproven))
+
+
+def _bounds(result, row: dict) -> None:
+    """Every route's c_min (the conservatism report); lemma3: the chosen recipe's."""
+    for bound in result.conservatism.rows:
+        column = f"c_min_{bound.route.value}"
+        chosen = bound.note == "chosen recipe" or row.get(column) is None
+        if column in row and chosen:
+            row[column] = bound.c_min
+
+
+def _bounds_without_c(spec, row: dict) -> None:
+    """A c below what its route certifies is infeasible, but every route's c_min is still
+    a result (it depends on the graph and the observer's G, not on c): designed again
+    with the default c, and recorded beside the infeasible outcome.  ``c`` stays the one
+    asked for; ``route`` and ``c_min`` are the requested route's (empty for auto); the rates
+    stay empty (they would be of a design that was refused)."""
+    import dataclasses
+
+    from cdr_design.pipeline import design
+
+    try:
+        result = design(dataclasses.replace(spec, design=dataclasses.replace(spec.design, c=None)))
+    except Exception:  # noqa: BLE001 - the bounds are extra; the point's outcome stands
+        return
+    _bounds(result, row)
+    row["c"] = spec.design.c
+    asked = spec.design.coupling
+    if asked.value != "auto":  # the route asked for, whose c_min c is below
+        row["route"] = asked.value
+        row["c_min"] = row.get(f"c_min_{asked.value}")
 
 
 def run_point(payload: dict) -> dict[str, Any]:
