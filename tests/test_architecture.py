@@ -24,6 +24,7 @@ LAYERS = [
     {"cdr_design.pipeline"},
     {"cdr_design.report"},
     {"cdr_design.simulate"},
+    {"cdr_design.interop"},
     {"cdr_design.sweep"},
     {"cdr_design.cli"},
 ]
