@@ -213,8 +213,12 @@ def test_forced_response_with_the_oscillator_is_the_simulation(designs, path):
     w0 = np.random.default_rng(0).standard_normal((N, d.spec.system.s))
     run = _simulate(d, w0, horizon=2.0, samples=4001)
     t = np.asarray(run.t)
-    W = sla.expm(t[:, None, None] * S) @ w0.T  # (T, s, N): w_i(t) = expm(S t) w0_i
-    U = W.transpose(2, 1, 0).reshape(N * S.shape[0], t.size)  # (N s, T), agent-major
+    step = sla.expm(S * (t[1] - t[0]))  # w_i(t_k) = expm(S h)^k w0_i: k eps ~ 1e-12 of rounding
+    W = np.empty((t.size, N, S.shape[0]))
+    W[0] = w0
+    for k in range(1, t.size):
+        W[k] = W[k - 1] @ step.T
+    U = W.reshape(t.size, -1).T  # (N s, T), agent-major
     got = control.forced_response(to_statespace(d), T=t, U=U).outputs.T.reshape(-1, N, n)
     expected = _disagreement(run)
     largest = float(np.abs(expected).max())
@@ -302,8 +306,12 @@ def test_a_network_above_the_dense_limit_is_refused_with_its_size():
         to_statespace(d, "network")
     assert info.value.field == "kind" and "2004 states" in info.value.message
     assert str(STATESPACE_MAX_STATES) in info.value.message
-    # its 200 observer-error systems are small, and built
-    assert len(to_statespace(d, "observer_error")) > 0
+    # its observer-error systems are small, and built: Lbar of a directed path is one Jordan
+    # block of eigenvalue 1 (dense eigvals scatter it on a circle of radius ~ eps^(1/200)),
+    # but every strong component is a singleton, whose eigenvalue is its diagonal entry
+    assert observer_error_eigenvalues(d) == (1.0,) * 200
+    systems = to_statespace(d, "observer_error")
+    assert len(systems) == 200 and all(s.nstates == 6 for s in systems)
 
 
 def test_observer_errors_above_the_dense_eigenvalue_limit_are_refused():
@@ -312,3 +320,23 @@ def test_observer_errors_above_the_dense_eigenvalue_limit_are_refused():
     with pytest.raises(InputError) as info:
         to_statespace(d, "observer_error")
     assert info.value.field == "kind" and "DENSE_LIMIT = 1500" in info.value.message
+
+
+def test_network_state_order_and_the_leaders_rows(designs):
+    """Agent-major [x_i; chi_i; z_i], the leader (agent 1 of yf22) contributing x only; its
+    disagreement rows are kept and are zero; leaderless rows remove the mean."""
+    net = to_statespace(designs[CONFIGS[0]])
+    xs = ["V", "alpha", "q", "theta"]
+    assert net.state_labels[:4] == [f"x_{x}_1" for x in xs]
+    assert net.state_labels[4:14] == ([f"x_{x}_2" for x in xs] + [f"chi_{x}_2" for x in xs]
+                                      + ["z_w1_2", "z_w2_2"])
+    assert net.input_labels[:4] == ["w1_1", "w2_1", "w1_2", "w2_2"]
+    assert net.output_labels[4] == "e_V_2"
+    assert not net.C[:4].any()  # the leader's own disagreement: identically zero
+    # follower 2's first output is x_V_2 - x_V_1
+    assert net.C[4, 4] == 1.0 and net.C[4, 0] == -1.0 and np.count_nonzero(net.C[4]) == 2
+    free = to_statespace(designs[CONFIGS[1]])
+    N = 5
+    assert free.C[0, 0] == pytest.approx(1 - 1 / N) and free.C[0, 10] == pytest.approx(-1 / N)
+    # a common motion is no disagreement: each row sums to 0, up to the rounding of N terms <= 1
+    assert np.abs(free.C.sum(axis=1)).max() <= N * EPS

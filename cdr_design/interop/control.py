@@ -64,10 +64,11 @@ __all__ = ["KINDS", "STATESPACE_MAX_STATES", "statespace_matrices", "to_statespa
 KINDS: tuple[str, ...] = ("network", "observer_error")
 
 #: Most states of the dense "network" StateSpace.  A limit on resources, not a tolerance:
-#: ``control.StateSpace`` holds A densely (8 x 2000^2 bytes = 32 MB) and its pole, step and
-#: Bode computations are O(states^3) dense eigen-decompositions and matrix exponentials
-#: (seconds at 2000 states, hours at 20,000); larger networks are what the toolkit's own
-#: sparse simulator (``cdr_design.simulate``) is for.
+#: ``control.StateSpace`` holds A densely (8 x 2000^2 bytes = 32 MB) and its poles, step and
+#: Bode responses are O(states^3) dense eigen-decompositions and matrix exponentials
+#: (``control.poles`` took 35 s at 1994 states, best of 3 on a shared 2-core machine; ten
+#: times the states is a thousand times that); larger networks are what the toolkit's own
+#: structured simulator (``cdr_design.simulate``) is for.
 STATESPACE_MAX_STATES = 2000
 
 _MISSING = "needs python-control: pip install -e '.[control]'"
@@ -259,21 +260,17 @@ def _network(control, design: Design):
         weights[:, leader] -= 1.0  # row i: x_i - x_leader; the leader's own row is zero
     else:
         weights -= 1.0 / N  # row i: x_i - mean_j x_j
-    c_mat = sp.lil_matrix((N * n, states))
-    for i in range(N):
-        for j in range(N):
-            if weights[i, j] != 0.0:
-                for k in range(n):
-                    c_mat[i * n + k, x_cols[j, k]] = weights[i, j]
+    c_mat = np.zeros((N * n, states))
+    c_mat[:, x_cols.ravel()] = np.kron(weights, np.eye(n))  # columns (agent j, state k), agent-major
     xs, ws, agents = _labels(design)
     state_names = []
     for i, agent in enumerate(agents):
         state_names += [f"x_{lab}_{agent}" for lab in xs]
         if i != leader:
             state_names += [f"chi_{lab}_{agent}" for lab in xs] + [f"z_{lab}_{agent}" for lab in ws]
-    return control.ss(a, b, c_mat.toarray(), np.zeros((N * n, N * s)), name="network",
-                      states=state_names, inputs=[f"{lab}_{a}" for a in agents for lab in ws],
-                      outputs=[f"e_{lab}_{a}" for a in agents for lab in xs])
+    return control.ss(a, b, c_mat, np.zeros((N * n, N * s)), name="network",
+                      states=state_names, inputs=[f"{lab}_{agent}" for agent in agents for lab in ws],
+                      outputs=[f"e_{lab}_{agent}" for agent in agents for lab in xs])
 
 
 def _coupling_matrix(design: Design) -> sp.csr_array:
@@ -322,7 +319,7 @@ def observer_error_eigenvalues(design: Design) -> tuple[complex, ...]:
             lams.append(np.array([complex(csr[idx[0], idx[0]])]))
         else:
             lams.append(sla.eigvals(csr[idx][:, idx].toarray()))
-    vals = np.concatenate(lams)
+    vals = np.concatenate(lams)  # N >= 2 (the spec reader): at least one component
     if design.mode is not Mode.LEADER_FOLLOWER:
         vals = np.delete(vals, np.argmin(np.abs(vals)))
     return tuple(sorted((complex(lam) for lam in vals if lam.imag >= 0), key=lambda z: (z.real, z.imag)))
