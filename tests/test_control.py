@@ -306,9 +306,8 @@ def test_a_network_above_the_dense_limit_is_refused_with_its_size():
         to_statespace(d, "network")
     assert info.value.field == "kind" and "2004 states" in info.value.message
     assert str(STATESPACE_MAX_STATES) in info.value.message
-    # its observer-error systems are small, and built: Lbar of a directed path is one Jordan
-    # block of eigenvalue 1 (dense eigvals scatter it on a circle of radius ~ eps^(1/200)),
-    # but every strong component is a singleton, whose eigenvalue is its diagonal entry
+    # its observer-error systems are small, and built: every strong component of a directed
+    # path is a singleton, whose eigenvalue is its diagonal entry (1), exactly
     assert observer_error_eigenvalues(d) == (1.0,) * 200
     systems = to_statespace(d, "observer_error")
     assert len(systems) == 200 and all(s.nstates == 6 for s in systems)
@@ -340,3 +339,20 @@ def test_network_state_order_and_the_leaders_rows(designs):
     assert free.C[0, 0] == pytest.approx(1 - 1 / N) and free.C[0, 10] == pytest.approx(-1 / N)
     # a common motion is no disagreement: each row sums to 0, up to the rounding of N terms <= 1
     assert np.abs(free.C.sum(axis=1)).max() <= N * EPS
+
+
+def test_chained_components_give_their_own_eigenvalues():
+    """docs/maths.md M13's example: five strongly connected pairs [[2, -1], [-1, 1]] in a chain
+    behind the leader.  Lbar has (3 -+ sqrt 5) / 2 five times each, in Jordan blocks of size 5
+    (dense eigvals of the whole Lbar misses them by about 7.5e-4); per component they are the
+    eigenvalues of one 2 x 2 block each, found to a few eps of that block's norm (<= 3)."""
+    doc = _doc("configs/yf22.yaml")
+    edges = [[1, 2]]
+    for a in (2, 4, 6, 8, 10):
+        edges += [[a + 1, a], [a, a + 1]] + ([[a, a + 2]] if a < 10 else [])
+    doc["graph"] = {"agents": 11, "edges": edges}
+    d = design(parse_spec(doc))
+    got = np.array(observer_error_eigenvalues(d))
+    exact = np.array([(3 - np.sqrt(5)) / 2] * 5 + [(3 + np.sqrt(5)) / 2] * 5)
+    assert got.shape == exact.shape and np.all(got.imag == 0)
+    assert np.abs(got - exact).max() <= 16 * EPS * 3

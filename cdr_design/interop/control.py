@@ -289,9 +289,10 @@ def observer_error_eigenvalues(design: Design) -> tuple[complex, ...]:
     component: in their order the matrix is block triangular, so its eigenvalues are its
     diagonal blocks' (docs/maths.md M6 a).  A singleton's is its diagonal entry, exactly;
     a larger block's come from a dense ``eigvals``.  This is what the design's enclosures
-    do (M13), and it keeps a chain of components from looking like one Jordan block (a
-    directed path's Lbar, eigenvalue 1 N - 1 times, whose dense ``eigvals`` are scattered
-    on a circle of radius about eps^(1/(N-1))).  LAPACK returns a real matrix's eigenvalues
+    do (M13), and it keeps a chain of equal components from acting as one Jordan block:
+    five strongly connected pairs ``[[2, -1], [-1, 1]]`` in a chain (M13's example) have
+    eigenvalues (3 -+ sqrt 5) / 2 five times each, found so to 1e-16, while ``eigvals`` of
+    the whole 10 x 10 Lbar misses them by 7.5e-4.  LAPACK returns a real matrix's eigenvalues
     in exact conjugate pairs; each real one and the upper member (Im > 0) of each pair is
     kept, sorted by real then imaginary part.  (A python-control system name cannot hold
     a '.', so the systems are named ``observer_error_1``, ``observer_error_2``, ... in this
