@@ -35,7 +35,7 @@ plant = control.ss(A, B, np.eye(4), np.zeros((4, 1)))   # the agent model as pyt
 
 spec = cdr.Spec.from_matrices(plant, None, S, F=[[1.0, 0.0]], graph=graph, mode="leader-follower",
                               leader=0, coupling="spectral", name="nx-formation",
-                              simulation={"horizon": 30, "seed": 1})
+                              simulation={"horizon": 45, "seed": 1})
 design = cdr.design(spec)
 print(f"{spec.graph.N} agents, {spec.graph.E} links: c = {design.c:.4g} "
       f"(spectral c_min {design.c_min:.4g}; Lemma 3 would need {design.lemma3.c_min:.4g})")

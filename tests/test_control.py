@@ -251,15 +251,15 @@ def _sys(A=None, B=None, dt=0):
 
 
 @pytest.mark.parametrize("call, field, words", [
-    (lambda: statespace_matrices(_sys(), F=[[1.0], [2.0]]), "F", "m = 1"),
-    (lambda: statespace_matrices(_sys(), D=[[1.0]]), "D", "n = 2"),
-    (lambda: statespace_matrices(_sys(dt=0.1)), "A", "discrete-time"),
+    (lambda: statespace_matrices(_sys(), F=[[1.0], [2.0]]), "system.F", "m = 1"),
+    (lambda: statespace_matrices(_sys(), D=[[1.0]]), "system.D", "n = 2"),
+    (lambda: statespace_matrices(_sys(dt=0.1)), "system.A", "discrete-time"),
     (lambda: statespace_matrices(_sys(dt=0.1), where="system"), "system", "dt = 0.1"),
-    (lambda: statespace_matrices(_sys(A=np.array([[0.0, 1.0], [np.nan, -3.0]]))), "A", "row 2, column 1"),
-    (lambda: statespace_matrices(_sys(B=np.array([[0.0], [np.inf]]))), "B", "inf"),
-    (lambda: statespace_matrices(np.eye(2)), "A", "found numpy.ndarray"),
-    (lambda: statespace_matrices(control.tf([1.0], [1.0, 1.0])), "A", "control.ss"),
-    (lambda: statespace_matrices(_sys(B=np.zeros((2, 0)))), "B", "no inputs"),
+    (lambda: statespace_matrices(_sys(A=np.array([[0.0, 1.0], [np.nan, -3.0]]))), "system.A", "row 2, column 1"),
+    (lambda: statespace_matrices(_sys(B=np.array([[0.0], [np.inf]]))), "system.B", "inf"),
+    (lambda: statespace_matrices(np.eye(2)), "system.A", "found numpy.ndarray"),
+    (lambda: statespace_matrices(control.tf([1.0], [1.0, 1.0])), "system.A", "control.ss"),
+    (lambda: statespace_matrices(_sys(B=np.zeros((2, 0)))), "system.B", "no inputs"),
 ])
 def test_statespace_matrices_refusals_name_the_field(call, field, words):
     with pytest.raises(SpecError) as info:

@@ -52,6 +52,8 @@ from cdr_design.synthesis.graph import follower_block, laplacian
 from cdr_design.synthesis.observer import augmented
 from cdr_design.errors import InputError, SpecError
 from cdr_design.rules import DENSE_LIMIT
+# the StateSpace reader is the spec's (one home: Spec.from_matrices uses it)
+from cdr_design.spec.matrices import control_module as _control, statespace_matrices
 from cdr_design.simulation.operator import closed_loop
 from cdr_design.spec import Mode
 
@@ -70,105 +72,6 @@ KINDS: tuple[str, ...] = ("network", "observer_error")
 #: times the states is a thousand times that); larger networks are what the toolkit's own
 #: structured simulator (``cdr_design.simulation``) is for.
 STATESPACE_MAX_STATES = 2000
-
-_MISSING = "needs python-control: pip install -e '.[control]'"
-
-
-def _control():
-    """The ``control`` module, or the InputError that says how to install it."""
-    try:
-        import control
-    except ImportError:  # absent, or blocked (sys.modules["control"] = None)
-        raise InputError("control", _MISSING) from None
-    return control
-
-
-# ----------------------------------------------------------------------------- input
-
-
-def statespace_matrices(sys, *, F=None, D=None, where: str = "A") -> tuple[np.ndarray, np.ndarray]:
-    """A and B of a continuous-time ``control.StateSpace`` agent model.
-
-    The toolkit's agents are full-state (docs/maths.md M1: every agent measures x_i), so the
-    StateSpace's C and D are ignored; its D is not the disturbance matrix D = B F, which is
-    given separately (``F`` or ``D``) and only checked here for shape against the model.
-
-    Parameters
-    ----------
-    sys : control.StateSpace
-        Continuous time: ``sys.dt`` is 0 or None.
-    F : array_like (m, s), optional
-        Checked: 2-D, finite, m rows with m the StateSpace's inputs.
-    D : array_like (n, s), optional
-        Checked: 2-D, finite, n rows with n the StateSpace's states.
-    where : str
-        The field the StateSpace was given as (the ``A`` slot of ``Spec.from_matrices``).
-
-    Returns
-    -------
-    (A, B) : new float arrays, (n, n) and (n, m).
-
-    Raises
-    ------
-    InputError
-        Field ``control``: python-control is not installed.
-    SpecError
-        Field ``where``: not a StateSpace, or a discrete-time one; ``A`` / ``B``: a
-        non-finite or complex entry, no states or no inputs; ``F`` / ``D``: wrong rows.
-    """
-    control = _control()
-    if not isinstance(sys, control.StateSpace):
-        hint = " (convert it with control.ss(...))" if isinstance(sys, control.LTI) else ""
-        raise SpecError(where, f"expected a continuous-time control.StateSpace (with B = None), found "
-                               f"{type(sys).__module__}.{type(sys).__qualname__}{hint}")
-    if not (sys.dt is None or (not isinstance(sys.dt, bool) and sys.dt == 0)):
-        raise SpecError(where, f"expected a continuous-time StateSpace (dt = 0 or None), found a "
-                               f"discrete-time one with dt = {sys.dt!r}; the toolkit designs for "
-                               "x' = A x + B u (convert with control.d2c or give the continuous model)")
-    A = _entries("A", sys.A)
-    B = _entries("B", sys.B)
-    n, m = B.shape
-    if n == 0:
-        raise SpecError("A", "the StateSpace has no states: expected A of shape n x n with n >= 1")
-    if m == 0:
-        raise SpecError("B", "the StateSpace has no inputs: expected B of shape n x m with m >= 1 "
-                             "(the disturbance is matched, D = B F, so the agents need an input)")
-    if F is not None:
-        _rows("F", F, m, f"expected m x s with m = {m} (the inputs of the StateSpace), since D = B F")
-    if D is not None:
-        _rows("D", D, n, f"expected n x s with n = {n} (the states of the StateSpace)")
-    return A, B
-
-
-def _entries(name: str, value) -> np.ndarray:
-    """A real, finite float copy of a StateSpace matrix; the first bad entry named."""
-    arr = np.array(value)
-    if np.iscomplexobj(arr):
-        bad = np.argwhere(arr.imag != 0)
-        if bad.size:
-            i, j = bad[0]
-            raise SpecError(name, f"expected real entries, found {arr[i, j]!r} at row {i + 1}, "
-                                  f"column {j + 1} of the StateSpace's {name}")
-        arr = arr.real
-    arr = np.array(arr, dtype=float)
-    bad = np.argwhere(~np.isfinite(arr))
-    if bad.size:
-        i, j = bad[0]
-        raise SpecError(name, f"expected finite numbers, found {arr[i, j]!r} at row {i + 1}, column "
-                              f"{j + 1} of the StateSpace's {name}")
-    return arr
-
-
-def _rows(name: str, value, rows: int, expected: str) -> None:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise SpecError(name, f"{expected}; found something that is not a real matrix ({exc})") from None
-    if arr.ndim != 2 or arr.shape[0] != rows:
-        raise SpecError(name, f"{expected}; found shape {arr.shape}")
-    if not np.isfinite(arr).all():
-        raise SpecError(name, f"{expected}, with finite entries; found a non-finite one")
-
 
 # ---------------------------------------------------------------------------- output
 

@@ -27,11 +27,11 @@ from typing import Any
 
 import numpy as np
 
-from cdr_design.errors import SpecError
+from cdr_design.errors import InputError, SpecError
 from cdr_design.spec.fields import describe
 from cdr_design.spec.parser import parse_spec
 
-__all__ = ["from_matrices", "graph_section", "statespace_matrices"]
+__all__ = ["from_matrices", "graph_section", "statespace_matrices", "control_module"]
 
 _DESIGN_KEYS = ("leader", "K", "c", "c0", "recipe", "coupling", "decay_rate", "gain_bound", "observer")
 
@@ -47,27 +47,110 @@ def _plain(value: Any) -> Any:
     return value
 
 
-def _is_statespace(obj: Any) -> bool:
-    return type(obj).__name__ == "StateSpace" and all(hasattr(obj, a) for a in ("A", "B", "dt"))
+def _is_model(obj: Any) -> bool:
+    """A python-control system (a StateSpace, or a transfer function to convert)."""
+    return (type(obj).__module__ or "").startswith("control.")
 
 
-def statespace_matrices(sys: Any, B: Any = None) -> tuple[np.ndarray, np.ndarray]:
-    """A and B of a continuous-time ``control.StateSpace`` (its C and D are not used).
+_MISSING = "needs python-control: pip install -e '.[control]'"
+
+
+def control_module():
+    """The ``control`` module, or the InputError that says how to install it."""
+    try:
+        import control
+    except ImportError:  # absent, or blocked (sys.modules["control"] = None)
+        raise InputError("control", _MISSING) from None
+    return control
+
+
+# ----------------------------------------------------------------------------- input
+
+
+def statespace_matrices(sys, *, F=None, D=None, where: str = "system.A") -> tuple[np.ndarray, np.ndarray]:
+    """A and B of a continuous-time ``control.StateSpace`` agent model.
+
+    The toolkit's agents are full-state (docs/maths.md M1: every agent measures x_i), so the
+    StateSpace's C and D are ignored; its D is not the disturbance matrix D = B F, which is
+    given separately (``F`` or ``D``) and only checked here for shape against the model.
+
+    Parameters
+    ----------
+    sys : control.StateSpace
+        Continuous time: ``sys.dt`` is 0 or None.
+    F : array_like (m, s), optional
+        Checked: 2-D, finite, m rows with m the StateSpace's inputs.
+    D : array_like (n, s), optional
+        Checked: 2-D, finite, n rows with n the StateSpace's states.
+    where : str
+        The field the StateSpace was given as (the ``A`` slot of ``Spec.from_matrices``).
+
+    Returns
+    -------
+    (A, B) : new float arrays, (n, n) and (n, m).
 
     Raises
     ------
+    InputError
+        Field ``control``: python-control is not installed.
     SpecError
-        ``system.B``: B given besides the StateSpace; ``system.A``: a discrete-time model
-        (``dt`` not 0); non-finite entries are named by the parser afterwards.
+        Field ``where``: not a StateSpace, or a discrete-time one; ``system.A`` /
+        ``system.B``: a non-finite or complex entry, no states or no inputs;
+        ``system.F`` / ``system.D``: wrong rows.
     """
-    if B is not None:
-        raise SpecError("system.B", "expected B = None with a control.StateSpace in place of A (A and B are "
-                                    f"the model's), found {describe(_plain(B))}")
-    dt = getattr(sys, "dt", 0)
-    if dt not in (0, None) and dt is not False:
-        raise SpecError("system.A", f"expected a continuous-time StateSpace (dt = 0), found dt = {dt!r}: the "
-                                    "agents are designed in continuous time")
-    return np.asarray(sys.A, dtype=float), np.asarray(sys.B, dtype=float)
+    control = control_module()
+    if not isinstance(sys, control.StateSpace):
+        hint = " (convert it with control.ss(...))" if isinstance(sys, control.LTI) else ""
+        raise SpecError(where, f"expected a continuous-time control.StateSpace (with B = None), found "
+                               f"{type(sys).__module__}.{type(sys).__qualname__}{hint}")
+    if not (sys.dt is None or (not isinstance(sys.dt, bool) and sys.dt == 0)):
+        raise SpecError(where, f"expected a continuous-time StateSpace (dt = 0 or None), found a "
+                               f"discrete-time one with dt = {sys.dt!r}; the toolkit designs for "
+                               "x' = A x + B u (convert with control.d2c or give the continuous model)")
+    A = _entries("system.A", sys.A)
+    B = _entries("system.B", sys.B)
+    n, m = B.shape
+    if n == 0:
+        raise SpecError("system.A", "the StateSpace has no states: expected A of shape n x n with n >= 1")
+    if m == 0:
+        raise SpecError("system.B", "the StateSpace has no inputs: expected B of shape n x m with m >= 1 "
+                             "(the disturbance is matched, D = B F, so the agents need an input)")
+    if F is not None:
+        _rows("system.F", F, m, f"expected m x s with m = {m} (the inputs of the StateSpace), since D = B F")
+    if D is not None:
+        _rows("system.D", D, n, f"expected n x s with n = {n} (the states of the StateSpace)")
+    return A, B
+
+
+def _entries(name: str, value) -> np.ndarray:
+    """A real, finite float copy of a StateSpace matrix; the first bad entry named."""
+    arr = np.array(value)
+    if np.iscomplexobj(arr):
+        bad = np.argwhere(arr.imag != 0)
+        if bad.size:
+            i, j = bad[0]
+            raise SpecError(name, f"expected real entries, found {arr[i, j]!r} at row {i + 1}, "
+                                  f"column {j + 1} of the StateSpace's {name.rsplit('.', 1)[-1]}")
+        arr = arr.real
+    arr = np.array(arr, dtype=float)
+    bad = np.argwhere(~np.isfinite(arr))
+    if bad.size:
+        i, j = bad[0]
+        raise SpecError(name, f"expected finite numbers, found {arr[i, j]!r} at row {i + 1}, column "
+                              f"{j + 1} of the StateSpace's {name.rsplit('.', 1)[-1]}")
+    return arr
+
+
+def _rows(name: str, value, rows: int, expected: str) -> None:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise SpecError(name, f"{expected}; found something that is not a real matrix ({exc})") from None
+    if arr.ndim != 2 or arr.shape[0] != rows:
+        raise SpecError(name, f"{expected}; found shape {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise SpecError(name, f"{expected}, with finite entries; found a non-finite one")
+
 
 
 def _networkx(graph: Any) -> bool:
@@ -160,8 +243,11 @@ def from_matrices(A: Any, B: Any, S: Any, F: Any = None, D: Any = None, *, graph
         Naming the field as the spec loader does (``system.A``, ``graph.edges[2]``,
         ``design.c``); an unknown design keyword is ``design.<name>``.
     """
-    if _is_statespace(A):
-        A, B = statespace_matrices(A, B)
+    if _is_model(A):
+        if B is not None:
+            raise SpecError("system.B", "expected B = None with a control.StateSpace in place of A (A and B "
+                                        f"are the model's), found {describe(_plain(B))}")
+        A, B = statespace_matrices(A, F=F, D=D)
     unknown = [k for k in design if k not in _DESIGN_KEYS]
     if unknown:
         raise SpecError(f"design.{unknown[0]}", f"unknown design key {unknown[0]!r}; expected one of "
