@@ -31,21 +31,18 @@ import numpy as np
 
 from cdr_design.errors import SpecError
 from cdr_design.spec.fields import (GAIN_BOUND_RANGE, MAX_DECAY_RATE, MAX_INTEGER, MAX_GAIN, MAX_HORIZON, WEIGHT_RANGE, agents_phrase, at_most, choice, cols, column_hint, describe, fmt, integer, labels, matrix, positive, real, row_hint, rows, section, square, string, weight)
-from cdr_design.spec.model import (DEFAULT_C0, DEFAULT_HORIZON, DEFAULT_SAMPLES, DEFAULT_SEED,
-                                   DEFAULT_TOLERANCE, K_CHOICES, CChoice, Coupling, DesignSpec, KChoice, Graph, Mode, ObserverRoute, Recipe,
+from cdr_design.spec.model import (K_CHOICES, CChoice, Coupling, DesignSpec, KChoice, Graph, Mode, ObserverRoute, Recipe,
                                    SimulationSpec, Spec, System)
 from cdr_design.spec.limits import check_memory
+from cdr_design.spec.table import default, keys, required
 from cdr_design.spec.yamlio import load_yaml_file
 from cdr_design.rules import MATCHED_RTOL, matched_residual
 
 # ----------------------------------------------------------------------- parts
 
-_TOP = ("name", "description", "system", "graph", "design", "simulation")
-_SYSTEM = ("A", "B", "S", "F", "D", "states", "inputs")
-_GRAPH = ("agents", "edges", "adjacency")
-_COMPACT = ("from", "to", "weight")
-_DESIGN = ("mode", "leader", "K", "c", "c0", "recipe", "coupling", "decay_rate", "gain_bound", "observer")
-_SIMULATION = ("horizon", "seed", "x0", "w0", "tolerance", "samples")
+#: Each section's keys and required keys, in the table's order (which the messages list).
+_TOP, _SYSTEM, _GRAPH, _COMPACT, _DESIGN, _SIMULATION = (
+    keys(s) for s in ("", "system", "graph", "graph.edges", "design", "simulation"))
 
 #: The spec format's keys: the top-level ones, and each section's (a study's dotted paths
 #: are checked against these: cdr_design.sweep.study).
@@ -53,9 +50,13 @@ TOP_KEYS: tuple[str, ...] = _TOP
 SECTION_KEYS: dict[str, tuple[str, ...]] = {"system": _SYSTEM, "graph": _GRAPH, "design": _DESIGN,
                                             "simulation": _SIMULATION}
 
+_DEFAULT_HORIZON, _DEFAULT_SEED, _DEFAULT_TOLERANCE, _DEFAULT_SAMPLES, _DEFAULT_C0 = (
+    default(p) for p in ("simulation.horizon", "simulation.seed", "simulation.tolerance", "simulation.samples",
+                         "design.c0"))
+
 
 def _parse_system(sec: Any) -> System:
-    sec = section(sec, "system", _SYSTEM, ("A", "B", "S"))
+    sec = section(sec, "system", _SYSTEM, required("system"))
     A = matrix(sec["A"], "system.A", "an n x n")
     square(A, "system.A", "n x n")
     n = A.shape[0]
@@ -255,7 +256,7 @@ def _list_edges(value: list | tuple, index: dict[str, int], numbered: bool
 def _compact_edges(value: dict, index: dict[str, int], agents: tuple[str, ...], numbered: bool,
                    lookup: _Lookup) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``graph.edges`` as parallel lists ``from``, ``to`` and (optional) ``weight``."""
-    sec = section(value, "graph.edges", _COMPACT, ("from", "to"))
+    sec = section(value, "graph.edges", _COMPACT, required("graph.edges"))
     froms = sec["from"]
     if not isinstance(froms, (list, tuple)):
         raise SpecError("graph.edges.from",
@@ -432,7 +433,7 @@ def _numbered(N: int) -> tuple[str, ...]:
 
 
 def _parse_graph(sec: Any, limit: _Limit) -> Graph:
-    sec = section(sec, "graph", _GRAPH)
+    sec = section(sec, "graph", _GRAPH, required("graph"))
     raw_agents = sec.get("agents")
     edges, adjacency = sec.get("edges"), sec.get("adjacency")
     if edges is not None and adjacency is not None:
@@ -470,7 +471,7 @@ def _parse_graph(sec: Any, limit: _Limit) -> Graph:
 
 
 def _parse_design(sec: Any, system: System, graph: Graph) -> DesignSpec:
-    sec = section(sec, "design", _DESIGN, ("mode",))
+    sec = section(sec, "design", _DESIGN, required("design"))
     mode = choice(sec["mode"], "design.mode", Mode)
 
     def only(key: str, allowed_mode: Mode) -> Any:
@@ -489,7 +490,7 @@ def _parse_design(sec: Any, system: System, graph: Graph) -> DesignSpec:
         if raw_leader is not None:
             leader = _agent_lookup(graph._index, graph.agents)(raw_leader, "design.leader", "")
 
-    K: KChoice | np.ndarray = KChoice.AUTO
+    K: KChoice | np.ndarray = default("design.K")
     raw_K = sec.get("K")
     bad_K = f"expected one of {', '.join(K_CHOICES)} or an m x n matrix, found {describe(raw_K)}"
     if isinstance(raw_K, str):
@@ -512,7 +513,7 @@ def _parse_design(sec: Any, system: System, graph: Graph) -> DesignSpec:
             raise SpecError(f"design.{key}", f"not allowed in adaptive mode: {why}")
         return value
 
-    coupling = Coupling.AUTO
+    coupling = default("design.coupling")
     raw_coupling = fixed_gain_only("coupling", "there is no fixed c to certify (the coupling gains "
                                    f"adapt); it is read in {fixed} mode")
     if raw_coupling is not None:
@@ -561,14 +562,14 @@ def _parse_design(sec: Any, system: System, graph: Graph) -> DesignSpec:
         c0 = at_most(positive(c0, "design.c0", "a number > 0"), "design.c0", "an initial gain",
                       MAX_GAIN)
     elif mode is Mode.ADAPTIVE:
-        c0 = DEFAULT_C0
+        c0 = _DEFAULT_C0
 
-    recipe = Recipe.AUTO
+    recipe = default("design.recipe")
     raw_recipe = only("recipe", Mode.LEADER_FOLLOWER)
     if raw_recipe is not None:
         recipe = choice(raw_recipe, "design.recipe", Recipe)
 
-    observer = ObserverRoute.AUTO
+    observer = default("design.observer")
     raw_observer = sec.get("observer")
     if raw_observer is not None:
         observer = choice(raw_observer, "design.observer", ObserverRoute, "how the observer's Q of LMI (4) is found")
@@ -588,23 +589,23 @@ def _peek_samples(sec: Any) -> tuple[int, bool]:
     raw = sec.get("samples") if isinstance(sec, dict) else None
     if isinstance(raw, numbers.Integral) and not isinstance(raw, (bool, np.bool_)) and raw >= 2:
         return integer(raw, "simulation.samples", 2), True
-    return DEFAULT_SAMPLES, False
+    return _DEFAULT_SAMPLES, False
 
 
 def _parse_simulation(sec: Any, system: System, graph: Graph) -> SimulationSpec:
     if sec is None:
         return SimulationSpec()
-    sec = section(sec, "simulation", _SIMULATION)
+    sec = section(sec, "simulation", _SIMULATION, required("simulation"))
     get = sec.get
-    horizon = DEFAULT_HORIZON if get("horizon") is None else at_most(positive(
+    horizon = _DEFAULT_HORIZON if get("horizon") is None else at_most(positive(
         get("horizon"), "simulation.horizon", "a horizon in seconds > 0"), "simulation.horizon",
         "a horizon in seconds", MAX_HORIZON
     )
-    seed = DEFAULT_SEED if get("seed") is None else integer(get("seed"), "simulation.seed", 0)
-    samples = DEFAULT_SAMPLES if get("samples") is None else integer(
+    seed = _DEFAULT_SEED if get("seed") is None else integer(get("seed"), "simulation.seed", 0)
+    samples = _DEFAULT_SAMPLES if get("samples") is None else integer(
         get("samples"), "simulation.samples", 2
     )
-    tolerance = DEFAULT_TOLERANCE
+    tolerance = _DEFAULT_TOLERANCE
     if get("tolerance") is not None:
         tolerance = real(get("tolerance"), "simulation.tolerance", "a number in (0, 1)")
         if not 0 < tolerance < 1:
@@ -651,9 +652,9 @@ def parse_spec(doc: object, source: str = "<spec>", *, simulation_memory: bool =
     """
     if not isinstance(doc, dict):
         raise SpecError(
-            source, f"expected a mapping with keys name, system, graph, design, found {describe(doc)}"
+            source, f"expected a mapping with keys {', '.join(required(''))}, found {describe(doc)}"
         )
-    doc = section(doc, "", _TOP, ("name", "system", "graph", "design"))
+    doc = section(doc, "", _TOP, required(""))
     name = string(doc["name"], "name")
     if not name.strip():
         raise SpecError("name", "expected a non-empty string, found ''")
@@ -665,7 +666,7 @@ def parse_spec(doc: object, source: str = "<spec>", *, simulation_memory: bool =
 
     def limit(agents: int, edges: int) -> None:
         check_memory(agents, edges, system.n, system.s, samples, samples_given=samples_given,
-                     default_samples=DEFAULT_SAMPLES, simulation=simulation_memory)
+                     default_samples=_DEFAULT_SAMPLES, simulation=simulation_memory)
 
     graph = _parse_graph(doc["graph"], limit)
     design = _parse_design(doc["design"], system, graph)
