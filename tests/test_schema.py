@@ -6,8 +6,8 @@ every structural error the parser refuses (the corpus below)."""
 from __future__ import annotations
 
 import copy
+import math
 import dataclasses
-from pathlib import Path
 
 import jsonschema
 import pytest
@@ -20,7 +20,7 @@ from cdr_design.spec import Mode, SimulationSpec, parse_spec
 from cdr_design.spec.parser import SECTION_KEYS, TOP_KEYS
 from cdr_design.spec.schema import schema_text, spec_schema
 from cdr_design.spec.table import (FIELDS, GIVEN, SECTIONS, Choice, Field, Integer, ListOf, Number, Row, Section,
-                                   Text, Union, default, keys, required)
+                                   Text, Union, default, field, keys, required)
 from cdr_design.spec.yamlio import load_yaml_file
 
 VALIDATOR = jsonschema.Draft202012Validator(spec_schema())
@@ -360,3 +360,71 @@ def test_defaults_are_the_table_defaults():
     d["design"] = {"mode": "adaptive"}
     assert parse_spec(d).design.c0 == default("design.c0")
     assert spec_schema()["properties"]["simulation"]["properties"]["samples"]["default"] == default("simulation.samples")
+
+
+# ------------------------------------------------- bounds: the table's = the parser's
+
+
+def _numeric(t):
+    """The Number or Integer of a type (the numeric alternative of a union), or None."""
+    if isinstance(t, (Number, Integer)):
+        return t
+    if isinstance(t, Union):
+        found = [a for a in t.alternatives if isinstance(a, (Number, Integer))]
+        return found[0] if found else None
+    return None
+
+
+def _edge_values(t) -> list[object]:
+    """Values at and just beyond each bound of ``t`` (floats one ulp away: both sides compare
+    exactly, so no tolerance is involved)."""
+    out = []
+    if isinstance(t, Integer):
+        if t.minimum is not None:
+            out += [t.minimum, t.minimum - 1]
+        return out
+    for bound, inward in ((t.minimum, math.inf), (t.exclusive_minimum, math.inf), (t.maximum, -math.inf),
+                          (t.exclusive_maximum, -math.inf)):
+        if bound is not None:
+            out += [float(bound), math.nextafter(float(bound), -inward), math.nextafter(float(bound), inward)]
+    return out
+
+
+def _bound_cases() -> list[tuple[str, dict]]:
+    cases = []
+    for f in FIELDS:
+        t = _numeric(f.type)
+        if t is None or f.section not in ("design", "simulation"):
+            continue  # graph.agents: a count against the edges' names is not a bound; matrices below
+        for value in _edge_values(t):
+            d = doc()
+            d[f.section][f.key] = value
+            cases.append((f"{f.path} = {value!r}", d))
+    entry = field("system.A").type.item.item
+    for value in _edge_values(entry):
+        d = doc()
+        d["system"]["A"][0][0] = value
+        cases.append((f"system.A[0][0] = {value!r}", d))
+    weight = field("graph.edges").type.alternatives[0].item.items[2]
+    for value in _edge_values(weight):
+        d = doc()
+        d["graph"]["edges"][0].append(value)
+        cases.append((f"graph.edges[0] weight {value!r}", d))
+    for alternative in field("graph.adjacency").type.item.item.alternatives:
+        for value in _edge_values(alternative):
+            d = _adjacency_doc([[0, 1], [value, 0]])
+            cases.append((f"graph.adjacency[1][0] = {value!r}", d))
+    return cases
+
+
+def test_the_table_bounds_are_the_parser_bounds():
+    """At each bound of the table and one step either side, the parser and the schema agree."""
+    cases = _bound_cases()
+    disagree = []
+    for label, d in cases:
+        parser_ok = parser_refuses(copy.deepcopy(d)) is None
+        if parser_ok != VALIDATOR.is_valid(d):
+            disagree.append(f"{label}: parser {'accepts' if parser_ok else 'refuses'}")
+    assert disagree == []
+    refused = sum(parser_refuses(copy.deepcopy(d)) is not None for _, d in cases)
+    assert len(cases) > 40 and 0 < refused < len(cases)
