@@ -124,6 +124,8 @@ def _accepted_variants() -> list[tuple[str, dict]]:
     d["design"].update(leader=4, recipe="optimal", c="auto", coupling="lemma3", observer="riccati")
     d["simulation"].update(horizon=1e6, tolerance=0.999, samples=None)
     out.append(("leader-follower knobs", d))
+    for path in sorted((ROOT / "tests" / "data").glob("*.yaml")):  # the spec fixtures other tests design
+        out.append((f"tests/data/{path.name}", load_yaml_file(path)))
     return out
 
 
