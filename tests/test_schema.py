@@ -430,3 +430,16 @@ def test_the_table_bounds_are_the_parser_bounds():
     assert disagree == []
     refused = sum(parser_refuses(copy.deepcopy(d)) is not None for _, d in cases)
     assert len(cases) > 40 and 0 < refused < len(cases)
+
+
+def test_cdr_design_schema_prints_the_committed_schema():
+    from typer.testing import CliRunner
+
+    from cdr_design.cli.design import app
+
+    result = CliRunner().invoke(app, ["--schema"])
+    assert result.exit_code == 0, result.output
+    import json
+
+    committed = (ROOT / "docs" / "spec.schema.json").read_text()
+    assert result.output == committed and json.loads(result.output)["$schema"].endswith("2020-12/schema")

@@ -16,6 +16,15 @@ app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, rich_mar
                   help=__doc__)
 
 
+def _print_schema(value: bool) -> None:
+    """``--schema``: the spec format's JSON Schema (docs/spec.schema.json), then exit 0."""
+    if value:
+        from cdr_design.spec.schema import schema_text
+
+        typer.echo(schema_text(), nl=False)
+        raise typer.Exit(0)
+
+
 @app.command()
 @interruptible("cdr-design")
 def design_command(
@@ -28,6 +37,9 @@ def design_command(
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Do not print the margin report.")] = False,
     no_exact: Annotated[bool, typer.Option("--no-exact", help="Do not prove the output in exact arithmetic "
                                                               "(done by default on small networks).")] = False,
+    schema: Annotated[bool, typer.Option("--schema", is_eager=True, callback=_print_schema,
+                                         help="Print the JSON Schema (draft 2020-12) of the spec format and "
+                                              "exit; docs/spec.schema.json is the same text.")] = False,
 ) -> None:
     """Check the assumptions, solve the observer LMI (4), pick the coupling gain,
     print the margin report and write the gains file with its certificates.
