@@ -254,7 +254,8 @@ def _initial(value: Any, where: str, rows: int, cols: int, what: str):
 
 
 def simulate(source: Design | Verification | dict | str | os.PathLike, *, horizon: float | None = None,
-             x0: Any = None, w0: Any = None, method: str = "auto", progress=None) -> SimulationResult:
+             x0: Any = None, w0: Any = None, samples: int | None = None, method: str = "auto",
+             progress=None) -> SimulationResult:
     """Simulate the closed-loop network of a certified design and judge it.
 
     Parameters
@@ -267,6 +268,8 @@ def simulate(source: Design | Verification | dict | str | os.PathLike, *, horizo
     x0, w0 : array_like (N, n) and (N, s), optional
         Initial plant and disturbance states (default: the spec's, or drawn from its
         ``simulation.seed``).  The observers start at zero.
+    samples : int, optional
+        Output times ``linspace(0, horizon, samples)`` (default: the spec's, 401).
     method : str
         The integrator (``cdr-verify --method``): auto, expm, series, sparse, stiff, bdf.
 
@@ -282,7 +285,7 @@ def simulate(source: Design | Verification | dict | str | os.PathLike, *, horizo
     CertificateError
         The document's certificates fail their re-check (exit 1).
     InputError, SpecError
-        A bad ``horizon``, ``x0``, ``w0`` or ``method`` (exit 2).
+        A bad ``horizon``, ``x0``, ``w0``, ``samples`` or ``method`` (exit 2).
     SimulationError
         The integration failed (exit 1).
     """
@@ -307,6 +310,10 @@ def simulate(source: Design | Verification | dict | str | os.PathLike, *, horizo
         sim_spec = dataclasses.replace(sim_spec, x0=_initial(x0, "x0", spec.graph.N, spec.system.n, "an N x n"))
     if w0 is not None:
         sim_spec = dataclasses.replace(sim_spec, w0=_initial(w0, "w0", spec.graph.N, spec.system.s, "an N x s"))
+    if samples is not None:
+        from cdr_design.spec.fields import integer
+
+        sim_spec = dataclasses.replace(sim_spec, samples=integer(samples, "samples", 2))
     spec = dataclasses.replace(spec, simulation=sim_spec)
     if spec.design.mode is Mode.ADAPTIVE and method != "auto":
         raise InputError("method", f"the adaptive design is nonlinear and always integrated by solve_ivp; "

@@ -24,7 +24,6 @@ from cdr_design.interop.control import (STATESPACE_MAX_STATES, observer_error_ei
                                         statespace_matrices, to_statespace)
 from cdr_design.pipeline import design  # noqa: E402
 from cdr_design.simulation.operator import closed_loop  # noqa: E402
-from cdr_design.simulation.simulator import simulate  # noqa: E402
 from cdr_design.spec import Mode, load_spec, parse_spec  # noqa: E402
 
 EPS = np.finfo(float).eps
@@ -61,10 +60,10 @@ def _matched_gap(p: np.ndarray, q: np.ndarray) -> float:
 
 
 def _simulate(d, w0: np.ndarray, horizon: float, samples: int):
-    sysm = d.spec.system
-    return simulate(mode=d.mode.value, A=sysm.A, B=sysm.B, S=sysm.S, F=sysm.F, adjacency=d.spec.graph.adjacency(),
-                    K=d.feedback.K, G_x=d.observer.G_x, G_w=d.observer.G_w, c=d.c, c0=None, leader=_leader(d),
-                    x0=np.zeros((d.spec.graph.N, sysm.n)), w0=w0, horizon=horizon, samples=samples, D=sysm.D)
+    """``cdr.simulate`` of the design from x0 = 0 (the observers start at zero)."""
+    import cdr_design as cdr
+
+    return cdr.simulate(d, horizon=horizon, samples=samples, x0=np.zeros((d.spec.graph.N, d.spec.system.n)), w0=w0)
 
 
 def _disagreement(run) -> np.ndarray:
