@@ -11,6 +11,7 @@ import csv
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -208,8 +209,8 @@ def scheduler(tmp_path_factory):
     folder = tmp_path_factory.mktemp("cluster")
     file = folder / "scheduler.json"
     dask = str(BIN / "dask")
-    sched = _start([dask, "scheduler", "--scheduler-file", str(file), "--port", "0", "--no-dashboard",
-                    "--host", "127.0.0.1"], folder / "scheduler.log")
+    sched = _start([dask, "scheduler", "--scheduler-file", str(file), "--port", "0", "--dashboard-address",
+                    "127.0.0.1:0", "--host", "127.0.0.1"], folder / "scheduler.log")
     workers = []
     try:
         deadline = time.monotonic() + 60
@@ -236,6 +237,7 @@ def test_a_real_scheduler_gives_the_same_table_as_the_local_cluster(growth, sche
     address, _ = scheduler
     proc = sweep(path, "-o", tmp_path / "remote", "--scheduler", address)
     assert "running on the scheduler at" in proc.stderr
+    assert re.search(r"dashboard: http://127\.0\.0\.1:\d+/status", proc.stderr), proc.stderr
     local = {r["key"]: _comparable(r) for r in rows(folder / "results")}
     remote = {r["key"]: _comparable(r) for r in rows(tmp_path / "remote")}
     assert local.keys() == remote.keys() and len(local) == 30
