@@ -15,6 +15,7 @@ the same numbers and the same files.  Every error is one of the toolkit's except
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import functools
 import os
@@ -97,13 +98,14 @@ class Design(_Result):
         return _Result.document(self)
 
     def document(self) -> dict:
-        """The ``gains.json`` content (built once; do not modify it)."""
-        return self._document
+        """The ``gains.json`` content (a copy of the one built once, which ``save`` writes)."""
+        return copy.deepcopy(self._document)
 
     @property
     def gains(self) -> dict:
-        """The deployed gains: ``K``, ``F``, ``G_x``, ``G_w`` (nested lists), ``c`` or ``c0``."""
-        return self._document["gains"]
+        """The deployed gains: ``K``, ``F``, ``G_x``, ``G_w`` (nested lists), ``c`` or ``c0``
+        (a copy: changing it changes nothing in the design)."""
+        return copy.deepcopy(self._document["gains"])
 
     def report(self) -> str:
         """The margin report, the same text ``cdr-design`` prints."""
@@ -121,6 +123,8 @@ class Design(_Result):
         """
         from cdr_design.gains.writer import write_json_atomic
 
+        if not isinstance(path, (str, os.PathLike)) or isinstance(path, bytes) or str(path) == "":
+            raise OutputError("path", f"expected a file path (a str or os.PathLike), found {path!r:.60}")
         return write_json_atomic(path, self._document, "path")
 
     def prove(self):
@@ -224,12 +228,24 @@ def verify(source: Design | dict | str | os.PathLike, *, spec: str | os.PathLike
     from cdr_design.certify.verify import check_gains, check_gains_text
     from cdr_design.threads import one_blas_thread
 
+    if spec is not None and not isinstance(spec, (str, os.PathLike)):
+        raise InputError("spec", f"expected the path of a YAML spec the document must be for, found "
+                                 f"{type(spec).__name__}")
+    if not isinstance(exact, bool):
+        raise InputError("exact", f"expected true or false, found {exact!r:.40}")
     if isinstance(source, _Result):
-        source = source.document()
-    if isinstance(source, dict):
+        source = source._document if isinstance(source, Design) else source.document()
+    if isinstance(source, str) and source.lstrip().startswith("{"):  # a document's JSON text
+        ver = check_gains_text(source, "<text>", spec)
+    elif isinstance(source, dict):
         from cdr_design.gains.writer import json_text
 
-        ver = check_gains_text(json_text(source), "<document>", spec)
+        where = _not_json(source, "")
+        if where is not None:
+            raise SpecError(where[0], f"expected a JSON value (a number, text, list or mapping; finite), found "
+                                      f"{where[1]}: a gains document as cdr-design writes it")
+        text = json_text(source)
+        ver = check_gains_text(text, "<document>", spec)
     elif isinstance(source, (str, os.PathLike)):
         ver = check_gains(source, spec)
     else:
@@ -244,9 +260,38 @@ def verify(source: Design | dict | str | os.PathLike, *, spec: str | os.PathLike
     return ver
 
 
+def _not_json(value: Any, path: str) -> tuple[str, str] | None:
+    """``(dotted path, what)`` of the first value JSON cannot hold (an array, a set, NaN...)."""
+    import math
+
+    if value is None or isinstance(value, (bool, str, int)):
+        return None
+    if isinstance(value, float):
+        return None if math.isfinite(value) else (path or "source", repr(value))
+    if isinstance(value, dict):
+        for key, item in value.items():
+            if not isinstance(key, str):
+                return (path or "source", f"the key {key!r} (keys are text)")
+            found = _not_json(item, f"{path}.{key}" if path else key)
+            if found is not None:
+                return found
+        return None
+    if isinstance(value, list):
+        for k, item in enumerate(value):
+            found = _not_json(item, f"{path}[{k}]")
+            if found is not None:
+                return found
+        return None
+    return (path or "source", f"a {type(value).__name__}")
+
+
 def _initial(value: Any, where: str, rows: int, cols: int, what: str):
     from cdr_design.spec.fields import cols as check_cols, matrix, rows as check_rows
 
+    if hasattr(value, "__array__") and not isinstance(value, (list, tuple)):
+        import numpy as np
+
+        value = np.asarray(value)
     arr = matrix(value, where, what)
     check_rows(arr, where, rows, "(one per agent)")
     check_cols(arr, where, cols, "(one per state)" if where == "x0" else "(one per exosystem state)")
@@ -300,11 +345,17 @@ def simulate(source: Design | Verification | dict | str | os.PathLike, *, horizo
         ver = source if isinstance(source, Verification) else verify(source)
         if not ver.ok:
             failed = ", ".join(c.key for c in ver.failed) or "exact proofs"
-            raise CertificateError("", f"the document's certificates do not hold ({failed}): not simulated")
+            raise CertificateError("source", f"the document's certificates do not hold ({failed}): not simulated")
         spec, gains = ver.spec, ver.document["gains"]
     if method not in METHODS:
         raise InputError("method", f"expected one of {', '.join(METHODS)}, found {method!r}")
-    spec = with_horizon(spec, None if horizon is None else check_horizon(horizon, "horizon"))
+    if progress is not None and not callable(progress):
+        raise InputError("progress", f"expected a callable told the fraction done, found {type(progress).__name__}")
+    if horizon is not None:
+        from cdr_design.spec.fields import real
+
+        horizon = check_horizon(real(horizon, "horizon", "a horizon in seconds > 0"), "horizon")
+    spec = with_horizon(spec, horizon)
     sim_spec = spec.simulation
     if x0 is not None:
         sim_spec = dataclasses.replace(sim_spec, x0=_initial(x0, "x0", spec.graph.N, spec.system.n, "an N x n"))

@@ -171,15 +171,12 @@ def test_cdr_verify_and_cdr_verify_fail_the_same_checks(paper, tmp_path):
 # ----------------------------------------------------------------------------- defects
 
 
-@pytest.mark.xfail(strict=True, reason="simulation= that is not a mapping raises a raw TypeError from dict(...)")
 @pytest.mark.parametrize("value", [5, [1]])
 def test_simulation_keyword_that_is_not_a_mapping_is_a_spec_error(value):
     err = refused(lambda: spec(simulation=value))
     assert (err.field, err.exit_code) == ("simulation", 2)
 
 
-@pytest.mark.xfail(strict=True, reason="an array_like with __array__ (a pandas DataFrame) is refused as 'a value of "
-                                       "type ...' though the docstring says array_like")
 def test_an_array_like_object_is_read_as_its_array():
     class Frame:  # what pandas.DataFrame offers numpy
         def __init__(self, a):
@@ -191,14 +188,10 @@ def test_an_array_like_object_is_read_as_its_array():
     assert np.array_equal(spec(A=Frame(arrays()[0])).system.A, arrays()[0])
 
 
-@pytest.mark.xfail(strict=True, reason="an edge list of bare numbers is blamed on graph.agents ('found 0 agent names') "
-                                       "instead of the first edge")
 def test_an_edge_that_is_not_a_pair_is_named_by_its_index():
     assert refused(lambda: spec(graph=[1, 2, 3]), cdr.SpecError).field == "graph.edges[0]"
 
 
-@pytest.mark.xfail(strict=True, reason="a scipy.sparse adjacency ignores agents= names (edges numbered 1..N: "
-                                       "'unknown agent 1'), while a dense one takes them")
 def test_a_sparse_adjacency_takes_agent_names_like_a_dense_one():
     from cdr_design.spec import spec_sha256
 
@@ -207,8 +200,6 @@ def test_a_sparse_adjacency_takes_agent_names_like_a_dense_one():
     assert spec_sha256(spec(graph=sp.csr_array(adjacency()), agents=names, leader="a")) == spec_sha256(dense)
 
 
-@pytest.mark.xfail(strict=True, reason="a bad sparse adjacency entry is named graph.edges[k] (k: an index into the "
-                                       "COO data the caller never saw), the dense one graph.adjacency[i][j]")
 def test_a_negative_sparse_adjacency_entry_is_named_as_the_dense_one():
     negative = adjacency()
     negative[1, 0] = -1.0
@@ -217,8 +208,6 @@ def test_a_negative_sparse_adjacency_entry_is_named_as_the_dense_one():
     assert sparse.field == dense.field == "graph.adjacency[1][0]"
 
 
-@pytest.mark.xfail(strict=True, reason="a complex scipy.sparse adjacency is accepted (imaginary parts dropped by "
-                                       "float()) with a ComplexWarning on stderr; the dense one is refused")
 def test_a_complex_sparse_adjacency_is_refused_silently(capfd):
     weights = adjacency().astype(complex)
     weights[1, 0] = 1 + 2j
@@ -227,15 +216,12 @@ def test_a_complex_sparse_adjacency_is_refused_silently(capfd):
     assert capfd.readouterr().err == ""
 
 
-@pytest.mark.xfail(strict=True, reason="Design.save of a non-path raises a raw TypeError from os/pathlib")
 @pytest.mark.parametrize("path", [3, None, b"gains.json"])
 def test_save_to_a_non_path_is_an_output_error(paper, path):
     err = refused(lambda: paper.save(path), cdr.OutputError)
     assert (err.field, err.exit_code) == ("path", 2)
 
 
-@pytest.mark.xfail(strict=True, reason="cdr.verify of a dict that is not JSON (numpy array, NaN, set) raises a raw "
-                                       "TypeError/ValueError from json.dumps")
 @pytest.mark.parametrize("where, value", [("K", np.zeros((1, 4))), ("c", float("nan")), ("c", {10.0})])
 def test_verify_of_a_dict_that_is_not_json_is_field_named(paper, where, value):
     doc = copy.deepcopy(paper.document())
@@ -244,14 +230,14 @@ def test_verify_of_a_dict_that_is_not_json_is_field_named(paper, where, value):
     assert err.exit_code == 2 and err.field.startswith("gains")
 
 
-@pytest.mark.xfail(strict=True, reason="cdr.verify(json_text) takes the text for a path: the error's field is the "
-                                       "whole document (about 7 kB), not one paragraph")
-def test_verify_of_json_text_is_a_one_paragraph_error(paper):
-    err = refused(lambda: cdr.verify(json.dumps(paper.document())))
-    assert err.exit_code == 2 and len(err.field) <= 200 and len(str(err)) <= 1000
+def test_verify_of_json_text_verifies_it(paper):
+    # the review found the text taken as a path (a 7 kB "file name too long" error); the
+    # lead's decision: a str that is a JSON document is verified as one
+    assert cdr.verify(json.dumps(paper.document())).ok
+    err = refused(lambda: cdr.verify("{not json"))
+    assert err.exit_code == 2 and len(str(err)) <= 1000
 
 
-@pytest.mark.xfail(strict=True, reason="cdr.verify(spec=<Spec or dict>) raises a raw TypeError from os.fspath")
 @pytest.mark.parametrize("given", ["Spec", "dict"])
 def test_verify_spec_that_is_not_a_path_is_accepted_or_named(paper, given):
     other = paper.spec if given == "Spec" else YF22
@@ -263,30 +249,22 @@ def test_verify_spec_that_is_not_a_path_is_accepted_or_named(paper, given):
         assert report.ok  # the paper's gains are for that spec
 
 
-@pytest.mark.xfail(strict=True, reason="simulate(horizon=<str, list, complex>) raises a raw TypeError from float "
-                                       "formatting in check_horizon")
 @pytest.mark.parametrize("horizon", ["5", [2.0], 2 + 0j])
 def test_a_horizon_that_is_not_a_number_is_an_input_error(paper, horizon):
     err = refused(lambda: cdr.simulate(paper, horizon=horizon))
     assert (err.field, err.exit_code) == ("horizon", 2)
 
 
-@pytest.mark.xfail(strict=True, reason="simulate(horizon=True) simulates 1 s; the spec refuses booleans where "
-                                       "numbers belong")
 def test_a_boolean_horizon_is_refused(paper):
     err = refused(lambda: cdr.simulate(paper, horizon=True))
     assert (err.field, err.exit_code) == ("horizon", 2)
 
 
-@pytest.mark.xfail(strict=True, reason="simulate(progress=<not callable>) fails deep in the simulator with a raw "
-                                       "TypeError ('int' object is not callable)")
 def test_a_progress_that_is_not_callable_is_an_input_error(paper):
     err = refused(lambda: cdr.simulate(paper, horizon=1, progress=3))
     assert (err.field, err.exit_code) == ("progress", 2)
 
 
-@pytest.mark.xfail(strict=True, reason="simulate of a failing document raises CertificateError with field '' "
-                                       "(names no argument)")
 def test_a_failing_document_names_its_source(paper):
     doc = copy.deepcopy(paper.document())
     doc["gains"]["c"] = 0.01
@@ -294,8 +272,6 @@ def test_a_failing_document_names_its_source(paper):
     assert err.field == "source" and err.exit_code == 1
 
 
-@pytest.mark.xfail(strict=True, reason="Design.gains hands out the cached document's own dict: changing it changes "
-                                       "d.document() and what d.save() writes")
 def test_changing_the_gains_handed_out_does_not_change_the_design():
     d = cdr.design(spec())
     gains = d.gains

@@ -37,9 +37,12 @@ _DESIGN_KEYS = ("leader", "K", "c", "c0", "recipe", "coupling", "decay_rate", "g
 
 
 def _plain(value: Any) -> Any:
-    """Arrays as nested lists (the parser reads those), enums as their values."""
+    """Arrays (and array-likes: anything with ``__array__``, such as a DataFrame) as nested
+    lists (the parser reads those), enums as their values."""
     if isinstance(value, np.ndarray):
         return value.tolist()
+    if hasattr(value, "__array__") and not isinstance(value, (str, bytes, dict, list, tuple)):
+        return np.asarray(value).tolist()
     if hasattr(value, "value") and isinstance(getattr(value, "value"), str):  # an Enum of the spec
         return value.value
     if isinstance(value, np.generic):
@@ -189,15 +192,18 @@ def graph_section(graph: Any, *, agents: Any = None, weight: str = "weight") -> 
             if graph.shape[0] != graph.shape[1]:
                 raise SpecError("graph.adjacency", f"expected a square N x N adjacency, found "
                                                    f"{graph.shape[0]} x {graph.shape[1]}")
-            coo = graph.tocoo()
-            rows = [[int(j) + 1, int(i) + 1, float(w)] for i, j, w in zip(coo.row, coo.col, coo.data) if w != 0]
-            return {"agents": agents if agents is not None else int(graph.shape[0]), "edges": rows}
+            return _sparse_section(graph, agents)
         section = {"adjacency": graph.tolist()}
         if agents is not None:
             section["agents"] = _plain(agents)
         return section
     if isinstance(graph, (list, tuple)):
-        edges = [list(map(_plain, e)) if isinstance(e, (list, tuple, np.ndarray)) else _plain(e) for e in graph]
+        edges = []
+        for k, e in enumerate(graph):
+            if not isinstance(e, (list, tuple, np.ndarray)) or len(e) not in (2, 3):
+                raise SpecError(f"graph.edges[{k}]", f"expected an edge (from, to) or (from, to, weight), found "
+                                                     f"{describe(_plain(e))}")
+            edges.append(list(map(_plain, e)))
         if agents is None:
             ends = [x for e in edges if isinstance(e, list) for x in e[:2]]
             numbered = ends and all(isinstance(x, numbers.Integral) and not isinstance(x, bool) for x in ends)
@@ -205,6 +211,32 @@ def graph_section(graph: Any, *, agents: Any = None, weight: str = "weight") -> 
         return {"agents": _plain(agents), "edges": edges}
     raise SpecError("graph", "expected an edge list [(from, to[, weight]), ...], an N x N adjacency (numpy or "
                              f"scipy.sparse) or a networkx Graph/DiGraph, found {describe(graph)}")
+
+
+def _sparse_section(graph: Any, agents: Any) -> dict:
+    """A scipy.sparse adjacency as edges, its entries judged as the dense form's are (and
+    named by their place in the matrix, ``graph.adjacency[i][j]``)."""
+    coo = graph.tocoo()
+    data = np.asarray(coo.data)
+    if np.iscomplexobj(data) or data.dtype == bool or not np.issubdtype(data.dtype, np.number):
+        raise SpecError("graph.adjacency", f"expected real weights, found entries of type {data.dtype}")
+    data = data.astype(float)
+    N = int(graph.shape[0])
+    for i, j, w in zip(coo.row.tolist(), coo.col.tolist(), data.tolist()):
+        if not np.isfinite(w) or w < 0:
+            raise SpecError(f"graph.adjacency[{i}][{j}]", f"expected a weight >= 0, found {w!r}")
+        if i == j and w != 0:
+            raise SpecError(f"graph.adjacency[{i}]", f"self-loop: the diagonal entry of row {i} is {w!r}, expected 0")
+    names = _plain(agents) if agents is not None else None
+    if isinstance(names, list):
+        if len(names) != N:
+            raise SpecError("graph.agents", f"expected {N} names, one per row of the {N} x {N} adjacency, "
+                                            f"found {len(names)}")
+        end = names.__getitem__
+    else:
+        end = lambda k: k + 1  # noqa: E731 - agents 1..N
+    edges = [[end(j), end(i), w] for i, j, w in zip(coo.row.tolist(), coo.col.tolist(), data.tolist()) if w != 0]
+    return {"agents": names if names is not None else N, "edges": edges}
 
 
 def from_matrices(A: Any, B: Any, S: Any, F: Any = None, D: Any = None, *, graph: Any, mode: Any,
@@ -261,5 +293,8 @@ def from_matrices(A: Any, B: Any, S: Any, F: Any = None, D: Any = None, *, graph
     if description is not None:
         doc["description"] = description
     if simulation is not None:
-        doc["simulation"] = {k: _plain(v) for k, v in dict(simulation).items()}
+        if not isinstance(simulation, dict):
+            raise SpecError("simulation", "expected a mapping of horizon, seed, x0, w0, tolerance, samples, found "
+                                          f"{describe(_plain(simulation))}")
+        doc["simulation"] = {k: _plain(v) for k, v in simulation.items()}
     return parse_spec(doc, source="Spec.from_matrices")
