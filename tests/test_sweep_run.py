@@ -268,7 +268,8 @@ def test_killing_a_worker_mid_study_loses_no_point(scheduler, tmp_path):
     assert run.poll() is None, "the study finished before a worker could be killed"
     _kill(workers[1])  # the nanny and its worker, with SIGKILL: the worker is gone for good
     stdout, stderr = run.communicate(timeout=300)
-    assert run.returncode == 0, stdout + stderr
+    lost = [r["message"] for r in rows(out) if r["outcome"] == "lost"]
+    assert run.returncode == 0 and not lost, f"{lost}\n{stdout}{stderr}"
     table = rows(out)
     assert len(table) == 200 and {r["outcome"] for r in table} <= {"ok", "infeasible"}
     assert "workers lost during the run: 1" in stdout

@@ -8,7 +8,8 @@ each one as it finishes (:class:`~cdr_design.sweep.store.Store`).  A worker that
 takes its task with it; the scheduler runs that task again on another worker, and the
 progress line counts the workers lost.  A task the scheduler gives up on (it was on
 several workers that died: Dask's ``distributed.scheduler.allowed-failures``) is
-recorded as ``lost`` and run again by a rerun.
+recorded as ``lost`` and run again by a rerun.  A result that was computed but died with
+its worker before it was fetched (the future's status ``lost``) is submitted again.
 """
 
 from __future__ import annotations
@@ -192,13 +193,15 @@ def run(study: Study, points: tuple[Point, ...], todo: list[str], cluster: Clust
     in_flight: dict[Any, str] = {}
     client = cluster.client
 
+    def submit(key: str) -> None:
+        fut = client.submit(run_point, _payload(study, first[key]), key=f"cdr-sweep-{key}-{time.time_ns()}",
+                            pure=False)
+        in_flight[fut] = key
+
     def refill() -> None:
         window = WINDOW_PER_WORKER * max(1, len(cluster.workers()))
         while queue and len(in_flight) < window:
-            key = queue.pop(0)
-            fut = client.submit(run_point, _payload(study, first[key]), key=f"cdr-sweep-{key}-{time.time_ns()}",
-                                pure=False)
-            in_flight[fut] = key
+            submit(queue.pop(0))
 
     def look() -> None:
         now = set(cluster.workers())
@@ -214,6 +217,10 @@ def run(study: Study, points: tuple[Point, ...], todo: list[str], cluster: Clust
             finished = ()
         for fut in finished:
             key = in_flight.pop(fut)
+            if fut.status == "lost":  # its result died with a worker before it was fetched: run it again
+                fut.release()
+                submit(key)
+                continue
             if fut.status == "finished":
                 measured = fut.result()
             else:  # erred (the scheduler gave up on it: KilledWorker) or cancelled
