@@ -56,10 +56,12 @@ import yaml
 
 from cdr_design.errors import SpecError
 from cdr_design.files import read_input_file
+from cdr_design.spec.table import required
 
 __all__ = ["SpecLoader", "load_yaml", "load_yaml_file"]
 
-_TOP_KEYS = "name, system, graph, design"
+#: What a spec's top level holds, as the messages say it: the table's required keys.
+_TOP_KEYS = ", ".join(required(""))
 
 # Floats that YAML 1.1 misses because they have an exponent but no dot.
 _EXP_FLOAT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$")
