@@ -276,7 +276,7 @@ def _not_json(value: Any, path: str) -> tuple[str, str] | None:
             if found is not None:
                 return found
         return None
-    if isinstance(value, list):
+    if isinstance(value, (list, tuple)):  # a tuple is written as a list
         for k, item in enumerate(value):
             found = _not_json(item, f"{path}[{k}]")
             if found is not None:
