@@ -50,6 +50,7 @@ def test_a_torn_last_line_is_not_a_result_and_is_cut_before_the_next_append(tmp_
     data = s.csv_path.read_bytes()
     s.csv_path.write_bytes(data[:-7])  # killed in the middle of writing b
     assert set(s.done()) == {"a"}
+    s.close()  # the killed run's lock went with its process
     s2 = store(tmp_path)
     s2.append([row("c")])
     assert [r["key"] for r in read_rows(s2.csv_path, COLUMNS)] == ["a", "c"]
@@ -149,3 +150,14 @@ def test_the_progress_line_counts_done_failed_rate_eta_and_lost_workers(monkeypa
     bar.show("short")
     # the shorter line is padded over the longer one it replaces
     assert stream.getvalue() == "\rcdr-sweep: a long status line" + "\r" + "cdr-sweep: short".ljust(29)
+
+
+def test_two_runs_cannot_write_one_folder_at_once(tmp_path):
+    first = store(tmp_path)  # holds the folder's lock
+    second = Store(tmp_path / "r", COLUMNS, "study-a")
+    second.check()  # nothing on disk tells them apart yet: the lock does
+    with pytest.raises(OutputError, match="another cdr-sweep run is writing"):
+        second.open()
+    first.close()
+    second.open()  # free again
+    second.close()

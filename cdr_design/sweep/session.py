@@ -191,5 +191,6 @@ def run_study(path: Path, out: Path, *, scheduler: str | None = None, workers: i
     if todo:
         info = info | {"cluster": described, "finished": _now(), "ran": len(todo), "workers_lost": lost}
     written.append(store.write_study(info | {"counts": counts, "reused": distinct - len(todo)}))
+    store.close()
     return SweepResult(study, varied, rows, distinct - len(todo), len(todo), described, lost, tuple(written),
                        time.monotonic() - start)

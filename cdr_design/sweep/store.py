@@ -11,7 +11,8 @@ internal error, not a point lost with its workers).
 
 A folder holds one study: ``study.json`` records the hash of the study's point keys
 and columns (:func:`study_id`), and a rerun into a folder of another study is refused
-(exit 2) rather than mixed in.
+(exit 2) rather than mixed in.  A run holds the folder's lock (:data:`LOCK`), so two
+runs cannot write one folder at once.
 """
 
 from __future__ import annotations
@@ -37,6 +38,8 @@ POINTS_CSV = "points.csv"
 POINTS_PARQUET = "points.parquet"
 STUDY_JSON = "study.json"
 STUDY_FORMAT = "cdr-sweep-study/1"
+#: The lock file a run holds in its results folder.
+LOCK = ".cdr-sweep.lock"
 
 
 def columns_of(varied: tuple[str, ...]) -> tuple[str, ...]:
@@ -162,9 +165,18 @@ class Store:
                 {o.value for o in REUSABLE}}
 
     def open(self) -> None:
-        """Create the folder, and points.csv with its header when absent."""
+        """Create the folder, take its lock, and write points.csv's header when absent.
+
+        Raises
+        ------
+        OutputError
+            Field ``-o``: another cdr-sweep run holds the folder's lock (two runs into
+            one folder would interleave their rows), or the folder cannot be written.
+        """
         try:
             self.folder.mkdir(parents=True, exist_ok=True)
+            self._lock()
+            self.check()  # again, under the lock: a run that just finished may have written study.json
             if not self.csv_path.exists() or self.csv_path.stat().st_size == 0:
                 write_bytes_atomic(self.csv_path, lambda fh: fh.write(_lines([dict(zip(self.columns, self.columns))],
                                                                              self.columns)), "-o")
@@ -173,6 +185,29 @@ class Store:
         except OSError as exc:
             raise OutputError("-o", f"cannot write the results folder {str(self.folder)!r}: "
                                     f"{exc.strerror or exc}") from None
+
+    def _lock(self) -> None:
+        """An exclusive lock on ``.cdr-sweep.lock`` for as long as this process runs (the
+        kernel releases it when the process ends, however it ends)."""
+        import fcntl
+
+        if getattr(self, "_lock_file", None) is not None:
+            return
+        fh = open(self.folder / LOCK, "a+")
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            fh.close()
+            raise OutputError("-o", f"another cdr-sweep run is writing {str(self.folder)!r} (it holds "
+                                    f"{LOCK}): wait for it to finish, or choose another -o folder") from None
+        self._lock_file = fh
+
+    def close(self) -> None:
+        """Release the folder's lock."""
+        fh = getattr(self, "_lock_file", None)
+        if fh is not None:
+            fh.close()
+            self._lock_file = None
 
     def _repair(self) -> None:
         """Cut a torn last line (no newline), so that the next append starts a line."""
