@@ -299,3 +299,20 @@ def test_a_killed_sweep_keeps_its_finished_points_and_a_rerun_goes_on(tmp_path):
     for r in table:  # reused as recorded (a key's rows differ only in seeds that drew the same graph)
         if r["key"] in old:
             assert [r[c] for c in measured] == [old[r["key"]][c] for c in measured]
+
+
+def test_ctrl_c_at_a_terminal_interrupts_the_sweep_without_worker_tracebacks(tmp_path):
+    """A terminal's Ctrl-C reaches the whole process group, the cluster's workers too."""
+    path = study_file(tmp_path, LONG, "long.yaml")
+    out = tmp_path / "r"
+    run = subprocess.Popen(SWEEP + [str(path), "-o", str(out), "--workers", "2", "-q"], stdout=subprocess.PIPE,
+                           stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and not ((out / "points.csv").exists() and len(rows(out)) >= 10):
+        time.sleep(0.05)
+    assert run.poll() is None, "the study finished before it could be interrupted"
+    os.killpg(run.pid, signal.SIGINT)
+    _, stderr = run.communicate(timeout=120)
+    assert run.returncode == 130, stderr
+    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr
+    assert stderr.strip().endswith("a rerun goes on from them") and len(rows(out)) >= 10

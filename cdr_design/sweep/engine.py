@@ -14,8 +14,11 @@ its worker before it was fetched (the future's status ``lost``) is submitted aga
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
+import signal
+import threading
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -70,11 +73,15 @@ class Cluster:
                 "worker_names": sorted(str(w.get("name")) for w in workers.values())}
 
     def close(self) -> None:
-        try:
-            self.client.close()
-        finally:
-            if self.cluster is not None:
-                self.cluster.close()
+        """Close the client, and the local cluster's workers and scheduler (never raises:
+        it runs on the way out, after an interrupt too)."""
+        for part in (self.client, self.cluster):
+            if part is None:
+                continue
+            try:
+                part.close()
+            except Exception:  # noqa: BLE001 - a cluster torn down by an interrupt may be half gone
+                pass
 
 
 def check_options(scheduler: str | None, workers: int | None) -> None:
@@ -112,7 +119,7 @@ def connect(scheduler: str | None, workers: int | None) -> Cluster:
     check_options(scheduler, workers)
     distributed = require_dask()
     for name in ("distributed", "bokeh", "tornado"):  # the sweep reports; the cluster's logs are noise
-        logging.getLogger(name).setLevel(logging.ERROR)
+        logging.getLogger(name).setLevel(logging.CRITICAL)  # (a closing cluster logs heartbeat errors)
     if scheduler is not None:
         try:
             client = distributed.Client(scheduler, timeout=CONNECT_TIMEOUT)
@@ -123,14 +130,30 @@ def connect(scheduler: str | None, workers: int | None) -> Cluster:
                              ) from None
         return Cluster(client, None, "scheduler", str(client.scheduler.address), _dashboard(client))
     count = workers if workers is not None else default_workers()
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(), _children_ignore_sigint():
         # "Port 8787 is already in use ... hosting the HTTP server on port N instead": the
         # scheduler's HTTP endpoint (no dashboard is served) moves; nothing for the user to do
         warnings.simplefilter("ignore", UserWarning)
         cluster = distributed.LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
-                                           dashboard_address=None, silence_logs=logging.ERROR)
+                                           dashboard_address=None, silence_logs=logging.CRITICAL)
     client = distributed.Client(cluster)
     return Cluster(client, cluster, "local", str(cluster.scheduler_address), None)
+
+
+@contextlib.contextmanager
+def _children_ignore_sigint():
+    """SIGINT ignored while the local cluster's processes start: they inherit it (Python
+    keeps an ignored SIGINT ignored), so a Ctrl-C at the terminal, which reaches the whole
+    process group, interrupts only the sweep, which then closes the cluster, instead of
+    every worker printing a KeyboardInterrupt traceback."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def default_workers() -> int:
