@@ -27,7 +27,7 @@ from cdr_design.errors import (AssumptionError, CdrError, CertificateError, Desi
                                SimulationError, SpecError)
 from cdr_design.pipeline import Design as _Result
 from cdr_design.spec import Mode, Spec, parse_spec
-from cdr_design.spec import load_spec as _load_spec
+from cdr_design.spec import load_spec
 
 if TYPE_CHECKING:
     from cdr_design.simulation.simulator import SimulationResult
@@ -50,32 +50,13 @@ def __getattr__(name: str):
 CertificateReport = Verification
 
 
-def load_spec(path: str | os.PathLike) -> Spec:
-    """Read and check a YAML spec file.
-
-    Parameters
-    ----------
-    path : str or path-like
-
-    Returns
-    -------
-    Spec
-
-    Raises
-    ------
-    SpecError
-        The file cannot be read, or a field is invalid (``.field`` names it).
-    """
-    return _load_spec(path)
-
-
 def _spec(spec: Spec | dict | str | os.PathLike) -> Spec:
     if isinstance(spec, Spec):
         return spec
     if isinstance(spec, dict):
         return parse_spec(spec, source="<document>")
     if isinstance(spec, (str, os.PathLike)):
-        return _load_spec(spec)
+        return load_spec(spec)
     raise InputError("spec", f"expected a Spec, a spec document (dict) or a path to a YAML spec, found "
                              f"{type(spec).__name__}")
 
@@ -285,17 +266,14 @@ def _not_json(value: Any, path: str) -> tuple[str, str] | None:
     return (path or "source", f"a {type(value).__name__}")
 
 
-def _initial(value: Any, where: str, rows: int, cols: int, what: str):
-    from cdr_design.spec.fields import cols as check_cols, matrix, rows as check_rows
+def _initial(value: Any, where: str, spec: Spec):
+    from cdr_design.spec.parser import initial_states
 
-    if hasattr(value, "__array__") and not isinstance(value, (list, tuple)):
+    if hasattr(value, "__array__") and not isinstance(value, (list, tuple)):  # an array-like
         import numpy as np
 
         value = np.asarray(value)
-    arr = matrix(value, where, what)
-    check_rows(arr, where, rows, "(one per agent)")
-    check_cols(arr, where, cols, "(one per state)" if where == "x0" else "(one per exosystem state)")
-    return arr
+    return initial_states(value, where, spec.system, spec.graph.N)
 
 
 def simulate(source: Design | Verification | dict | str | os.PathLike, *, horizon: float | None = None,
@@ -339,8 +317,9 @@ def simulate(source: Design | Verification | dict | str | os.PathLike, *, horizo
     from cdr_design.simulation.verdicts import simulate_gains, verdicts, with_horizon
     from cdr_design.threads import one_blas_thread
 
-    if isinstance(source, _Result):
-        spec, gains = source.spec, source.document()["gains"]
+    if isinstance(source, _Result):  # certified when it was designed
+        spec = source.spec
+        gains = source._document["gains"] if isinstance(source, Design) else source.document()["gains"]
     else:
         ver = source if isinstance(source, Verification) else verify(source)
         if not ver.ok:
@@ -358,9 +337,9 @@ def simulate(source: Design | Verification | dict | str | os.PathLike, *, horizo
     spec = with_horizon(spec, horizon)
     sim_spec = spec.simulation
     if x0 is not None:
-        sim_spec = dataclasses.replace(sim_spec, x0=_initial(x0, "x0", spec.graph.N, spec.system.n, "an N x n"))
+        sim_spec = dataclasses.replace(sim_spec, x0=_initial(x0, "x0", spec))
     if w0 is not None:
-        sim_spec = dataclasses.replace(sim_spec, w0=_initial(w0, "w0", spec.graph.N, spec.system.s, "an N x s"))
+        sim_spec = dataclasses.replace(sim_spec, w0=_initial(w0, "w0", spec))
     if samples is not None:
         from cdr_design.spec.fields import integer
 

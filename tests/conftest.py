@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import sys
 from pathlib import Path
 
 import pytest
@@ -10,6 +11,8 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
+#: ``cdr-sweep`` as a subprocess of this interpreter (its cluster's processes are its children).
+SWEEP = [sys.executable, "-c", "import sys; from cdr_design.cli.sweep import main; sys.argv[0] = 'cdr-sweep'; main()"]
 
 
 def load_config(name: str) -> dict:

@@ -31,9 +31,8 @@ from cdr_design.spec import parse_spec
 from cdr_design.sweep import engine
 from cdr_design.sweep.points import expand, resolve
 from cdr_design.sweep.study import load_study
-from conftest import CONFIGS
+from conftest import CONFIGS, SWEEP
 
-SWEEP = [sys.executable, "-c", "import sys; from cdr_design.cli.sweep import main; sys.argv[0] = 'cdr-sweep'; main()"]
 RUNNER = CliRunner()
 
 

@@ -34,9 +34,8 @@ from cdr_design.sweep.points import expand, resolve
 from cdr_design.sweep.store import columns_of, read_rows
 from cdr_design.sweep.study import load_study
 from cdr_design.sweep.worker import run_point
-from conftest import CONFIGS
+from conftest import CONFIGS, SWEEP
 
-SWEEP = [sys.executable, "-c", "import sys; from cdr_design.cli.sweep import main; sys.argv[0] = 'cdr-sweep'; main()"]
 
 #: 12 points: two sizes x three seeds x two routes, leader-follower (the paper's YF-22).
 SMALL = """\

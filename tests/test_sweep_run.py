@@ -23,10 +23,9 @@ import pytest
 from cdr_design.pipeline import design
 from cdr_design.spec import load_spec
 from cdr_design.sweep.columns import MEASURED, Outcome
-from conftest import CONFIGS
+from conftest import CONFIGS, SWEEP
 
 BIN = Path(sys.executable).parent
-SWEEP = [sys.executable, "-c", "import sys; from cdr_design.cli.sweep import main; sys.argv[0] = 'cdr-sweep'; main()"]
 
 GROWTH = """\
 base: yf22.yaml

@@ -592,6 +592,16 @@ def _peek_samples(sec: Any) -> tuple[int, bool]:
     return _DEFAULT_SAMPLES, False
 
 
+def initial_states(value: Any, where: str, system: System, N: int) -> np.ndarray:
+    """``x0`` (N x n) or ``w0`` (N x s, when ``where`` ends in ``w0``): one row per agent."""
+    disturbance = where.endswith("w0")
+    arr = matrix(value, where, "an N x s" if disturbance else "an N x n")
+    rows(arr, where, N, "(one per agent)")
+    cols(arr, where, system.s if disturbance else system.n,
+         "(one per exosystem state)" if disturbance else "(one per state)")
+    return arr
+
+
 def _parse_simulation(sec: Any, system: System, graph: Graph) -> SimulationSpec:
     if sec is None:
         return SimulationSpec()
@@ -612,16 +622,8 @@ def _parse_simulation(sec: Any, system: System, graph: Graph) -> SimulationSpec:
             raise SpecError(
                 "simulation.tolerance", f"expected a number in (0, 1), found {fmt(tolerance)}"
             )
-    N = graph.N
-    x0 = w0 = None
-    if get("x0") is not None:
-        x0 = matrix(get("x0"), "simulation.x0", "an N x n")
-        rows(x0, "simulation.x0", N, "(one per agent)")
-        cols(x0, "simulation.x0", system.n, "(one per state)")
-    if get("w0") is not None:
-        w0 = matrix(get("w0"), "simulation.w0", "an N x s")
-        rows(w0, "simulation.w0", N, "(one per agent)")
-        cols(w0, "simulation.w0", system.s, "(one per exosystem state)")
+    x0 = None if get("x0") is None else initial_states(get("x0"), "simulation.x0", system, graph.N)
+    w0 = None if get("w0") is None else initial_states(get("w0"), "simulation.w0", system, graph.N)
     return SimulationSpec(
         horizon=horizon, seed=seed, x0=x0, w0=w0, tolerance=tolerance, samples=samples
     )

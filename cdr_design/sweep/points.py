@@ -25,7 +25,7 @@ from cdr_design.errors import SpecError
 from cdr_design.spec import Mode
 from cdr_design.spec.limits import check_memory
 from cdr_design.sweep import graphs
-from cdr_design.sweep.study import BASE_FAMILY, FailureKind, Measure, Study
+from cdr_design.sweep.study import BASE_FAMILY, FailureKind, Measure, Study, by_value
 
 __all__ = ["Point", "Network", "KEY_FORMAT", "varied_columns", "expand", "resolve", "point_key", "cell_text"]
 
@@ -230,25 +230,11 @@ def _expand_links(links, undirected: bool) -> set[tuple[int, int]]:
     return out
 
 
-def _number_blind(value: Any) -> Any:
-    """``10`` and ``10.0`` as one number (the spec reads both as 10.0), so that a key does not
-    depend on how a number is written; integers beyond 2^53 stay exact (no two merge)."""
-    if isinstance(value, bool):
-        return value
-    if isinstance(value, int):
-        return float(value) if abs(value) < 2 ** 53 else value
-    if isinstance(value, list):
-        return [_number_blind(v) for v in value]
-    if isinstance(value, dict):
-        return {k: _number_blind(v) for k, v in value.items()}
-    return value
-
-
 def point_key(document: dict, measures) -> str:
     """The hash of a resolved spec and its measures (:data:`KEY_DIGITS` hex digits); numbers
     count by value, not by how they are written."""
     text = json.dumps({"format": KEY_FORMAT, "measures": [m.value for m in measures],
-                       "spec": _number_blind(document)},
+                       "spec": by_value(document)},
                       sort_keys=True, separators=(",", ":"), default=repr)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:KEY_DIGITS]
 

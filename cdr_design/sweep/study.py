@@ -50,7 +50,7 @@ from cdr_design.spec.parser import SECTION_KEYS, TOP_KEYS
 from cdr_design.spec.yamlio import load_yaml_file
 from cdr_design.sweep import graphs
 
-__all__ = ["Measure", "GraphAxis", "Failures", "FailureKind", "PathAxis", "Study", "parse_study",
+__all__ = ["by_value", "Measure", "GraphAxis", "Failures", "FailureKind", "PathAxis", "Study", "parse_study",
            "load_study", "BASE_FAMILY", "MAX_SEEDS"]
 
 _TOP = ("name", "description", "base", "vary", "measure")
@@ -151,7 +151,7 @@ def _values(value: Any, where: str) -> tuple:
         raise SpecError(where, f"expected at most {MAX_SEEDS} values, found {len(value)}")
     seen: dict[str, int] = {}
     for k, v in enumerate(value):
-        text = json.dumps(_canonical(v), sort_keys=True, default=repr)
+        text = json.dumps(by_value(v), sort_keys=True, default=repr)
         if text in seen:
             raise SpecError(f"{where}[{k}]", f"repeats {where}[{seen[text]}] ({json.dumps(v, default=repr)}): "
                                              "the same point twice")
@@ -159,15 +159,19 @@ def _values(value: Any, where: str) -> tuple:
     return tuple(value)
 
 
-def _canonical(v: Any) -> Any:
-    """A value as the spec reads it: 10 and 10.0 are the same number (a boolean is not one)."""
-    if isinstance(v, numbers.Real) and not isinstance(v, bool):
-        return float(v)
-    if isinstance(v, list):
-        return [_canonical(x) for x in v]
-    if isinstance(v, dict):
-        return {str(k): _canonical(x) for k, x in v.items()}
-    return v
+def by_value(value: Any) -> Any:
+    """A value as the spec reads it, for comparing and hashing: ``10`` and ``10.0`` are one
+    number (integers beyond 2^53 stay exact, so no two of them merge); a boolean is not a
+    number; lists and mappings element by element."""
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, int):
+        return float(value) if abs(value) < 2 ** 53 else value
+    if isinstance(value, list):
+        return [by_value(v) for v in value]
+    if isinstance(value, dict):
+        return {str(k): by_value(v) for k, v in value.items()}
+    return value
 
 
 def _integers(value: Any, where: str, minimum: int) -> tuple[int, ...]:
