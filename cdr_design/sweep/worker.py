@@ -1,9 +1,9 @@
 """One point of a study, run in-process on a Dask worker (or anywhere): :func:`run_point`.
 
-The point's resolved spec is parsed, designed (``pipeline.design``, which re-checks its
-own document), and then, as the study asks: its gains document is re-checked from its
-JSON text by the verifier (``certificates``, no cvxpy on that path), simulated and
-judged (``simulate``), and proven in exact arithmetic (``exact``).  The heavy modules
+The point's resolved spec is parsed and designed through the public API (``cdr.design``,
+which re-checks its own document), and then, as the study asks: its gains document is
+re-checked from its JSON text by the verifier (``cdr.verify``, no cvxpy on that path),
+simulated and judged (``cdr.simulate``), and proven in exact arithmetic (``Design.prove``).  The heavy modules
 (cvxpy with them) are imported on the first point a worker runs and stay imported: a
 worker is a long-lived process, so the import is paid once per worker, not per point.
 
@@ -43,14 +43,15 @@ def _line(text: str) -> str:
 
 
 def _measure(payload: dict, row: dict) -> None:
-    from cdr_design.pipeline import design
+    """The point through the public API (``cdr_design.api``): what a notebook would run."""
+    import cdr_design.api as api
     from cdr_design.spec import Mode, parse_spec
 
     measures = payload["measures"]
     spec = parse_spec(payload["document"], source=payload["source"])
     row.update(mode=spec.design.mode.value, N=spec.graph.N, edges=spec.graph.E)
     try:
-        result = design(spec)
+        result = api.design(spec)
     except DesignError as exc:
         if exc.field == "design.c" and isinstance(spec.design.c, float):
             _bounds_without_c(spec, row)
@@ -63,34 +64,26 @@ def _measure(payload: dict, row: dict) -> None:
         _bounds(result, row)
     elif spec.design.mode is Mode.ADAPTIVE:
         row["decay_rate"] = result.feedback.rate
-    document = result.document()
-    if "certificates" in measures or "simulate" in measures or "exact" in measures:
-        from cdr_design.certify.verify import check_gains_text
-        from cdr_design.gains.writer import json_text
-
-        text = json_text(document)
-        ver = check_gains_text(text, payload["source"])
-        if "certificates" in measures and not ver.ok:
-            failed = "; ".join(f"{c.key}: {c.detail}" for c in ver.checks if c.failed)
+    if "certificates" in measures:  # the verifier's own path: the document's JSON text, no cvxpy
+        ver = api.verify(result)
+        if not ver.ok:
+            failed = "; ".join(f"{c.key}: {c.detail}" for c in ver.failed)
             raise CertificateError("", f"the re-check failed: {failed}")
-        if "simulate" in measures:
-            from cdr_design.simulation.outputs import simulate_verified
-
-            run = simulate_verified(ver)
-            consensus = next((c for c in run.checks if c.key == "sim.consensus"), None)
-            row["consensus_ratio"] = consensus.value if consensus is not None else None
-            if run.failed:
-                raise SimulationError("", "the simulation's verdicts failed: "
-                                      + "; ".join(f"{c.key}: {c.detail}" for c in run.checks if c.failed))
-        if "exact" in measures:
-            from cdr_design.proof.document import prove_text
-
-            report = prove_text(text)
-            row["proof"] = "refuted" if report.refuted else ("not proven" if report.unproven else "proven")
-            if not report.proven:
-                row["outcome"] = Outcome.NOT_PROVEN.value
-                row["message"] = _line(report.summary() + ": " + "; ".join(
-                    f"{p.name}: {p.detail}" for p in report.refuted + report.unproven))
+    if "simulate" in measures:
+        run = api.simulate(result)
+        consensus = next((c for c in run.checks if c.key == "sim.consensus"), None)
+        row["consensus_ratio"] = consensus.value if consensus is not None else None
+        failed = [c for c in run.checks if c.failed]
+        if failed:
+            raise SimulationError("", "the simulation's verdicts failed: "
+                                  + "; ".join(f"{c.key}: {c.detail}" for c in failed))
+    if "exact" in measures:
+        report = result.prove()
+        row["proof"] = "refuted" if report.refuted else ("not proven" if report.unproven else "proven")
+        if not report.proven:
+            row["outcome"] = Outcome.NOT_PROVEN.value
+            row["message"] = _line(report.summary() + ": " + "; ".join(
+                f"{p.name}: {p.detail}" for p in report.refuted + report.unproven))
 
 
 def _bounds(result, row: dict) -> None:
@@ -110,10 +103,10 @@ def _bounds_without_c(spec, row: dict) -> None:
     stay empty (they would be of a design that was refused)."""
     import dataclasses
 
-    from cdr_design.pipeline import design
+    import cdr_design.api as api
 
     try:
-        result = design(dataclasses.replace(spec, design=dataclasses.replace(spec.design, c=None)))
+        result = api.design(dataclasses.replace(spec, design=dataclasses.replace(spec.design, c=None)))
     except Exception:  # noqa: BLE001 - the bounds are extra; the point's outcome stands
         return
     _bounds(result, row)
