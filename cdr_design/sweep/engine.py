@@ -221,8 +221,8 @@ def run(study: Study, points: tuple[Point, ...], todo: list[str], cluster: Clust
                             pure=False)
         in_flight[fut] = key
 
-    def refill() -> None:
-        window = WINDOW_PER_WORKER * max(1, len(cluster.workers()))
+    def refill() -> None:  # after look(): the workers alive are the ones seen and not lost
+        window = WINDOW_PER_WORKER * max(1, len(stats.seen - stats.lost))
         while queue and len(in_flight) < window:
             submit(queue.pop(0))
 
