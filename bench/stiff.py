@@ -39,17 +39,18 @@ def problem(N: int = N_AGENTS):
     """(A_cl, y0, t, c) of the formation, as the simulator assembles it."""
     from workloads import spec_for
     from cdr_design.pipeline import design
+    from cdr_design.simulation import problem
     from cdr_design.simulation import simulator as sim
     from cdr_design.simulation.initial import initial_states
 
     d = design(spec_for(N, "leader-follower", coupling="lemma3"))
     x0, w0 = initial_states(d.spec)
     g = d.document()["gains"]
-    p = sim._validate("leader-follower", d.spec.system.A, d.spec.system.B, d.spec.system.S, np.array(g["F"]),
+    p = problem.validate("leader-follower", d.spec.system.A, d.spec.system.B, d.spec.system.S, np.array(g["F"]),
                       d.spec.graph.adjacency(), np.array(g["K"]), np.array(g["G_x"]), np.array(g["G_w"]),
                       g["c"], None, 0, x0, w0, HORIZON, SAMPLES)
     op = sim._operator(p, p.c)
-    return op.assembled(), sim._trajectory_array(p)[0].ravel(), p.t, float(g["c"])
+    return op.assembled(), problem.trajectory_array(p)[0].ravel(), p.t, float(g["c"])
 
 
 def bdf(A, y0, t, rtol: float = 1e-8) -> np.ndarray:

@@ -26,7 +26,8 @@ import scipy.linalg
 import scipy.sparse as sp
 from numpy.testing import assert_allclose
 
-from cdr_design.errors import SimulationError, SpecError
+from cdr_design.errors import InputError, SimulationError, SpecError
+from cdr_design.simulation import adaptive, problem
 from cdr_design.simulation import simulator as sim
 from cdr_design.simulation.simulator import simulate
 
@@ -545,10 +546,10 @@ def test_adaptive_rhs_matches_naive_loops():
     """Vectorised RHS vs per-agent / per-edge loops at random states (weighted graph); rtol 1e-12."""
     plant = random_plant(13)
     adj = undirected_graph(8, seed=14, weighted=True)
-    edges, weights = sim._undirected_edges(sp.csr_matrix(adj))
+    edges, weights = adaptive._undirected_edges(sp.csr_matrix(adj))
     assert [tuple(e) for e in edges] == upper_edges(adj)
     assert_allclose(weights, [adj[i, j] for i, j in edges], rtol=0, atol=0)
-    fast = sim._make_adaptive_rhs(
+    fast = adaptive._make_adaptive_rhs(
         plant.A, plant.B, plant.D, plant.S, plant.K, plant.F, plant.G[:3], plant.G[3:], edges, weights, 8
     )
     slow = naive_adaptive_rhs(plant, adj, upper_edges(adj))
@@ -568,7 +569,7 @@ def test_adaptive_trajectory_matches_naive_integration():
     adj = undirected_graph(6, seed=17, weighted=True)
     kw = kwargs(plant, "adaptive", adj, c0=0.5, seed=18, horizon=4.0, samples=41)
     res = simulate(**kw)
-    assert sim.ADAPTIVE_METHOD in res.method
+    assert adaptive.ADAPTIVE_METHOD in res.method
     edges = upper_edges(adj)
     N, n, s = 6, plant.n, plant.s
     y0 = np.concatenate([kw["x0"].ravel(), kw["w0"].ravel(), np.zeros(N * (n + s)), np.full(len(edges), 0.5)])
@@ -576,10 +577,10 @@ def test_adaptive_trajectory_matches_naive_integration():
         naive_adaptive_rhs(plant, adj, edges),
         (0.0, 4.0),
         y0,
-        method=sim.ADAPTIVE_METHOD,
+        method=adaptive.ADAPTIVE_METHOD,
         t_eval=res.t,
-        rtol=sim.ADAPTIVE_RTOL,
-        atol=sim.ADAPTIVE_ATOL,
+        rtol=adaptive.ADAPTIVE_RTOL,
+        atol=adaptive.ADAPTIVE_ATOL,
     )
     Y = sol.y.T
     T = res.t.size
@@ -667,7 +668,7 @@ def test_invalid_input_names_the_argument(change, message):
     kw, change = _base(), dict(change)
     method = change.pop("method", "auto")
     kw.update(change)
-    with pytest.raises(SpecError, match=message) as err:
+    with pytest.raises(InputError, match=message) as err:
         simulate(**kw, method=method)
     assert err.value.field == message.lstrip("^").split(":")[0] and err.value.exit_code == 2
 
@@ -692,7 +693,7 @@ def test_invalid_mode_parameters(mode, change, message):
 
 @pytest.mark.parametrize("method", ["expm", "sparse"])
 def test_adaptive_rejects_lti_methods(method):
-    with pytest.raises(SpecError, match=r"^method: the adaptive design is nonlinear"):
+    with pytest.raises(InputError, match=r"^method: the adaptive design is nonlinear"):
         simulate(**_sym_base(), method=method)
 
 
@@ -730,7 +731,7 @@ def test_undirected_edges_take_the_mean_of_two_weights_within_the_rule():
     adj = np.zeros((3, 3))
     adj[0, 1], adj[1, 0] = 1.0, 1.0 + 2 * np.finfo(float).eps  # within 4 ulps: undirected
     adj[1, 2] = adj[2, 1] = 0.5
-    edges, weights = sim._undirected_edges(sp.csr_matrix(adj))
+    edges, weights = adaptive._undirected_edges(sp.csr_matrix(adj))
     assert [tuple(e) for e in edges] == [(0, 1), (1, 2)]
     assert weights[0] == 1.0 + np.finfo(float).eps and weights[1] == 0.5
 
@@ -787,8 +788,8 @@ def test_adaptive_jacobian_matches_central_differences():
     K, F, Gx, Gw = (rng.standard_normal(shape) for shape in [(m, n), (m, s), (n, n), (s, n)])
     edges = np.array([[0, 1], [1, 2], [2, 3], [0, 3], [1, 3]])
     w = rng.uniform(0.5, 2.0, 5)
-    rhs = sim._make_adaptive_rhs(A, B, D, S, K, F, Gx, Gw, edges, w, N)
-    jac = sim._make_adaptive_jacobian(A, B, D, S, K, F, Gx, Gw, edges, w, N)
+    rhs = adaptive._make_adaptive_rhs(A, B, D, S, K, F, Gx, Gw, edges, w, N)
+    jac = adaptive._make_adaptive_jacobian(A, B, D, S, K, F, Gx, Gw, edges, w, N)
     y = rng.standard_normal(N * (2 * n + 2 * s) + 5)
     h = 1e-6
     fd = np.column_stack([(rhs(0, y + h * e) - rhs(0, y - h * e)) / (2 * h) for e in np.eye(y.size)])
@@ -802,14 +803,14 @@ def test_a_large_c0_takes_the_stiff_route_and_agrees_with_rk45():
     where both are cheap."""
     kw = _sym_base()
     kw.update(c0=50.0, horizon=5.0, samples=11)
-    old = sim.ADAPTIVE_STIFF_NORM_TIME
+    old = adaptive.ADAPTIVE_STIFF_NORM_TIME
     try:
-        sim.ADAPTIVE_STIFF_NORM_TIME = np.inf  # force RK45
+        adaptive.ADAPTIVE_STIFF_NORM_TIME = np.inf  # force RK45
         ref = simulate(**kw)
-        sim.ADAPTIVE_STIFF_NORM_TIME = 0.0  # force BDF
+        adaptive.ADAPTIVE_STIFF_NORM_TIME = 0.0  # force BDF
         stiff = simulate(**kw)
     finally:
-        sim.ADAPTIVE_STIFF_NORM_TIME = old
+        adaptive.ADAPTIVE_STIFF_NORM_TIME = old
     assert "RK45" in ref.method and "BDF, exact sparse Jacobian" in stiff.method
     scale = np.abs(ref.x).max()
     assert_allclose(stiff.x, ref.x, atol=1e-5 * scale)

@@ -24,6 +24,7 @@ import scipy.sparse as sp
 
 from cdr_design import rules
 from cdr_design.errors import SimulationError
+from cdr_design.simulation import adaptive, problem
 from cdr_design.simulation import simulator as sim
 from cdr_design.simulation import stiff
 from cdr_design.simulation.stiff import PADE, UNIFORM, Propagation, Route, propagate
@@ -54,12 +55,12 @@ def closed_loop(gains, N: int, mode: str, c: float, *, A=None, undirected=False,
     sys_ = gains["system"]
     A = sys_.A if A is None else A
     rng = np.random.default_rng(1)
-    p = sim._validate(mode, A, sys_.B, sys_.S, gains["F"], formation(N, undirected), gains["K"], gains["G_x"],
+    p = problem.validate(mode, A, sys_.B, sys_.S, gains["F"], formation(N, undirected), gains["K"], gains["G_x"],
                       gains["G_w"], c, None, 0 if mode == "leader-follower" else None,
                       rng.standard_normal((N, A.shape[0])), rng.standard_normal((N, sys_.S.shape[0])),
                       horizon, samples)
     op = sim._operator(p, p.c)
-    return op.assembled(), sim._trajectory_array(p)[0].ravel(), p.t
+    return op.assembled(), problem.trajectory_array(p)[0].ravel(), p.t
 
 
 def exact(A_cl, y0, t) -> np.ndarray:

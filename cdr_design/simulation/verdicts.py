@@ -19,7 +19,7 @@ from cdr_design.errors import InputError, SimulationError
 from cdr_design.rules import (GAIN_SETTLE_RTOL, LEADER_RTOL, SETTLE_FRACTION, nondecreasing_slack,
                               resolvable_growth, spectral_abscissa)
 from cdr_design.simulation.initial import initial_states
-from cdr_design.simulation.simulator import ADAPTIVE_RTOL
+from cdr_design.simulation.adaptive import ADAPTIVE_RTOL
 from cdr_design.spec import Mode, Spec
 
 if TYPE_CHECKING:
