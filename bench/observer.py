@@ -27,8 +27,9 @@ sys.path.insert(0, str(ROOT / "bench"))  # run as a script or imported by bench/
 from common import Row, best_of  # noqa: E402
 from workloads import formation_edges, order_system  # noqa: E402
 
-import cdr_design.synthesis.observer as observer_module  # noqa: E402
-from cdr_design.synthesis.observer import augmented, lmi_observer  # noqa: E402
+import cdr_design.synthesis.observer_sdp as observer_module  # noqa: E402
+from cdr_design.synthesis.observer import augmented  # noqa: E402
+from cdr_design.synthesis.observer_sdp import lmi_observer  # noqa: E402
 from cdr_design.synthesis.riccati import riccati_design  # noqa: E402
 from cdr_design.pipeline import design  # noqa: E402
 from cdr_design.spec import parse_spec  # noqa: E402
@@ -117,7 +118,7 @@ def sdp_table(orders=(24, 48)) -> list[dict]:
     """The margin SDP's formulations and solvers (one run each; Clarabel at k = 96 takes minutes)."""
     import cvxpy as cp
 
-    from cdr_design.synthesis.observer import _certify
+    from cdr_design.synthesis.observer import certify as _certify
 
     table = []
     for k in orders:

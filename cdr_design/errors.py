@@ -39,10 +39,16 @@ class CdrError(Exception):
         self.message = message
         super().__init__(f"{field}: {message}" if field else message)
 
+    def at(self, field: str) -> "CdrError":
+        """The same error (class, message and any other attribute) about ``field``: a
+        library's argument named as a command's option (``horizon`` as ``--horizon``)."""
+        moved = type(self)(field, self.message)
+        moved.__dict__.update({k: v for k, v in self.__dict__.items() if k not in ("field", "message")})
+        return moved
+
     def under(self, prefix: str) -> "CdrError":
         """The same error with ``field`` moved under ``prefix`` (e.g. ``spec.``)."""
-        field = f"{prefix}.{self.field}" if self.field else prefix
-        return type(self)(field, self.message)
+        return self.at(f"{prefix}.{self.field}" if self.field else prefix)
 
 
 class InputError(CdrError, ValueError):
@@ -71,11 +77,6 @@ class AssumptionError(CdrError):
     def __init__(self, field: str, message: str | None = None, *, assumption: str = ""):
         super().__init__(field, message)
         self.assumption = assumption
-
-    def under(self, prefix: str) -> "AssumptionError":
-        moved = super().under(prefix)
-        moved.assumption = self.assumption
-        return moved
 
 
 class DesignError(CdrError):

@@ -1,39 +1,55 @@
 """The whole design: assumptions -> observer LMI -> K -> coupling gain -> certified document.
 
-``design(spec)`` returns a frozen ``Design`` carrying its evidence; ``Design.document()``
-is the ``gains.json`` content, which is re-checked by ``certify.checks.check_document``
-(the verifier's own judge) before ``design`` returns it.
+``design(spec)`` returns the one frozen :class:`Design`, which carries its evidence, its
+document (built once, :mod:`cdr_design.gains.document`; re-checked by the verifier's own
+judge, :func:`cdr_design.certify.checks.check_document`, before ``design`` returns) and
+what a notebook or a command wants from it: ``gains``, ``report()``, ``save()``,
+``prove()``, ``simulate()``, ``to_statespace()``.
 """
 
 from __future__ import annotations
 
 import functools
+import math
+import os
 from dataclasses import dataclass, replace
+from pathlib import Path
+from types import MappingProxyType
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cdr_design.synthesis.assumptions import AssumptionCheck, assumption3, require
-from cdr_design.certify.checks import CertificateReport, assumption_list, check_document
+from cdr_design.certify.checks import check_document
+from cdr_design.certify.evidence import CheckReport
+from cdr_design.errors import DesignError, OutputError
+from cdr_design.gains.document import design_document, design_margins
+from cdr_design.rules import digits
+from cdr_design.spec import Coupling, Mode, Recipe, Spec
+from cdr_design.synthesis.assumptions import AssumptionCheck, assumption_list, require
 from cdr_design.synthesis.conservatism import Conservatism, conservatism_report
-from cdr_design.synthesis.coupling import DEFAULT_C_FACTOR
-from cdr_design.synthesis.routes import CouplingResult, certify_coupling
-from cdr_design.errors import DesignError
-from cdr_design.gains.format import FORMAT, json_safe
+from cdr_design.synthesis.coupling import DEFAULT_C_FACTOR, default_c
 from cdr_design.synthesis.feedback import Feedback, choose_feedback
 from cdr_design.synthesis.graph import Spectrum, follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum
-from cdr_design.synthesis.spectrum import SpectralBound
 from cdr_design.synthesis.lemma3 import Lemma3Result, lemma3
 from cdr_design.synthesis.observer import ObserverDesign, augmented, riccati_observer
 from cdr_design.synthesis.observer_route import RouteChoice, design_observer
-from cdr_design.rules import digits
-from cdr_design.spec import Coupling, Mode, Recipe, Spec, spec_sha256
+from cdr_design.synthesis.routes import CouplingResult, certify_coupling
+from cdr_design.synthesis.spectrum import SpectralBound
 from cdr_design.threads import one_blas_thread
-from cdr_design.versions import versions
+
+if TYPE_CHECKING:
+    from cdr_design.simulation.result import SimulationResult
 
 __all__ = ["Design", "design", "DEFAULT_C_FACTOR"]
 
 
-@dataclass(frozen=True)
+def _read_only(a: np.ndarray) -> np.ndarray:
+    out = np.array(a, dtype=float)
+    out.flags.writeable = False
+    return out
+
+
+@dataclass(frozen=True, repr=False)
 class Design:
     """A certified design and its evidence.
 
@@ -46,8 +62,7 @@ class Design:
         ``observer_route`` says (``observer.method``).
     riccati : ObserverDesign or None
         The solver-free Riccati cross-check (W = I) of an LMI design (docs/maths.md, M3);
-        None when the Riccati route is the design (the LMI cross-check is then not run:
-        it would cost what the route avoids).
+        None when the Riccati route is the design.
     feedback : Feedback
     spectrum : Spectrum or None
         Nonzero eigenvalues of L (leaderless, adaptive) or of Lbar (leader-follower, dense only).
@@ -57,14 +72,18 @@ class Design:
     coupling : CouplingResult or None
         The chosen c, the route that certifies it and every route's evidence (fixed-gain modes).
     c0 : float or None
+    notes : tuple of str
     conservatism : Conservatism or None
         Every route's c_min side by side, with decay rates (docs/maths.md, M12).
-    certificate : CertificateReport
+    certificate : CheckReport
         The verifier's checks, run on ``document()``.
     observer_route : RouteChoice or None
         ``design.observer`` as asked, the route chosen first and why.
     observer_fallback : str or None
         Why auto's Riccati Q was not used and the LMI solved instead (None: no fallback).
+    warnings : tuple of str
+        What a user should know before deploying (a decay too slow for the simulation's
+        horizon); also in the report and among the document's notes.
     """
 
     spec: Spec
@@ -79,9 +98,12 @@ class Design:
     c0: float | None
     notes: tuple[str, ...]
     conservatism: Conservatism | None = None
-    certificate: CertificateReport | None = None
+    certificate: CheckReport | None = None
     observer_route: RouteChoice | None = None
     observer_fallback: str | None = None
+    warnings: tuple[str, ...] = ()
+
+    # ------------------------------------------------------------------ numbers
 
     @property
     def mode(self) -> Mode:
@@ -93,8 +115,16 @@ class Design:
 
     @property
     def c_min(self) -> float | None:
-        """The chosen route's c_min (exact: the grid threshold, a grid result)."""
+        """The chosen route's certified minimum coupling gain; None for the exact route,
+        which certifies c by a decay rate at c and has no certified minimum (its grid
+        threshold is :attr:`grid_threshold`)."""
         return self.coupling.c_min if self.coupling is not None else None
+
+    @property
+    def grid_threshold(self) -> float | None:
+        """The least c of the exact route's log grid above which every grid point has
+        Hurwitz error dynamics: a grid result, not a certificate (None when not computed)."""
+        return self.coupling.grid_threshold if self.coupling is not None else None
 
     @property
     def route(self) -> Coupling | None:
@@ -125,150 +155,130 @@ class Design:
     @functools.cached_property
     def margins(self) -> dict:
         """The margin report's numbers (also stored under ``margins``; computed once)."""
-        ob = self.observer
-        out = {
-            "Q_min_eig": ob.Q_min_eig,
-            "Q_max_eig": ob.Q_max_eig,
-            "Q_cond": ob.cond,
-            "lmi_max_eig": ob.lmi_max_eig,
-            "decay_rate": ob.decay_rate,
-            "observer_rate": ob.rate,
-            "unit_observer_abscissa": ob.unit_abscissa,
-            "A_minus_BK_abscissa": self.feedback.abscissa,
-            "norm_K": float(np.linalg.norm(self.feedback.K, 2)),
-            "norm_F": float(np.linalg.norm(self.spec.system.F, 2)),
-            "norm_G": ob.norm_G,
-            "norm_G_x": float(np.linalg.norm(ob.G_x, 2)),
-            "norm_G_w": float(np.linalg.norm(ob.G_w, 2)),
-        }
-        if self.observer_route is not None:
-            out["observer_route"] = {"requested": self.observer_route.requested.value, "route": ob.method,
-                                     "reason": self.observer_route.reason, "solver": ob.solver}
-            if self.observer_fallback is not None:
-                out["observer_route"]["fallback"] = self.observer_fallback
-        if self.riccati is not None:
-            out["riccati_lmi_max_eig"] = self.riccati.lmi_max_eig
-            out["riccati_decay_rate"] = self.riccati.decay_rate
-        elif ob.method == "riccati":
-            out["lmi_cross_check"] = ("not run: Q is the Riccati route's (docs/maths.md, M3), certified on its "
-                                      "own; the LMI SDP would cost what this route avoids")
-        if self.spectrum is not None:
-            out["alpha"] = self.spectrum.least_real_part
-            out["spectrum_complete"] = self.spectrum.complete
-        bound = self.spectral_bound
-        if bound is not None:
-            if bound.c_bound is not None:
-                out["spectral_c_bound"] = bound.c_bound
-            out["spectral_bound_method"] = bound.method if bound.certified else f"not certified: {bound.why}"
-        if self.lemma3 is not None:
-            p = self.lemma3.p
-            out.update({"recipe": self.lemma3.recipe.value, "P": p.tolist(), "p_max": float(p.max()),
-                        "r0": self.lemma3.r0, "r0_method": self.lemma3.r0_method})
-        if self.coupling is not None:
-            out.update({"c": self.c, "route": self.route.value, "c_min": self.c_min,
-                        "c_over_c_min": self.c / self.c_min if self.c_min else None})
-            out["decay"] = self.decay
-        if self.c0 is not None:
-            out["c0"] = self.c0
-            if self.spectrum is not None:
-                out["ideal_gain_1_over_alpha"] = 1.0 / self.spectrum.least_real_part
-        if self.error_abscissa is not None:
-            out["error_abscissa"] = self.error_abscissa
-        if self.conservatism is not None:
-            out["conservatism"] = self.conservatism.to_json()
-        return json_safe(out)
+        return design_margins(self)
+
+    @functools.cached_property
+    def _document(self) -> dict:
+        return design_document(self)
 
     def document(self) -> dict:
-        """The ``gains.json`` content (JSON-able, format cdr-gains/2)."""
-        ob, sysm = self.observer, self.spec.system
-        gains = {"K": self.feedback.K.tolist(), "F": sysm.F.tolist(),
-                 "G_x": ob.G_x.tolist(), "G_w": ob.G_w.tolist()}
+        """The ``gains.json`` content, format cdr-gains/2 (a copy of the one built once,
+        which :meth:`save` writes)."""
+        import copy
+
+        return copy.deepcopy(self._document)
+
+    @functools.cached_property
+    def _gains(self) -> MappingProxyType:
+        out: dict = {"K": _read_only(self.feedback.K), "F": _read_only(self.spec.system.F),
+                     "G_x": _read_only(self.observer.G_x), "G_w": _read_only(self.observer.G_w)}
         if self.c is not None:
-            gains["c"] = self.c
+            out["c"] = self.c
         if self.c0 is not None:
-            gains["c0"] = self.c0
-        graph: dict = {}
-        if self.mode is Mode.LEADERLESS:
-            graph = {"kind": "connectivity", "alpha": self.spectrum.least_real_part,
-                     "c_min": 1.0 / self.spectrum.least_real_part, "method": self.spectrum.method}
-        elif self.mode is Mode.LEADER_FOLLOWER:
-            l3 = self.lemma3
-            graph = {"kind": "lemma3", "P": l3.p.tolist(), "r0": l3.r0, "r0_method": l3.r0_method,
-                     "c_min": l3.c_min, "recipe": l3.recipe.value,
-                     "followers": [self.spec.graph.agents[i] for i in self._followers()],
-                     "tried": [{"recipe": t.recipe.value, "r0": _finite(t.r0), "c_min": _finite(t.c_min),
-                                "valid": t.valid, "lambda_min": t.lambda_min} for t in self.lemma3_tried]}
-        else:
-            graph = {"kind": "adaptive", "c0": self.c0,
-                     "alpha": self.spectrum.least_real_part if self.spectrum is not None else None}
-        certificates = {
-            "observer": {"Q": ob.Q.tolist(), "lmi_max_eig": ob.lmi_rate_max_eig, "Q_min_eig": ob.Q_min_eig,
-                         "method": ob.method, "decay_target": ob.decay_target, "rate": ob.rate},
-            "graph": graph,
-        }
-        if self.coupling is not None:
-            certificates["coupling"] = coupling_section(self.coupling)
-            certificates["decay"] = self.decay
-        if self.spec.design.gain_bound is not None:
-            certificates["gain"] = {"bound": self.spec.design.gain_bound, "norm_G": ob.norm_G}
-        return {
-            "format": FORMAT,
-            "mode": self.mode.value,
-            "spec": self.spec.normalised(),
-            "gains": gains,
-            "certificates": certificates,
-            "assumptions": [json_safe(a.to_json()) for a in self.assumptions],
-            "margins": self.margins,
-            "notes": list(self.notes),
-            "provenance": _provenance(self),
-        }
+            out["c0"] = self.c0
+        return MappingProxyType(out)
 
-    def _followers(self) -> list[int]:
-        leader = self.spec.design.leader
-        return [i for i in range(self.spec.graph.N) if i != leader]
+    @property
+    def gains(self) -> MappingProxyType:
+        """The deployed gains, read-only: ``K`` (m, n), ``F`` (m, s), ``G_x`` (n, n),
+        ``G_w`` (s, n) as numpy arrays, and ``c`` (fixed-gain modes) or ``c0`` (adaptive)."""
+        return self._gains
+
+    # ---------------------------------------------------------------- doors
+
+    def report(self, verbose: bool = False) -> str:
+        """The margin report ``cdr-design`` prints: a summary of a few lines, or with
+        ``verbose`` every table (``cdr-design --verbose``)."""
+        from cdr_design.report import format_report, format_summary
+
+        return format_report(self) if verbose else format_summary(self)
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the gains file atomically: the same bytes ``cdr-design -o path`` writes.
+
+        Raises
+        ------
+        OutputError
+            Field ``path``: a folder that does not exist, a symbolic link, a directory,
+            the spec file the design was read from...
+        """
+        from cdr_design.files import check_output_path, write_json_atomic
+
+        if not isinstance(path, (str, os.PathLike)) or isinstance(path, bytes) or str(path) == "":
+            raise OutputError("path", f"expected a file path (a str or os.PathLike), found {path!r:.60}")
+        source = self.spec.source
+        inputs = [("spec", source)] if source and os.path.exists(source) else []
+        check_output_path(path, "path", inputs=inputs)
+        return write_json_atomic(path, self._document, "path")
+
+    def prove(self):
+        """Prove every claim of the document in exact rational arithmetic, for the numbers
+        as written (``cdr-verify --exact``): an ``ExactReport`` (``.proven``, ``.proofs``)."""
+        from cdr_design.proof.document import prove_document
+
+        return prove_document(self._document)
+
+    def self_proof(self, output: str | os.PathLike, enabled: bool = True) -> str:
+        """cdr-design's proof of its own output, as the sentence its report prints.
+
+        Raises
+        ------
+        DesignError
+            A claim is refuted in exact arithmetic (nothing should be written).
+        """
+        from cdr_design.proof.document import self_proof
+
+        return self_proof(self._document, self.spec, output, enabled=enabled)
+
+    def to_statespace(self, kind: str = "network"):
+        """The closed loop as python-control systems (``pip install -e '.[control]'``).
+
+        Parameters
+        ----------
+        kind : {"network", "observer_error"}
+            ``"network"``: one ``control.StateSpace`` from the stacked disturbance states
+            to the disagreement; ``"observer_error"``: a tuple, one system
+            ``A_H - c lambda G H`` per eigenvalue lambda of the coupling matrix.
+
+        Raises
+        ------
+        InputError
+            ``kind``: unknown, the adaptive design (nonlinear), or too large; ``control``:
+            python-control is not installed.
+        """
+        from cdr_design.interop.control import to_statespace
+
+        return to_statespace(self, kind)
+
+    def simulate(self, **options) -> SimulationResult:
+        """Simulate this design's network and judge it: :func:`cdr_design.simulation.run.simulate`
+        (``cdr.simulate``) with this design's spec and gains; the same options
+        (``horizon``, ``x0``, ``w0``, ``samples``, ``method``, ``progress``)."""
+        from cdr_design.simulation.run import simulate
+
+        checks = self.certificate.checks if self.certificate is not None else ()
+        return simulate(self.spec, self._document["gains"], certificates=checks, **options)
+
+    # ------------------------------------------------------------ notebooks
+
+    def __repr__(self) -> str:
+        from cdr_design.report import headline
+
+        return f"<Design {headline(self)}>"
+
+    def _repr_html_(self) -> str:
+        from cdr_design.report import format_html
+
+        return format_html(self)
 
 
-def coupling_section(cr: CouplingResult) -> dict:
-    """``certificates.coupling``: the route, what was requested, and each claimed certificate."""
-    claims: dict = {}
-    for route in cr.claims:
-        e = cr.of(route)
-        if route is Coupling.LEMMA3:
-            claims["lemma3"] = {"c_min": e.c_min}
-        elif route is Coupling.SPECTRAL:
-            b = cr.spectral
-            claims["spectral"] = {"lower": cr.spectral_lower, "c_min": e.c_min, "method": b.method,
-                                  "components": b.components, "largest": b.largest}
-        else:
-            ex, enc = cr.exact, cr.enclosure
-            claims["exact"] = {"rate": ex.rate, "abscissa": ex.abscissa, "discs": ex.discs,
-                               "method": enc.method, "components": enc.components, "largest": enc.largest}
-    out = {"route": cr.route.value, "requested": cr.requested.value, "claims": claims}
-    if cr.fastest is not None:
-        out["fastest"] = {"lo": cr.fastest.lo, "hi": cr.fastest.hi, "rate": cr.exact.rate}
-    return out
-
-
-def _finite(x: float) -> float | None:
-    return float(x) if np.isfinite(x) else None
-
-
-def _provenance(d: Design) -> dict:
-    return {
-        "package": "cdr_design",
-        "versions": versions(("cdr_design", "numpy", "scipy", "cvxpy", "clarabel", "pyyaml", "typer")),
-        "solver": d.observer.solver,
-        "solver_status": d.observer.status,
-        "observer_method": d.observer.method,
-        "sdp_margin_mu": d.observer.target_margin if d.observer.method == "lmi" else None,
-        "spec_sha256": spec_sha256(d.spec),
-        "source": d.spec.source,
-    }
-
-
-def _with_alpha(checks, adjacency, names, alpha) -> list[AssumptionCheck]:
-    """Assumption 3 again, now with the connectivity alpha as its margin."""
-    return [assumption3(adjacency, names, alpha) if a.key == "3" else a for a in checks]
+def _carry_caches(old: Design, new: Design) -> Design:
+    """``new`` (a :func:`dataclasses.replace` of ``old`` that changes no number of the
+    document) keeps ``old``'s built document and margins: built once, not twice."""
+    for name in ("_document", "margins"):
+        if name in old.__dict__:
+            new.__dict__[name] = old.__dict__[name]
+    return new
 
 
 @one_blas_thread()
@@ -289,20 +299,9 @@ def design(spec: Spec, *, cross_check: bool = True) -> Design:
                           "check the scaling of system matrices and edge weights.") from None
 
 
-def _design(spec: Spec, cross_check: bool) -> Design:
-    sysm, graph, mode = spec.system, spec.graph, spec.design.mode
-    names = graph.agents
-    adjacency = graph.adjacency()
-    A_H, H = augmented(sysm.A, sysm.D, sysm.S)
-    beta = spec.design.decay_rate if spec.design.decay_rate is not None else 0.0
-
-    checks = assumption_list(spec, A_H, H, adjacency)
-    require(checks)
-
-    lap = laplacian(adjacency)
-    notes: list[str] = []
-    spectrum, l3, tried, c0 = None, None, (), None
-    matrix, lemma3_c_min, lemma3_what = None, None, ""
+def _graph_step(spec: Spec, lap, notes: list[str]):
+    """The graph's part of the design: ``(spectrum, lemma3, tried, matrix, lemma3 c_min, its words)``."""
+    graph, mode = spec.graph, spec.design.mode
     if mode is Mode.LEADER_FOLLOWER:
         lbar, _ = follower_block(lap, spec.design.leader)
         l3, tried = lemma3(lbar, spec.design.recipe)
@@ -314,13 +313,12 @@ def _design(spec: Spec, cross_check: bool) -> Design:
                 f"r0 = {l3.r0:.6g}, c_min = {l3.c_min:.6g}.")
         elif l3.recipe is Recipe.PAPER:
             notes.append("Lemma 3: the paper's recipe P = diag(Lbar^-1 1)^-1 is valid on this graph.")
-        matrix, lemma3_c_min, lemma3_what = lbar, l3.c_min, "2 p_max / r0"
-        spectrum = nonsingular_spectrum(lbar)
         notes.append(
-            f"Leader-follower: the leader (agent {names[spec.design.leader]}) takes no control "
+            f"Leader-follower: the leader (agent {graph.agents[spec.design.leader]}) takes no control "
             "(u = 0), so its own disturbance is not rejected; the followers track the disturbed "
             "leader (docs/maths.md, M7).")
-    elif mode is Mode.LEADERLESS:
+        return nonsingular_spectrum(lbar), l3, tried, lbar, l3.c_min, "2 p_max / r0"
+    if mode is Mode.LEADERLESS:
         spectrum = nonzero_spectrum(lap)
         if not spectrum.covered:
             raise DesignError(
@@ -329,12 +327,22 @@ def _design(spec: Spec, cross_check: bool) -> Design:
                 f"certified: ARPACK did not show that the least real part of eig(L) is among the "
                 f"{spectrum.eigenvalues.size} eigenvalues nearest 0 that it found. Use mode "
                 "leader-follower (Lemma 3 needs no spectrum) or a smaller network.")
-        matrix, lemma3_c_min, lemma3_what = lap, 1.0 / spectrum.least_real_part, "1 / alpha"
-        checks = _with_alpha(checks, adjacency, names, spectrum.least_real_part)
-    else:
-        c0 = float(spec.design.c0)
-        spectrum = nonzero_spectrum(lap, symmetric=True)  # informational: 1/alpha
-        checks = _with_alpha(checks, adjacency, names, spectrum.least_real_part)
+        return spectrum, None, (), lap, 1.0 / spectrum.least_real_part, "1 / alpha"
+    return nonzero_spectrum(lap, symmetric=True), None, (), None, None, ""  # adaptive: 1/alpha informs
+
+
+def _design(spec: Spec, cross_check: bool) -> Design:
+    sysm, mode = spec.system, spec.design.mode
+    adjacency = spec.graph.adjacency()
+    A_H, H = augmented(sysm.A, sysm.D, sysm.S)
+    beta = spec.design.decay_rate if spec.design.decay_rate is not None else 0.0
+
+    require(assumption_list(spec, A_H, H, adjacency))
+    notes: list[str] = []
+    spectrum, l3, tried, matrix, lemma3_c_min, lemma3_what = _graph_step(spec, laplacian(adjacency), notes)
+    alpha = spectrum.least_real_part if mode is not Mode.LEADER_FOLLOWER else None
+    checks = assumption_list(spec, A_H, H, adjacency, alpha)  # Assumption 3 with its margin, alpha
+    c0 = float(spec.design.c0) if mode is Mode.ADAPTIVE else None
 
     if mode is not Mode.ADAPTIVE and spec.design.c0 is not None:
         notes.append(f"design.c0 = {spec.design.c0:g} is read in adaptive mode only; ignored here.")
@@ -351,36 +359,61 @@ def _design(spec: Spec, cross_check: bool) -> Design:
             notes.append(f"warning: the Riccati cross-check of (4) (docs/maths.md, M3) did not "
                          f"certify: {exc.message} The LMI's Q above is certified on its own.")
 
-    coupling, conservatism = None, None
+    coupling, conservatism, warnings = None, None, ()
     if mode is not Mode.ADAPTIVE:
         coupling = certify_coupling(spec, A_H, H, observer.G, observer.rate, matrix, lemma3_c_min,
                                     lemma3_what)
-        _require_rate(spec, coupling, feedback)
+        _require_rate(spec, coupling)
         conservatism = conservatism_report(spec, A_H, H, observer, coupling, l3, tried, matrix)
+        warnings = _slow_decay(spec, coupling, feedback, observer.rate)
     result = Design(spec=spec, assumptions=tuple(checks), observer=observer, riccati=riccati,
                     feedback=feedback, spectrum=spectrum, lemma3=l3, lemma3_tried=tuple(tried),
-                    coupling=coupling, c0=c0, notes=tuple(notes), conservatism=conservatism,
-                    observer_route=chosen.choice, observer_fallback=chosen.fallback)
-    report = check_document(result.document(), spec)
+                    coupling=coupling, c0=c0, notes=tuple(notes) + warnings, conservatism=conservatism,
+                    observer_route=chosen.choice, observer_fallback=chosen.fallback, warnings=warnings)
+    report = check_document(result._document, spec)
     if not report.ok:
         failed = "; ".join(f"{ch.name}: {ch.detail}" for ch in report.failed)
         raise DesignError("", f"the design did not pass its own certificate re-check: {failed}")
-    return replace(result, certificate=report)
+    return _carry_caches(result, replace(result, certificate=report))
 
 
-def _require_rate(spec: Spec, cr: CouplingResult, feedback: Feedback) -> None:
+def _require_rate(spec: Spec, cr: CouplingResult) -> None:
     """``design.decay_rate``: the certified error rate of some claim must exceed beta (the
     feedback's rate is enforced by :func:`choose_feedback`)."""
     beta = spec.design.decay_rate
-    if beta is None:
+    if beta is None or cr.error_rate > beta:
         return
-    if cr.error_rate > beta:
-        return
-    sp = cr.of(Coupling.SPECTRAL)
-    l3 = cr.of(Coupling.LEMMA3)
-    bounds = [e for e in (sp, l3) if e.c_min is not None]
-    advice = (f"; c >= {min(e.c_min for e in bounds) * 1.1:.6g} ({DEFAULT_C_FACTOR} x the least certified "
+    bounds = [e for e in (cr.of(Coupling.SPECTRAL), cr.of(Coupling.LEMMA3)) if e.c_min is not None]
+    advice = (f"; c >= {default_c(min(e.c_min for e in bounds)):.6g} ({DEFAULT_C_FACTOR} x the least certified "
               "c_min, where the LMI on A_H + beta I guarantees the rate) meets it" if bounds else "")
     raise DesignError("design.decay_rate",
                       f"decay rate {beta:g} is not met at c = {digits(cr.c)}: the error dynamics' certified "
                       f"rate there is {cr.error_rate:.6g} (route {cr.route.value}){advice}.")
+
+
+def _slow_decay(spec: Spec, cr: CouplingResult, feedback: Feedback, lmi_rate: float) -> tuple[str, ...]:
+    """A warning when the certified decay of every disagreement is too slow to reach the
+    simulation's tolerance within its horizon (docs/maths.md, M9): ``ln(1 / tolerance) / rate``
+    seconds, against ``simulation.horizon``.  The design is certified, and a slow c may be
+    what the user means, so it is a warning, not a refusal; it names the c that would do."""
+    sim = spec.simulation
+    rate = min(cr.error_rate, feedback.rate)
+    need = math.log(1.0 / sim.tolerance)
+    if rate > 0 and need / rate <= sim.horizon:
+        return ()
+    seconds = f"{need / rate:.3g} s" if rate > 0 else "forever"
+    text = (f"warning: the certified decay rate of every disagreement, {rate:.3g} 1/s (error dynamics "
+            f"{cr.error_rate:.3g}, A - BK {feedback.rate:.3g}), reaches the simulation's tolerance "
+            f"{sim.tolerance:g} only after ln(1/{sim.tolerance:g}) / {rate:.3g} = {seconds}, longer than "
+            f"simulation.horizon = {sim.horizon:g} s: cdr-verify's consensus verdict will fail at that horizon")
+    if feedback.rate * sim.horizon < need:
+        text += (f"; A - BK itself is too slow (rate {feedback.rate:.3g}): choose K (design.K lqr, or "
+                 "design.decay_rate) or a longer horizon")
+    else:
+        bounds = [e.c_min for e in (cr.of(Coupling.SPECTRAL), cr.of(Coupling.LEMMA3)) if e.c_min is not None]
+        if bounds and min(lmi_rate, feedback.rate) * sim.horizon >= need:  # the LMI's rate holds there
+            text += (f"; c = {default_c(min(bounds)):.6g} ({DEFAULT_C_FACTOR} x the least certified c_min, "
+                     f"the default) certifies {min(lmi_rate, feedback.rate):.3g} 1/s, enough within the horizon")
+        else:
+            text += "; raise c, set design.decay_rate, or lengthen simulation.horizon"
+    return (text + ".",)

@@ -1,12 +1,22 @@
-"""The margin report printed by ``cdr-design`` (the same numbers go to ``margins``)."""
+"""The margin report printed by ``cdr-design`` (the same numbers go to ``margins``).
+
+:func:`format_summary` is the default: one line per part of the design (assumptions,
+observer, feedback, coupling, decay, conservatism, warnings, re-check).
+:func:`format_report` is every table (``cdr-design --verbose``); :func:`format_html` the
+summary as an HTML table (``Design._repr_html_``); :func:`headline` one line
+(``repr(design)``).  A design is a :class:`cdr_design.pipeline.Design`; this module reads
+its attributes and does not import it (the Design imports this module).
+"""
 
 from __future__ import annotations
 
-from cdr_design.certify.evidence import tally
-from cdr_design.pipeline import Design
-from cdr_design.spec import Mode
+import html
 
-__all__ = ["format_report", "format_proofs", "short_list", "summary"]
+from cdr_design.certify.evidence import tally
+from cdr_design.spec import Coupling, Mode
+
+__all__ = ["format_report", "format_summary", "format_html", "headline", "summary_rows", "report_json", "format_proofs",
+           "short_list", "summary"]
 
 
 def short_list(values, digits: int = 6, most: int = 8) -> str:
@@ -29,7 +39,7 @@ def _g(x, digits: int = 6) -> str:
     return "-" if x is None else f"{x:.{digits}g}"
 
 
-def _coupling_lines(d: Design, m: dict) -> list[str]:
+def _coupling_lines(d, m: dict) -> list[str]:
     cr = d.coupling
     lines = [f"Coupling (design.coupling {cr.requested.value}; c certified by the {cr.route.value} route)"]
     if d.mode is Mode.LEADER_FOLLOWER:
@@ -67,15 +77,16 @@ def _coupling_lines(d: Design, m: dict) -> list[str]:
         lines += ["", "Conservatism: every bound on c for this G (decay rates are numeric, 1/s)",
                   f"  {'bound':<58} {'c_min':>10} {'c / c_min':>10} {'rate at 1.1 c_min':>18}"]
         for r in d.conservatism.rows:
-            label = r.label + (" [grid]" if r.kind == "grid" else "")
+            label = r.label + (" [grid]" if r.kind == "grid" else "")  # a grid threshold, labelled as one
             note = f"  ({r.note})" if r.note else ""
             ratio = _g(d.c / r.c_min, 4) if r.c_min else "-"
             lines.append(f"  {label:<58} {_g(r.c_min):>10} {ratio:>10} {_g(r.rate_at_default):>18}{note}")
         cons = d.conservatism
         lines.append("  [grid]: the least c of a log grid above which every grid point has Hurwitz error "
                      "dynamics; a grid result, not a certificate")
-        ratio = _g(d.c / cons.c_min) if cons.c_min else "-"
-        lines.append(f"  chosen: c = {d.c:.6g}, certified by the {cr.route.value} route (c / its c_min = {ratio}); "
+        ratio = (f"c / its c_min = {_g(d.c / cons.c_min)}" if cons.c_min else
+                 "a rate at c, no certified minimum")
+        lines.append(f"  chosen: c = {d.c:.6g}, certified by the {cr.route.value} route ({ratio}); "
                      f"rate at c {_g(cons.rate_at_c)} numeric, {cons.certified_rate:.6g} certified")
     return lines
 
@@ -90,7 +101,7 @@ def format_proofs(report) -> str:
     return "\n".join(lines)
 
 
-def format_report(d: Design) -> str:
+def format_report(d) -> str:
     """A plain-text margin report for a certified design."""
     m = d.margins
     spec = d.spec
@@ -110,7 +121,9 @@ def format_report(d: Design) -> str:
         _row("lambda_min(Q)", f"{m['Q_min_eig']:.6g}"),
         _row("lambda_max(Q A_H + A_H' Q - 2 H'H)", f"{m['lmi_max_eig']:.6g}"),
         _row("cond(Q)", f"{m['Q_cond']:.6g}"),
-        _row("certified decay rate -lmax(M) / lmax(Q)", f"{m['decay_rate']:.6g}"),
+        _row("V = e'Qe decays at -lmax(M) / lmax(Q)", f"{m['lyapunov_rate']:.6g} (Lyapunov rate)"),
+        _row("certified observer-error decay rate", f"{m['observer_rate']:.6g} (of ||e||: half of it, "
+                                                    "less rounding)"),
         _row("spectral abscissa of A_H - G H", f"{m['unit_observer_abscissa']:.6g}"),
     ]
     if d.riccati is not None:
@@ -137,9 +150,117 @@ def format_report(d: Design) -> str:
         lines.append(_row("c0 (initial c_ij; fully distributed)", f"{d.c0:.6g}"))
         if "ideal_gain_1_over_alpha" in m:
             lines.append(_row("1 / alpha (what the c_ij need not know)", f"{m['ideal_gain_1_over_alpha']:.6g}"))
-    if d.notes:
+    if d.notes:  # the warnings are among them
         lines += ["", "Notes"] + [f"  - {note}" for note in d.notes]
     if d.certificate is not None:
         lines += ["", f"Certificate re-check: {summary(d.certificate.checks)}"]
     return "\n".join(lines)
 
+
+
+# ------------------------------------------------------------------ the summary
+
+
+def _routes(d) -> str:
+    cr = d.coupling
+    others = [r.value for r in cr.claims if r is not cr.route]
+    return f"certified by the {cr.route.value} route" + (f" (also {', '.join(others)})" if others else "")
+
+
+def _bounds(d) -> str:
+    """The conservatism table in one line: each certified c_min, and the grid threshold labelled."""
+    parts = []
+    for r in d.conservatism.rows:
+        if r.c_min is None:
+            continue
+        if r.kind == "grid":
+            parts.append(f"exact: no certified minimum (grid threshold {r.c_min:.3g}, not a certificate)")
+        elif r.route is Coupling.LEMMA3 and d.mode is Mode.LEADER_FOLLOWER:
+            if r.note == "chosen recipe":
+                parts.insert(0, f"lemma3 {r.c_min:.3g} ({r.label.split(',')[1].split(':')[0].strip()})")
+        else:
+            parts.append(f"{r.route.value} {r.c_min:.3g}")
+    return "c_min " + "; ".join(parts) if parts else "no bound on c available"
+
+
+def summary_rows(d) -> list[tuple[str, str]]:
+    """``(part, one line)`` for each part of the design: the summary's rows."""
+    m, ob = d.margins, d.observer
+    rows = [("assumptions", ", ".join(a.key for a in d.assumptions) + (" hold" if all(a.holds for a in d.assumptions)
+                                                                       else " (not all hold)")),
+            ("observer", f"{ob.method} via {ob.solver}, re-checked: cond(Q) {ob.cond:.3g}, ||G||_2 {ob.norm_G:.3g}; "
+                         f"observer error decays at >= {ob.rate:.3g} 1/s (V = e'Qe at {ob.lyapunov_rate:.3g})"),
+            ("feedback", f"K {d.feedback.source}; A - BK abscissa {m['A_minus_BK_abscissa']:.3g}")]
+    if d.coupling is not None:
+        decay = d.decay
+        req = "" if decay["required"] is None else f" (design.decay_rate {decay['required']:g})"
+        rows += [("coupling", f"c = {d.c:.6g}, {_routes(d)}"),
+                 ("decay", f"error dynamics {decay['error_rate']:.3g} 1/s ({decay['error_route']}), A - BK "
+                           f"{decay['feedback_rate']:.3g}; every disagreement >= {decay['rate']:.3g} 1/s{req}")]
+        if d.conservatism is not None:
+            rows.append(("conservatism", _bounds(d)))
+    if d.c0 is not None:
+        rows.append(("coupling", f"adaptive, c_ij(0) = c0 = {d.c0:.6g} (fully distributed)"))
+    rows += [("warning", w.removeprefix("warning: ")) for w in d.warnings]
+    if d.certificate is not None:
+        rows.append(("re-check", tally(d.certificate.checks) + " (the verifier's own judge, no solver)"))
+    return rows
+
+
+def headline(d) -> str:
+    """One line: the problem, c and its route, the certified decay, the re-check."""
+    spec = d.spec
+    parts = [f"{spec.name}: {d.mode.value}, N = {spec.graph.N}"]
+    if d.coupling is not None:
+        parts.append(f"c = {d.c:.6g} ({d.route.value} route)")
+        parts.append(f"every disagreement decays at >= {d.decay['rate']:.3g} 1/s")
+    elif d.c0 is not None:
+        parts.append(f"adaptive, c0 = {d.c0:.6g}")
+    if d.certificate is not None:
+        parts.append(tally(d.certificate.checks))
+    return "; ".join(parts)
+
+
+def format_summary(d) -> str:
+    """The default report: a title line and one line per part (:func:`summary_rows`)."""
+    spec = d.spec
+    lines = [f"cdr-design: {spec.name} ({d.mode.value}, N = {spec.graph.N}, n = {spec.system.n}, "
+             f"m = {spec.system.m}, s = {spec.system.s})"]
+    lines += [f"  {part:<13} {text}" for part, text in summary_rows(d)]
+    return "\n".join(lines)
+
+
+def format_html(d) -> str:
+    """The summary as an HTML table (a notebook's rich display of a Design)."""
+    esc = html.escape
+    body = "".join(f"<tr><th style='text-align:left'>{esc(part)}</th><td style='text-align:left'>{esc(text)}</td></tr>"
+                   for part, text in summary_rows(d))
+    spec = d.spec
+    title = (f"{esc(spec.name)}: {esc(d.mode.value)}, N = {spec.graph.N}, n = {spec.system.n}, "
+             f"m = {spec.system.m}, s = {spec.system.s}")
+    return f"<table><caption style='text-align:left'><b>Design</b> {title}</caption>{body}</table>"
+
+
+def report_json(d, proof_note: str | None = None, output=None) -> dict:
+    """The report as JSON (``cdr-design --json``): the summary's parts, the margin report's
+    numbers, the assumptions, the warnings and every check of the re-check."""
+    from cdr_design.gains.format import json_safe
+
+    spec = d.spec
+    out = {
+        "name": spec.name, "mode": d.mode.value, "N": spec.graph.N, "n": spec.system.n, "m": spec.system.m,
+        "s": spec.system.s,
+        "summary": dict((part, text) for part, text in summary_rows(d) if part != "warning"),
+        "assumptions": [a.to_json() for a in d.assumptions],
+        "margins": d.margins,
+        "warnings": list(d.warnings),
+        "notes": list(d.notes),
+        "certificate": None if d.certificate is None else {
+            "ok": d.certificate.ok, "tally": tally(d.certificate.checks),
+            "checks": [c.to_json() for c in d.certificate.checks]},
+    }
+    if proof_note is not None:
+        out["exact_proof"] = proof_note
+    if output is not None:
+        out["output"] = str(output)
+    return json_safe(out)

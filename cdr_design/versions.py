@@ -7,7 +7,7 @@ import functools
 import importlib.metadata
 import platform
 
-__all__ = ["versions"]
+__all__ = ["versions", "package_version"]
 
 
 def versions(names: tuple[str, ...]) -> dict[str, str | None]:
@@ -26,3 +26,9 @@ def _versions(names: tuple[str, ...]) -> tuple[tuple[str, str | None], ...]:
             out[name] = None
     out["python"] = platform.python_version()
     return tuple(out.items())
+
+
+def package_version() -> str:
+    """This toolkit's version, as installed (pyproject.toml is its one home): ``--version`` and
+    ``cdr_design.__version__``."""
+    return versions(("cdr_design",))["cdr_design"] or "unknown (not installed)"

@@ -53,3 +53,32 @@ def yf22(docs):
     """The paper's example's gains document, a fresh copy to tamper with."""
     return copy.deepcopy(docs["yf22"])
 
+
+
+@pytest.fixture(scope="session", autouse=True)
+def every_document_follows_the_gains_schema():
+    """Every gains document a design builds in this test session (``gains.document.design_document``,
+    the one builder, which ``Design.save`` and cdr-design write) is validated against the
+    published ``docs/gains.schema.json``, as JSON text read back: a document the schema
+    refuses fails the test that built it.  Documents a test tampers with are copies, and are
+    not built by the design."""
+    import json
+
+    import jsonschema
+
+    import cdr_design.pipeline as pipeline
+    from cdr_design.files import json_text
+
+    validator = jsonschema.Draft202012Validator(json.loads((ROOT / "docs" / "gains.schema.json").read_text()))
+    build = pipeline.design_document
+
+    def checked(design):
+        document = build(design)
+        error = jsonschema.exceptions.best_match(validator.iter_errors(json.loads(json_text(document))))
+        assert error is None, (f"the gains document of {design.spec.name!r} breaks docs/gains.schema.json: "
+                               f"{'.'.join(map(str, error.absolute_path))}: {error.message[:300]}")
+        return document
+
+    pipeline.design_document = checked
+    yield validator
+    pipeline.design_document = build

@@ -141,7 +141,8 @@ def test_design_save_is_the_file_cdr_design_writes(tmp_path):
     assert result.exit_code == 0, result.output
     assert ours.read_bytes() == (tmp_path / "cli.json").read_bytes()
     assert d.report() in result.output
-    assert d.gains == json.loads(ours.read_text())["gains"] and d.margins["c"] == 10
+    as_lists = {k: v.tolist() if isinstance(v, np.ndarray) else v for k, v in d.gains.items()}
+    assert as_lists == json.loads(ours.read_text())["gains"] and d.margins["c"] == 10
 
 
 def test_verify_reports_without_raising_and_proves_when_asked(paper, tmp_path):
@@ -172,13 +173,15 @@ def test_simulate_returns_trajectories_verdicts_and_figures(paper, monkeypatch):
 
 
 def test_simulate_a_document_agrees_with_cdr_verify(paper, tmp_path):
-    from cdr_design.certify.verify import check_gains
-    from cdr_design.simulation.outputs import simulate_verified
-
+    """cdr-verify goes through cdr.simulate: the trajectories it saves are the API's, bit for bit."""
     path = paper.save(tmp_path / "g.json")
     ours = cdr.simulate(path)
-    cli = simulate_verified(check_gains(path))
-    assert ours.checks == cli.checks and np.array_equal(ours.x, cli.sim.x)
+    cli = CliRunner().invoke(verify_app, [str(path), "--save", str(tmp_path / "run.npz")])
+    assert cli.exit_code == 0, cli.output
+    saved = np.load(tmp_path / "run.npz")
+    assert np.array_equal(saved["x"], ours.x) and np.array_equal(saved["u"], ours.u)
+    assert str(saved["verdict"]) == "VERIFIED: consensus reached"
+    assert json.loads(str(saved["checks"])) == [c.to_json() for c in ours.checks]
 
 
 def test_bad_simulation_options_raise_not_exit(paper):

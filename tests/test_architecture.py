@@ -15,16 +15,15 @@ PACKAGE = Path(__file__).resolve().parents[1] / "cdr_design"
 #: Lowest first.  A module may import its own layer's other modules and any lower layer.
 LAYERS = [
     {"cdr_design.errors"},
-    {"cdr_design.rules", "cdr_design.files", "cdr_design.threads", "cdr_design.versions"},
+    {"cdr_design.rules", "cdr_design.files", "cdr_design.threads", "cdr_design.versions", "cdr_design.vocabulary"},
     {"cdr_design.spec"},
     {"cdr_design.synthesis"},
     {"cdr_design.gains"},
     {"cdr_design.certify"},
     {"cdr_design.proof"},
-    {"cdr_design.pipeline"},
-    {"cdr_design.report"},
     {"cdr_design.simulation"},
-    {"cdr_design.interop"},
+    {"cdr_design.interop", "cdr_design.report"},
+    {"cdr_design.pipeline"},
     {"cdr_design.api"},
     {"cdr_design.sweep"},
     {"cdr_design.cli"},
@@ -127,3 +126,37 @@ def test_the_judge_does_not_import_the_solver():
             names = ([a.name for a in node.names] if isinstance(node, ast.Import)
                      else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
             assert not any(n.split(".")[0] == "cvxpy" for n in names), path
+
+
+ARCHITECTURE = PACKAGE.parent / "docs" / "architecture.md"
+
+
+def _section(text: str, title: str) -> str:
+    return text.split(f"## {title}\n", 1)[1].split("\n## ", 1)[0]
+
+
+def test_architecture_md_lists_every_module_and_no_other():
+    import re
+
+    listed = set(re.findall(r"`(cdr_design/[\w/]+\.py)`", _section(ARCHITECTURE.read_text(), "Modules")))
+    files = {str(p.relative_to(PACKAGE.parent)) for p in PACKAGE.rglob("*.py") if p.name != "__init__.py"}
+    assert not files - listed, f"modules missing from docs/architecture.md: {sorted(files - listed)}"
+    assert not listed - files, f"docs/architecture.md lists modules that do not exist: {sorted(listed - files)}"
+
+
+def test_architecture_md_draws_these_layers_with_whole_numbers():
+    import re
+
+    rows = re.findall(r"^\| (\S+) \| (.+?) \| .+ \|$", _section(ARCHITECTURE.read_text(), "Layers"), flags=re.M)
+    rows = [(k, cell) for k, cell in rows if k != "layer" and not k.startswith("-")]
+    assert [k for k, _ in rows] == [str(n) for n in range(len(LAYERS))]
+    for (k, cell), layer in zip(rows, LAYERS):
+        names = {"cdr_design." + name.rstrip("/").removesuffix(".py").replace("/", ".")
+                 for name in re.findall(r"`([\w/.]+)`", cell)}
+        assert names == layer, f"layer {k}: docs/architecture.md has {sorted(names)}, the test {sorted(layer)}"
+
+
+def test_no_module_is_over_500_lines():
+    long = {str(p.relative_to(PACKAGE.parent)): n for p in PACKAGE.rglob("*.py")
+            if (n := len(p.read_text().splitlines())) > 500}
+    assert not long, f"split these by idea: {long}"

@@ -11,7 +11,7 @@ from cdr_design.synthesis.observer import augmented
 from cdr_design.certify.evidence import Status
 from cdr_design.certify.verify import check_gains
 from cdr_design.errors import SpecError
-from cdr_design.gains.writer import write_json_atomic
+from cdr_design.files import write_json_atomic
 from cdr_design.spec import Coupling, Mode, parse_spec
 from cdr_design.synthesis.coupling import c_rtol
 

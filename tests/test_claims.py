@@ -18,7 +18,7 @@ from cdr_design.certify.verify import check_gains
 from cdr_design.cli.verify import app
 from cdr_design.errors import SpecError
 from cdr_design.gains.format import INFORMATIONAL
-from cdr_design.gains.writer import write_json_atomic
+from cdr_design.files import write_json_atomic
 from cdr_design.pipeline import design
 from cdr_design.report import format_report, summary
 from cdr_design.spec import parse_spec, spec_sha256

@@ -21,7 +21,7 @@ def run(args):
 
 def test_yf22_writes_gains_and_prints_the_papers_numbers(tmp_path):
     out = tmp_path / "gains.json"
-    result = run([CONFIGS / "yf22.yaml", "-o", out])
+    result = run([CONFIGS / "yf22.yaml", "-o", out, "--verbose"])
     assert result.exit_code == 0, result.output
     for text in ["diag(0.25, 0.142857, 0.2, 0.166667)", "0.0537", "9.31", "c_min = 2 p_max / r0", "lemma3 route: claimed"]:
         assert text in result.output
@@ -248,9 +248,39 @@ def test_unwritable_output_exits_2(tmp_path):
         in result.output
 
 
+def test_the_default_report_is_a_summary_of_a_few_lines(tmp_path):
+    """The paper's example: one line per part, the numbers that decide, at most 25 lines."""
+    out = tmp_path / "gains.json"
+    result = run([CONFIGS / "yf22.yaml", "-o", out])
+    assert result.exit_code == 0, result.output
+    lines = result.output.splitlines()
+    assert len(lines) <= 25 and lines[-1] == f"wrote {out}"
+    text = result.output
+    assert re.search(r"assumptions +1, 2, lemma1, 6 hold", text)
+    assert re.search(r"coupling +c = 10, certified by the exact route \(also spectral, lemma3\)", text)
+    assert re.search(r"c_min lemma3 9\.31 \(paper recipe\); spectral 5\.53; exact: no certified minimum "
+                     r"\(grid threshold 0\.000553, not a certificate\)", text), text
+    assert re.search(r"observer error decays at >= 0\.0565 1/s \(V = e'Qe at 0\.113\)", text), text
+    assert re.search(r"every disagreement >= 0\.284 1/s", text) and "20 exact proofs: 20 proven" in text
+    verbose = run([CONFIGS / "yf22.yaml", "-o", out, "--verbose"])
+    assert verbose.exit_code == 0 and len(verbose.output.splitlines()) > 45 and "Conservatism" in verbose.output
+
+
+def test_json_prints_the_report_as_json_only(tmp_path):
+    out = tmp_path / "gains.json"
+    result = run([CONFIGS / "yf22.yaml", "-o", out, "--json"])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.output)  # nothing but the JSON on stdout
+    assert report["margins"]["c"] == 10 and report["margins"]["c_min"] is None  # exact route: no certified c_min
+    assert report["margins"]["grid_threshold"] == pytest.approx(5.53014e-4, rel=1e-5)
+    assert report["certificate"]["ok"] and report["output"] == str(out) and "20 proven" in report["exact_proof"]
+    assert report["margins"]["lyapunov_rate"] == pytest.approx(2 * report["margins"]["observer_rate"], rel=1e-6)
+    assert json.loads(out.read_text())["gains"]["c"] == 10
+
+
 def test_quiet_prints_no_report_but_writes_the_file(tmp_path):
     out = tmp_path / "gains.json"
-    loud = run([CONFIGS / "yf22.yaml", "-o", out])
+    loud = run([CONFIGS / "yf22.yaml", "-o", out, "--verbose"])
     assert loud.exit_code == 0 and "Conservatism" in loud.output
     out.unlink()
     result = run([CONFIGS / "yf22.yaml", "-o", out, "--quiet"])

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import json
 import subprocess
 import sys
@@ -30,9 +32,9 @@ def _design(tmp_path, spec=CONFIGS / "yf22.yaml", *extra):
 def test_cdr_design_proves_its_own_output_and_cdr_verify_agrees(tmp_path):
     result, out = _design(tmp_path)
     assert result.exit_code == 0, result.output
-    assert "Exact proof:" in result.output and "proven in" in result.output
+    assert re.search(r"exact proof +\d+ exact proofs: \d+ proven in", result.output), result.output
     assert "every claim holds exactly" in result.output
-    verified = runner.invoke(verify_app, [str(out), "--exact", "--certificates-only"])
+    verified = runner.invoke(verify_app, [str(out), "--exact", "--certificates-only", "--verbose"])
     assert verified.exit_code == 0, verified.output
     assert "Exact proofs (rational arithmetic" in verified.output
     assert "refuted" not in verified.output and "not proven" not in verified.output
@@ -120,7 +122,7 @@ def _tamper(doc, path, value):
 ])
 def test_claim_tampers_are_refuted_exactly(config_designs, name, path, value):
     """The suite's claim tampers, judged by the exact proof alone: never proven."""
-    from cdr_design.gains.writer import json_text
+    from cdr_design.files import json_text
     from cdr_design.proof.document import prove_text
 
     doc = config_designs[name].document()

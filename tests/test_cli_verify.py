@@ -5,6 +5,7 @@ import math
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,9 +13,10 @@ from typer.testing import CliRunner
 
 from cdr_design.certify.evidence import Status
 from cdr_design.cli.verify import app, main
-from cdr_design.gains.writer import write_json_atomic
+from cdr_design.files import write_json_atomic
 from cdr_design.certify.verify import check_gains
-from cdr_design.simulation.verdicts import run_simulation, verdicts
+from cdr_design.simulation.run import simulate_gains
+from cdr_design.simulation.verdicts import verdicts
 from conftest import CONFIGS
 
 DATA = __import__("pathlib").Path(__file__).parent / "data"
@@ -31,6 +33,11 @@ def gains_files(config_designs, tmp_path_factory):
 
 def run(args):
     return runner.invoke(app, [str(a) for a in args])
+
+
+def run_simulation(ver):
+    """The verified document simulated, not judged."""
+    return simulate_gains(ver.spec, ver.document["gains"])
 
 
 @pytest.mark.parametrize("name", ["yf22", "yf22_leaderless", "yf22_adaptive",
@@ -168,19 +175,30 @@ def test_cli_malformed_file_exits_2(tmp_path, text, needle):
     assert needle in result.output and "Traceback" not in result.output
 
 
+def design_app_for_refusals():
+    from cdr_design.cli.design import app as design_app
+
+    return design_app
+
+
 def test_cli_missing_file_exits_2(tmp_path):
+    """Refused as cdr-design refuses a missing spec: one paragraph naming the file, exit 2."""
     result = run([tmp_path / "none.json"])
     assert result.exit_code == 2
-    assert "Invalid value for 'gains'" in result.output and "none.json' does not exist" in result.output
+    assert result.output == f"cdr-verify: error: {tmp_path / 'none.json'}: gains file not found\n"
+    spec = CliRunner().invoke(design_app_for_refusals(), [str(tmp_path / "none.yaml")])
+    assert spec.exit_code == 2 and spec.output == f"cdr-design: error: {tmp_path / 'none.yaml'}: spec file not found\n"
 
 
 def test_certificates_only_does_not_import_cvxpy(gains_files):
     code = ("import sys\nfrom typer.testing import CliRunner\nfrom cdr_design.cli.verify import app\n"
             f"r = CliRunner().invoke(app, [{str(gains_files['yf22'])!r}, '--certificates-only'])\n"
             "assert r.exit_code == 0, r.output\n"
-            "print(sorted(m for m in ('cvxpy', 'matplotlib', 'cdr_design.simulation') if m in sys.modules))")
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('cvxpy', 'matplotlib', 'scipy') "
+            "and m.startswith(('cvxpy', 'matplotlib', 'scipy.integrate')) or m.startswith('cdr_design.simulation')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "[]"
+    # the --method choices come from the simulator's list (simulation/methods.py) without the simulator
+    assert out.stdout.strip() == "['cdr_design.simulation', 'cdr_design.simulation.methods']"
 
 
 def test_save_into_missing_folder_fails_before_simulating(gains_files, tmp_path):
@@ -200,7 +218,7 @@ def _row(output: str, name: str) -> str:
 
 
 def test_status_words_and_counts_apart(gains_files):
-    result = run([gains_files["yf22"]])
+    result = run([gains_files["yf22"], "--verbose"])
     assert result.exit_code == 0, result.output
     assert _row(result.output, "coupling claim exact: every block has abscissa <= -rate").startswith("ok ")
     assert _row(result.output, "leader's disturbance not rejected (reported)").startswith("info ")
@@ -214,7 +232,7 @@ def test_skipped_check_is_printed_as_skipped_and_does_not_fail(monkeypatch):
     import cdr_design.synthesis.graph as graph
 
     monkeypatch.setattr(graph, "DENSE_LIMIT", 3)  # 4 followers: the exact check is not run
-    result = run([DATA / "release1_yf22.json", "--certificates-only"])
+    result = run([DATA / "release1_yf22.json", "--certificates-only", "--verbose"])
     assert result.exit_code == 0, result.output
     assert _row(result.output, "error dynamics: exact check").startswith("skipped ")
     assert re.search(r"VERIFIED: \d+ certificate checks hold, 1 skipped \(see above\), 5 informational\.", result.output)
@@ -270,8 +288,9 @@ def test_horizon_is_validated_before_any_work(gains_files):
     for bad in ("0", "-3", "nan", "inf", "2e6"):
         result = run([gains_files["yf22"], "--horizon", bad])
         assert result.exit_code == 2, (bad, result.output)
-        assert "cdr-verify: error: --horizon: expected a horizon in seconds" in result.output
-        assert "Certificates" not in result.output and "Traceback" not in result.output
+        assert "cdr-verify: error: --horizon: expected a " in result.output
+        assert ("expected a horizon in seconds" in result.output) == (bad in ("0", "-3", "2e6"))
+        assert "certificates" not in result.output and "Traceback" not in result.output
 
 
 # ------------------------------------------------------------------ --method, exit 3
@@ -282,7 +301,7 @@ def test_method_expm_series_and_sparse_agree(gains_files, tmp_path):
     for method in ("expm", "series", "sparse"):
         result = run([gains_files["yf22_leaderless"], "--method", method, "--save", tmp_path / f"{method}.npz"])
         assert result.exit_code == 0, result.output
-        assert f"Simulation ({method}: " in result.output  # the integrator asked for was used
+        assert re.search(rf"simulation +{method}; 401 samples", result.output)  # the integrator asked for was used
         with np.load(tmp_path / f"{method}.npz") as npz:
             data[method] = dict(npz)
     # all are exact up to rounding (expm of the step, then 400 products; expm_multiply's
@@ -437,7 +456,7 @@ class _Terminal(__import__("io").StringIO):
 
 
 def test_progress_line_waits_for_its_delay_throttles_and_is_erased():
-    from cdr_design.simulation.progress import TerminalProgress
+    from cdr_design.cli.progress import TerminalProgress
 
     clock, stream = _Clock(), _Terminal()
     progress = TerminalProgress(stream, "sim", delay=1.0, interval=0.5, clock=clock)
@@ -458,7 +477,7 @@ def test_progress_line_waits_for_its_delay_throttles_and_is_erased():
 def test_progress_only_on_a_terminal_and_not_when_quiet():
     import io
 
-    from cdr_design.simulation.progress import terminal_progress
+    from cdr_design.cli.progress import terminal_progress
 
     for stream, quiet, shown in ((_Terminal(), False, True), (_Terminal(), True, False),
                                  (io.StringIO(), False, False)):
@@ -470,7 +489,7 @@ def test_progress_only_on_a_terminal_and_not_when_quiet():
 def test_cli_progress_goes_to_a_terminal_stderr_unless_quiet(gains_files, monkeypatch, quiet):
     import types
 
-    import cdr_design.simulation.progress as progress
+    import cdr_design.cli.progress as progress
 
     terminal = _Terminal()
     monkeypatch.setattr(progress, "sys", types.SimpleNamespace(stderr=terminal))
@@ -487,9 +506,74 @@ def test_cli_progress_goes_to_a_terminal_stderr_unless_quiet(gains_files, monkey
 
 
 def test_cli_no_progress_when_stderr_is_not_a_terminal(gains_files, monkeypatch):
-    import cdr_design.simulation.progress as progress
+    import cdr_design.cli.progress as progress
 
     monkeypatch.setattr(progress, "DELAY", 0.0)
     monkeypatch.setattr(progress, "INTERVAL", 0.0)
     result = run([gains_files["yf22"]])  # CliRunner's stderr is not a terminal
     assert result.exit_code == 0 and "simulating" not in result.stderr + result.output
+
+
+def test_cli_methods_are_the_simulators():
+    """--method's choices and the simulator's METHODS are one list, and the simulator uses it."""
+    from cdr_design.cli.verify import Method
+    from cdr_design.simulation import simulator
+    from cdr_design.simulation.methods import METHODS
+
+    assert tuple(m.value for m in Method) == METHODS and simulator.METHODS is METHODS
+
+
+# ------------------------------------------------------------------ what a user meets
+
+
+def test_the_default_output_is_a_summary_of_a_few_lines(gains_files, tmp_path):
+    result = run([gains_files["yf22"], "--plots", tmp_path / "figs", "--save", tmp_path / "run.npz"])
+    assert result.exit_code == 0, result.output
+    lines = result.output.splitlines()
+    assert len(lines) <= 25, result.output
+    assert re.match(r"VERIFIED: \d+ certificate checks hold, 5 informational; 3 simulation checks hold", lines[-1])
+    assert any(re.match(r"wrote 4 figures in .*figs/: fig1_first_state\.png, ", line) for line in lines)
+    verbose = run([gains_files["yf22"], "--verbose"])
+    assert verbose.exit_code == 0 and len(verbose.output.splitlines()) > 100
+
+
+def test_json_prints_the_report_as_json_only(gains_files):
+    import json as json_module
+
+    result = run([gains_files["yf22"], "--json", "--horizon", "5"])
+    assert result.exit_code == 1  # 5 s is too short: a failed verdict, reported in the JSON
+    report = json_module.loads(result.output)
+    assert report["verdict"] == "FAILED" and report["certificates"]["ok"]
+    consensus = next(c for c in report["simulation"]["checks"] if c["key"] == "sim.consensus")
+    assert consensus["status"] == "FAIL" and consensus["value"] > 1e-3
+    assert "certified, and slow" in report["simulation"]["explanation"]
+    assert json_module.loads(run([gains_files["yf22"], "--json", "--certificates-only"]).output)["verdict"] == "VERIFIED"
+
+
+def test_a_failed_verdict_still_writes_what_was_asked_marked_failed(gains_files, tmp_path):
+    figs, save = tmp_path / "figs", tmp_path / "run.npz"
+    result = run([gains_files["yf22"], "--horizon", "5", "--plots", figs, "--save", save])
+    assert result.exit_code == 1, result.output
+    assert "(marked FAILED)" in result.output and result.output.splitlines()[-1].startswith("FAILED: ")
+    assert sorted(p.name for p in figs.iterdir()) == ["fig1_first_state.png", "fig2_states.png", "fig3_inputs.png",
+                                                      "fig4_disagreement.png"]
+    with np.load(save) as saved:
+        assert str(saved["verdict"]) == "FAILED: sim.consensus, sim.observer_error"
+        assert saved["t"][-1] == 5.0
+
+
+def test_a_failed_run_is_titled_as_one_on_its_figures(gains_files):
+    import cdr_design as cdr
+
+    run_ = cdr.simulate(gains_files["yf22"], horizon=5.0)
+    titles = [fig._suptitle.get_text() if fig._suptitle is not None else "" for fig in run_.plot()]
+    assert titles == ["FAILED RUN: sim.consensus, sim.observer_error"] * 4
+    passed = cdr.simulate(gains_files["yf22"])
+    assert all(fig._suptitle is None for fig in passed.plot())
+
+
+@pytest.mark.parametrize("command", ["design", "verify", "sweep"])
+def test_every_command_says_its_version(command):
+    proc = subprocess.run([str(Path(sys.executable).parent / f"cdr-{command}"), "--version"], capture_output=True,
+                          text=True)
+    assert proc.returncode == 0 and proc.stdout == "cdr-" + command + " 0.1.0\n" and proc.stderr == ""

@@ -312,7 +312,7 @@ def test_constant_disturbance_s1_writes_and_verifies(yf22_doc, tmp_path):
     """s = 1 (S = 0, a constant disturbance): S has one eigenvalue, so its 'separation' is
     infinite; the document writes it as null (JSON has no infinity) and verifies."""
     from cdr_design.certify.verify import check_gains
-    from cdr_design.gains.writer import write_json_atomic
+    from cdr_design.files import write_json_atomic
 
     yf22_doc["system"]["S"] = [[0]]
     yf22_doc["system"]["F"] = [[1]]
@@ -324,3 +324,39 @@ def test_constant_disturbance_s1_writes_and_verifies(yf22_doc, tmp_path):
     doc["assumptions"][1]["min_eigenvalue_separation"] = 1.0  # a finite claim for an infinite number
     ver = check_gains(write_json_atomic(tmp_path / "s1.json", doc))
     assert [c.key for c in ver.checks if c.failed] == ["assumptions.2"]
+
+
+def test_a_c_certifying_a_decay_too_slow_for_the_horizon_is_designed_with_a_warning(tmp_path):
+    """c = 1e-5 on the paper's example is certified (the exact route) at a rate of about 4e-6
+    1/s: the tolerance 1e-3 is reached only after ln(1000) / rate seconds, far beyond the 40 s
+    horizon.  Not refused (a slow c may be meant), but never silent: a warning in the report,
+    the notes and the margins, with the time it needs."""
+    import math
+
+    import cdr_design as cdr
+
+    slow = cdr.design(CONFIGS / "yf22.yaml", c=1e-5)
+    rate = slow.decay["rate"]
+    assert 0 < rate < 1e-5 and slow.route.value == "exact"
+    [warning] = slow.warnings
+    assert f"ln(1/0.001) / {rate:.3g} = {math.log(1e3) / rate:.3g} s, longer than simulation.horizon = 40 s" in warning
+    assert warning in slow.notes and slow.margins["warnings"] == [warning]
+    assert "warning" in slow.report() and "consensus verdict will fail" in slow.report()
+    assert cdr.design(CONFIGS / "yf22.yaml").warnings == ()  # the paper's c = 10: 0.284 1/s, 24 s < 40 s
+
+
+def test_the_warning_names_the_default_c_when_its_certified_rate_suffices():
+    """c = 1e-3 (the exact route, rate about 4e-4) with a 150 s horizon: too slow, but the
+    default c, 1.1 x the spectral c_min 5.53, certifies the LMI's rate 0.0565 1/s, which
+    reaches the tolerance in ln(1000) / 0.0565 = 122 s < 150 s: the warning names that c."""
+    import math
+
+    import cdr_design as cdr
+
+    spec = cdr.load_spec(CONFIGS / "yf22.yaml").replace(simulation={"horizon": 150})
+    d = cdr.design(spec, c=1e-3)
+    [warning] = d.warnings
+    lmi = d.observer.rate
+    assert math.log(1e3) / lmi < 150 < math.log(1e3) / d.decay["rate"]
+    assert f"c = {1.1 * 5.53013824955839:.6g} (1.1 x the least certified c_min, the default) certifies " \
+           f"{lmi:.3g} 1/s, enough within the horizon" in warning

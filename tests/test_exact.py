@@ -18,7 +18,8 @@ from cdr_design.synthesis.enclosure import Enclosure, follower_enclosure, laplac
 from cdr_design.synthesis.exact import (RATE_GOAL_LOSS, certified_rate, fastest_c, grid_threshold,
                                      rate_estimate)
 from cdr_design.synthesis.graph import follower_block, laplacian
-from cdr_design.synthesis.observer import augmented, lmi_observer
+from cdr_design.synthesis.observer import augmented
+from cdr_design.synthesis.observer_sdp import lmi_observer
 from cdr_design.rules import robust_lyapunov
 from cdr_design.spec import load_spec
 from conftest import CONFIGS

@@ -21,7 +21,7 @@ from cdr_design.cli.verify import app
 from cdr_design.synthesis.observer import augmented
 from cdr_design.errors import SpecError
 from cdr_design.gains.format import LEGACY_FORMAT
-from cdr_design.gains.writer import write_json_atomic
+from cdr_design.files import write_json_atomic
 from cdr_design.spec import parse_spec
 
 DATA = Path(__file__).parent / "data"

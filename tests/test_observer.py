@@ -8,8 +8,8 @@ from numpy.testing import assert_allclose
 import re
 
 from cdr_design.errors import DesignError, SpecError
-from cdr_design.synthesis.observer import (augmented, least_gain_bound, lmi_matrix, lmi_observer,
-                                        riccati_observer)
+from cdr_design.synthesis.observer import augmented, lmi_matrix, riccati_observer
+from cdr_design.synthesis.observer_sdp import least_gain_bound, lmi_observer
 from cdr_design.rules import gain_norm, lmi_rate
 
 A = np.array([[-0.284, -23.096, 2.420, 9.913], [0, -4.117, 0.843, 0.272],
@@ -44,7 +44,7 @@ def test_certified_decay_rate_holds_along_trajectories(route):
     the formula; 1e-9 relative slack for expm's rounding."""
     A_H, H = augmented(A, D, S)
     ob = route(A_H, H)
-    Q, rate = ob.Q, ob.decay_rate
+    Q, rate = ob.Q, ob.lyapunov_rate
     assert rate > 0
     M = Q @ (A_H - ob.G @ H)
     M = M + M.T  # dV/dt = e' M e
@@ -71,7 +71,7 @@ def test_scalar_example_in_closed_form():
     assert_allclose(ob.target_margin, 2 / 3, rtol=1e-6)
     assert_allclose(ob.G, [[1.5]], rtol=1e-6)
     assert_allclose(ob.lmi_max_eig, -2 / 3, rtol=1e-6)
-    assert_allclose(ob.decay_rate, 1.0, rtol=1e-6)
+    assert_allclose(ob.lyapunov_rate, 1.0, rtol=1e-6)
     assert_allclose(ob.unit_abscissa, -0.5, rtol=1e-6)
 
 
@@ -198,7 +198,7 @@ def test_decay_rate_zero_is_todays_design():
     assert ob.decay_target == 0.0 and ob.gain_bound is None
     assert ob.lmi_rate_max_eig == ob.lmi_max_eig
     # the certified exponent is half V's rate at beta = 0 (less rounding)
-    assert ob.decay_rate / 2 * (1 - 1e-9) < ob.rate < ob.decay_rate / 2
+    assert ob.lyapunov_rate / 2 * (1 - 1e-9) < ob.rate < ob.lyapunov_rate / 2
 
 
 @pytest.mark.numerics

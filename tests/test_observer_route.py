@@ -18,7 +18,7 @@ import cdr_design.synthesis.observer as observer_module
 from cdr_design.certify.checks import check_document
 from cdr_design.certify.verify import check_gains
 from cdr_design.synthesis.observer import augmented, lmi_matrix
-from cdr_design.synthesis.observer_route import AUTO_LMI_MAX_ORDER, choose_route, design_observer
+from cdr_design.synthesis.observer_route import AUTO_LMI_MAX_ORDER, choose_observer_route, design_observer
 from cdr_design.errors import DesignError, SpecError
 from cdr_design.pipeline import design
 from cdr_design.report import format_report
@@ -61,14 +61,14 @@ def riccati_design_k28():
     (RICCATI, 6, None, RICCATI),
 ])
 def test_auto_rule(requested, order, gain_bound, route):
-    choice = choose_route(requested, order, gain_bound)
+    choice = choose_observer_route(requested, order, gain_bound)
     assert choice.route is route and choice.requested is requested
     assert choice.reason
 
 
 def test_riccati_with_a_gain_bound_is_refused_by_the_rule_too():
     with pytest.raises(SpecError) as info:
-        choose_route(RICCATI, 48, 20.0)
+        choose_observer_route(RICCATI, 48, 20.0)
     assert info.value.field == "design.observer"
 
 

@@ -14,8 +14,8 @@ from typer.testing import CliRunner
 
 from cdr_design.cli.design import app
 from cdr_design.errors import OutputError
-from cdr_design.gains import writer
-from cdr_design.gains.writer import (STALE_TEMP_SECONDS, check_output_path,
+from cdr_design import files as writer
+from cdr_design.files import (STALE_TEMP_SECONDS, check_output_path,
                                      stale_temporaries, write_bytes_atomic, write_json_atomic)
 from conftest import CONFIGS
 
@@ -215,7 +215,7 @@ def test_a_temporary_dated_in_the_future_is_left_alone_and_said_so(tmp_path):
     import os
     import time
 
-    from cdr_design.gains.writer import check_output_path
+    from cdr_design.files import check_output_path
 
     target = tmp_path / "gains.json"
     tmp = tmp_path / ".gains.json.abcd1234.tmp"
@@ -226,3 +226,57 @@ def test_a_temporary_dated_in_the_future_is_left_alone_and_said_so(tmp_path):
     check_output_path(target, "-o", say=said.append)
     assert tmp.exists()
     assert len(said) == 1 and "dated in the future" in said[0] and "-" not in said[0].split("(")[-1]
+
+
+# ------------------------------------------------------------ an output that is an input
+
+
+def _spellings(tmp_path, path):
+    """The same file named otherwise: ./x, a path through .., a hard link, a symlinked folder."""
+    os.link(path, tmp_path / "hard.link")
+    (tmp_path / "via").symlink_to(tmp_path)
+    return [path, tmp_path / "." / path.name, tmp_path / "sub" / ".." / path.name, tmp_path / "hard.link",
+            tmp_path / "via" / path.name]
+
+
+def test_cdr_design_refuses_to_write_over_its_spec_however_it_is_spelled(tmp_path):
+    spec = tmp_path / "s.yaml"
+    original = (CONFIGS / "yf22.yaml").read_text()
+    spec.write_text(original)
+    (tmp_path / "sub").mkdir()
+    for out in _spellings(tmp_path, spec):
+        result = runner.invoke(app, [str(spec), "-o", str(out), "-q"])
+        assert result.exit_code == 2, (out, result.output)
+        assert f"cdr-design: error: -o: {str(out)!r} is the input spec ({str(spec)!r}); writing would replace it" \
+            in result.output
+        assert spec.read_text() == original  # untouched, not overwritten with JSON
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["hard.link", "s.yaml", "sub", "via"]
+
+
+def test_cdr_verify_refuses_to_save_over_its_gains_or_its_spec(tmp_path, config_designs):
+    from cdr_design.cli.verify import app as verify_app
+
+    gains = write_json_atomic(tmp_path / "g.json", config_designs["yf22"].document())
+    before = gains.read_bytes()
+    (tmp_path / "sub").mkdir()
+    for out in _spellings(tmp_path, gains):
+        result = runner.invoke(verify_app, [str(gains), "--save", str(out)])
+        assert result.exit_code == 2, (out, result.output)
+        assert f"--save: {str(out)!r} is the input gains ({str(gains)!r})" in result.output
+        assert gains.read_bytes() == before  # the certified gains are not replaced by an .npz
+    spec = tmp_path / "yf22.yaml"
+    spec.write_text((CONFIGS / "yf22.yaml").read_text())
+    result = runner.invoke(verify_app, [str(gains), "--spec", str(spec), "--save", str(spec)])
+    assert result.exit_code == 2 and "is the input --spec" in result.output
+
+
+def test_design_save_refuses_the_spec_it_was_read_from(tmp_path):
+    import cdr_design as cdr
+
+    spec = tmp_path / "s.yaml"
+    spec.write_text((CONFIGS / "yf22.yaml").read_text())
+    d = cdr.design(spec, K="zero")
+    with pytest.raises(cdr.OutputError) as err:
+        d.save(tmp_path / "." / "s.yaml")
+    assert err.value.field == "path" and "is the input spec" in err.value.message
+    assert spec.read_text() == (CONFIGS / "yf22.yaml").read_text()

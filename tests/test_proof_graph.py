@@ -8,6 +8,7 @@ where no floating-point comparison could tell the two apart.
 from __future__ import annotations
 
 import copy
+import json
 import sys
 from pathlib import Path
 
@@ -15,11 +16,12 @@ import numpy as np
 import pytest
 from flint import fmpq, fmpq_mat
 
-from cdr_design.gains.writer import json_text
+from cdr_design.files import json_text
 from cdr_design.pipeline import design
 from cdr_design.proof.graph import diagonally_dominant, lemma3_matrix, prove_graph
 from cdr_design.proof.linalg import q
-from cdr_design.proof.outcome import Outcome
+from cdr_design.proof.outcome import ProofOutcome
+from cdr_design.proof.document import prove_text
 from cdr_design.proof.rational import exact_json, exact_problem
 from cdr_design.spec import load_spec, parse_spec
 
@@ -68,7 +70,7 @@ def _by_key(doc: dict) -> dict:
     return {r.key: r for r in prove_graph(exact_problem(doc))}
 
 
-def _outcome(doc: dict, key: str) -> Outcome:
+def _outcome(doc: dict, key: str) -> ProofOutcome:
     return _by_key(doc)[key].outcome
 
 
@@ -76,7 +78,7 @@ def _outcome(doc: dict, key: str) -> Outcome:
 def test_every_shipped_config_is_proven(path, docs):
     proofs = _by_key(docs[path.stem])
     assert proofs, "no claim judged"
-    bad = {k: (r.outcome.value, r.detail) for k, r in proofs.items() if r.outcome is not Outcome.PROVEN}
+    bad = {k: (r.outcome.value, r.detail) for k, r in proofs.items() if r.outcome is not ProofOutcome.PROVEN}
     assert not bad
     assert EXPECTED.get(path.stem, set()) <= set(proofs)
 
@@ -85,14 +87,14 @@ def test_every_shipped_config_is_proven(path, docs):
 def test_release1_documents_are_proven(path):
     proofs = _by_key(exact_json(path.read_text()))
     assert {"exact.coupling.lemma3", "exact.coupling.error_dynamics"} <= set(proofs)
-    assert all(r.outcome is Outcome.PROVEN for r in proofs.values()), {k: r.detail for k, r in proofs.items()}
+    assert all(r.outcome is ProofOutcome.PROVEN for r in proofs.values()), {k: r.detail for k, r in proofs.items()}
 
 
 def test_release1_c_below_lemma3_minimum_is_refuted():
     doc = exact_json((ROOT / "tests" / "data" / "release1_yf22.json").read_text())
     g = doc["certificates"]["graph"]
     doc["gains"]["c"] = 2 * max(q(x) for x in g["P"]) / q(g["r0"]) * (1 - fmpq(1, 10 ** 12))
-    assert _outcome(doc, "exact.coupling.lemma3") is Outcome.REFUTED
+    assert _outcome(doc, "exact.coupling.lemma3") is ProofOutcome.REFUTED
 
 
 # ------------------------------------------------------------------ Lemma 3
@@ -113,14 +115,14 @@ def _paper_P(doc: dict) -> list[fmpq]:
 def test_paper_recipe_on_the_lemma3_counterexample_is_refuted(docs):
     doc = _claim_lemma3(copy.deepcopy(docs["lemma3_counterexample"]))
     assert doc["certificates"]["graph"]["recipe"] == "transpose"
-    assert _outcome(doc, "exact.graph.lemma3") is Outcome.PROVEN  # the stored (transpose) witness
+    assert _outcome(doc, "exact.graph.lemma3") is ProofOutcome.PROVEN  # the stored (transpose) witness
     P = _paper_P(doc)
     # docs/maths.md, M5: x = Lbar^-1 1 = (4, 5, 6, 16/3, 6) exactly
     assert [1 / p for p in P] == [4, 5, 6, fmpq(16, 3), 6]
     doc["certificates"]["graph"]["P"] = P
     doc["certificates"]["graph"]["r0"] = fmpq(1, 10 ** 12)  # any r0 > 0: lambda_min(Z) = -0.0813 < 0
     proof = _by_key(doc)["exact.graph.lemma3"]
-    assert proof.outcome is Outcome.REFUTED
+    assert proof.outcome is ProofOutcome.REFUTED
     assert "not positive semidefinite" in proof.detail
     # the construction is the counterexample (float check of the matrix the proof refuted; its
     # lambda_min is -0.0813, far from 0 at any rounding)
@@ -142,18 +144,18 @@ def test_c_below_lemma3_minimum_is_refuted_and_equality_proven(docs):
     g = doc["certificates"]["graph"]
     c_min = 2 * max(q(x) for x in g["P"]) / q(g["r0"])
     doc["gains"]["c"] = c_min
-    assert _outcome(doc, "exact.coupling.lemma3") is Outcome.PROVEN
+    assert _outcome(doc, "exact.coupling.lemma3") is ProofOutcome.PROVEN
     doc["gains"]["c"] = c_min * (1 - fmpq(1, 10 ** 30))
-    assert _outcome(doc, "exact.coupling.lemma3") is Outcome.REFUTED
+    assert _outcome(doc, "exact.coupling.lemma3") is ProofOutcome.REFUTED
 
 
 def test_nonpositive_P_or_r0_is_refuted(docs):
     doc = copy.deepcopy(docs["yf22"])
     doc["certificates"]["graph"]["P"][2] = fmpq(0)
-    assert _outcome(doc, "exact.graph.P") is Outcome.REFUTED
+    assert _outcome(doc, "exact.graph.P") is ProofOutcome.REFUTED
     doc = copy.deepcopy(docs["yf22"])
     doc["certificates"]["graph"]["r0"] = fmpq(-1, 10 ** 30)
-    assert _outcome(doc, "exact.graph.r0") is Outcome.REFUTED
+    assert _outcome(doc, "exact.graph.r0") is ProofOutcome.REFUTED
 
 
 # ------------------------------------------------------------------ spectral
@@ -164,9 +166,9 @@ def test_spectral_lower_above_the_true_minimum_is_refuted(docs):
     doc = copy.deepcopy(docs["yf22"])
     doc["certificates"]["coupling"]["claims"]["spectral"]["lower"] = fmpq(2, 10)
     proof = _by_key(doc)["exact.coupling.spectral"]
-    assert proof.outcome is Outcome.REFUTED and "Collatz-Wielandt" in proof.detail
+    assert proof.outcome is ProofOutcome.REFUTED and "Collatz-Wielandt" in proof.detail
     doc["certificates"]["coupling"]["claims"]["spectral"]["lower"] = fmpq(1808, 10000)
-    assert _outcome(doc, "exact.coupling.spectral") is Outcome.PROVEN
+    assert _outcome(doc, "exact.coupling.spectral") is ProofOutcome.PROVEN
 
 
 def test_singleton_bound_is_exact_at_the_boundary(docs):
@@ -174,17 +176,17 @@ def test_singleton_bound_is_exact_at_the_boundary(docs):
     doc = copy.deepcopy(docs["platoon40"])
     claim = doc["certificates"]["coupling"]["claims"]["spectral"]
     claim["lower"] = fmpq(1)
-    assert _outcome(doc, "exact.coupling.spectral") is Outcome.PROVEN
+    assert _outcome(doc, "exact.coupling.spectral") is ProofOutcome.PROVEN
     claim["lower"] = 1 + fmpq(1, 10 ** 30)
     proof = _by_key(doc)["exact.coupling.spectral"]
-    assert proof.outcome is Outcome.REFUTED and "exact diagonal" in proof.detail
+    assert proof.outcome is ProofOutcome.REFUTED and "exact diagonal" in proof.detail
 
 
 def test_c_times_lower_below_one_is_refuted(docs):
     doc = copy.deepcopy(docs["platoon40"])
     doc["certificates"]["coupling"]["claims"]["spectral"]["lower"] = fmpq(1)
     doc["gains"]["c"] = 1 - fmpq(1, 10 ** 30)
-    assert _outcome(doc, "exact.coupling.spectral_c") is Outcome.REFUTED
+    assert _outcome(doc, "exact.coupling.spectral_c") is ProofOutcome.REFUTED
 
 
 def test_leaderless_bounds_above_alpha_are_refuted(docs):
@@ -192,10 +194,10 @@ def test_leaderless_bounds_above_alpha_are_refuted(docs):
     doc = copy.deepcopy(docs["yf22_leaderless"])
     doc["certificates"]["coupling"]["claims"]["spectral"]["lower"] = fmpq(101, 100)
     proof = _by_key(doc)["exact.coupling.spectral"]
-    assert proof.outcome is Outcome.REFUTED and "source component" in proof.detail
+    assert proof.outcome is ProofOutcome.REFUTED and "source component" in proof.detail
     doc = copy.deepcopy(docs["yf22_leaderless"])
     doc["gains"]["c"] = fmpq(99, 100)  # Theorem 4 needs c alpha >= 1
-    assert _outcome(doc, "exact.coupling.lemma3") is Outcome.REFUTED
+    assert _outcome(doc, "exact.coupling.lemma3") is ProofOutcome.REFUTED
 
 
 # ------------------------------------------------------------------ exact route
@@ -207,16 +209,16 @@ def test_exact_rate_above_the_true_one_is_refuted(docs):
     claim = doc["certificates"]["coupling"]["claims"]["exact"]
     claim["rate"] = fmpq(1, 2)
     proof = _by_key(doc)["exact.coupling.exact"]
-    assert proof.outcome is Outcome.REFUTED and "not Hurwitz" in proof.detail
+    assert proof.outcome is ProofOutcome.REFUTED and "not Hurwitz" in proof.detail
     claim["rate"] = fmpq(475, 1000)
-    assert _outcome(doc, "exact.coupling.exact") is Outcome.PROVEN
+    assert _outcome(doc, "exact.coupling.exact") is ProofOutcome.PROVEN
 
 
 def test_exact_rate_refuted_at_a_singleton(docs):
     doc = copy.deepcopy(docs["platoon40"])
     doc["certificates"]["coupling"]["claims"]["exact"]["rate"] = fmpq(1)  # true rate 0.411
     proof = _by_key(doc)["exact.coupling.exact"]
-    assert proof.outcome is Outcome.REFUTED and "lambda = 1" in proof.detail
+    assert proof.outcome is ProofOutcome.REFUTED and "lambda = 1" in proof.detail
 
 
 def _jordan_chain_spec(k: int = 5):
@@ -238,15 +240,15 @@ def test_jordan_chain_is_proven_through_its_pair_components():
     claims = doc["certificates"]["coupling"]["claims"]
     assert "exact" in claims and "spectral" in claims
     proofs = _by_key(doc)
-    assert all(r.outcome is Outcome.PROVEN for r in proofs.values()), {k: r.detail for k, r in proofs.items()}
+    assert all(r.outcome is ProofOutcome.PROVEN for r in proofs.values()), {k: r.detail for k, r in proofs.items()}
     detail = proofs["exact.coupling.exact"].detail
     assert "component of 2 agents" in detail and "exact Lyapunov certificate" in detail  # not the Kronecker test
     assert "5 Collatz-Wielandt" in proofs["exact.coupling.spectral"].detail
     # tau of each pair is (3 - sqrt 5) / 2 = 0.381966...: a bound just above it is refuted
     claims["spectral"]["lower"] = fmpq(382, 1000)
-    assert _outcome(doc, "exact.coupling.spectral") is Outcome.REFUTED
+    assert _outcome(doc, "exact.coupling.spectral") is ProofOutcome.REFUTED
     claims["spectral"]["lower"] = fmpq(381, 1000)
-    assert _outcome(doc, "exact.coupling.spectral") is Outcome.PROVEN
+    assert _outcome(doc, "exact.coupling.spectral") is ProofOutcome.PROVEN
 
 
 # ------------------------------------------------------------------ adaptive
@@ -257,10 +259,10 @@ def test_adaptive_asymmetry_and_c0_are_refuted(docs):
     edges = doc["spec"]["graph"]["edges"]
     edges[0] = list(edges[0][:2]) + [1 + fmpq(1, 10 ** 30)]  # one direction heavier by 1e-30
     proof = _by_key(doc)["exact.graph.symmetric"]
-    assert proof.outcome is Outcome.REFUTED and "Theorem 5" in proof.detail
+    assert proof.outcome is ProofOutcome.REFUTED and "Theorem 5" in proof.detail
     doc = copy.deepcopy(docs["yf22_adaptive"])
     doc["gains"]["c0"] = fmpq(0)
-    assert _outcome(doc, "exact.coupling.c0") is Outcome.REFUTED
+    assert _outcome(doc, "exact.coupling.c0") is ProofOutcome.REFUTED
 
 
 # ------------------------------------------------------------------ scale
@@ -269,7 +271,7 @@ def test_adaptive_asymmetry_and_c0_are_refuted(docs):
 def test_formation_of_20000_followers_is_proven():
     doc = _doc(parse_spec(_bench_spec_doc(20001)))
     proofs = _by_key(doc)
-    assert all(r.outcome is Outcome.PROVEN for r in proofs.values()), {k: r.detail for k, r in proofs.items()}
+    assert all(r.outcome is ProofOutcome.PROVEN for r in proofs.values()), {k: r.detail for k, r in proofs.items()}
     assert "exact.graph.lemma3" not in proofs  # not claimed: c = 1.1 is far below Lemma 3's c_min
     proofs = _by_key(_claim_lemma3(doc))
     assert "diagonally dominant" in proofs["exact.graph.lemma3"].detail  # above the charpoly cap
@@ -284,9 +286,9 @@ def test_leaderless_graph_with_two_sources_is_refuted(docs):
     graph["edges"] = [e for e in graph["edges"] if [str(x) for x in e[:2]] not in (["5", "1"], ["1", "2"])]
     assert len(graph["edges"]) == len(docs["yf22_leaderless"]["spec"]["graph"]["edges"]) - 2
     proofs = _by_key(doc)
-    assert proofs["exact.coupling.spectral"].outcome is Outcome.REFUTED
+    assert proofs["exact.coupling.spectral"].outcome is ProofOutcome.REFUTED
     assert "2 source components" in proofs["exact.coupling.spectral"].detail
-    assert proofs["exact.coupling.exact"].outcome is Outcome.REFUTED
+    assert proofs["exact.coupling.exact"].outcome is ProofOutcome.REFUTED
     assert "lambda = 0" in proofs["exact.coupling.exact"].detail
 
 
@@ -301,12 +303,12 @@ def test_a_false_rate_on_a_large_block_is_never_proven():
     spec["design"] = {"mode": "leader-follower", "leader": 1, "K": "auto", "c": 10}
     doc = _doc(parse_spec(spec))
     proofs = _by_key(doc)
-    assert proofs["exact.coupling.exact"].outcome is Outcome.PROVEN, proofs["exact.coupling.exact"].detail
+    assert proofs["exact.coupling.exact"].outcome is ProofOutcome.PROVEN, proofs["exact.coupling.exact"].detail
     assert "component of 9 agents" in proofs["exact.coupling.exact"].detail
     claim = doc["certificates"]["coupling"]["claims"]["exact"]
     claim["rate"] = q(claim["rate"]) + fmpq(1, 100)
     proof = _by_key(doc)["exact.coupling.exact"]
-    assert proof.outcome is Outcome.NOT_PROVEN and "Kronecker" in proof.detail
+    assert proof.outcome is ProofOutcome.NOT_PROVEN and "Kronecker" in proof.detail
 
 
 def _bench_spec_doc(N: int) -> dict:
@@ -326,12 +328,12 @@ def test_many_distinct_singletons_are_proven_by_segments_and_a_false_rate_refute
     spec["graph"]["edges"] = [[a, b, round(float(rng.uniform(0.5, 2.0)), 3)] for a, b in spec["graph"]["edges"]]
     doc = _doc(parse_spec(spec))
     proof = _by_key(doc)["exact.coupling.exact"]
-    assert proof.outcome is Outcome.PROVEN, proof.detail
+    assert proof.outcome is ProofOutcome.PROVEN, proof.detail
     assert "segments with a Lyapunov certificate" in proof.detail
     claim = doc["certificates"]["coupling"]["claims"]["exact"]
     claim["rate"] = q(claim["rate"]) + fmpq(1, 100)  # the stored rate is 1e-5 below the proven one
     proof = _by_key(doc)["exact.coupling.exact"]
-    assert proof.outcome is Outcome.REFUTED and "at the eigenvalue lambda" in proof.detail
+    assert proof.outcome is ProofOutcome.REFUTED and "at the eigenvalue lambda" in proof.detail
 
 
 def test_lemma3_above_the_charpoly_cap_without_dominance_is_not_proven(docs, monkeypatch):
@@ -340,4 +342,16 @@ def test_lemma3_above_the_charpoly_cap_without_dominance_is_not_proven(docs, mon
     from cdr_design.proof import graph
     monkeypatch.setattr(graph, "PSD_CAP", 3)
     proof = _by_key(docs["yf22"])["exact.graph.lemma3"]
-    assert proof.outcome is Outcome.NOT_PROVEN and "not diagonally dominant" in proof.detail
+    assert proof.outcome is ProofOutcome.NOT_PROVEN and "not diagonally dominant" in proof.detail
+
+
+def test_exact_proof_of_an_adaptive_document_whose_agents_are_a_count(config_designs):
+    """The spec format allows ``agents: 6``; the adaptive proof read the names from the
+    list form only and raised TypeError (cdr-verify --exact exit 3)."""
+    doc = config_designs["yf22_adaptive"].document()
+    doc["spec"]["graph"]["agents"] = len(doc["spec"]["graph"]["agents"])
+    report = prove_text(json.dumps(doc))
+    by_key = {p.key: p for p in report.proofs}
+    assert by_key["exact.graph.symmetric"].outcome is ProofOutcome.PROVEN
+    assert by_key["exact.graph.connected"].outcome is ProofOutcome.PROVEN
+    assert report.proven

@@ -17,11 +17,11 @@ import pytest
 from flint import fmpq, fmpq_mat
 
 from cdr_design.gains.format import FORMAT, LEGACY_FORMAT
-from cdr_design.gains.writer import json_text
+from cdr_design.files import json_text
 from cdr_design.proof.feedback import prove_feedback
 from cdr_design.proof.linalg import negative_definite, q, qmat
 from cdr_design.proof.observer import basis, congruent_sign, exact_text, lmi_blocks, prove_observer, witness
-from cdr_design.proof.outcome import Outcome
+from cdr_design.proof.outcome import ProofOutcome
 from cdr_design.proof.rational import ExactProblem, exact_json, exact_problem, identity, zeros
 from conftest import ROOT
 
@@ -183,18 +183,18 @@ def test_the_lmi_blocks_are_those_of_t_m_t(yf22_exact):
 
 def test_planted_margins_one_e_minus_13_are_decided_exactly():
     good = by_key(prove_observer(planted((-1, -2, -3, "-1e-13"))))
-    assert all(p.outcome is Outcome.PROVEN for p in good.values()), {k: p.detail for k, p in good.items()}
+    assert all(p.outcome is ProofOutcome.PROVEN for p in good.values()), {k: p.detail for k, p in good.items()}
     assert "0 exactly" not in good["exact.observer.lmi"].detail
     bad = by_key(prove_observer(planted((-1, -2, -3, "1e-13"))))
-    assert bad["exact.observer.Q_positive"].outcome is Outcome.PROVEN
-    assert bad["exact.observer.lmi"].outcome is Outcome.REFUTED
+    assert bad["exact.observer.Q_positive"].outcome is ProofOutcome.PROVEN
+    assert bad["exact.observer.lmi"].outcome is ProofOutcome.REFUTED
     assert bad["exact.observer.lmi"].detail.startswith("lambda_max(M) >= 0")
     assert "exact sign" in bad["exact.observer.lmi"].detail
     # the same on Q's side
     q_good = by_key(prove_observer(planted((-1, -2, -3, -4), (1, 2, 3, "1e-13"))))
-    assert q_good["exact.observer.Q_positive"].outcome is Outcome.PROVEN
+    assert q_good["exact.observer.Q_positive"].outcome is ProofOutcome.PROVEN
     q_bad = by_key(prove_observer(planted((-1, -2, -3, -4), (1, 2, 3, "-1e-13"))))
-    assert q_bad["exact.observer.Q_positive"].outcome is Outcome.REFUTED
+    assert q_bad["exact.observer.Q_positive"].outcome is ProofOutcome.REFUTED
     assert q_bad["exact.observer.Q_positive"].detail.startswith("lambda_min(Q_e) <= 0")
 
 
@@ -209,9 +209,9 @@ def test_an_exactly_singular_q_is_refuted():
     p = problem(A_H, 2, G, Q)
     assert Q * G == p.H.transpose()
     got = by_key(prove_observer(p))
-    assert got["exact.observer.witness"].outcome is Outcome.PROVEN
+    assert got["exact.observer.witness"].outcome is ProofOutcome.PROVEN
     assert "Delta = 0 exactly" in got["exact.observer.witness"].detail
-    assert got["exact.observer.Q_positive"].outcome is Outcome.REFUTED
+    assert got["exact.observer.Q_positive"].outcome is ProofOutcome.REFUTED
     assert "0 exactly" in got["exact.observer.Q_positive"].detail
 
 
@@ -234,8 +234,8 @@ def test_an_lmi_that_floats_call_negative_definite_is_refuted():
     lam = np.linalg.eigvalsh(as_float(M_float)).max()
     assert abs(lam) < 1e-14  # and a float eigensolver cannot resolve its sign (noise ~ 1e-16)
     got = by_key(prove_observer(problem(A_H, 2, H.transpose(), identity(4))))
-    assert got["exact.observer.Q_positive"].outcome is Outcome.PROVEN
-    assert got["exact.observer.lmi"].outcome is Outcome.REFUTED
+    assert got["exact.observer.Q_positive"].outcome is ProofOutcome.PROVEN
+    assert got["exact.observer.lmi"].outcome is ProofOutcome.REFUTED
     assert got["exact.observer.lmi"].detail.startswith("lambda_max(M) >= 0")
 
 
@@ -249,9 +249,9 @@ def test_a_singular_g_x_is_refuted_and_nothing_after_it_is_proven():
     for i in range(4):
         G[i, 1] = G[i, 0] * 3  # rank 1
     got = by_key(prove_observer(_with(p, G=G)))
-    assert got["exact.observer.G_x_invertible"].outcome is Outcome.REFUTED
+    assert got["exact.observer.G_x_invertible"].outcome is ProofOutcome.REFUTED
     assert "det(G_x) = 0 exactly" in got["exact.observer.G_x_invertible"].detail
-    assert all(got[k].outcome is Outcome.NOT_PROVEN for k in LYAPUNOV)
+    assert all(got[k].outcome is ProofOutcome.NOT_PROVEN for k in LYAPUNOV)
 
 
 def _with(p: ExactProblem, **changes) -> ExactProblem:
@@ -264,17 +264,17 @@ def test_a_stored_rate_is_proven_up_to_its_exact_bound_and_refuted_above():
     """A_H built so that Q (A_H + 0.5 I) + (A_H + 0.5 I)' Q - 2 H'H = U diag(-1, -2, -3, 0) U':
     the rate 1/2 is exactly the boundary (semidefinite), so it is proven; 1/2 + 1e-15 refuted."""
     base = planted((-1, -2, -3, 0), beta=fmpq(1, 2))
-    assert by_key(prove_observer(base))["exact.observer.lmi"].outcome is Outcome.REFUTED  # singular: not < 0
+    assert by_key(prove_observer(base))["exact.observer.lmi"].outcome is ProofOutcome.REFUTED  # singular: not < 0
     on = by_key(prove_observer(_with(base, document={**base.document, "format": FORMAT, "spec": {"design": {}},
                                                      "certificates": {"observer": {**base.document[
                                                          "certificates"]["observer"], "rate": fmpq(1, 2)}}})))
-    assert on["exact.observer.lmi"].outcome is Outcome.PROVEN  # beta = 0: M_0 = M_rho - Q < 0
-    assert on["exact.observer.rate"].outcome is Outcome.PROVEN
+    assert on["exact.observer.lmi"].outcome is ProofOutcome.PROVEN  # beta = 0: M_0 = M_rho - Q < 0
+    assert on["exact.observer.rate"].outcome is ProofOutcome.PROVEN
     above = by_key(prove_observer(_with(base, document={**base.document, "format": FORMAT, "spec": {"design": {}},
                                                         "certificates": {"observer": {**base.document[
                                                             "certificates"]["observer"],
                                                             "rate": q("0.500000000000001")}}})))
-    assert above["exact.observer.rate"].outcome is Outcome.REFUTED
+    assert above["exact.observer.rate"].outcome is ProofOutcome.REFUTED
     assert above["exact.observer.rate"].detail.startswith("lambda_max(M_rho) > 0")
 
 
@@ -300,7 +300,7 @@ def test_every_shipped_design_is_proven_once_g_x_is_symmetric(config_designs, na
     doc = config_designs[name].document()
     p = exact_problem(exact_doc(doc, symmetrise=True))
     observer, feedback = by_key(prove_observer(p)), by_key(prove_feedback(p))
-    assert all(x.outcome is Outcome.PROVEN for x in [*observer.values(), *feedback.values()]), \
+    assert all(x.outcome is ProofOutcome.PROVEN for x in [*observer.values(), *feedback.values()]), \
         {k: x.detail for k, x in {**observer, **feedback}.items() if not x.proven}
     assert ("exact.observer.rate" in observer) is (doc["format"] == FORMAT)
     assert ("exact.feedback.rate" in feedback) is ("decay" in doc["certificates"])
@@ -325,8 +325,8 @@ def test_an_unsymmetrised_g_x_is_not_proven_and_says_by_how_much(config_designs,
         assert all(x.proven for x in observer.values())
         return
     sym = observer["exact.observer.G_x_symmetric"]
-    assert sym.outcome is Outcome.NOT_PROVEN and exact_text(asym) in sym.detail
-    assert all(observer[k].outcome is Outcome.NOT_PROVEN for k in LYAPUNOV)
+    assert sym.outcome is ProofOutcome.NOT_PROVEN and exact_text(asym) in sym.detail
+    assert all(observer[k].outcome is ProofOutcome.NOT_PROVEN for k in LYAPUNOV)
     assert all(x.proven for x in prove_feedback(p))
 
 
@@ -388,7 +388,7 @@ def test_g_perturbed_beyond_the_margin_is_never_proven(yf22_exact, scale):
     assert q_min < -1e-3 or m_max > 1e-3
     got = by_key(prove_observer(p))
     assert not all(got[k].proven for k in LYAPUNOV)
-    assert all(got[k].outcome in (Outcome.REFUTED, Outcome.NOT_PROVEN) for k in LYAPUNOV if not got[k].proven)
+    assert all(got[k].outcome in (ProofOutcome.REFUTED, ProofOutcome.NOT_PROVEN) for k in LYAPUNOV if not got[k].proven)
     # G' M G = H A_H G + G' A_H' H' - 2 G_x' G_x is the same for every witness Q: when floats put
     # its lambda_max far above rounding (1e-3 against ~1e-14 here), no witness exists at all
     Gf, Af = as_float(p.G), as_float(p.A_H)
@@ -405,8 +405,8 @@ def test_a_negated_g_is_refuted(yf22_exact):
     doc["gains"]["G_x"] = [[-x for x in r] for r in doc["gains"]["G_x"]]
     doc["gains"]["G_w"] = [[-x for x in r] for r in doc["gains"]["G_w"]]
     got = by_key(prove_observer(exact_problem(doc)))
-    assert got["exact.observer.G_x_positive"].outcome is Outcome.REFUTED
-    assert got["exact.observer.Q_positive"].outcome is Outcome.REFUTED
+    assert got["exact.observer.G_x_positive"].outcome is ProofOutcome.REFUTED
+    assert got["exact.observer.Q_positive"].outcome is ProofOutcome.REFUTED
     assert not any(got[k].proven for k in ("exact.observer.lmi", "exact.observer.rate"))
 
 
@@ -416,7 +416,7 @@ def test_a_stored_observer_rate_above_the_proven_one_is_refuted(yf22_exact):
     doc["certificates"]["observer"]["rate"] = rate * 2 + 1  # far above: Q certifies ~0.05
     got = by_key(prove_observer(exact_problem(doc)))
     assert got["exact.observer.lmi"].proven
-    assert got["exact.observer.rate"].outcome is Outcome.REFUTED
+    assert got["exact.observer.rate"].outcome is ProofOutcome.REFUTED
 
 
 @pytest.mark.parametrize("path", sorted(DATA.glob("release1_*.json")), ids=lambda p: p.stem)
@@ -426,9 +426,9 @@ def test_release1_files_observer_not_proven_feedback_proven(path):
     observer = by_key(prove_observer(p))
     assert "exact.observer.rate" not in observer  # /1 stores no rate
     assert observer["exact.observer.G_x_invertible"].proven
-    assert observer["exact.observer.G_x_symmetric"].outcome is Outcome.NOT_PROVEN
+    assert observer["exact.observer.G_x_symmetric"].outcome is ProofOutcome.NOT_PROVEN
     assert "max |G_x - G_x'| = " in observer["exact.observer.G_x_symmetric"].detail
-    assert all(observer[k].outcome is Outcome.NOT_PROVEN for k in LYAPUNOV)
+    assert all(observer[k].outcome is ProofOutcome.NOT_PROVEN for k in LYAPUNOV)
     feedback = by_key(prove_feedback(p))
     assert set(feedback) == {"exact.feedback.hurwitz", "exact.feedback.disturbance_match"}
     assert all(x.proven for x in feedback.values())
@@ -464,23 +464,23 @@ def test_feedback_hurwitz_and_rates_at_their_exact_boundary():
     assert all(x.proven for x in ok.values()) and set(ok) == {
         "exact.feedback.hurwitz", "exact.feedback.decay_rate", "exact.feedback.rate", "exact.feedback.disturbance_match"}
     edge = by_key(prove_feedback(feedback_problem(A2, B2, [[0, 0]], decay=1)))  # A + I: eigenvalue 0 exactly
-    assert edge["exact.feedback.rate"].outcome is Outcome.REFUTED
+    assert edge["exact.feedback.rate"].outcome is ProofOutcome.REFUTED
     assert "0 exactly" in edge["exact.feedback.rate"].detail
     beta = by_key(prove_feedback(feedback_problem(A2, B2, [[0, 0]], beta=1)))
-    assert beta["exact.feedback.decay_rate"].outcome is Outcome.REFUTED
+    assert beta["exact.feedback.decay_rate"].outcome is ProofOutcome.REFUTED
     # K = [-3, 0]: A - BK = [[0, 1], [1, -3]] has a positive eigenvalue
     unstable = by_key(prove_feedback(feedback_problem(A2, B2, [[-3, 0]])))
-    assert unstable["exact.feedback.hurwitz"].outcome is Outcome.REFUTED
+    assert unstable["exact.feedback.hurwitz"].outcome is ProofOutcome.REFUTED
     # K = [-2, -3]: A - BK = [[0, 1], [0, 0]], a Jordan block at 0 (floats put it at +-1e-8)
     jordan = by_key(prove_feedback(feedback_problem(A2, B2, [[-2, -3]])))
-    assert jordan["exact.feedback.hurwitz"].outcome is Outcome.REFUTED
+    assert jordan["exact.feedback.hurwitz"].outcome is ProofOutcome.REFUTED
 
 
 def test_a_disturbance_not_matched_exactly_is_not_proven_with_its_exact_residual():
     D = [[0, 0], [q(1) + q("1e-15"), 0]]
     got = by_key(prove_feedback(feedback_problem(A2, B2, [[0, 0]], D=D)))
     match = got["exact.feedback.disturbance_match"]
-    assert match.outcome is Outcome.NOT_PROVEN
+    assert match.outcome is ProofOutcome.NOT_PROVEN
     assert "max |D - B F| = 1e-15 exactly" in match.detail and "1e-15 of max |D|" in match.detail
     assert got["exact.feedback.hurwitz"].proven
 
@@ -494,7 +494,7 @@ def test_a_tampered_feedback_rate_in_a_design_is_refuted(config_designs):
     abscissa = float(np.linalg.eigvals(A).real.max())
     doc["certificates"]["decay"]["feedback_rate"] = fmpq(int(-abscissa * 1000) + 50, 1000)  # 0.05 beyond the abscissa
     got = by_key(prove_feedback(exact_problem(doc)))
-    assert got["exact.feedback.rate"].outcome is Outcome.REFUTED
+    assert got["exact.feedback.rate"].outcome is ProofOutcome.REFUTED
 
 
 # ------------------------------------------------------------------ exact text
@@ -514,8 +514,8 @@ def test_a_g_x_asymmetric_by_1e_minus_17_is_not_proven():
     G[0, 1] = G[0, 1] + q("1e-17")
     got = by_key(prove_observer(_with(p, G=G)))
     sym = got["exact.observer.G_x_symmetric"]
-    assert sym.outcome is Outcome.NOT_PROVEN and "max |G_x - G_x'| = 1e-17 exactly" in sym.detail
-    assert all(got[k].outcome is Outcome.NOT_PROVEN for k in ("exact.observer.witness", *LYAPUNOV))
+    assert sym.outcome is ProofOutcome.NOT_PROVEN and "max |G_x - G_x'| = 1e-17 exactly" in sym.detail
+    assert all(got[k].outcome is ProofOutcome.NOT_PROVEN for k in ("exact.observer.witness", *LYAPUNOV))
     # the untouched planted problem is proven, so it is the 1e-17 that stops the proof
     assert all(x.proven for x in prove_observer(p))
 

@@ -130,6 +130,12 @@ def run_verify(folder: Path, gains: Path, certificates_only: bool = True, save: 
     if save:
         if result.exit_code == 0 and not certificates_only:
             assert out.read_bytes()[:2] == b"PK"  # an .npz is a zip file
+        elif result.exit_code == 1 and "(marked FAILED)" in result.output:
+            # a failed verdict still writes what was asked for, marked as a failed run
+            import numpy as np
+
+            with np.load(out) as saved:
+                assert str(saved["verdict"]).startswith("FAILED: sim.")
         elif preexisting:
             assert out.read_bytes() == OLD, "a failed cdr-verify changed the older --save file"
         else:

@@ -61,7 +61,17 @@ def test_conservatism_report_puts_every_bound_side_by_side(config_designs):
     assert len(rows) == len(d.conservatism.rows)
     margins = d.document()["margins"]["conservatism"]
     assert [b["kind"] for b in margins["bounds"]].count("grid") == 1
-    assert margins["c_over_c_min"] == pytest.approx(d.c / d.c_min)
+    # the exact route certifies c = 10 by a rate at c: it has no certified minimum, and its grid
+    # threshold is labelled as one wherever it appears, never called c_min
+    assert d.route is Coupling.EXACT and d.c_min is None and margins["c_over_c_min"] is None
+    assert d.grid_threshold == grid.c_min and d.margins["grid_threshold"] == grid.c_min
+    grid_json = next(b for b in margins["bounds"] if b["kind"] == "grid")
+    assert "c_min" not in grid_json and grid_json["grid_threshold"] == grid.c_min
+    assert d.document()["margins"]["c_min"] is None
+    spectral_design = _design({**load_config("yf22"), "design": {"mode": "leader-follower", "leader": 1,
+                                                                  "coupling": "spectral"}})
+    assert spectral_design.c_min == pytest.approx(spectral.c_min) and spectral_design.c == pytest.approx(
+        1.1 * spectral.c_min)
 
 
 def test_fastest_is_at_least_as_fast_as_the_default(config_designs):

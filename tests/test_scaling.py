@@ -69,7 +69,7 @@ def test_a_and_b_times_1000_design_like_the_original(config_designs):
     spec = parse_spec(scaled("yf22", A=1e3, B=1e3))
     result = design(spec)
     assert check_document(result.document(), spec).ok
-    assert result.c_min == pytest.approx(base.c_min, rel=1e-12)
+    assert result.route is base.route and result.grid_threshold == pytest.approx(base.grid_threshold, rel=1e-12)
     assert result.feedback.abscissa == pytest.approx(1e3 * base.feedback.abscissa, rel=1e-9)
 
 

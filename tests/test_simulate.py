@@ -366,13 +366,13 @@ def test_sparse_routes_match_expm_on_moderate_network(mode, method, c):
 
 def test_auto_method_picks_the_stiff_route_when_the_coupling_is_strong():
     """Above EXPM_MAX_STATES the choice follows kappa * horizon (kappa the coupling strength)."""
-    from cdr_design.simulation.integrators import choose_route
+    from cdr_design.simulation.integrators import choose_integrator
 
     n = sim.EXPM_MAX_STATES + 1
     limit = sim.SERIES_MAX_STRENGTH_TIME
-    assert choose_route(n, 10.0, 0.99 * limit / 10.0) == "series"
-    assert choose_route(n, 10.0, 1.01 * limit / 10.0) == "stiff"
-    assert choose_route(n - 1, 10.0, 1e9) == "expm"
+    assert choose_integrator(n, 10.0, 0.99 * limit / 10.0) == "series"
+    assert choose_integrator(n, 10.0, 1.01 * limit / 10.0) == "stiff"
+    assert choose_integrator(n - 1, 10.0, 1e9) == "expm"
 
 
 def test_a_large_c_sends_auto_to_the_stiff_route():

@@ -15,7 +15,7 @@ from collections import Counter
 import pytest
 
 from cdr_design.errors import OutputError
-from cdr_design.sweep.columns import MEASURED, Outcome
+from cdr_design.sweep.columns import MEASURED, PointOutcome
 from cdr_design.sweep.plots import (
     CONTINGENCY_LABELS, LEGEND_LINES, c_min_figure, contingency_figure, decay_figure,
     write_plots,
@@ -30,12 +30,12 @@ def row(**values) -> dict:
     """A full row: every measured column empty unless given (dots as double underscores)."""
     out = {"key": f"k{len(values)}-{id(values)}"}
     out.update({name: None for name, _ in MEASURED})
-    out["outcome"] = Outcome.OK.value
+    out["outcome"] = PointOutcome.OK.value
     out.update({k.replace("__", "."): v for k, v in values.items()})
     return out
 
 
-def failed_row(assumption: str | None = None, outcome: Outcome = Outcome.ASSUMPTION, **values) -> dict:
+def failed_row(assumption: str | None = None, outcome: PointOutcome = PointOutcome.ASSUMPTION, **values) -> dict:
     return row(outcome=outcome.value, assumption=assumption, message="fails", **values)
 
 
@@ -79,7 +79,7 @@ def test_c_min_lines_are_the_medians_over_seeds_with_a_min_max_band_on_log_axes(
     fig = c_min_figure(c_min_rows(), ("graph.agents", "graph.seed"))
     ax = fig.axes[0]
     found = lines(ax)
-    assert set(found) == {"lemma3", "spectral"}  # c_min_exact is empty everywhere: no line
+    assert set(found) == {"lemma3", "spectral"}  # grid_threshold_exact is empty everywhere: no line
     assert ax.get_xscale() == "log" and ax.get_yscale() == "log"
     for label, route in (("lemma3", _lemma3), ("spectral", _spectral)):
         line = found[label]
@@ -104,13 +104,13 @@ def test_c_min_has_one_line_per_route_and_combination_pooling_removals_and_namin
                     value = scale * n + seed + (0.5 if removed == "2->3" else 0.0)
                     rows.append(row(graph__family="ring", graph__agents=n, graph__seed=seed,
                                     failures__removed=removed, design__decay_rate=c,
-                                    c_min_lemma3=value, c_min_exact=value / 7))
+                                    c_min_lemma3=value, grid_threshold_exact=value / 7))
     varied = ("graph.family", "graph.agents", "graph.seed", "failures.removed", "design.decay_rate")
     ax = c_min_figure(rows, varied).axes[0]
     found = lines(ax)
     # graph.family takes one value: not a combination column; failures.removed is pooled
     assert set(found) == {"lemma3, design.decay_rate=0.1", "lemma3, design.decay_rate=0.5",
-                          "exact (grid), design.decay_rate=0.1", "exact (grid), design.decay_rate=0.5"}
+                          "exact (grid threshold), design.decay_rate=0.1", "exact (grid threshold), design.decay_rate=0.5"}
     at = [r["c_min_lemma3"] for r in rows if r["design.decay_rate"] == "0.5" and r["graph.agents"] == 200]
     assert len(at) == 4
     assert found["lemma3, design.decay_rate=0.5"].get_ydata()[1] == pytest.approx(statistics.median(at), rel=REL)
@@ -122,7 +122,7 @@ def test_c_min_has_one_line_per_route_and_combination_pooling_removals_and_namin
 def test_c_min_legend_is_capped_but_every_line_is_drawn():
     combos = LEGEND_LINES  # x 3 routes: more lines than the legend names
     rows = [row(graph__agents=n, graph__seed=0, design__decay_rate=str(k),
-                c_min_lemma3=1.0 + k + n, c_min_spectral=2.0 + k + n, c_min_exact=0.5 + k + n)
+                c_min_lemma3=1.0 + k + n, c_min_spectral=2.0 + k + n, grid_threshold_exact=0.5 + k + n)
             for k in range(combos) for n in (5, 50)]
     ax = c_min_figure(rows, ("graph.agents", "graph.seed", "design.decay_rate")).axes[0]
     assert len(lines(ax)) == 3 * combos
@@ -158,7 +158,7 @@ def test_decay_figure_numeric_x_is_a_line_sorted_by_value_and_log_scaled_over_de
     values = ("1", "0.01", "0.1")  # study order is not numeric order
     rows = [row(design__decay_rate=v, graph__seed=s, decay_rate=_rate(k, s))
             for k, v in enumerate(values) for s in range(3)]
-    rows.append(failed_row(outcome=Outcome.INFEASIBLE, design__decay_rate="1", graph__seed=7))
+    rows.append(failed_row(outcome=PointOutcome.INFEASIBLE, design__decay_rate="1", graph__seed=7))
     ax = decay_figure(rows, ("design.decay_rate", "graph.seed")).axes[0]
     (line,) = ax.get_lines()
     assert list(line.get_xdata()) == [0.01, 0.1, 1.0]
@@ -210,15 +210,15 @@ def contingency_rows():
     plan = {  # label: results (ok, or the failed assumption, or another outcome)
         "2->10": ["ok", "6", "6", "3"],
         "2->3": ["ok", "ok", "ok", "6"],
-        "1-4": ["3", Outcome.INFEASIBLE, "ok"],
-        "3->5, 2-4": ["6", "6", Outcome.LOST],
+        "1-4": ["3", PointOutcome.INFEASIBLE, "ok"],
+        "3->5, 2-4": ["6", "6", PointOutcome.LOST],
     }
     rows = []
     for label, results in plan.items():
         for seed, what in enumerate(results):
             if what == "ok":
                 rows.append(row(failures__removed=label, failures__seed=seed))
-            elif isinstance(what, Outcome):
+            elif isinstance(what, PointOutcome):
                 rows.append(failed_row(outcome=what, failures__removed=label, failures__seed=seed))
             else:
                 rows.append(failed_row(what, failures__removed=label, failures__seed=seed))
@@ -315,7 +315,7 @@ def test_summary_counts_results_and_gives_group_medians():
         row(graph__agents=5, graph__seed=0, design__c="10", c_min=1.234567, decay_rate=0.1),
         failed_row("3", graph__agents=9, graph__seed=0, design__c="auto"),
         failed_row("6", graph__agents=9, graph__seed=1, design__c="auto"),
-        failed_row(outcome=Outcome.INFEASIBLE, graph__agents=9, graph__seed=0, design__c="10"),
+        failed_row(outcome=PointOutcome.INFEASIBLE, graph__agents=9, graph__seed=0, design__c="10"),
     ]
     text = summary_table(rows, ("graph.agents", "graph.seed", "design.c"))
     lines = text.splitlines()
@@ -359,7 +359,7 @@ def test_summary_truncates_after_the_group_limit():
 
 def test_summary_of_a_seeds_only_study_where_every_point_failed():
     rows = [failed_row("lemma1", graph__seed=s) for s in range(3)]
-    rows.append(failed_row(outcome=Outcome.ERROR, graph__seed=3))
+    rows.append(failed_row(outcome=PointOutcome.ERROR, graph__seed=3))
     lines = summary_table(rows, ("graph.seed",)).splitlines()
     assert lines[0] == "4 points"
     counts = _counts(lines)

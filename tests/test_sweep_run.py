@@ -22,7 +22,7 @@ import pytest
 
 from cdr_design.pipeline import design
 from cdr_design.spec import load_spec
-from cdr_design.sweep.columns import MEASURED, Outcome
+from cdr_design.sweep.columns import MEASURED, PointOutcome
 from conftest import CONFIGS, SWEEP
 
 BIN = Path(sys.executable).parent
@@ -83,7 +83,7 @@ def test_thirty_rows_whose_c_min_is_what_cdr_design_gives(growth):
     folder, _, proc = growth
     table = rows(folder / "results")
     assert len(table) == 30 and len({r["key"] for r in table}) == 30
-    assert {r["outcome"] for r in table} <= {Outcome.OK.value, Outcome.INFEASIBLE.value}
+    assert {r["outcome"] for r in table} <= {PointOutcome.OK.value, PointOutcome.INFEASIBLE.value}
     checked = 0
     for r in table:
         spec = load_spec(folder / "specs" / f"{r['key']}.yaml")

@@ -7,7 +7,7 @@ import copy
 import pytest
 
 from cdr_design.errors import OutputError
-from cdr_design.sweep.columns import MEASURED, Outcome
+from cdr_design.sweep.columns import MEASURED, PointOutcome
 from cdr_design.sweep.store import Store, columns_of, read_rows, study_id
 from cdr_design.sweep.worker import run_point
 
@@ -58,8 +58,8 @@ def test_a_torn_last_line_is_not_a_result_and_is_cut_before_the_next_append(tmp_
 
 def test_errors_and_lost_points_are_run_again(tmp_path):
     s = store(tmp_path)
-    s.append([row("a", Outcome.ERROR.value), row("b", Outcome.LOST.value), row("c", Outcome.ASSUMPTION.value),
-              row("a", Outcome.OK.value)])
+    s.append([row("a", PointOutcome.ERROR.value), row("b", PointOutcome.LOST.value), row("c", PointOutcome.ASSUMPTION.value),
+              row("a", PointOutcome.OK.value)])
     assert sorted(s.done()) == ["a", "c"]
 
 
@@ -98,7 +98,7 @@ def test_a_point_that_designs_reports_its_numbers(yf22_doc):
     assert r["outcome"] == "ok", r["message"]
     assert r["mode"] == "leader-follower" and r["N"] == 5 and r["edges"] == 5
     # c = 10 is certified by the exact route; its c_min is the grid threshold (not a certificate)
-    assert r["route"] == "exact" and r["c_min"] == r["c_min_exact"] < 1e-2
+    assert r["route"] == "exact" and r["c_min"] is None and 0 < r["grid_threshold_exact"] < 1e-2
     assert r["c_min_lemma3"] == pytest.approx(9.312952, rel=1e-6) and r["c"] == 10
     assert r["c_min_spectral"] < r["c_min_lemma3"] and r["decay_rate"] > 0 and r["proof"] == "proven"
     assert "pid" in r["worker"] and r["seconds"] > 0
@@ -137,7 +137,7 @@ def test_an_unexpected_exception_is_an_error_outcome_not_a_crash(yf22_doc):
 def test_the_progress_line_counts_done_failed_rate_eta_and_lost_workers(monkeypatch):
     import io
 
-    from cdr_design.simulation.progress import TerminalProgress
+    from cdr_design.cli.progress import TerminalProgress
     from cdr_design.sweep import engine, session
 
     monkeypatch.setattr(engine.time, "monotonic", lambda: 110.0)

@@ -9,8 +9,11 @@ import pytest
 from cdr_design.certify.evidence import Check, Status
 from cdr_design.errors import InputError, OutputError
 from cdr_design.simulation.decay import decay_rate
-from cdr_design.simulation.outputs import check_horizon, prepare_outputs, simulate_verified
-from cdr_design.simulation.verdicts import explain, verdicts, with_horizon, run_simulation
+from cdr_design.api import simulate
+from cdr_design.simulation.outputs import prepare_outputs
+from cdr_design.simulation.run import simulate_gains, simulation_spec
+from cdr_design.simulation.verdicts import explain, verdicts
+from cdr_design.spec.fields import horizon as horizon_rule
 from cdr_design.spec import parse_spec
 from conftest import load_config
 
@@ -96,16 +99,16 @@ def test_decay_rate_unknown_for_adaptive_and_above_the_dense_limit(config_design
 
 def _ver(spec, doc):
     from cdr_design.certify.checks import check_document
-    from cdr_design.certify.verify import Verification
+    from cdr_design.certify.verify import CertificateReport
 
-    return Verification(doc, spec, (), check_document(doc, spec))
+    return CertificateReport(doc, spec, (), check_document(doc, spec))
 
 
 def test_explain_a_certified_but_slow_chain(chain):
     spec, doc = chain
     ver = _ver(spec, doc)
     assert ver.certificate.ok
-    run = simulate_verified(ver)
+    run = simulate(ver)
     by_key = {c.key: c for c in run.checks}
     assert by_key["sim.consensus"].status is Status.FAIL
     assert by_key["sim.consensus"].value > 0.1  # far from the tolerance 1e-3 at 10 s
@@ -119,8 +122,8 @@ def test_explain_a_certified_but_slow_chain(chain):
     # the explanation is not given when a certificate failed, nor when the verdict holds
     bad = (Check.of("x", "x", False),)
     assert explain(spec, bad, run.checks, run.decay) is None
-    long = with_horizon(spec, rerun)
-    judged = verdicts(long, run_simulation(ver, spec=long))
+    long = simulation_spec(spec, horizon=rerun)
+    judged = verdicts(long, simulate_gains(long, ver.document["gains"]))
     assert not any(c.failed for c in judged)
     assert explain(long, ver.checks, judged, run.decay) is None
 
@@ -129,7 +132,7 @@ def test_explain_when_the_horizon_already_exceeds_the_prediction(chain):
     # 26 s is past the asymptotic prediction (24.3 s) but before the chain's disagreement
     # first drops below the tolerance (30.1 s, measured): the transient dominates
     spec, doc = chain
-    run = simulate_verified(_ver(spec, doc), horizon=26.0)
+    run = simulate(_ver(spec, doc), horizon=26.0)
     assert {c.key for c in run.failed} == {"sim.consensus"}
     assert "already exceeds the prediction" in run.explanation
     assert "Rerun with --horizon 78 (3 x this horizon)" in run.explanation
@@ -148,23 +151,23 @@ def test_explain_says_the_rate_is_unknown_and_counts_skipped_checks(monkeypatch)
     spec = parse_spec(doc["spec"])
     ver = _ver(spec, doc)
     assert [c.key for c in ver.certificate.skipped] == ["error_dynamics"]
-    run = simulate_verified(ver, horizon=2.0)
+    run = simulate(ver, horizon=2.0)
     assert run.explanation is not None
     assert "every certificate check that ran holds (1 skipped, see above)" in run.explanation
     assert "exact decay rate is unknown" in run.explanation and "longer --horizon" in run.explanation
 
 
 @pytest.mark.parametrize("value", [0.0, -1.0, float("nan"), float("inf"), 2e6])
-def test_check_horizon_refuses(value):
+def test_the_horizon_rule_refuses(value):
     with pytest.raises(InputError) as err:
-        check_horizon(value)
+        horizon_rule(value, "--horizon")
     assert err.value.field == "--horizon" and err.value.exit_code == 2
     assert ("at most 1e+06" in err.value.message) == (value == 2e6)
 
 
-def test_check_horizon_accepts_and_with_horizon_changes_only_the_horizon(yf22_design):
-    assert check_horizon(1e6) == 1e6
-    spec = with_horizon(yf22_design.spec, 7.5)
+def test_the_horizon_rule_accepts_and_simulation_spec_changes_only_the_horizon(yf22_design):
+    assert horizon_rule(1e6, "--horizon") == 1e6
+    spec = simulation_spec(yf22_design.spec, horizon=7.5)
     assert spec.simulation.horizon == 7.5
     assert spec.simulation.tolerance == yf22_design.spec.simulation.tolerance
     assert spec.system == yf22_design.spec.system and spec.graph == yf22_design.spec.graph
@@ -181,10 +184,9 @@ def test_outputs_refused_as_output_errors(tmp_path):
     assert err.value.field == "--plots" and "cannot create the folder" in err.value.message
 
 
-def test_adaptive_refuses_a_fixed_integrator(config_designs, tmp_path):
+def test_adaptive_refuses_a_fixed_integrator(config_designs):
     adaptive = config_designs["yf22_adaptive"]
     ver = _ver(adaptive.spec, adaptive.document())
     with pytest.raises(InputError) as err:
-        simulate_verified(ver, method="expm", plots=tmp_path / "figs")
-    assert err.value.field == "--method" and "expected auto, found expm" in err.value.message
-    assert not (tmp_path / "figs").exists()  # refused before any output was prepared
+        simulate(ver, method="expm")
+    assert err.value.field == "method" and "expected auto, found expm" in err.value.message

@@ -17,77 +17,28 @@ are listed as ``info:<path>`` entries.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
-from cdr_design.certify.evidence import CertificateReport, Check, Status
-from cdr_design.synthesis.assumptions import (AssumptionCheck, assumption1, assumption2, assumption3,
-                                           graph_assumptions, lemma1)
-from cdr_design.synthesis.coupling import DEFAULT_C_FACTOR, c_rtol, default_c, error_abscissa
+from cdr_design.certify.evidence import CheckReport, Check, Status
+from cdr_design.synthesis.assumptions import AssumptionCheck, assumption1, assumption_list
 from cdr_design.synthesis.feedback import choose_feedback
-from cdr_design.synthesis.graph import (DENSE_LIMIT, Spectrum, follower_block, laplacian, nonsingular_spectrum,
-                                     nonzero_spectrum)
-from cdr_design.synthesis.lemma3 import Lemma3Result, certified_r0, lemma3, recipe_p
+from cdr_design.synthesis.graph import Spectrum, follower_block, laplacian, nonzero_spectrum
 from cdr_design.synthesis.observer import augmented, lmi_matrix
-from cdr_design.errors import DesignError, InputError
+from cdr_design.errors import DesignError
 from cdr_design.certify.coupling_checks import coupling_checks, gain_checks, observer_rate_checks
 from cdr_design.gains.format import INFORMATIONAL, LEGACY_FORMAT, json_safe
 from cdr_design.gains.reader import validate_document
-from cdr_design.rules import (LQR_RTOL, MATCHED_RTOL, RECIPE_RTOL, abscissa_rounding, coupling, digits,
-                              eig_rounding, eigenvalue_rtol, hurwitz, negative_definite, no_worse_than,
-                              observer_gain_residual, positive_definite, q_symmetry, reproduced,
-                              stored_abscissa, stored_eigenvalue, symmetrise)
-from cdr_design.spec import Mode, Recipe
-
-__all__ = ["Check", "CertificateReport", "Status", "check_document", "assumption_list", "info_sections"]
-
-#: Exceptions a numerical step may raise on a well-typed but hostile document.
-_NUMERICAL = (np.linalg.LinAlgError, ValueError, ArithmeticError, RuntimeError, DesignError)
+from cdr_design.certify.basics import (Rebuilt, above, coupling_checks_lemma3, error_dynamics_checks, gain_matrix,
+                                       graph_c_min_check, guarded, same_number)
+from cdr_design.certify.lemma3_checks import leader_follower_checks, lemma3_graph_checks
+from cdr_design.rules import (LQR_RTOL, MATCHED_RTOL, digits, eig_rounding, eigenvalue_rtol, hurwitz,
+                              negative_definite, observer_gain_residual, positive_definite, q_symmetry,
+                              reproduced, stored_eigenvalue, symmetrise)
+from cdr_design.spec import Mode
 
 
-def _below(key: str, name: str, value: float, bound: float, detail: str) -> Check:
-    """Holds iff value < bound strictly."""
-    return Check.of(key, name, bool(value < bound), value, bound, bound - value, detail)
-
-
-def _above(key: str, name: str, value: float, bound: float, detail: str) -> Check:
-    """Holds iff value > bound strictly."""
-    return Check.of(key, name, bool(value > bound), value, bound, value - bound, detail)
-
-
-def _guarded(key: str, name: str, step) -> list[Check]:
-    """Run a step; a numerical failure becomes one FAIL check ``<key>.numerical``."""
-    try:
-        return list(step())
-    except InputError:
-        raise  # bad input stays exit 2; it is not a failed claim
-    except _NUMERICAL as exc:
-        reason = getattr(exc, "message", None) or f"{type(exc).__name__}: {exc}"
-        return [Check.of(f"{key}.numerical", f"{name}: numerical failure", False, None, None, None,
-                         f"the check could not be carried out on the stored numbers: {reason}")]
-
-
-def assumption_list(spec, A_H: np.ndarray, H: np.ndarray, adjacency, alpha: float | None = None
-                    ) -> list[AssumptionCheck]:
-    """The assumptions a document of ``spec`` lists, in order: 1, 2, Lemma 1, then the graph's
-    (6; or 3 with the connectivity ``alpha``, and 5 for adaptive)."""
-    sysm = spec.system
-    return [assumption1(sysm.B, sysm.F, sysm.D), assumption2(sysm.S, sysm.D), lemma1(A_H, H)] + \
-        graph_assumptions(spec.design.mode, adjacency, spec.graph.agents, spec.design.leader, alpha)
-
-
-@dataclass(frozen=True)
-class _Problem:
-    """What the checks rebuild from the embedded spec."""
-
-    spec: object
-    A_H: np.ndarray
-    H: np.ndarray
-    adjacency: object
-    lap: object
-
+__all__ = ["Check", "CheckReport", "Status", "check_document", "info_sections"]
 
 # ------------------------------------------------------------------ assumptions
 
@@ -97,17 +48,6 @@ def _assumption_scale(spec, key: str, number: str) -> float:
     if number in ("max_abs_real_part", "min_eigenvalue_separation", "eigenvalues"):
         return max(1.0, float(np.linalg.norm(spec.system.S, 2)))
     return 1.0  # the margins are scale-free (relative residuals, PBH margins) or alpha (max(1, |alpha|))
-
-
-def _same_number(stored, expected, scale: float) -> tuple[bool, str]:
-    if stored is None or expected is None:
-        return stored is expected, f"stored {stored!r}, recomputed {expected!r}"
-    if isinstance(expected, bool) or isinstance(stored, bool):
-        return stored is expected, f"stored {stored!r}, recomputed {expected!r}"
-    if isinstance(expected, int) and isinstance(stored, int):
-        return stored == expected, f"stored {stored}, recomputed {expected}"
-    v = reproduced(stored, expected, scale)
-    return v.holds, f"stored {digits(stored)}, recomputed {digits(expected)} (tolerance {v.bound:.2g})"
 
 
 def _same_eigenvalues(stored: list, expected: list, scale: float) -> tuple[bool, str]:
@@ -139,7 +79,7 @@ def _entry_check(spec, stored: dict, expected: AssumptionCheck) -> Check:
         if field == "eigenvalues":
             same, why = _same_eigenvalues(stored[field], value, scale)
         else:
-            same, why = _same_number(stored[field], value, scale)
+            same, why = same_number(stored[field], value, scale)
         if not same:
             problems.append(f"{field}: {why}")
     return Check.of(key, name, not problems, None, None, None,
@@ -147,7 +87,7 @@ def _entry_check(spec, stored: dict, expected: AssumptionCheck) -> Check:
                     "assumption, title, holds, margin and numbers as recomputed (detail is prose: informational)")
 
 
-def _assumption_checks(doc: dict, problem: _Problem, expected: list[AssumptionCheck]) -> list[Check]:
+def _assumption_checks(doc: dict, problem: Rebuilt, expected: list[AssumptionCheck]) -> list[Check]:
     checks = [Check.of(f"assumption:{a.key}", f"Assumption {a.key}", a.holds, a.margin, None, None, a.detail)
               for a in expected]
     stored = doc["assumptions"]
@@ -162,35 +102,8 @@ def _assumption_checks(doc: dict, problem: _Problem, expected: list[AssumptionCh
     return checks
 
 
-# ------------------------------------------------------------------ gains and observer
 
-
-def _coupling_checks(doc, spec, mode: Mode, c: float, c_min: float, theorem: str) -> list[Check]:
-    required = c_rtol(mode)
-    v = coupling(c, c_min, required)
-    checks = [Check.of("coupling", theorem, v.holds, v.value, required, v.margin,
-                       f"c = {digits(c)}, c_min = {digits(c_min)}, c / c_min - 1 = {v.value:.3e} "
-                       f"(must exceed {required:.2g})")]
-    want = spec.design.c if spec.design.c is not None else default_c(c_min)
-    source = "design.c" if spec.design.c is not None else f"{DEFAULT_C_FACTOR} x c_min (design.c omitted)"
-    gap = abs(c - want) / want
-    tol = 0.0 if spec.design.c is not None else required
-    checks.append(Check.of("gains.c", "gains.c is what the spec gives", gap <= tol, gap, tol, tol - gap,
-                           f"gains.c = {c:.9g}, {source} = {want:.9g}"))
-    checks.append(_graph_c_min_check(doc, mode, c_min, "recomputed"))
-    return checks
-
-
-def _graph_c_min_check(doc, mode: Mode, c_min: float, what: str) -> Check:
-    """``certificates.graph.c_min`` against lemma3's c_min re-derived, to the coupling rule's tolerance."""
-    stored = float(doc["certificates"]["graph"]["c_min"])
-    gap = abs(stored - c_min) / c_min
-    tol = c_rtol(mode)
-    return Check.of("graph.c_min", "certificates.graph.c_min reproduced", gap <= tol, stored, c_min, tol - gap,
-                    f"stored {stored:.9g}, {what} {c_min:.9g}")
-
-
-def _observer_checks(doc: dict, A_H: np.ndarray, H: np.ndarray, beta: float, release2: bool) -> list[Check]:
+def _observer_checks(doc: dict, A_H: np.ndarray, H: np.ndarray, beta: float, legacy: bool) -> list[Check]:
     Q = np.array(doc["certificates"]["observer"]["Q"], dtype=float)
     G = np.vstack([np.array(doc["gains"]["G_x"], dtype=float), np.array(doc["gains"]["G_w"], dtype=float)])
     checks = []
@@ -207,7 +120,7 @@ def _observer_checks(doc: dict, A_H: np.ndarray, H: np.ndarray, beta: float, rel
         f"LMI (4) at beta = {beta:g}: Q (A_H + beta I) + (A_H + beta I)' Q - 2 H'H < 0"
     checks.append(Check.of("observer.lmi", lmi, nd.holds, nd.value, nd.bound,
                            nd.margin, f"lambda_max = {nd.value:.6g} (must be below {nd.bound:.2g})"))
-    if release2:
+    if not legacy:
         checks.extend(observer_rate_checks(doc, Qs, A_H, H, beta))
     v = observer_gain_residual(Q, G, H)
     checks.append(Check.of("observer.G", "G = Q^-1 H' (G_x, G_w)", v.holds, v.value, v.bound, v.margin,
@@ -249,41 +162,6 @@ def _feedback_checks(doc: dict, spec, beta: float) -> list[Check]:
     return checks
 
 
-# ------------------------------------------------------------------ error dynamics
-
-
-def _error_dynamics_checks(doc, A_H, G, H, c, spectrum: Spectrum, name: str, scope: str) -> list[Check]:
-    ea = error_abscissa(A_H, G, H, c, spectrum.eigenvalues)
-    rounding = abscissa_rounding(A_H, G, H, c, spectrum.eigenvalues)
-    detail = f"max spectral abscissa of A_H - c lambda G H over {scope} = {ea:.6g}"
-    if abs(ea) <= rounding:
-        # not resolvable at this scale: this exact check is a cross-check of the Lyapunov
-        # certificate above (Theorem 4 or 6 with LMI (4)), which it must never veto
-        checks = [Check.skipped("error_dynamics", name,
-                                f"{detail}, within its rounding bound {rounding:.2g} (the scale of "
-                                "c |lambda| ||G H||): not resolvable in floating point at this scale; "
-                                "the Lyapunov certificate above stands on its own")]
-    else:
-        checks = [_below("error_dynamics", name, ea, -rounding, detail)]
-    stored = doc["certificates"]["error_dynamics"]
-    value = float(stored["spectral_abscissa"])
-    v = stored_abscissa(value, ea, A_H, G, H, c, spectrum.eigenvalues)
-    checks.append(Check.of("error_dynamics.spectral_abscissa",
-                           "certificates.error_dynamics.spectral_abscissa reproduced", v.holds, value, ea,
-                           v.margin, f"stored {digits(value)}, recomputed {digits(ea)} (tolerance {v.bound:.2g}: "
-                                     "sqrt(eps) of the scale of A_H - c lambda G H)"))
-    used, exact = stored["eigenvalues_used"], stored["exact"]
-    same = used == spectrum.eigenvalues.size and exact is bool(spectrum.complete)
-    checks.append(Check.of("error_dynamics.scope", "certificates.error_dynamics scope reproduced", same, None, None,
-                           None, f"stored exact = {exact}, eigenvalues_used = {used}; recomputed exact = "
-                                 f"{bool(spectrum.complete)}, {spectrum.eigenvalues.size} eigenvalues"))
-    return checks
-
-
-def _gain_matrix(doc) -> np.ndarray:
-    return np.vstack([np.array(doc["gains"]["G_x"], dtype=float), np.array(doc["gains"]["G_w"], dtype=float)])
-
-
 # ------------------------------------------------------------------ leaderless
 
 
@@ -304,7 +182,7 @@ def _alpha_checks(doc, spectrum: Spectrum) -> list[Check]:
                      None, None, None, f"stored {graph['method']!r}, recomputed {spectrum.method!r}")]
 
 
-def _leaderless_checks(doc, problem: _Problem, spectrum: Spectrum) -> list[Check]:
+def _leaderless_checks(doc, problem: Rebuilt, spectrum: Spectrum) -> list[Check]:
     """cdr-gains/1: Theorem 4 certifies c, and the exact error abscissa is a claim."""
     spec, A_H, H = problem.spec, problem.A_H, problem.H
     checks = _alpha_checks(doc, spectrum)
@@ -312,175 +190,23 @@ def _leaderless_checks(doc, problem: _Problem, spectrum: Spectrum) -> list[Check
         return checks
     alpha = spectrum.least_real_part
     c = float(doc["gains"]["c"])
-    checks.extend(_coupling_checks(doc, spec, Mode.LEADERLESS, c, 1.0 / alpha, "Theorem 4: c alpha >= 1"))
+    checks.extend(coupling_checks_lemma3(doc, spec, Mode.LEADERLESS, c, 1.0 / alpha, "Theorem 4: c alpha >= 1"))
     if spectrum.complete:
         name, scope = "error dynamics Hurwitz (exact)", "all nonzero eigenvalues of L"
     else:
         name = "error dynamics Hurwitz (partial)"
         scope = f"the {spectrum.eigenvalues.size} eigenvalues of L nearest 0 only (Theorem 4 covers the rest)"
-    checks.extend(_guarded("error_dynamics", "error dynamics",
-                           lambda: _error_dynamics_checks(doc, A_H, _gain_matrix(doc), H, c, spectrum, name, scope)))
+    checks.extend(guarded("error_dynamics", "error dynamics",
+                           lambda: error_dynamics_checks(doc, A_H, gain_matrix(doc), H, c, spectrum, name, scope)))
     return checks
 
 
-# ------------------------------------------------------------------ leader-follower
-
-
-def _sym_scale(lbar: sp.csr_array, p: np.ndarray) -> float:
-    """An upper bound on ||P Lbar + Lbar' P||_2: 2 p_max ||Lbar||_1 ... (for reproduced r0)."""
-    col_sums = np.asarray(abs(lbar).sum(axis=0)).ravel()
-    row_sums = np.asarray(abs(lbar).sum(axis=1)).ravel()
-    return 2.0 * float(np.abs(p).max()) * float(max(col_sums.max(), row_sums.max()))
-
-
-def _tried_expected(spec, lbar, p_stored) -> tuple[Recipe, list[tuple], dict]:
-    """The recipe the spec's design.recipe chooses, the entries ``tried`` must hold, as
-    (recipe, r0, c_min, valid, lambda_min), and the P each closed-form recipe tried gives
-    (recipe -> P, so that P is not derived twice).  DesignError when the requested
-    closed-form recipe is not valid on this graph."""
-    wanted = spec.design.recipe
-    if wanted is Recipe.OPTIMAL:  # an SDP: the stored P is evaluated, not re-derived
-        bound, _, lam = certified_r0(lbar, p_stored)
-        c_min = 2.0 * float(p_stored.max()) / bound if bound > 0 else None
-        return Recipe.OPTIMAL, [(Recipe.OPTIMAL, bound, c_min, bool(bound > 0), lam)], {}
-    chosen, tried = lemma3(lbar, wanted)
-    rows = [(t.recipe, t.r0, t.c_min if np.isfinite(t.c_min) else None, t.valid, t.lambda_min) for t in tried]
-    return chosen.recipe, rows, {t.recipe: t.p for t in tried}
-
-
-def _tried_checks(graph: dict, rows: list[tuple], scale: float) -> list[Check]:
-    stored = graph["tried"]
-    names = [e["recipe"] for e in stored]
-    want = [r[0].value for r in rows]
-    checks = [Check.of("lemma3.tried", "certificates.graph.tried lists the recipes evaluated", names == want,
-                       None, None, None, f"stored {names}, design.recipe evaluates {want}")]
-    if names != want:
-        return checks
-    for entry, (recipe, r0, c_min, valid, lam) in zip(stored, rows):
-        problems = []
-        for field, value, sc in (("r0", r0, scale), ("lambda_min", lam, scale),
-                                 ("c_min", c_min, abs(c_min) if c_min else 1.0)):
-            same, why = _same_number(entry[field], json_safe(value), sc)
-            if not same:
-                problems.append(f"{field}: {why}")
-        if entry["valid"] is not bool(valid):
-            problems.append(f"valid: stored {entry['valid']}, recomputed {bool(valid)}")
-        checks.append(Check.of(f"lemma3.tried.{recipe.value}", f"tried recipe {recipe.value} re-derived",
-                               not problems, None, None, None, "; ".join(problems) or
-                               "r0, c_min, valid and lambda_min re-derived from the recipe"))
-    return checks
-
-
-def _closed_forms(lbar) -> list[Lemma3Result]:
-    """Every closed-form recipe that is valid on this graph, re-derived in numpy."""
-    out = []
-    for recipe in (Recipe.PAPER, Recipe.TRANSPOSE, Recipe.QU):
-        try:
-            out.append(lemma3(lbar, recipe)[0])
-        except DesignError:
-            continue  # not valid here (paper, on some digraphs)
-    return out
-
-
-def _recipe_checks(doc, spec, lbar, p, r0) -> list[Check]:
-    """The stored recipe is the one design.recipe chooses, and it reproduces P (closed forms)
-    or beats every valid closed form (``optimal``, an SDP: no solver here)."""
-    graph = doc["certificates"]["graph"]
-    recipe = Recipe(graph["recipe"])
-    checks = []
-    try:
-        expected, rows, derived = _tried_expected(spec, lbar, p)
-    except DesignError as exc:
-        return [Check.of("lemma3.recipe", "certificates.graph.recipe is what design.recipe chooses", False,
-                         None, None, None, exc.message)]
-    checks.append(Check.of("lemma3.recipe", "certificates.graph.recipe is what design.recipe chooses",
-                           recipe is expected, None, None, None,
-                           f"stored {recipe.value!r}; design.recipe {spec.design.recipe.value!r} "
-                           f"chooses {expected.value!r}"))
-    checks.extend(_tried_checks(graph, rows, _sym_scale(lbar, p)))
-    if recipe is Recipe.OPTIMAL:
-        if not r0 > 0:
-            return checks
-        c_min = 2.0 * float(p.max()) / r0
-        worse = []
-        shown = []
-        for t in _closed_forms(lbar):
-            v = no_worse_than(c_min, t.c_min)
-            shown.append(f"{t.recipe.value} {t.c_min:.6g}")
-            if not v.holds:
-                worse.append(t.recipe.value)
-        detail = (f"'optimal' is an SDP, not re-derived here; its c_min = 2 p_max / r0 = {c_min:.6g} must not "
-                  f"exceed any valid closed-form recipe's (re-derived: {', '.join(shown)})"
-                  + (f"; it exceeds {', '.join(worse)}'s" if worse else ""))
-        checks.append(Check.of("lemma3.P_recipe", "P is as good as its recipe ('optimal') claims", not worse,
-                               c_min, None, None, detail))
-        return checks
-    want = derived[recipe] if recipe in derived else recipe_p(recipe, lbar)
-    gap = float(np.abs(p - want).max() / np.abs(want).max())
-    tol = RECIPE_RTOL
-    checks.append(Check.of("lemma3.P_recipe", "P reproduced from its recipe", gap <= tol, gap, tol, tol - gap,
-                           f"max |P - P({recipe.value})| / max P = {gap:.3e}"))
-    return checks
-
-
-def _lemma3_checks(doc, spec, lbar) -> list[Check]:
-    graph = doc["certificates"]["graph"]
-    p = np.array(graph["P"], dtype=float)
-    r0 = float(graph["r0"])
-    checks = [_above("lemma3.P_positive", "P diagonal positive", float(p.min()), 0.0, f"min p_i = {p.min():.6g}"),
-              _above("lemma3.r0_positive", "r0 > 0", r0, 0.0, f"r0 = {r0:.6g}")]
-    if p.min() > 0:
-        bound, method, lam = certified_r0(lbar, p)
-        shown = f"lambda_min = {lam:.9g}, " if lam is not None else ""
-        checks.append(Check.of("lemma3.inequality", "Lemma 3: P Lbar + Lbar' P >= r0 I", bool(bound >= r0), bound,
-                               r0, bound - r0,
-                               f"{shown}certified lower bound {bound:.9g} ({method}) >= stored r0 = {r0:.9g}"))
-        checks.append(Check.of("lemma3.r0_method", "certificates.graph.r0_method reproduced",
-                               graph["r0_method"] == method, None, None, None,
-                               f"stored {graph['r0_method']!r}, certified by {method!r}"))
-        checks.extend(_guarded("lemma3.recipe", "Lemma 3 recipe", lambda: _recipe_checks(doc, spec, lbar, p, r0)))
-    return checks
-
-
-def _lemma3_graph_checks(doc, problem: _Problem, lbar, followers) -> list[Check]:
-    """certificates.graph (leader-follower): the followers and Lemma 3's P, r0 and recipe."""
-    spec = problem.spec
-    graph = doc["certificates"]["graph"]
-    names = [spec.graph.agents[i] for i in followers]
-    checks = [Check.of("graph.followers", "certificates.graph.followers are the spec's", graph["followers"] == names,
-                       None, None, None, f"stored {graph['followers'][:8]}, the spec's followers {names[:8]}")]
-    checks.extend(_guarded("lemma3", "Lemma 3", lambda: _lemma3_checks(doc, spec, lbar)))
-    return checks
-
-
-def _leader_follower_checks(doc, problem: _Problem) -> list[Check]:
-    """cdr-gains/1: Theorem 6 with Lemma 3 certifies c, and the exact error abscissa is a claim."""
-    spec, A_H, H = problem.spec, problem.A_H, problem.H
-    lbar, followers = follower_block(problem.lap, spec.design.leader)
-    graph = doc["certificates"]["graph"]
-    checks = _lemma3_graph_checks(doc, problem, lbar, followers)
-    c, r0 = float(doc["gains"]["c"]), float(graph["r0"])
-    if r0 > 0:
-        c_min = 2.0 * float(max(graph["P"])) / r0
-        checks.extend(_coupling_checks(doc, spec, Mode.LEADER_FOLLOWER, c, c_min, "Theorem 6: c >= 2 p_max / r0"))
-    nf = lbar.shape[0]
-    spectrum = nonsingular_spectrum(lbar)
-    if spectrum is None:
-        checks.append(Check.skipped("error_dynamics", "error dynamics: exact check",
-                                    f"not run above {DENSE_LIMIT} followers: {nf} followers: only Theorem 6's "
-                                    "Lyapunov certificate (the checks above) stands for the error dynamics"))
-        return checks
-    checks.extend(_guarded("error_dynamics", "error dynamics", lambda: _error_dynamics_checks(
-        doc, A_H, _gain_matrix(doc), H, c, spectrum, "error dynamics Hurwitz (exact)", "all eigenvalues of Lbar")))
-    return checks
-
-
-def _fixed_gain_checks(doc, problem: _Problem, spectrum: Spectrum | None) -> list[Check]:
+def _fixed_gain_checks(doc, problem: Rebuilt, spectrum: Spectrum | None) -> list[Check]:
     """cdr-gains/2: the lemma3 evidence in certificates.graph, then every coupling claim."""
     spec = problem.spec
     if spec.design.mode is Mode.LEADER_FOLLOWER:
         lbar, followers = follower_block(problem.lap, spec.design.leader)
-        checks = _lemma3_graph_checks(doc, problem, lbar, followers)
+        checks = lemma3_graph_checks(doc, problem, lbar, followers)
         graph = doc["certificates"]["graph"]
         r0 = float(graph["r0"])
         lemma3_c_min = 2.0 * float(max(graph["P"])) / r0 if r0 > 0 else None
@@ -492,9 +218,9 @@ def _fixed_gain_checks(doc, problem: _Problem, spectrum: Spectrum | None) -> lis
         what = "1 / alpha"
         matrix = problem.lap
     if lemma3_c_min is not None:
-        checks.append(_graph_c_min_check(doc, spec.design.mode, lemma3_c_min, f"{what} ="))
-    checks.extend(_guarded("coupling", "coupling", lambda: coupling_checks(
-        doc, spec, problem.A_H, problem.H, _gain_matrix(doc), matrix, lemma3_c_min)))
+        checks.append(graph_c_min_check(doc, spec.design.mode, lemma3_c_min, f"{what} ="))
+    checks.extend(guarded("coupling", "coupling", lambda: coupling_checks(
+        doc, spec, problem.A_H, problem.H, gain_matrix(doc), matrix, lemma3_c_min)))
     return checks
 
 
@@ -505,7 +231,7 @@ def _adaptive_checks(doc, spec, spectrum: Spectrum | None) -> list[Check]:
     c0 = float(doc["gains"]["c0"])
     want = spec.design.c0
     graph = doc["certificates"]["graph"]
-    checks = [_above("adaptive.c0_positive", "Theorem 5: c0 > 0", c0, 0.0, f"c0 = {c0:.6g}"),
+    checks = [above("adaptive.c0_positive", "Theorem 5: c0 > 0", c0, 0.0, f"c0 = {c0:.6g}"),
               Check.of("gains.c0", "gains.c0 is design.c0", c0 == want, c0, want, None,
                        f"gains.c0 = {c0:.9g}, design.c0 = {want:.9g}"),
               Check.of("graph.c0", "certificates.graph.c0 is gains.c0", graph["c0"] == c0, graph["c0"], c0, None,
@@ -542,7 +268,7 @@ def _info_checks() -> list[Check]:
     return out
 
 
-def check_document(doc: dict, spec) -> CertificateReport:
+def check_document(doc: dict, spec) -> CheckReport:
     """Every check of a gains document against the (already parsed) embedded spec.
 
     Parameters
@@ -559,12 +285,12 @@ def check_document(doc: dict, spec) -> CertificateReport:
         A well-formed document never raises: every failure is a FAIL check.
     """
     validate_document(doc, spec)
-    release2 = doc["format"] != LEGACY_FORMAT
+    legacy = doc["format"] == LEGACY_FORMAT  # cdr-gains/1, read with its own meaning
     beta = spec.design.decay_rate or 0.0
     sysm = spec.system
     A_H, H = augmented(sysm.A, sysm.D, sysm.S)
     adjacency = spec.graph.adjacency()
-    problem = _Problem(spec, A_H, H, adjacency, laplacian(adjacency))
+    problem = Rebuilt(spec, A_H, H, adjacency, laplacian(adjacency))
     mode = spec.design.mode
     checks: list[Check] = [Check.of("mode", "mode matches the spec", doc["mode"] == mode.value, None, None, None,
                                     f"document mode {doc['mode']!r}, spec design.mode {mode.value!r}")]
@@ -575,18 +301,17 @@ def check_document(doc: dict, spec) -> CertificateReport:
         expected = assumption_list(spec, A_H, H, adjacency)
         graph_ok = all(a.holds for a in expected[3:])
         spectrum = None
-        if graph_ok and mode is not Mode.LEADER_FOLLOWER:
+        if graph_ok and mode is not Mode.LEADER_FOLLOWER:  # Assumption 3 with its margin, alpha
             spectrum = nonzero_spectrum(problem.lap, symmetric=True if mode is Mode.ADAPTIVE else None)
-            expected = [assumption3(adjacency, spec.graph.agents, spectrum.least_real_part) if a.key == "3" else a
-                        for a in expected]
+            expected = assumption_list(spec, A_H, H, adjacency, spectrum.least_real_part)
         state.update(graph_ok=graph_ok, spectrum=spectrum, failed=[a for a in expected[3:] if not a.holds])
         return _assumption_checks(doc, problem, expected)
 
-    checks.extend(_guarded("assumptions", "assumptions", assumptions))
-    checks.extend(_guarded("feedback", "feedback", lambda: _feedback_checks(doc, spec, beta)))
-    checks.extend(_guarded("observer", "observer", lambda: _observer_checks(doc, A_H, H, beta, release2)))
-    if release2 and spec.design.gain_bound is not None:
-        checks.extend(_guarded("gain", "gain bound", lambda: gain_checks(doc, spec, _gain_matrix(doc))))
+    checks.extend(guarded("assumptions", "assumptions", assumptions))
+    checks.extend(guarded("feedback", "feedback", lambda: _feedback_checks(doc, spec, beta)))
+    checks.extend(guarded("observer", "observer", lambda: _observer_checks(doc, A_H, H, beta, legacy)))
+    if not legacy and spec.design.gain_bound is not None:
+        checks.extend(guarded("gain", "gain bound", lambda: gain_checks(doc, spec, gain_matrix(doc))))
 
     if doc["mode"] != mode.value:
         checks.append(Check.skipped("graph", "graph certificates",
@@ -595,13 +320,13 @@ def check_document(doc: dict, spec) -> CertificateReport:
         why = "; ".join(f"Assumption {a.key} fails" for a in state.get("failed", [])) or "the assumptions could not be checked"
         checks.append(Check.skipped("graph", "graph certificates",
                                     f"not run: {why}, and the graph certificates rest on it"))
-    elif mode is not Mode.ADAPTIVE and release2:
-        checks.extend(_guarded("graph", f"{mode.value} graph", lambda: _fixed_gain_checks(doc, problem, state["spectrum"])))
+    elif mode is not Mode.ADAPTIVE and not legacy:
+        checks.extend(guarded("graph", f"{mode.value} graph", lambda: _fixed_gain_checks(doc, problem, state["spectrum"])))
     elif mode is Mode.LEADERLESS:
-        checks.extend(_guarded("graph", "leaderless graph", lambda: _leaderless_checks(doc, problem, state["spectrum"])))
+        checks.extend(guarded("graph", "leaderless graph", lambda: _leaderless_checks(doc, problem, state["spectrum"])))
     elif mode is Mode.LEADER_FOLLOWER:
-        checks.extend(_guarded("graph", "leader-follower graph", lambda: _leader_follower_checks(doc, problem)))
+        checks.extend(guarded("graph", "leader-follower graph", lambda: leader_follower_checks(doc, problem)))
     else:
-        checks.extend(_guarded("graph", "adaptive graph", lambda: _adaptive_checks(doc, spec, state["spectrum"])))
+        checks.extend(guarded("graph", "adaptive graph", lambda: _adaptive_checks(doc, spec, state["spectrum"])))
     checks.extend(_info_checks())
-    return CertificateReport(tuple(checks))
+    return CheckReport(tuple(checks))

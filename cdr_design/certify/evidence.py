@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import Enum
 
-__all__ = ["Status", "Check", "CertificateReport", "tally"]
+__all__ = ["Status", "Check", "CheckReport", "tally"]
 
 
 class Status(str, Enum):
@@ -74,7 +74,7 @@ def _num(x):
 
 
 @dataclass(frozen=True)
-class CertificateReport:
+class CheckReport:
     """All checks of one document; ``ok`` iff none failed (skipped ones are counted apart)."""
 
     checks: tuple[Check, ...]

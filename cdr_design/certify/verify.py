@@ -8,26 +8,27 @@ No cvxpy on this path; the simulation lives in :mod:`cdr_design.simulation`.
 
 from __future__ import annotations
 
+import html
 from dataclasses import dataclass
 from pathlib import Path
 
 
 from cdr_design.certify.checks import check_document
-from cdr_design.certify.evidence import CertificateReport, Check
+from cdr_design.certify.evidence import CheckReport, Check, tally
 from cdr_design.errors import SpecError
 from cdr_design.gains.reader import parse_gains_text, read_gains_text
 from cdr_design.spec import Spec, load_spec, parse_spec, spec_sha256
 from cdr_design.threads import one_blas_thread
 
-__all__ = ["Verification", "check_gains", "check_gains_text"]
+__all__ = ["CertificateReport", "check_gains", "check_gains_text"]
 
 
 
-@dataclass(frozen=True, init=False)
-class Verification(CertificateReport):
+@dataclass(frozen=True, init=False, repr=False)
+class CertificateReport(CheckReport):
     """A gains document, its re-parsed spec, and every check it passed or failed.
 
-    A :class:`CertificateReport` whose ``checks`` are the spec checks (the provenance
+    A :class:`CheckReport` whose ``checks`` are the spec checks (the provenance
     hash, and the ``--spec`` file when given) followed by the certificate's; ``exact`` is
     the exact-arithmetic report when one was asked for (``cdr.verify(..., exact=True)``),
     and then ``ok`` also needs every claim proven.
@@ -36,12 +37,12 @@ class Verification(CertificateReport):
     document: dict
     spec: Spec
     spec_checks: tuple[Check, ...]
-    certificate: CertificateReport
+    certificate: CheckReport
     text: str | None  # the file's text, for the exact proof (numbers as written)
     exact: object | None  # cdr_design.proof.document.ExactReport
 
     def __init__(self, document: dict, spec: Spec, spec_checks: tuple[Check, ...],
-                 certificate: CertificateReport, text: str | None = None, exact=None):
+                 certificate: CheckReport, text: str | None = None, exact=None):
         for name, value in (("checks", tuple(spec_checks) + certificate.checks), ("document", document),
                             ("spec", spec), ("spec_checks", tuple(spec_checks)), ("certificate", certificate),
                             ("text", text), ("exact", exact)):
@@ -52,6 +53,31 @@ class Verification(CertificateReport):
         """No check failed (a skipped check or an informational entry is not a failure),
         and, when ``exact`` is there, every claim is proven."""
         return super().ok and (self.exact is None or self.exact.proven)
+
+    def summary(self) -> str:
+        """One line: the problem, the verdict and the counts."""
+        verdict = "VERIFIED" if self.ok else ("FAILED: " + ", ".join(c.key for c in self.failed) if self.failed
+                                              else "NOT PROVEN")
+        proofs = f"; {self.exact.summary()}" if self.exact is not None else ""
+        return (f"{self.spec.name} ({self.spec.design.mode.value}, N = {self.spec.graph.N}): {verdict}; "
+                f"{tally(self.checks, 'certificate')}{proofs}")
+
+    def __repr__(self) -> str:
+        return f"<CertificateReport {self.summary()}>"
+
+    def _repr_html_(self) -> str:
+        """The checks as an HTML table (a notebook's rich display)."""
+        esc = html.escape
+
+        def num(x) -> str:
+            return "" if x is None else f"{x:.4g}"
+
+        rows = "".join(f"<tr><td>{esc(c.status.value)}</td><td style='text-align:left'>{esc(c.name)}</td>"
+                       f"<td>{num(c.value)}</td><td>{num(c.margin)}</td>"
+                       f"<td style='text-align:left'>{esc(c.detail)}</td></tr>" for c in self.checks)
+        head = "<tr><th>status</th><th>check</th><th>value</th><th>margin</th><th>why</th></tr>"
+        return (f"<table><caption style='text-align:left'><b>CertificateReport</b> {esc(self.summary())}"
+                f"</caption>{head}{rows}</table>")
 
 
 def _embedded_spec(doc: dict, where: str) -> Spec:
@@ -92,7 +118,7 @@ def _spec_checks(doc: dict, spec: Spec, spec_path: Path | None) -> list[Check]:
     return checks
 
 
-def check_gains(gains_path: str | Path, spec_path: str | Path | None = None) -> Verification:
+def check_gains(gains_path: str | Path, spec_path: str | Path | None = None) -> CertificateReport:
     """Read a gains file and re-check everything in it.
 
     Raises
@@ -106,11 +132,11 @@ def check_gains(gains_path: str | Path, spec_path: str | Path | None = None) -> 
     return check_gains_text(read_gains_text(gains_path), str(gains_path), spec_path)
 
 
-def check_gains_text(text: str, source: str, spec_path: str | Path | None = None) -> Verification:
+def check_gains_text(text: str, source: str, spec_path: str | Path | None = None) -> CertificateReport:
     """:func:`check_gains` of a gains document's JSON text; ``source`` names it in errors."""
     doc = parse_gains_text(text, source)
     spec = _embedded_spec(doc, source)
     with one_blas_thread():  # small dense re-checks (cdr_design/threads.py)
         report = check_document(doc, spec)  # validates the schema first (exit 2), then judges
     spec_checks = _spec_checks(doc, spec, Path(spec_path) if spec_path is not None else None)
-    return Verification(doc, spec, tuple(spec_checks), report, text)
+    return CertificateReport(doc, spec, tuple(spec_checks), report, text)

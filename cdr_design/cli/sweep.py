@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
 from cdr_design.errors import CdrError
-from ._common import INTERRUPTED_EXIT, fail, run_app
+from ._common import INTERNAL_EXIT, fail, interrupted, run_app, version_option
 
 __all__ = ["app", "main"]
 
@@ -35,6 +34,7 @@ def sweep_command(
                           ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress line and no summary table.")
                      ] = False,
+    version: Annotated[bool, version_option("cdr-sweep")] = False,
 ) -> None:
     """Expand the study into points, run each (design, certificate re-check and, when
     asked, simulation and exact proof) on Dask workers, and write points.csv,
@@ -43,8 +43,8 @@ def sweep_command(
     Exit codes: 0 every point has a result (a point's own failure is a result), 1 some
     points were lost with their workers (a rerun runs them), 2 bad input, 3 a point hit
     an internal error (a bug), 130 interrupted (the points recorded so far are kept)."""
-    from cdr_design.simulation.progress import terminal_progress
-    from cdr_design.sweep.columns import Outcome
+    from cdr_design.cli.progress import terminal_progress
+    from cdr_design.sweep.columns import PointOutcome
     from cdr_design.sweep.session import run_study
     from cdr_design.sweep.summary import summary_table
 
@@ -55,9 +55,8 @@ def sweep_command(
     except CdrError as exc:
         raise fail("cdr-sweep", exc) from None
     except KeyboardInterrupt:
-        typer.echo(f"cdr-sweep: interrupted; the points finished so far are kept in {output}/points.csv, "
-                   "and a rerun goes on from them", err=True)
-        raise typer.Exit(INTERRUPTED_EXIT) from None
+        raise interrupted(f"cdr-sweep: interrupted; the points finished so far are kept in {output}/points.csv, "
+                          "and a rerun goes on from them") from None
     if not quiet:
         typer.echo(summary_table(list(result.rows), result.varied))
     if result.workers_lost:
@@ -67,11 +66,11 @@ def sweep_command(
         typer.echo(f"wrote {path}")
     typer.echo(f"cdr-sweep: {len(result.rows)} points, {result.reused} reused, {result.ran} run, "
                f"in {result.seconds:.3g} s")
-    errors, lost = result.count(Outcome.ERROR), result.count(Outcome.LOST)
+    errors, lost = result.count(PointOutcome.ERROR), result.count(PointOutcome.LOST)
     if errors:
         typer.echo(f"cdr-sweep: internal error at {errors} points (a bug: see their message column); "
                    "please report it with the study", err=True)
-        raise typer.Exit(3)
+        raise typer.Exit(INTERNAL_EXIT)
     if lost:
         typer.echo(f"cdr-sweep: {lost} points were lost with their workers; rerun to run them", err=True)
         raise typer.Exit(1)

@@ -2,10 +2,12 @@
 sections are informational.
 
 One home for the format: :mod:`cdr_design.gains.reader` reads and validates against it,
-:mod:`cdr_design.gains.writer` writes it, :mod:`cdr_design.pipeline` builds documents,
-:mod:`cdr_design.certify.checks` judges them.
+:mod:`cdr_design.gains.document` builds documents, :mod:`cdr_design.files` writes them,
+:mod:`cdr_design.certify.checks` judges them, and :mod:`cdr_design.gains.schema` publishes
+it as ``docs/gains.schema.json``.
 
-The schema is data: each field is a node (:class:`Number`, :class:`Matrix`, :class:`Record`,
+The schema is data, in the toolkit's one vocabulary (:mod:`cdr_design.vocabulary`, which
+the spec's field table uses too): each field is a node (``Number``, ``Matrix``, ``Record``,
 ...) whose shape is named by the embedded spec's dimensions (``m``, ``n``, ``s``,
 ``n+s``, ``followers`` = N - 1).  Every key of a record is required unless wrapped in
 :class:`Optional`; a key the schema does not list is refused.  A document that breaks
@@ -29,13 +31,12 @@ agents, an adjacency); docs/gains-format.md says what an older reader does with 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 from cdr_design.rules import DENSE_LIMIT
 from cdr_design.spec import Mode
+from cdr_design.vocabulary import (Boolean, Integer, Json, ListOf, Mapping, Matrix, Number, Optional, Record, Text,
+                                   Vector)
 
-__all__ = ["FORMAT", "LEGACY_FORMAT", "KNOWN_FORMATS", "ROUTE_NAMES", "MAX_DEPTH", "INFORMATIONAL", "Number", "Integer",
-           "Boolean", "Text", "Matrix", "Vector", "ListOf", "Mapping", "Json", "Record", "Optional",
+__all__ = ["FORMAT", "LEGACY_FORMAT", "KNOWN_FORMATS", "ROUTE_NAMES", "MAX_DEPTH", "INFORMATIONAL",
            "document_schema", "error_dynamics_written", "ASSUMPTION_KEYS", "json_safe"]
 
 #: The format this release writes.  /2 (docs/maths.md, M12): c may be certified by the
@@ -49,88 +50,6 @@ LEGACY_FORMAT = "cdr-gains/1"
 KNOWN_FORMATS = (FORMAT, LEGACY_FORMAT)
 #: Deepest nesting of JSON arrays and objects read (a cdr-gains/1 document nests 5 deep).
 MAX_DEPTH = 64
-
-
-# ------------------------------------------------------------------ node types
-
-
-@dataclass(frozen=True)
-class Number:
-    """A finite real number (not a boolean, not a string); ``null`` too when ``nullable``."""
-
-    nullable: bool = False
-
-
-@dataclass(frozen=True)
-class Integer:
-    """An integer >= ``minimum`` (not a boolean)."""
-
-    minimum: int = 0
-
-
-@dataclass(frozen=True)
-class Boolean:
-    """``true`` or ``false``."""
-
-
-@dataclass(frozen=True)
-class Text:
-    """A string, one of ``choices`` when given; ``null`` too when ``nullable``."""
-
-    choices: tuple[str, ...] | None = None
-    nullable: bool = False
-
-
-@dataclass(frozen=True)
-class Matrix:
-    """A list of ``rows`` rows of ``cols`` finite numbers (dimension names or ints)."""
-
-    rows: str | int
-    cols: str | int
-
-
-@dataclass(frozen=True)
-class Vector:
-    """A list of ``length`` finite numbers."""
-
-    length: str | int
-
-
-@dataclass(frozen=True)
-class ListOf:
-    """A list whose items all follow ``item`` (of ``length`` items when given)."""
-
-    item: object
-    length: str | int | None = None
-
-
-@dataclass(frozen=True)
-class Mapping:
-    """An object with free string keys whose values all follow ``values``."""
-
-    values: object
-
-
-@dataclass(frozen=True)
-class Json:
-    """Any JSON value (still finite numbers only, like the whole document)."""
-
-
-@dataclass(frozen=True)
-class Optional:
-    """A record key that may be absent (it may not be ``null`` unless its node says so)."""
-
-    node: object
-
-
-@dataclass(frozen=True)
-class Record:
-    """An object with exactly these keys (those wrapped in :class:`Optional` may be absent)."""
-
-    fields: dict = field(default_factory=dict)
-    #: Extra keys allowed by the value of a discriminating key (``assumptions`` entries).
-    by: str | None = None
-    extras: dict = field(default_factory=dict)
 
 
 # ---------------------------------------------------------------------- schema
@@ -244,25 +163,33 @@ def error_dynamics_written(mode: Mode, followers: int) -> bool:
     return mode is Mode.LEADERLESS or (mode is Mode.LEADER_FOLLOWER and followers <= DENSE_LIMIT)
 
 
-def document_schema(mode: Mode, followers: int, fmt: str = FORMAT, gain_bound: bool = False) -> Record:
+def document_schema(mode: Mode, followers: int | None, fmt: str = FORMAT, gain_bound: bool | None = False) -> Record:
     """The schema of a document of format ``fmt`` and ``mode`` with ``followers`` = N - 1
     (everything below ``format`` and ``spec``, which the reader checks first).
-    ``gain_bound``: the embedded spec sets ``design.gain_bound`` (then /2 has ``gain``)."""
+    ``gain_bound``: the embedded spec sets ``design.gain_bound`` (then /2 has ``gain``).
+
+    ``followers`` or ``gain_bound`` None: not known (the published schema, which does not
+    read the embedded spec): the sections that depend on them are optional."""
     mode = Mode(mode)
     if fmt == LEGACY_FORMAT:
         certificates = {"observer": _OBSERVER, "graph": _GRAPH[mode]}
-        if error_dynamics_written(mode, followers):
-            certificates["error_dynamics"] = _ERROR_DYNAMICS
+        if followers is None and mode is Mode.LEADER_FOLLOWER:
+            certificates["error_dynamics"] = Optional(_ERROR_DYNAMICS)
+        elif followers is None or error_dynamics_written(mode, followers):
+            if mode is not Mode.ADAPTIVE:
+                certificates["error_dynamics"] = _ERROR_DYNAMICS
     else:
         certificates = {"observer": _OBSERVER_2, "graph": _GRAPH[mode]}
         if mode is not Mode.ADAPTIVE:
             certificates.update(coupling=_COUPLING, decay=_DECAY)
-        if gain_bound:
+        if gain_bound is None:
+            certificates["gain"] = Optional(_GAIN)
+        elif gain_bound:
             certificates["gain"] = _GAIN
     return Record({
         "format": Text(KNOWN_FORMATS),
         "mode": Text(tuple(m.value for m in Mode)),
-        "spec": Json(),
+        "spec": Mapping(Json()),
         "gains": Record(_GAINS_ADAPTIVE if mode is Mode.ADAPTIVE else _GAINS_FIXED),
         "certificates": Record(certificates),
         "assumptions": ListOf(_ASSUMPTION),

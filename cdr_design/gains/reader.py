@@ -21,9 +21,10 @@ import numpy as np
 from cdr_design.errors import SpecError
 from cdr_design.spec import Mode
 from cdr_design.files import read_input_file
-from cdr_design.gains.format import (FORMAT, KNOWN_FORMATS, LEGACY_FORMAT, MAX_DEPTH, Boolean, Integer, Json, ListOf, Mapping,
-                                     Matrix, Number, Optional, Record, Text, Vector, document_schema)
-from cdr_design.spec.fields import describe
+from cdr_design.gains.format import FORMAT, KNOWN_FORMATS, LEGACY_FORMAT, MAX_DEPTH, document_schema
+from cdr_design.vocabulary import (Boolean, Integer, Json, ListOf, Mapping, Matrix, Number, Optional, Record, Text,
+                                   Vector)
+from cdr_design.spec.fields import describe, did_you_mean
 
 __all__ = ["read_gains", "read_gains_text", "parse_gains_text", "validate_document"]
 
@@ -242,12 +243,27 @@ def _list(value, where: str, length: int | None, what: str) -> list:
     return value
 
 
+def _bounded(node: Number, value, where: str) -> None:
+    """A number within its node's bounds (the vocabulary's meaning, as the spec's table has it)."""
+    for bound, ok, word in ((node.minimum, lambda b: value >= b, ">="), (node.maximum, lambda b: value <= b, "<="),
+                            (node.exclusive_minimum, lambda b: value > b, ">"),
+                            (node.exclusive_maximum, lambda b: value < b, "<")):
+        if bound is not None and not ok(bound):
+            raise SpecError(where, f"expected a number {word} {bound:g}, found {describe(value)}")
+
+
 def _validate(node, value, where: str, dims: dict) -> None:
     if isinstance(node, Number):
         _number(value, where, node.nullable)
+        if value is not None:
+            _bounded(node, value, where)
     elif isinstance(node, Integer):
-        if not isinstance(value, int) or isinstance(value, bool) or value < node.minimum:
-            raise SpecError(where, f"expected an integer >= {node.minimum}, found {describe(value)}")
+        low = node.minimum if node.minimum is not None else -math.inf
+        high = node.maximum if node.maximum is not None else math.inf
+        if not isinstance(value, int) or isinstance(value, bool) or not low <= value <= high:
+            bounds = " and ".join(b for b in (f">= {node.minimum}" if node.minimum is not None else "",
+                                              f"<= {node.maximum}" if node.maximum is not None else "") if b)
+            raise SpecError(where, f"expected an integer{' ' + bounds if bounds else ''}, found {describe(value)}")
     elif isinstance(node, Boolean):
         if not isinstance(value, bool):
             raise SpecError(where, f"expected true or false, found {describe(value)}")
@@ -257,7 +273,8 @@ def _validate(node, value, where: str, dims: dict) -> None:
         if not isinstance(value, str):
             raise SpecError(where, f"expected a string, found {describe(value)}")
         if node.choices is not None and value not in node.choices:
-            raise SpecError(where, f"expected one of {', '.join(node.choices)}, found {describe(value)}")
+            raise SpecError(where, f"expected one of {', '.join(node.choices)}, found {describe(value)}"
+                                   f"{did_you_mean(value, node.choices)}")
     elif isinstance(node, Matrix):
         rows, cols = _size(node.rows, dims), _size(node.cols, dims)
         shape = f"a {rows} x {cols} matrix (a list of {rows} rows)"

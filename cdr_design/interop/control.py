@@ -41,8 +41,6 @@ block) is computed only to about eps^(1/m) (M6 c), and may come as a conjugate p
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
@@ -50,15 +48,12 @@ import scipy.sparse.csgraph as csg
 
 from cdr_design.synthesis.graph import follower_block, laplacian
 from cdr_design.synthesis.observer import augmented
-from cdr_design.errors import InputError, SpecError
+from cdr_design.errors import InputError
 from cdr_design.rules import DENSE_LIMIT
 # the StateSpace reader is the spec's (one home: Spec.from_matrices uses it)
 from cdr_design.spec.matrices import control_module as _control, statespace_matrices
 from cdr_design.simulation.operator import closed_loop
 from cdr_design.spec import Mode
-
-if TYPE_CHECKING:
-    from cdr_design.pipeline import Design
 
 __all__ = ["KINDS", "STATESPACE_MAX_STATES", "statespace_matrices", "to_statespace", "observer_error_eigenvalues"]
 
@@ -76,7 +71,7 @@ STATESPACE_MAX_STATES = 2000
 # ---------------------------------------------------------------------------- output
 
 
-def to_statespace(design: Design, kind: str = "network"):
+def to_statespace(design, kind: str = "network"):
     """The closed loops of a fixed-gain design as python-control systems (see the module docstring).
 
     Parameters
@@ -105,7 +100,7 @@ def to_statespace(design: Design, kind: str = "network"):
     return _observer_errors(control, design)
 
 
-def _labels(design: Design) -> tuple[list[str], list[str], list[str]]:
+def _labels(design) -> tuple[list[str], list[str], list[str]]:
     """Per-agent labels of x (n) and w (s), and the agent names, as python-control signal names.
 
     python-control refuses a '.' in a name (it means ``system.signal``) and silently merges
@@ -124,7 +119,7 @@ def _unique(names: list[str], fallback: list[str]) -> list[str]:
     return clean if clean and len(set(clean)) == len(clean) else fallback
 
 
-def _network(control, design: Design):
+def _network(control, design):
     spec, ob = design.spec, design.observer
     sysm, N = spec.system, spec.graph.N
     n, s = sysm.n, sysm.s
@@ -176,7 +171,7 @@ def _network(control, design: Design):
                       outputs=[f"e_{lab}_{agent}" for agent in agents for lab in xs])
 
 
-def _coupling_matrix(design: Design) -> sp.csr_array:
+def _coupling_matrix(design) -> sp.csr_array:
     """Lbar (leader-follower) or L (leaderless): the matrix whose eigenvalues scale c G H."""
     lap = laplacian(design.spec.graph.adjacency())
     if design.mode is Mode.LEADER_FOLLOWER:
@@ -184,7 +179,7 @@ def _coupling_matrix(design: Design) -> sp.csr_array:
     return sp.csr_array(lap)
 
 
-def observer_error_eigenvalues(design: Design) -> tuple[complex, ...]:
+def observer_error_eigenvalues(design) -> tuple[complex, ...]:
     """The lambda of each ``to_statespace(design, "observer_error")`` system, in its order.
 
     The eigenvalues of Lbar, or the nonzero ones of L (the one of least modulus, L's simple
@@ -229,7 +224,7 @@ def observer_error_eigenvalues(design: Design) -> tuple[complex, ...]:
     return tuple(sorted((complex(lam) for lam in vals if lam.imag >= 0), key=lambda z: (z.real, z.imag)))
 
 
-def _observer_errors(control, design: Design) -> tuple:
+def _observer_errors(control, design) -> tuple:
     kept = observer_error_eigenvalues(design)
     spec, ob = design.spec, design.observer
     sysm = spec.system

@@ -13,7 +13,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-from cdr_design.proof.outcome import Outcome, Proof
+from cdr_design.proof.outcome import ProofOutcome, Proof
 from cdr_design.proof.rational import exact_json, exact_problem
 
 __all__ = ["ExactReport", "prove_text", "prove_document", "self_proof", "cheap_enough", "EXACT_DEFAULT_AGENTS",
@@ -38,19 +38,19 @@ class ExactReport:
     def proven(self) -> bool:
         return bool(self.proofs) and all(p.proven for p in self.proofs)
 
-    def count(self, outcome: Outcome) -> int:
+    def count(self, outcome: ProofOutcome) -> int:
         return sum(1 for p in self.proofs if p.outcome is outcome)
 
     @property
     def refuted(self) -> tuple[Proof, ...]:
-        return tuple(p for p in self.proofs if p.outcome is Outcome.REFUTED)
+        return tuple(p for p in self.proofs if p.outcome is ProofOutcome.REFUTED)
 
     @property
     def unproven(self) -> tuple[Proof, ...]:
-        return tuple(p for p in self.proofs if p.outcome is Outcome.NOT_PROVEN)
+        return tuple(p for p in self.proofs if p.outcome is ProofOutcome.NOT_PROVEN)
 
     def summary(self) -> str:
-        parts = [f"{self.count(o)} {o.value}" for o in Outcome if self.count(o)]
+        parts = [f"{self.count(o)} {o.value}" for o in ProofOutcome if self.count(o)]
         return f"{len(self.proofs)} exact proofs: {', '.join(parts)} in {self.seconds:.3g} s"
 
 
@@ -79,7 +79,7 @@ def prove_text(text: str) -> ExactReport:
 
 def prove_document(document: dict) -> ExactReport:
     """Prove a document as it will be written (its JSON text, numbers as written)."""
-    from cdr_design.gains.writer import json_text
+    from cdr_design.files import json_text
 
     return prove_text(json_text(document))
 

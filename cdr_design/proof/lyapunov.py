@@ -40,7 +40,7 @@ from cdr_design.proof.linalg import (
     shifted,
     show,
 )
-from cdr_design.proof.outcome import Outcome
+from cdr_design.proof.outcome import ProofOutcome
 from cdr_design.proof.rational import block
 from cdr_design.proof.spectral import (
     Bound,
@@ -181,17 +181,17 @@ class _Rate:
 def _block(rate: _Rate, L: fmpq_mat, label: str) -> Bound:
     m = L.nrows()
     if m > BLOCK_CAP:
-        return Bound(Outcome.NOT_PROVEN, f"{label}: {m} agents is above the cap {BLOCK_CAP} of the enclosure "
+        return Bound(ProofOutcome.NOT_PROVEN, f"{label}: {m} agents is above the cap {BLOCK_CAP} of the enclosure "
                                          "and Lyapunov route")
     rects, how = _rectangles(L)
     if rects is not None and all(rate.rectangle(*r) for r in rects):
-        return Bound(Outcome.PROVEN, f"{label}: {len(rects)} eigenvalue enclosures ({how}), an exact Lyapunov "
+        return Bound(ProofOutcome.PROVEN, f"{label}: {len(rects)} eigenvalue enclosures ({how}), an exact Lyapunov "
                                      "certificate on each")
     if m * rate.k <= KRONECKER_CAP:
         s = hurwitz(rate.kronecker(L), what=f"the error dynamics of {label}")
-        return Bound(Outcome.PROVEN if s.holds else Outcome.REFUTED, s.detail)
+        return Bound(ProofOutcome.PROVEN if s.holds else ProofOutcome.REFUTED, s.detail)
     why = "no ball enclosure" if rects is None else "a rectangle without a Lyapunov certificate"
-    return Bound(Outcome.NOT_PROVEN, f"{label} ({m} agents): {why}, and too large ({m * rate.k}) for the "
+    return Bound(ProofOutcome.NOT_PROVEN, f"{label} ({m} agents): {why}, and too large ({m * rate.k}) for the "
                                      f"exact Kronecker test (cap {KRONECKER_CAP})")
 
 
@@ -205,7 +205,7 @@ def _singletons(rate: _Rate, values: list[fmpq]) -> tuple[Bound | None, str]:
     single value left is decided by Lienard-Chipart (which refutes)."""
     def single(lam: fmpq) -> Bound | None:
         s = hurwitz(rate.at(lam), what=f"A_H - c lambda G H + rho I at the eigenvalue lambda = {show(lam)}")
-        return None if s.holds else Bound(Outcome.REFUTED, s.detail)
+        return None if s.holds else Bound(ProofOutcome.REFUTED, s.detail)
 
     if len(values) <= SEGMENT_AT:
         return next((b for b in map(single, values) if b is not None), None), "Lienard-Chipart each"
@@ -250,9 +250,9 @@ def prove_rate(comps: Components, A_H: fmpq_mat, GH: fmpq_mat, c: fmpq, rho: fmp
         else:
             continue
         b = _block(rate, L, label)
-        if b.outcome is not Outcome.PROVEN:
+        if b.outcome is not ProofOutcome.PROVEN:
             return b
         blocks += 1
         notes.append(b.detail)
-    return Bound(Outcome.PROVEN, f"A_H - c lambda G H + rho I (rho = {show(rho)}) is Hurwitz for every eigenvalue, exactly: "
+    return Bound(ProofOutcome.PROVEN, f"A_H - c lambda G H + rho I (rho = {show(rho)}) is Hurwitz for every eigenvalue, exactly: "
                                  + "; ".join(notes[:4]) + (f"; ... ({blocks} blocks)" if blocks > 3 else ""))

@@ -7,10 +7,10 @@ from enum import Enum
 
 from cdr_design.proof.linalg import Sign
 
-__all__ = ["Outcome", "Proof"]
+__all__ = ["ProofOutcome", "Proof"]
 
 
-class Outcome(str, Enum):
+class ProofOutcome(str, Enum):
     """``proven``: the claim holds exactly; ``refuted``: it is false exactly (the sign found
     is in the detail); ``not proven``: the method ran out (the detail says which and why)."""
 
@@ -25,22 +25,22 @@ class Proof:
 
     key: str
     name: str
-    outcome: Outcome
+    outcome: ProofOutcome
     detail: str
 
     @classmethod
     def of(cls, key: str, name: str, sign: Sign) -> "Proof":
         """PROVEN when the exact sign holds, else REFUTED."""
-        return cls(key, name, Outcome.PROVEN if sign.holds else Outcome.REFUTED, sign.detail)
+        return cls(key, name, ProofOutcome.PROVEN if sign.holds else ProofOutcome.REFUTED, sign.detail)
 
     @classmethod
     def decided(cls, key: str, name: str, holds: bool, detail: str) -> "Proof":
-        return cls(key, name, Outcome.PROVEN if holds else Outcome.REFUTED, detail)
+        return cls(key, name, ProofOutcome.PROVEN if holds else ProofOutcome.REFUTED, detail)
 
     @classmethod
     def not_proven(cls, key: str, name: str, why: str) -> "Proof":
-        return cls(key, name, Outcome.NOT_PROVEN, why)
+        return cls(key, name, ProofOutcome.NOT_PROVEN, why)
 
     @property
     def proven(self) -> bool:
-        return self.outcome is Outcome.PROVEN
+        return self.outcome is ProofOutcome.PROVEN

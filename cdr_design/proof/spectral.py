@@ -37,7 +37,7 @@ from flint import fmpq, fmpq_mat
 
 from cdr_design.synthesis.spectrum import positive_solution
 from cdr_design.proof.linalg import hurwitz, positive_definite, q, shifted, show
-from cdr_design.proof.outcome import Outcome
+from cdr_design.proof.outcome import ProofOutcome
 
 __all__ = ["Components", "components", "Bound", "prove_lower", "block_matrix", "grounded", "SOURCE_CAP",
            "DENSE_WITNESS"]
@@ -119,7 +119,7 @@ def to_float(M: fmpq_mat) -> np.ndarray:
 class Bound:
     """The verdict on ``Re(lambda) >= a`` for every eigenvalue considered, and why."""
 
-    outcome: Outcome
+    outcome: ProofOutcome
     detail: str
 
 
@@ -180,14 +180,14 @@ def _mmatrix(sub: list[dict], a: fmpq) -> Bound:
         w = positive_solution(Bf, af if attempt == 0 else (af + tau) / 2.0)
         wq = _rational_vector(w) if w is not None else None
         if wq is not None and _ratios(sub, wq, a)[0]:
-            return Bound(Outcome.PROVEN, f"Collatz-Wielandt: (B w)_i >= a w_i exactly for a positive w ({m} agents)")
+            return Bound(ProofOutcome.PROVEN, f"Collatz-Wielandt: (B w)_i >= a w_i exactly for a positive w ({m} agents)")
     if vec is not None:
         wq = _rational_vector(vec)
         if wq is not None and _ratios(sub, wq, a)[1]:
-            return Bound(Outcome.REFUTED, f"a component of {m} agents has tau(B) <= max_i (B w)_i / w_i < "
+            return Bound(ProofOutcome.REFUTED, f"a component of {m} agents has tau(B) <= max_i (B w)_i / w_i < "
                                           f"{show(a)} exactly (Collatz-Wielandt, w its Perron vector); tau(B) "
                                           "is an eigenvalue")
-    return Bound(Outcome.NOT_PROVEN, f"Collatz-Wielandt found no positive vector deciding tau(B) >= {show(a)} "
+    return Bound(ProofOutcome.NOT_PROVEN, f"Collatz-Wielandt found no positive vector deciding tau(B) >= {show(a)} "
                                      f"for a component of {m} agents (float estimate {tau})")
 
 
@@ -204,9 +204,9 @@ def _source(block: fmpq_mat, a: fmpq) -> Bound:
     """Every eigenvalue of the grounded reduction R has ``Re > a`` (Lyapunov, exact), or a refutation."""
     m = block.nrows()
     if m == 1:
-        return Bound(Outcome.PROVEN, "a single source agent (only the zero eigenvalue)")
+        return Bound(ProofOutcome.PROVEN, "a single source agent (only the zero eigenvalue)")
     if m > SOURCE_CAP:
-        return Bound(Outcome.NOT_PROVEN, f"the source component has {m} agents, above the exact dense cap "
+        return Bound(ProofOutcome.NOT_PROVEN, f"the source component has {m} agents, above the exact dense cap "
                                          f"{SOURCE_CAP}")
     R = grounded(block)
     Rf = to_float(R)
@@ -231,15 +231,15 @@ def _source(block: fmpq_mat, a: fmpq) -> Bound:
             continue
         S = Xq * Ra
         if positive_definite(S + S.transpose()).holds:
-            return Bound(Outcome.PROVEN, f"source component of {m} agents: a rational X > 0 with "
+            return Bound(ProofOutcome.PROVEN, f"source component of {m} agents: a rational X > 0 with "
                                          "X (R - aI) + (R - aI)' X > 0 exactly (Lyapunov)")
     delta = q((af - alpha) / 2.0) if alpha < af else fmpq(0)  # False for nan: no refutation
     if delta > 0:
         probe = hurwitz(shifted(-R, a - delta), what="(a - delta) I - R")
         if not probe.holds:
-            return Bound(Outcome.REFUTED, f"the source component's grounded reduction R has an eigenvalue with "
+            return Bound(ProofOutcome.REFUTED, f"the source component's grounded reduction R has an eigenvalue with "
                                           f"Re <= a - {show(delta)} < a: {probe.detail}")
-    return Bound(Outcome.NOT_PROVEN, f"no exact Lyapunov certificate of Re(lambda) > {show(a)} for the source "
+    return Bound(ProofOutcome.NOT_PROVEN, f"no exact Lyapunov certificate of Re(lambda) > {show(a)} for the source "
                                      f"component of {m} agents (float estimate {alpha:.6g})")
 
 
@@ -248,10 +248,10 @@ def prove_lower(comps: Components, a: fmpq, what: str) -> Bound:
     rows = comps.rows
     sources = sum(comps.source)
     if not comps.z_matrix:
-        return Bound(Outcome.NOT_PROVEN, f"{what} has a positive off-diagonal entry (a negative edge weight): "
+        return Bound(ProofOutcome.NOT_PROVEN, f"{what} has a positive off-diagonal entry (a negative edge weight): "
                                          "not a Z-matrix, the component certificates do not apply")
     if comps.leaderless and sources != 1 and a > 0:
-        return Bound(Outcome.REFUTED, f"L has {sources} source components, so 0 is an eigenvalue of "
+        return Bound(ProofOutcome.REFUTED, f"L has {sources} source components, so 0 is an eigenvalue of "
                                       f"multiplicity {sources}: a nonzero-eigenvalue bound {show(a)} > 0 fails")
     notes = []
     single = [comps.members[k][0] for k in comps.singletons if not comps.source[k]]
@@ -259,7 +259,7 @@ def prove_lower(comps: Components, a: fmpq, what: str) -> Bound:
         least = min(single, key=lambda i: rows[i].get(i, fmpq(0)))
         d = rows[least].get(least, fmpq(0))
         if d < a:
-            return Bound(Outcome.REFUTED, f"the singleton component at row {least} has the eigenvalue "
+            return Bound(ProofOutcome.REFUTED, f"the singleton component at row {least} has the eigenvalue "
                                           f"{show(d)} (its exact diagonal) < {show(a)}")
         notes.append(f"{len(single):,} singletons (exact diagonal >= a; least {show(d)})")
     counts = {"Collatz-Wielandt": 0, "Lyapunov (source)": 0}
@@ -272,8 +272,8 @@ def prove_lower(comps: Components, a: fmpq, what: str) -> Bound:
             kind = "Collatz-Wielandt"
         else:
             continue
-        if b.outcome is not Outcome.PROVEN:
+        if b.outcome is not ProofOutcome.PROVEN:
             return b
         counts[kind] += 1
     notes += [f"{v} {k}" for k, v in counts.items() if v]
-    return Bound(Outcome.PROVEN, f"every eigenvalue of {what} has Re >= {show(a)} exactly: " + ", ".join(notes))
+    return Bound(ProofOutcome.PROVEN, f"every eigenvalue of {what} has Re >= {show(a)} exactly: " + ", ".join(notes))

@@ -35,7 +35,7 @@ Routes
     ``solve_ivp`` BDF with the sparse matrix as its exact Jacobian, rtol :data:`BDF_RTOL`
     (:func:`bdf_propagate`): the fallback, and a choice (``--method bdf``).
 
-:func:`choose_route` picks one from the operator's measured properties.
+:func:`choose_integrator` picks one from the operator's measured properties.
 """
 
 from __future__ import annotations
@@ -57,7 +57,7 @@ from cdr_design.simulation.operator import ClosedLoop
 
 __all__ = ["Propagation", "Progress", "EXPM_MAX_STATES", "SERIES_MAX_STRENGTH_TIME", "SERIES_RTOL",
            "SERIES_MARGIN", "SERIES_MAX_TERMS", "SERIES_STEP_STRENGTH", "BDF_RTOL", "BDF_ATOL_SCALE",
-           "ROUTE_RTOL", "choose_route", "coupling_strength", "integrate", "stiff_propagate",
+           "ROUTE_RTOL", "choose_integrator", "coupling_strength", "integrate", "stiff_propagate",
            "series_terms"]
 
 #: A callback told the fraction of the run done, in [0, 1] (``None``: no progress).
@@ -155,7 +155,7 @@ def coupling_strength(op: ClosedLoop) -> float:
     return _shift(op.laplacian)[2] * _inf(op.coupling_block())
 
 
-def choose_route(states: int, strength: float, horizon: float) -> str:
+def choose_integrator(states: int, strength: float, horizon: float) -> str:
     """The route of ``method="auto"``, from the operator's measured properties.
 
     Parameters
@@ -171,8 +171,9 @@ def choose_route(states: int, strength: float, horizon: float) -> str:
     -------
     ``"expm"`` up to :data:`EXPM_MAX_STATES` states (exact, and cheapest there);
     ``"series"`` while ``kappa * horizon <= SERIES_MAX_STRENGTH_TIME`` (its cost grows
-    with that product, not with the speed of the local dynamics); ``"bdf"`` (the stiff
-    route) beyond, where a large coupling gain makes the closed loop stiff.
+    with that product, not with the speed of the local dynamics); ``"stiff"`` (the rational
+    propagator, with BDF as its fallback) beyond, where a large coupling gain makes the
+    closed loop stiff.
     """
     if states <= EXPM_MAX_STATES:
         return "expm"

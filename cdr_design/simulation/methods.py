@@ -14,7 +14,7 @@ from cdr_design.spec.model import Mode
 
 __all__ = ["METHODS", "check_method"]
 
-#: Integrator choices: ``"auto"`` (:func:`cdr_design.simulation.integrators.choose_route`),
+#: Integrator choices: ``"auto"`` (:func:`cdr_design.simulation.integrators.choose_integrator`),
 #: dense ``expm``, the Laplacian ``series``, ``sparse`` (expm_multiply), ``stiff`` (rational
 #: steps with sparse LU) and ``bdf`` (solve_ivp BDF, the stiff route's fallback).  The
 #: adaptive design takes only ``"auto"``: it is nonlinear, and always integrated by

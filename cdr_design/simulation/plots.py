@@ -17,7 +17,11 @@ import numpy as np
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-__all__ = ["write_figures", "iter_figures"]
+__all__ = ["FIGURES", "write_figures", "iter_figures"]
+
+#: Every figure's file name, in the order they are drawn (fig5 only for the adaptive design).
+FIGURES = ("fig1_first_state.png", "fig2_states.png", "fig3_inputs.png", "fig4_disagreement.png",
+           "fig5_gains.png")
 
 
 def _agent_label(names, i, leader):
@@ -42,7 +46,11 @@ def iter_figures(spec, sim) -> Iterator[tuple[str, "Figure"]]:
     many = len(names) > 12  # legends only for small networks
     t = sim.t
 
+    failed = [c.key for c in getattr(sim, "checks", ()) if c.failed]
+
     def finished(fig):
+        if failed:  # never mistaken for the record of a verified run
+            fig.suptitle(f"FAILED RUN: {', '.join(failed)}", color="red", fontsize=10, fontweight="bold")
         fig.tight_layout()
         return fig
 
@@ -91,21 +99,21 @@ def iter_figures(spec, sim) -> Iterator[tuple[str, "Figure"]]:
         yield "fig5_gains.png", finished(fig)
 
 
-def write_figures(spec, sim, folder: str | Path, written: list[Path] | None = None) -> list[Path]:
+def write_figures(spec, sim, folder: str | Path, out=None) -> list[Path]:
     """Write the figures into ``folder`` (created if needed); returns their paths, and
-    appends each to ``written`` as soon as it is in place (so that an interrupted run
-    can take them back).  Each goes through the writer: the output-path rule, and never
-    a half-written PNG."""
+    adds each to ``out`` (a :class:`cdr_design.files.OutputSet`) as soon as it is in place,
+    so that an interrupted run can take them back.  Each goes through
+    :func:`cdr_design.files.write_bytes_atomic`: the output-path rule, and never a
+    half-written PNG."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    from cdr_design.gains.writer import write_bytes_atomic
+    from cdr_design.files import write_bytes_atomic
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    paths = [] if written is None else written
+    paths = []
     for name, fig in iter_figures(spec, sim):
         FigureCanvasAgg(fig)
-        path = folder / name
-        write_bytes_atomic(path, lambda fh, f=fig: f.savefig(fh, dpi=110, format="png"), "--plots")
-        paths.append(path)
-    return list(paths)
+        path = write_bytes_atomic(folder / name, lambda fh, f=fig: f.savefig(fh, dpi=110, format="png"), "--plots")
+        paths.append(out.add(path) if out is not None else path)
+    return paths

@@ -14,7 +14,7 @@ from cdr_design.errors import SimulationError
 __all__ = ["SimulationResult", "SAMPLE_BLOCK"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class SimulationResult:
     """Sampled closed-loop trajectories of one design (arrays are read-only).
 
@@ -50,6 +50,10 @@ class SimulationResult:
         The spec simulated (set by ``cdr.simulate``; :meth:`plot` needs it).
     checks : tuple of Check
         The verdicts on the run (consensus, observer error, ...; set by ``cdr.simulate``).
+    explanation : str or None
+        Why a certified design missed the tolerance (a slow decay, docs/maths.md M9), or None.
+    decay : DecayRate or None
+        The exact decay rate, computed only when a decay verdict failed (it explains it).
     """
 
     mode: str
@@ -67,6 +71,24 @@ class SimulationResult:
     F: np.ndarray | None = None
     spec: object = None
     checks: tuple = ()
+    explanation: str | None = None
+    decay: object = None
+
+    @property
+    def ok(self) -> bool:
+        """Every verdict holds (an informational entry is not a failure)."""
+        return not any(c.failed for c in self.checks)
+
+    @property
+    def failed(self) -> tuple:
+        """The verdicts that failed."""
+        return tuple(c for c in self.checks if c.failed)
+
+    def __repr__(self) -> str:
+        verdict = "no verdicts" if not self.checks else ("consensus" if self.ok else
+                                                        "FAILED: " + ", ".join(c.key for c in self.failed))
+        return (f"<SimulationResult {self.mode}: N = {self.x.shape[1]}, {self.t.size} samples over "
+                f"{float(self.t[-1]):g} s ({self.method.split(':')[0]}); {verdict}>")
 
     def plot(self) -> list:
         """The run's figures (the paper's Figs. 1-3, the disagreement, the adaptive gains)

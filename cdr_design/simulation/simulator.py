@@ -40,7 +40,7 @@ x, w, chi, z are read-only views of it (:mod:`cdr_design.simulation.result`).
 
 The fixed-gain designs are linear time-invariant, and :mod:`cdr_design.simulation.integrators`
 integrates them along one of its routes, ``"auto"`` choosing from the operator's size and
-coupling strength (:func:`~cdr_design.simulation.integrators.choose_route`): dense ``expm``
+coupling strength (:func:`~cdr_design.simulation.integrators.choose_integrator`): dense ``expm``
 of the assembled matrix for small networks, the Laplacian ``series`` on the structured
 operator (the default beyond), and the ``stiff`` route (rational steps with a sparse LU,
 :mod:`cdr_design.simulation.stiff`, falling back to ``bdf``) when a large c makes the
@@ -64,7 +64,7 @@ from cdr_design.errors import SimulationError
 from cdr_design.rules import resolvable_growth, spectral_abscissa
 from cdr_design.simulation.adaptive import ADAPTIVE_RTOL, simulate_adaptive
 from cdr_design.simulation.integrators import (BDF_RTOL, EXPM_MAX_STATES, SERIES_MAX_STRENGTH_TIME, Progress,
-                                               choose_route, coupling_strength, integrate)
+                                               choose_integrator, coupling_strength, integrate)
 from cdr_design.simulation.methods import METHODS, check_method
 from cdr_design.simulation.operator import ClosedLoop, closed_loop
 from cdr_design.simulation.problem import MODES, Problem, numerical_failures, trajectory_array, validate
@@ -88,7 +88,7 @@ def _simulate_lti(p: Problem, method: str, progress: Progress | None,
     """
     op = _operator(p, p.c)
     if method == "auto":
-        method = choose_route(op.states, coupling_strength(op), float(p.t[-1] - p.t[0]))
+        method = choose_integrator(op.states, coupling_strength(op), float(p.t[-1] - p.t[0]))
     out = trajectory_array(p)
     with numerical_failures(method):
         label, rtol = integrate(op, method, out, p.t, progress,
@@ -183,7 +183,7 @@ def simulate(
         Integrator of the fixed-gain designs (:mod:`cdr_design.simulation.integrators`):
         dense ``expm`` of the output step, the Laplacian ``series`` on the structured
         operator, sparse ``expm_multiply``, the stiff route (``stiff``: rational steps with
-        sparse LU, on the assembled matrix) or ``bdf`` (solve_ivp BDF, its fallback); ``"auto"`` is :func:`~cdr_design.simulation.integrators.choose_route`.
+        sparse LU, on the assembled matrix) or ``bdf`` (solve_ivp BDF, its fallback); ``"auto"`` is :func:`~cdr_design.simulation.integrators.choose_integrator`.
         The adaptive design accepts only ``"auto"`` (it always uses ``solve_ivp``).
     progress : callable or None
         Called with the fraction of the run done (in [0, 1]) as it goes.

@@ -1,91 +1,33 @@
-"""Run the closed-loop simulation of a verified document and judge its result.
+"""Judge a simulation: the trajectories against what the certificates claim.
 
-``run_simulation`` simulates from the spec and the verified gains; ``verdicts`` turns
-the trajectories into checks: consensus, observer-error decay, and each mode's own
-claims (the leader is open-loop, adaptive gains settle); ``explain`` says why a
-certified design missed the tolerance (a slow decay, ``docs/maths.md``, M9).
+``verdicts`` turns the trajectories into checks: consensus, observer-error decay, and
+each mode's own claims (the leader is open-loop, adaptive gains settle); ``explain``
+says why a certified design missed the tolerance (a slow decay, ``docs/maths.md``, M9).
+The run itself is :func:`cdr_design.simulation.run.simulate`.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from cdr_design.certify.evidence import Check, Status
-from cdr_design.errors import InputError, SimulationError
 from cdr_design.rules import (GAIN_SETTLE_RTOL, LEADER_RTOL, SETTLE_FRACTION, nondecreasing_slack,
                               resolvable_growth, spectral_abscissa)
-from cdr_design.simulation.initial import initial_states
 from cdr_design.simulation.adaptive import ADAPTIVE_RTOL
-from cdr_design.spec import Mode, Spec
+from cdr_design.spec import Spec
 
 if TYPE_CHECKING:
-    from cdr_design.certify.verify import Verification
     from cdr_design.simulation.decay import DecayRate
 
-__all__ = ["run_simulation", "simulate_gains", "check_method", "with_horizon", "DECAY_KEYS", "verdicts", "explain", "SETTLE_FRACTION",
-           "GAIN_SETTLE_RTOL", "LEADER_RTOL", "RERUN_FACTOR"]
+__all__ = ["DECAY_KEYS", "verdicts", "explain", "SETTLE_FRACTION", "GAIN_SETTLE_RTOL", "LEADER_RTOL",
+           "RERUN_FACTOR"]
 
 #: The verdicts that a slow (certified) decay fails, and that ``explain`` explains.
 DECAY_KEYS = ("sim.consensus", "sim.observer_error")
 
-
-
-def with_horizon(spec: Spec, horizon: float | None) -> Spec:
-    """``spec`` with ``simulation.horizon`` replaced (None: unchanged); validate it first."""
-    if horizon is None:
-        return spec
-    return dataclasses.replace(spec, simulation=dataclasses.replace(spec.simulation, horizon=float(horizon)))
-
-
-def check_method(spec: Spec, method: str) -> None:
-    """InputError naming ``--method`` when a fixed integrator is asked of the adaptive design."""
-    if spec.design.mode is Mode.ADAPTIVE and method != "auto":
-        raise InputError("--method", f"the adaptive design is nonlinear and always integrated by "
-                                     f"solve_ivp; expected auto, found {method}")
-
-
-def run_simulation(ver: Verification, method: str = "auto", spec: Spec | None = None, progress=None):
-    """Simulate the closed loop with the verified gains (see ``simulate.simulate``).
-
-    ``spec`` (default ``ver.spec``) may differ from the embedded one in its
-    ``simulation`` section only (e.g. :func:`with_horizon`); ``progress`` is passed to
-    the simulator (a callable told the fraction done).
-
-    Raises
-    ------
-    InputError
-        Field ``--method``: a fixed integrator asked of the adaptive design (exit 2).
-    SimulationError
-        The integrator failed (exit 1).
-    """
-    return simulate_gains(ver.spec if spec is None else spec, ver.document["gains"], method, progress)
-
-
-def simulate_gains(spec: Spec, gains: dict, method: str = "auto", progress=None):
-    """Simulate ``spec``'s closed loop with ``gains`` (a gains document's ``gains``
-    section, already verified): :func:`run_simulation` without the document."""
-    from cdr_design.simulation.simulator import simulate
-
-    check_method(spec, method)
-    x0, w0 = initial_states(spec)
-    mode = spec.design.mode.value  # the simulator takes plain arrays and strings
-    try:
-        return simulate(
-            mode=mode, A=spec.system.A, B=spec.system.B, S=spec.system.S, F=np.array(gains["F"]),
-            adjacency=spec.graph.adjacency(), K=np.array(gains["K"]), G_x=np.array(gains["G_x"]),
-            G_w=np.array(gains["G_w"]),
-            c=gains.get("c") if spec.design.mode is not Mode.ADAPTIVE else None,
-            c0=gains.get("c0") if spec.design.mode is Mode.ADAPTIVE else None,
-            leader=spec.design.leader if spec.design.mode is Mode.LEADER_FOLLOWER else None,
-            x0=x0, w0=w0, horizon=spec.simulation.horizon, samples=spec.simulation.samples,
-            method=method, D=spec.system.D, tolerance=spec.simulation.tolerance, progress=progress,
-        )
-    except RuntimeError as exc:
-        raise SimulationError("simulation", f"the integrator failed ({exc})") from None
 
 
 def _ratio(series: np.ndarray, floor: float) -> tuple[float, float, float]:

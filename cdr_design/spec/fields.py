@@ -17,7 +17,7 @@ import numpy as np
 
 from cdr_design.errors import SpecError
 
-__all__ = ["describe", "plural", "agents_phrase", "fmt", "is_real", "real", "positive", "at_most", "weight", "integer", "string", "choice", "section", "column_hint", "row_hint", "matrix", "rows", "cols", "square", "labels", "MAX_ENTRY", "WEIGHT_RANGE", "MAX_GAIN", "MAX_HORIZON", "MAX_INTEGER"]
+__all__ = ["describe", "plural", "agents_phrase", "fmt", "is_real", "real", "positive", "at_most", "horizon", "weight", "integer", "string", "did_you_mean", "choice", "section", "column_hint", "row_hint", "matrix", "rows", "cols", "square", "labels", "MAX_ENTRY", "WEIGHT_RANGE", "MAX_GAIN", "MAX_HORIZON", "MAX_INTEGER"]
 
 # --------------------------------------------------------------------- messages
 
@@ -113,6 +113,12 @@ def at_most(value: float, where: str, what: str, limit: float) -> float:
     return value
 
 
+def horizon(value: Any, where: str) -> float:
+    """A simulated time in seconds: > 0 and at most :data:`MAX_HORIZON` (``simulation.horizon``,
+    ``cdr-verify --horizon``, ``cdr.simulate(horizon=)``: one rule)."""
+    return at_most(positive(value, where, "a horizon in seconds > 0"), where, "a horizon in seconds", MAX_HORIZON)
+
+
 def weight(value: Any, where: str) -> float:
     lo, hi = WEIGHT_RANGE
     out = positive(value, where, "a weight > 0")
@@ -143,13 +149,23 @@ def string(value: Any, where: str) -> str:
     return value
 
 
+def did_you_mean(value: Any, words) -> str:
+    """``" (did you mean 'leader-follower'?)"`` for a mistyped word (case aside, or close by
+    difflib's ratio), else ``""``: the hint of an unknown key and of an unknown choice."""
+    if not isinstance(value, str):
+        return ""
+    words = [str(w) for w in words]
+    close = [w for w in words if w.lower() == value.lower()] or difflib.get_close_matches(value, words, n=1)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
 def choice(value: Any, where: str, options: type[Enum], what: str = "") -> Enum:
     """One of an Enum's values, written as its string (``what``: what the choice decides,
     shown in parentheses in the message)."""
     if not isinstance(value, str) or value not in {o.value for o in options}:
         about = f" ({what})" if what else ""
         raise SpecError(where, f"expected one of {', '.join(o.value for o in options)}{about}, "
-                               f"found {describe(value)}")
+                               f"found {describe(value)}{did_you_mean(value, [o.value for o in options])}")
     return options(value)
 
 
@@ -164,9 +180,7 @@ def section(
     for key in value:
         if key not in allowed:
             name = str(key)
-            close = [a for a in allowed if a.lower() == name.lower()]
-            close = close or difflib.get_close_matches(name, allowed, n=1)
-            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            hint = did_you_mean(name, allowed)
             raise SpecError(
                 f"{where}.{name}" if where else name,
                 f"unknown key '{name}'{hint}; allowed keys are {', '.join(allowed)}",

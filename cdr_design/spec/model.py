@@ -30,7 +30,7 @@ import scipy.sparse
 
 from cdr_design.spec.fields import agents_phrase
 
-__all__ = ["Mode", "Recipe", "Coupling", "CChoice", "ObserverRoute", "System", "Graph", "DesignSpec", "SimulationSpec", "Spec", "spec_sha256",
+__all__ = ["Word", "Mode", "Recipe", "Coupling", "CChoice", "ObserverRoute", "System", "Graph", "DesignSpec", "SimulationSpec", "Spec", "spec_sha256",
            "KChoice", "K_CHOICES", "DEFAULT_HORIZON", "DEFAULT_SEED", "DEFAULT_TOLERANCE", "DEFAULT_SAMPLES",
            "DEFAULT_C0", "COMPACT_EDGES"]
 
@@ -38,7 +38,22 @@ __all__ = ["Mode", "Recipe", "Coupling", "CChoice", "ObserverRoute", "System", "
 #: (module docstring); at or below it, as ``[from, to, weight]`` rows that people read.
 COMPACT_EDGES = 1000
 
-class KChoice(str, Enum):
+
+class Word(str, Enum):
+    """A choice of the spec format: it prints, formats and shows as the word the YAML file
+    writes (``leader-follower``, not ``Mode.LEADER_FOLLOWER``)."""
+
+    def __str__(self) -> str:
+        return self.value
+
+    def __format__(self, spec: str) -> str:
+        return format(self.value, spec)
+
+    def __repr__(self) -> str:
+        return self.value
+
+
+class KChoice(Word):
     """How the state feedback K is chosen when it is not given as a matrix."""
 
     AUTO = "auto"
@@ -55,7 +70,7 @@ DEFAULT_SAMPLES = 401
 DEFAULT_C0 = 1.0
 
 
-class Mode(str, Enum):
+class Mode(Word):
     """Which protocol of the paper is designed."""
 
     LEADERLESS = "leaderless"
@@ -63,7 +78,7 @@ class Mode(str, Enum):
     LEADER_FOLLOWER = "leader-follower"
 
 
-class Coupling(str, Enum):
+class Coupling(Word):
     """Which certificate the coupling gain c is held to (``design.coupling``; docs/maths.md, M12).
 
     ``auto`` evaluates every route the graph allows and claims each that certifies c.
@@ -75,12 +90,12 @@ class Coupling(str, Enum):
     EXACT = "exact"
 
 
-class ObserverRoute(str, Enum):
+class ObserverRoute(Word):
     """How the observer's Q of LMI (4) is found (``design.observer``; docs/maths.md, M2-M3).
 
     ``lmi``: the margin SDP (cvxpy; Clarabel, SCS above order 24); ``riccati``: Q = Y^-1
     from the stabilising Riccati solution on ``A_H + beta I`` (no SDP); ``auto``: chosen by
-    the order n + s and the objectives (:func:`cdr_design.synthesis.observer_route.choose_route`).
+    the order n + s and the objectives (:func:`cdr_design.synthesis.observer_route.choose_observer_route`).
     Whatever the route, Q is certified and re-checked the same way.
     """
 
@@ -89,7 +104,7 @@ class ObserverRoute(str, Enum):
     RICCATI = "riccati"
 
 
-class CChoice(str, Enum):
+class CChoice(Word):
     """``design.c`` given as a word instead of a number.
 
     ``auto`` is the default (1.1 x the least certified c_min), the same as leaving ``c``
@@ -100,7 +115,7 @@ class CChoice(str, Enum):
     FASTEST = "fastest"
 
 
-class Recipe(str, Enum):
+class Recipe(Word):
     """How the leader-follower observer gain is chosen."""
 
     AUTO = "auto"

@@ -30,7 +30,7 @@ from typing import Any, Callable
 import numpy as np
 
 from cdr_design.errors import SpecError
-from cdr_design.spec.fields import (GAIN_BOUND_RANGE, MAX_DECAY_RATE, MAX_INTEGER, MAX_GAIN, MAX_HORIZON, WEIGHT_RANGE, agents_phrase, at_most, choice, cols, column_hint, describe, fmt, integer, labels, matrix, positive, real, row_hint, rows, section, square, string, weight)
+from cdr_design.spec.fields import (GAIN_BOUND_RANGE, MAX_DECAY_RATE, MAX_INTEGER, MAX_GAIN, WEIGHT_RANGE, agents_phrase, at_most, did_you_mean, horizon as horizon_field, choice, cols, column_hint, describe, fmt, integer, labels, matrix, positive, real, row_hint, rows, section, square, string, weight)
 from cdr_design.spec.model import (K_CHOICES, CChoice, Coupling, DesignSpec, KChoice, Graph, Mode, ObserverRoute, Recipe,
                                    SimulationSpec, Spec, System)
 from cdr_design.spec.limits import check_memory
@@ -492,7 +492,8 @@ def _parse_design(sec: Any, system: System, graph: Graph) -> DesignSpec:
 
     K: KChoice | np.ndarray = default("design.K")
     raw_K = sec.get("K")
-    bad_K = f"expected one of {', '.join(K_CHOICES)} or an m x n matrix, found {describe(raw_K)}"
+    bad_K = (f"expected one of {', '.join(K_CHOICES)} or an m x n matrix, found {describe(raw_K)}"
+             f"{did_you_mean(raw_K, K_CHOICES)}")
     if isinstance(raw_K, str):
         if raw_K not in K_CHOICES:
             raise SpecError("design.K", bad_K)
@@ -523,7 +524,8 @@ def _parse_design(sec: Any, system: System, graph: Graph) -> DesignSpec:
     words = ", ".join(w.value for w in CChoice)
     if isinstance(c, str):
         if c not in {w.value for w in CChoice}:
-            raise SpecError("design.c", f"expected a coupling gain > 0 or {words}, found {describe(c)}")
+            raise SpecError("design.c", f"expected a coupling gain > 0 or {words}, found {describe(c)}"
+                                        f"{did_you_mean(c, [w.value for w in CChoice])}")
         c = CChoice(c)
     if c is CChoice.AUTO:
         c = None  # the default; normalised as an omitted key
@@ -607,10 +609,7 @@ def _parse_simulation(sec: Any, system: System, graph: Graph) -> SimulationSpec:
         return SimulationSpec()
     sec = section(sec, "simulation", _SIMULATION, required("simulation"))
     get = sec.get
-    horizon = _DEFAULT_HORIZON if get("horizon") is None else at_most(positive(
-        get("horizon"), "simulation.horizon", "a horizon in seconds > 0"), "simulation.horizon",
-        "a horizon in seconds", MAX_HORIZON
-    )
+    horizon = _DEFAULT_HORIZON if get("horizon") is None else horizon_field(get("horizon"), "simulation.horizon")
     seed = _DEFAULT_SEED if get("seed") is None else integer(get("seed"), "simulation.seed", 0)
     samples = _DEFAULT_SAMPLES if get("samples") is None else integer(
         get("samples"), "simulation.samples", 2
@@ -703,3 +702,29 @@ def load_spec(path: str | os.PathLike[str]) -> Spec:
     """
     return parse_spec(load_yaml_file(path), source=str(path))
 
+
+
+def replace_spec(spec: Spec, **sections: Any) -> Spec:
+    """A new spec: ``spec`` with sections changed, read again by :func:`parse_spec` (every
+    check and message of a YAML file; ``Spec.replace``).
+
+    ``spec.replace(design={"c": 5, "decay_rate": 0.3}, simulation={"horizon": 60})`` merges
+    each mapping into its section (a key given as None is removed, as null is in YAML);
+    ``name=`` and ``description=`` replace the text; ``system=`` and ``graph=`` merge like
+    the others (``graph={"edges": [...]}``; give ``adjacency`` with ``edges=None``).
+
+    Raises
+    ------
+    SpecError
+        An unknown section, or a value the spec format refuses (named ``design.c``...).
+    """
+    doc = spec.normalised()
+    for key, value in sections.items():
+        if key not in TOP_KEYS:
+            raise SpecError(key, f"unknown section '{key}'; the spec's sections are {', '.join(TOP_KEYS)}")
+        if isinstance(value, dict) and isinstance(doc.get(key), dict):
+            merged = {**doc[key], **value}
+            doc[key] = {k: v for k, v in merged.items() if v is not None}
+        else:
+            doc[key] = value
+    return parse_spec(doc, source=spec.source)

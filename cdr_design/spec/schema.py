@@ -1,5 +1,5 @@
 """The spec format as a JSON Schema (draft 2020-12), built from the field table only
-(:mod:`cdr_design.spec.table`).
+(:mod:`cdr_design.spec.table`) by the vocabulary's generator (:func:`cdr_design.vocabulary.json_schema`).
 
 ``docs/spec.schema.json`` is :func:`schema_text`; regenerate it with::
 
@@ -19,8 +19,8 @@ from enum import Enum
 from typing import Any
 
 from cdr_design.spec.model import Mode
-from cdr_design.spec.table import (FIELDS, GIVEN, Choice, Field, Integer, ListOf, Number, Row, Section, Text, Type,
-                                   Union)
+from cdr_design.spec.table import FIELDS, GIVEN, Field
+from cdr_design.vocabulary import json_schema, nullable
 
 __all__ = ["SCHEMA_ID", "spec_schema", "schema_text"]
 
@@ -28,67 +28,14 @@ SCHEMA_ID = "https://cdr-design.example/spec.schema.json"
 _NULL = {"type": "null"}
 
 
-def _type(t: Type) -> dict[str, Any]:
-    """The JSON Schema of one type of the table's vocabulary."""
-    if isinstance(t, Number):
-        out: dict[str, Any] = {"type": "number"}
-        for key, value in (("minimum", t.minimum), ("exclusiveMinimum", t.exclusive_minimum),
-                           ("maximum", t.maximum), ("exclusiveMaximum", t.exclusive_maximum)):
-            if value is not None:
-                out[key] = value
-        return out
-    if isinstance(t, Integer):
-        out = {"type": "integer"}
-        if t.minimum is not None:
-            out["minimum"] = t.minimum
-        if t.maximum is not None:
-            out["maximum"] = t.maximum
-        return out
-    if isinstance(t, Text):
-        out = {"type": "string"}
-        if t.min_length:
-            out["minLength"] = t.min_length
-        if t.nonblank:
-            out["pattern"] = "\\S"
-        return out
-    if isinstance(t, Choice):
-        return {"enum": [o.value for o in t.enum]}
-    if isinstance(t, ListOf):
-        out = {"type": "array", "items": _type(t.item)}
-        if t.min_items:
-            out["minItems"] = t.min_items
-        if t.unique:
-            out["uniqueItems"] = True
-        return out
-    if isinstance(t, Row):
-        return {"type": "array", "prefixItems": [_type(i) for i in t.items], "items": False,
-                "minItems": t.min_items}
-    if isinstance(t, Union):
-        return {"anyOf": [_type(a) for a in t.alternatives]}
-    if isinstance(t, Section):
-        return _section(t.path)
-    raise TypeError(f"not a type of the table: {t!r}")  # pragma: no cover
-
-
-def _nullable(schema: dict[str, Any]) -> dict[str, Any]:
-    """``schema`` or null (the parser reads null as an absent optional key)."""
-    if isinstance(schema.get("type"), str) and "anyOf" not in schema:
-        return {**schema, "type": [schema["type"], "null"]}
-    if set(schema) == {"enum"}:
-        return {"enum": [*schema["enum"], None]}
-    if set(schema) == {"anyOf"}:
-        return {"anyOf": [*schema["anyOf"], _NULL]}
-    return {"anyOf": [schema, _NULL]}
-
-
 def _json(value: Any) -> Any:
     return value.value if isinstance(value, Enum) else value
 
 
 def _property(f: Field) -> dict[str, Any]:
-    body = _type(f.type)
+    body = json_schema(f.type, _section)
     if not f.required:
-        body = _nullable(body)
+        body = nullable(body)  # the parser reads null as an absent optional key
     out: dict[str, Any] = {"description": f.description}
     if f.default is not None:
         out["default"] = _json(f.default)

@@ -3,8 +3,8 @@
 published JSON Schema (:mod:`cdr_design.spec.schema`, ``docs/spec.schema.json``).
 
 Each :class:`Field` has a dotted path (``system.A``, ``graph.edges.from``), a type from
-a small vocabulary (:class:`Number`, :class:`Integer`, :class:`Text`, :class:`Choice`,
-:class:`ListOf`, :class:`Row`, :class:`Union`, :class:`Section`), whether it is
+the toolkit's one vocabulary (:mod:`cdr_design.vocabulary`: ``Number``, ``Integer``,
+``Text``, ``Choice``, ``ListOf``, ``Row``, ``Union``, ``Section``), whether it is
 required, its default (None: none) and a one-line description.  A section's keys are
 the fields whose path is ``<section>.<key>``, in the table's order (the order the
 parser's messages list them in); the top level is the section ``""``.
@@ -19,7 +19,6 @@ matrix, a conditional requirement) the parser checks in code; :data:`GIVEN` and
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import Enum
 from typing import Any, Union as _U
 
 from cdr_design.spec.fields import (GAIN_BOUND_RANGE, MAX_DECAY_RATE, MAX_ENTRY, MAX_GAIN, MAX_HORIZON,
@@ -27,78 +26,19 @@ from cdr_design.spec.fields import (GAIN_BOUND_RANGE, MAX_DECAY_RATE, MAX_ENTRY,
 from cdr_design.spec.model import (DEFAULT_C0, DEFAULT_HORIZON, DEFAULT_SAMPLES, DEFAULT_SEED,
                                    DEFAULT_TOLERANCE, CChoice, Coupling, KChoice, Mode, ObserverRoute,
                                    Recipe)
+from cdr_design.vocabulary import Choice, Integer, ListOf, Number, Row, Section, Text, Union
 
-__all__ = ["Number", "Integer", "Text", "Choice", "ListOf", "Row", "Union", "Section", "Type", "Field",
+__all__ = ["Type", "Field",
            "Given", "FIELDS", "GIVEN", "SECTIONS", "field", "keys", "required", "default", "matrix"]
 
 # ---------------------------------------------------------------- the vocabulary
-
-
-@dataclass(frozen=True)
-class Number:
-    """A finite real (int or float; never a boolean), within the given bounds."""
-
-    minimum: float | None = None
-    maximum: float | None = None
-    exclusive_minimum: float | None = None
-    exclusive_maximum: float | None = None
-
-
-@dataclass(frozen=True)
-class Integer:
-    """An integer (never a boolean) in [minimum, maximum] (None: unbounded)."""
-
-    minimum: int | None = None
-    maximum: int | None = MAX_INTEGER
-
-
-@dataclass(frozen=True)
-class Text:
-    """A string; ``min_length`` 1 refuses ''; ``nonblank`` also refuses all-whitespace."""
-
-    min_length: int = 0
-    nonblank: bool = False
-
-
-@dataclass(frozen=True)
-class Choice:
-    """One of an Enum's values, written as its string."""
-
-    enum: type[Enum]
-
-
-@dataclass(frozen=True)
-class ListOf:
-    """A list of ``item``, at least ``min_items`` long; ``unique``: no item twice."""
-
-    item: "Type"
-    min_items: int = 0
-    unique: bool = False
-
-
-@dataclass(frozen=True)
-class Row:
-    """A short list whose k-th entry is of ``items[k]``; the first ``min_items`` are needed."""
-
-    items: tuple["Type", ...]
-    min_items: int
-
-
-@dataclass(frozen=True)
-class Union:
-    """Any one of ``alternatives``."""
-
-    alternatives: tuple["Type", ...]
-
-
-@dataclass(frozen=True)
-class Section:
-    """A mapping whose keys are the table's fields under ``path`` (and no others)."""
-
-    path: str
-
+# The types are the one vocabulary of cdr_design.vocabulary (gains.json is written in it too).
 
 Type = _U[Number, Integer, Text, Choice, ListOf, Row, Union, Section]
+
+def _count(minimum: int) -> Integer:
+    """A count or a seed: at most an int64, which numpy's generators and the memory estimate take."""
+    return Integer(minimum=minimum, maximum=MAX_INTEGER)
 
 
 def matrix(entry: Type) -> ListOf:
@@ -152,7 +92,7 @@ _WEIGHT = Number(minimum=WEIGHT_RANGE[0], maximum=WEIGHT_RANGE[1])
 #: An adjacency entry: 0 (no edge) or a weight (``parser._parse_adjacency``).
 _ADJACENCY = Union((Number(minimum=0, maximum=0), _WEIGHT))
 #: An agent's name: a string or an integer (``parser._agent_names``).
-_AGENT = Union((Text(min_length=1), Integer(minimum=None, maximum=None)))
+_AGENT = Union((Text(min_length=1), Integer()))
 _LABELS = ListOf(Text(min_length=1), unique=True)
 _GAIN = Number(exclusive_minimum=0, maximum=MAX_GAIN)
 _FIXED = frozenset({Mode.LEADERLESS, Mode.LEADER_FOLLOWER})
@@ -180,7 +120,7 @@ FIELDS: tuple[Field, ...] = (
     Field("system.states", _LABELS, False, None, "Optional labels, one per state (n)."),
     Field("system.inputs", _LABELS, False, None, "Optional labels, one per input (m)."),
     # -- graph
-    Field("graph.agents", Union((Integer(minimum=2), ListOf(_AGENT, min_items=2, unique=True))), False, None,
+    Field("graph.agents", Union((_count(2), ListOf(_AGENT, min_items=2, unique=True))), False, None,
           "A count (agents named 1..N) or a list of names (strings or integers); required "
           "unless graph.adjacency is given (then N is the matrix's size)."),
     Field("graph.edges", Union((ListOf(Row((_AGENT, _AGENT, _WEIGHT), min_items=2)), Section("graph.edges"))),
@@ -221,14 +161,14 @@ FIELDS: tuple[Field, ...] = (
     # -- simulation
     Field("simulation.horizon", Number(exclusive_minimum=0, maximum=MAX_HORIZON), False, DEFAULT_HORIZON,
           "The simulated time in seconds (> 0)."),
-    Field("simulation.seed", Integer(minimum=0), False, DEFAULT_SEED,
+    Field("simulation.seed", _count(0), False, DEFAULT_SEED,
           "x0 and w0 are drawn from it (standard normal) unless given."),
     Field("simulation.x0", matrix(_ENTRY), False, None, "Optional initial states, N x n (one row per agent)."),
     Field("simulation.w0", matrix(_ENTRY), False, None,
           "Optional initial exosystem states, N x s (one row per agent)."),
     Field("simulation.tolerance", Number(exclusive_minimum=0, exclusive_maximum=1), False, DEFAULT_TOLERANCE,
           "Consensus is reached when the final disagreement is below this fraction of the initial one."),
-    Field("simulation.samples", Integer(minimum=2), False, DEFAULT_SAMPLES, "The number of output time points."),
+    Field("simulation.samples", _count(2), False, DEFAULT_SAMPLES, "The number of output time points."),
 )
 
 #: Requirements on a group of keys that the parser checks in code.

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from enum import Enum
 
-__all__ = ["Outcome", "MEASURED", "KEY", "FLOAT", "INT", "STR", "column_type", "REUSABLE"]
+__all__ = ["PointOutcome", "MEASURED", "KEY", "FLOAT", "INT", "STR", "column_type", "REUSABLE"]
 
 KEY = "key"
 
@@ -23,17 +23,17 @@ MEASURED: tuple[tuple[str, type], ...] = (
     ("N", INT),                # agents
     ("edges", INT),            # directed edges after any removal
     ("route", STR),            # the coupling route that certifies c (fixed-gain modes)
-    ("c_min", FLOAT),          # the chosen route's c_min (what cdr-design reports as c_min)
+    ("c_min", FLOAT),          # the chosen route's certified c_min (empty for the exact route, which has none)
     ("c_min_lemma3", FLOAT),   # Lemma 3 (chosen recipe), or Theorem 4's 1 / alpha (leaderless)
     ("c_min_spectral", FLOAT),
-    ("c_min_exact", FLOAT),    # the exact threshold on the grid (a grid result, not a certificate)
+    ("grid_threshold_exact", FLOAT),  # the exact route's grid threshold: a grid result, not a certificate
     ("c", FLOAT),              # the deployed coupling gain (adaptive: c0 is in the spec column)
     ("decay_rate", FLOAT),     # certified: min(error dynamics, A - BK), docs/maths.md M9
     ("error_rate", FLOAT),     # certified rate of the error dynamics (best claim)
     ("error_abscissa", FLOAT), # numeric abscissa of the error dynamics (exact route)
     ("consensus_ratio", FLOAT),  # simulated final / initial disagreement (measure simulate)
     ("proof", STR),            # measure exact: proven | not proven | refuted
-    ("outcome", STR),          # an Outcome value
+    ("outcome", STR),          # an PointOutcome value
     ("assumption", STR),       # the failed assumption's number (outcome assumption): 1, 2, lemma1, 3, 5, 6
     ("message", STR),          # why the point did not succeed (one line)
     ("seconds", FLOAT),        # wall time of the point on its worker
@@ -43,7 +43,7 @@ MEASURED: tuple[tuple[str, type], ...] = (
 _TYPES = dict(MEASURED)
 
 
-class Outcome(str, Enum):
+class PointOutcome(str, Enum):
     """What became of a point."""
 
     OK = "ok"                          # every measure ran and held
@@ -58,7 +58,7 @@ class Outcome(str, Enum):
 
 
 #: Outcomes a rerun takes as done; the others are run again.
-REUSABLE = frozenset(o for o in Outcome if o not in (Outcome.ERROR, Outcome.LOST))
+REUSABLE = frozenset(o for o in PointOutcome if o not in (PointOutcome.ERROR, PointOutcome.LOST))
 
 
 def column_type(name: str) -> type:

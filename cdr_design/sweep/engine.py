@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable
 
 from cdr_design.errors import InputError
-from cdr_design.sweep.columns import Outcome
+from cdr_design.sweep.columns import PointOutcome
 from cdr_design.sweep.points import Point, resolve
 from cdr_design.sweep.study import Study
 
@@ -198,7 +198,7 @@ def _payload(study: Study, point: Point) -> dict:
 
 
 def _lost_row(exc: BaseException) -> dict:
-    return {"outcome": Outcome.LOST.value, "message": " ".join(f"{type(exc).__name__}: {exc}".split())
+    return {"outcome": PointOutcome.LOST.value, "message": " ".join(f"{type(exc).__name__}: {exc}".split())
             + "; a rerun tries it again"}
 
 
@@ -255,7 +255,7 @@ def run(study: Study, points: tuple[Point, ...], todo: list[str], cluster: Clust
             fut.release()
             record(key, measured)
             stats.done += 1
-            stats.failed += measured.get("outcome") != Outcome.OK.value
+            stats.failed += measured.get("outcome") != PointOutcome.OK.value
         look()
         refill()
         show(stats)

@@ -29,7 +29,7 @@ __all__ = [
 ]
 
 #: The c_min columns drawn, with their legend names.
-ROUTES = (("c_min_lemma3", "lemma3"), ("c_min_spectral", "spectral"), ("c_min_exact", "exact (grid)"))
+ROUTES = (("c_min_lemma3", "lemma3"), ("c_min_spectral", "spectral"), ("grid_threshold_exact", "exact (grid threshold)"))
 
 #: A legend names at most this many lines; the rest are drawn, unnamed, and the legend's
 #: title says how many it leaves out (a legend of hundreds of entries hides the plot).
@@ -134,7 +134,7 @@ def c_min_figure(rows: Sequence[Row], varied: Sequence[str]):
     """c_min versus N, one line per route and combination of the other varied values.
 
     x: ``graph.agents``; y: each route's c_min (``c_min_lemma3``, ``c_min_spectral``,
-    ``c_min_exact``), the median over the points at that N (their seeds, and their
+    ``grid_threshold_exact``), the median over the points at that N (their seeds, and their
     removed links when ``failures.removed`` varies, which the contingency chart shows)
     with their min..max as a shaded band; log-log, so only points with a positive
     finite value count.  A route with no value anywhere has no line.  When other
@@ -357,7 +357,7 @@ def write_plots(rows: Sequence[Row], varied: Sequence[str], folder: str | Path) 
     OutputError
         The folder cannot be made, or a figure's path is refused or cannot be written.
     """
-    from cdr_design.gains.writer import write_bytes_atomic
+    from cdr_design.files import write_bytes_atomic
 
     rows = list(rows)
     folder = Path(folder)

@@ -14,15 +14,15 @@ import time
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Callable
+from typing import Any, Callable
 
 import yaml
 
 from cdr_design.errors import OutputError
-from cdr_design.gains.writer import write_bytes_atomic
-from cdr_design.simulation.progress import TerminalProgress
+from cdr_design.files import write_bytes_atomic
+
 from cdr_design.sweep import engine
-from cdr_design.sweep.columns import KEY, MEASURED, Outcome
+from cdr_design.sweep.columns import KEY, MEASURED, PointOutcome
 from cdr_design.sweep.points import Point, expand, resolve, varied_columns
 from cdr_design.sweep.store import Store, columns_of, study_id
 from cdr_design.sweep.study import Study, load_study
@@ -48,7 +48,7 @@ class SweepResult:
     written: tuple[Path, ...]
     seconds: float
 
-    def count(self, outcome: Outcome) -> int:
+    def count(self, outcome: PointOutcome) -> int:
         return sum(r["outcome"] == outcome.value for r in self.rows)
 
     @property
@@ -99,11 +99,12 @@ def _duration(seconds: float) -> str:
 
 
 def run_study(path: Path, out: Path, *, scheduler: str | None = None, workers: int | None = None,
-              emit: Path | None = None, bar: TerminalProgress | None = None,
+              emit: Path | None = None, bar: Any = None,
               say: Callable[[str], None] = lambda _t: None) -> SweepResult:
     """Run the study at ``path`` into the folder ``out`` (see the module docstring).
 
-    ``bar`` shows the progress line (a terminal's); ``say`` is told what happens.
+    ``bar`` shows the progress line (an object with ``show(text)`` and ``clear()``, such as
+    :class:`cdr_design.cli.progress.TerminalProgress`, or None); ``say`` is told what happens.
 
     Raises
     ------

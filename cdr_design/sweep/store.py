@@ -28,7 +28,7 @@ from typing import Any, Iterable
 
 from cdr_design.errors import OutputError, SpecError
 from cdr_design.files import read_input_file
-from cdr_design.gains.writer import check_output_path, write_bytes_atomic
+from cdr_design.files import check_output_path, write_bytes_atomic
 from cdr_design.sweep.columns import FLOAT, INT, KEY, MEASURED, REUSABLE, column_type
 
 __all__ = ["Store", "POINTS_CSV", "POINTS_PARQUET", "STUDY_JSON", "study_id", "columns_of", "read_rows",

@@ -45,7 +45,7 @@ from typing import Any
 
 from cdr_design.errors import SpecError
 from cdr_design.spec import Mode, Spec, parse_spec
-from cdr_design.spec.fields import describe, integer, section, string
+from cdr_design.spec.fields import describe, did_you_mean, integer, section, string
 from cdr_design.spec.parser import SECTION_KEYS, TOP_KEYS
 from cdr_design.spec.yamlio import load_yaml_file
 from cdr_design.sweep import graphs
@@ -205,7 +205,8 @@ def _graph(value: Any, mode: Mode) -> GraphAxis | None:
         raise SpecError(f"{where}.family", "required key missing" if "family" not in value
                         else "is required, found null")
     if not isinstance(family, str) or family not in choices:
-        raise SpecError(f"{where}.family", f"expected one of {', '.join(choices)}, found {describe(family)}")
+        raise SpecError(f"{where}.family", f"expected one of {', '.join(choices)}, found {describe(family)}"
+                                           f"{did_you_mean(family, choices)}")
     if family == BASE_FAMILY:
         section(value, where, ("family",))
         return None
@@ -295,7 +296,7 @@ def _measures(value: Any) -> tuple[Measure, ...]:
             m = None
         if m is None:
             raise SpecError(f"measure[{k}]", f"expected one of {', '.join(x.value for x in Measure)}, "
-                                             f"found {describe(v)}")
+                                             f"found {describe(v)}{did_you_mean(v, [x.value for x in Measure])}")
         if m in out:
             raise SpecError(f"measure[{k}]", f"{m.value} is listed twice")
         out.append(m)

@@ -18,7 +18,7 @@ import statistics
 from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
 
-from cdr_design.sweep.columns import Outcome
+from cdr_design.sweep.columns import PointOutcome
 
 __all__ = [
     "SEEDS", "Row", "group_columns", "distinct", "varying", "group_key", "groups",
@@ -87,25 +87,25 @@ def finite(rows: Iterable[Row], column: str, positive: bool = False) -> list[flo
     return values
 
 
-def _outcome(row: Row) -> Outcome | str:
+def _outcome(row: Row) -> PointOutcome | str:
     value = row.get("outcome")
     try:
-        return Outcome(value)
+        return PointOutcome(value)
     except ValueError:
-        return str(value)  # not an Outcome: shown by its text rather than hidden
+        return str(value)  # not an PointOutcome: shown by its text rather than hidden
 
 
 def result(row: Row) -> str:
     """What became of a point, as the plots and the summary name it: ``"ok"``,
     ``"assumption 6"`` (the failed assumption's number), or the outcome's value."""
     outcome = _outcome(row)
-    if outcome is Outcome.ASSUMPTION:
+    if outcome is PointOutcome.ASSUMPTION:
         return f"assumption {row.get('assumption') or '?'}"
-    return outcome.value if isinstance(outcome, Outcome) else outcome
+    return outcome.value if isinstance(outcome, PointOutcome) else outcome
 
 
 def failed(row: Row) -> bool:
-    return _outcome(row) is not Outcome.OK
+    return _outcome(row) is not PointOutcome.OK
 
 
 def natural_key(text: str) -> tuple:
@@ -116,15 +116,15 @@ def natural_key(text: str) -> tuple:
 
 def result_order(results: Iterable[str]) -> list[str]:
     """The results' display order: ``ok``, then the failed assumptions (most frequent
-    first, then by number), then the other outcomes in the order of :class:`Outcome`,
+    first, then by number), then the other outcomes in the order of :class:`PointOutcome`,
     then anything else by name."""
     counts = Counter(results)
-    names = [o.value for o in Outcome]
+    names = [o.value for o in PointOutcome]
 
     def key(name: str):
-        if name == Outcome.OK.value:
+        if name == PointOutcome.OK.value:
             return (0, 0, ())
-        if name.startswith(Outcome.ASSUMPTION.value + " "):
+        if name.startswith(PointOutcome.ASSUMPTION.value + " "):
             return (1, -counts[name], natural_key(name))
         if name in names:
             return (2, names.index(name), ())
@@ -173,14 +173,14 @@ def summary_table(rows: Sequence[Row], varied: Sequence[str]) -> str:
     counts = Counter(result(row) for row in rows)
     out = [f"{len(rows)} point{'s' if len(rows) != 1 else ''}", ""]
     lines = []
-    prefix = Outcome.ASSUMPTION.value + " "
+    prefix = PointOutcome.ASSUMPTION.value + " "
     assumptions = sum(n for name, n in counts.items() if name.startswith(prefix))
     for name in result_order(counts.elements()):
         if not name.startswith(prefix):
             lines.append([name, str(counts[name])])
             continue
         if assumptions:  # the outcome's total, then one line per failed assumption
-            lines.append([Outcome.ASSUMPTION.value, str(assumptions)])
+            lines.append([PointOutcome.ASSUMPTION.value, str(assumptions)])
             assumptions = 0
         lines.append(["  " + name, str(counts[name])])
     lines.append(["total", str(len(rows))])

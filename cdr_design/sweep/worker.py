@@ -8,7 +8,7 @@ simulated and judged (``cdr.simulate``), and proven in exact arithmetic (``Desig
 worker is a long-lived process, so the import is paid once per worker, not per point.
 
 A point that fails is a result, not an error: :func:`run_point` returns its outcome
-(:class:`~cdr_design.sweep.columns.Outcome`) and one-line message, and the sweep goes
+(:class:`~cdr_design.sweep.columns.PointOutcome`) and one-line message, and the sweep goes
 on.  Only an unexpected exception is ``error`` (a bug, not reused by a rerun).
 """
 
@@ -22,7 +22,7 @@ import numpy as np
 
 from cdr_design.errors import (AssumptionError, CertificateError, DesignError, InputError,
                                SimulationError)
-from cdr_design.sweep.columns import MEASURED, Outcome
+from cdr_design.sweep.columns import MEASURED, PointOutcome
 
 __all__ = ["run_point", "worker_name"]
 
@@ -81,15 +81,16 @@ def _measure(payload: dict, row: dict) -> None:
         report = result.prove()
         row["proof"] = "refuted" if report.refuted else ("not proven" if report.unproven else "proven")
         if not report.proven:
-            row["outcome"] = Outcome.NOT_PROVEN.value
+            row["outcome"] = PointOutcome.NOT_PROVEN.value
             row["message"] = _line(report.summary() + ": " + "; ".join(
                 f"{p.name}: {p.detail}" for p in report.refuted + report.unproven))
 
 
 def _bounds(result, row: dict) -> None:
-    """Every route's c_min (the conservatism report); lemma3: the chosen recipe's."""
+    """Every route's c_min (the conservatism report; lemma3: the chosen recipe's), and the
+    exact route's grid threshold in its own column (a grid result, never a c_min)."""
     for bound in result.conservatism.rows:
-        column = f"c_min_{bound.route.value}"
+        column = "grid_threshold_exact" if bound.kind == "grid" else f"c_min_{bound.route.value}"
         chosen = bound.note == "chosen recipe" or row.get(column) is None
         if column in row and chosen:
             row[column] = bound.c_min
@@ -126,22 +127,22 @@ def run_point(payload: dict) -> dict[str, Any]:
     """
     start = time.perf_counter()
     row: dict[str, Any] = {name: None for name, _ in MEASURED}
-    outcome, message, assumption = Outcome.OK, None, None
+    outcome, message, assumption = PointOutcome.OK, None, None
     try:
         with np.errstate(all="ignore"):
             _measure(payload, row)
     except AssumptionError as exc:
-        outcome, message, assumption = Outcome.ASSUMPTION, str(exc), exc.assumption or None
+        outcome, message, assumption = PointOutcome.ASSUMPTION, str(exc), exc.assumption or None
     except DesignError as exc:
-        outcome, message = Outcome.INFEASIBLE, str(exc)
+        outcome, message = PointOutcome.INFEASIBLE, str(exc)
     except InputError as exc:
-        outcome, message = Outcome.BAD_INPUT, str(exc)
+        outcome, message = PointOutcome.BAD_INPUT, str(exc)
     except CertificateError as exc:
-        outcome, message = Outcome.NOT_VERIFIED, str(exc)
+        outcome, message = PointOutcome.NOT_VERIFIED, str(exc)
     except SimulationError as exc:
-        outcome, message = Outcome.NO_CONSENSUS, str(exc)
+        outcome, message = PointOutcome.NO_CONSENSUS, str(exc)
     except Exception as exc:  # noqa: BLE001 - a bug: recorded, and the sweep goes on
-        outcome, message = Outcome.ERROR, f"internal error ({type(exc).__name__}: {exc})"
+        outcome, message = PointOutcome.ERROR, f"internal error ({type(exc).__name__}: {exc})"
     if row["outcome"] is None:
         row["outcome"] = outcome.value
         row["message"] = _line(message) if message else None

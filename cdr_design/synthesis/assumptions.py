@@ -27,6 +27,8 @@ __all__ = [
     "assumption5",
     "assumption6",
     "graph_assumptions",
+    "system_assumptions",
+    "assumption_list",
     "require",
 ]
 
@@ -170,6 +172,21 @@ def graph_assumptions(mode: Mode, adjacency: sp.sparray, names: tuple[str, ...],
     if Mode(mode) is Mode.ADAPTIVE:
         checks.append(assumption5(adjacency, names))
     return checks
+
+
+def system_assumptions(spec, A_H: np.ndarray, H: np.ndarray) -> list[AssumptionCheck]:
+    """The assumptions on one agent, in order: 1 (D = B F), 2 (the exosystem), Lemma 1."""
+    sysm = spec.system
+    return [assumption1(sysm.B, sysm.F, sysm.D), assumption2(sysm.S, sysm.D), lemma1(A_H, H)]
+
+
+def assumption_list(spec, A_H: np.ndarray, H: np.ndarray, adjacency: sp.sparray,
+                    alpha: float | None = None) -> list[AssumptionCheck]:
+    """Every assumption a design of ``spec`` rests on, in the order a document lists them:
+    :func:`system_assumptions`, then :func:`graph_assumptions` (6; or 3 with the
+    connectivity ``alpha`` as its margin when it is known, and 5 for adaptive)."""
+    return system_assumptions(spec, A_H, H) + graph_assumptions(
+        spec.design.mode, adjacency, spec.graph.agents, spec.design.leader, alpha)
 
 
 def require(checks) -> None:

@@ -56,7 +56,8 @@ class Conservatism:
 
     def to_json(self) -> dict:
         return {
-            "bounds": [{"route": r.route.value, "label": r.label, "c_min": r.c_min, "kind": r.kind,
+            "bounds": [{"route": r.route.value, "label": r.label,
+                        ("grid_threshold" if r.kind == "grid" else "c_min"): r.c_min, "kind": r.kind,
                         "rate_at_1.1_c_min": r.rate_at_default, "note": r.note} for r in self.rows],
             "c": self.c,
             "route": self.route.value,

@@ -8,7 +8,7 @@ scale with Q <= I and maximises one margin for both inequalities::
 
     maximise mu  subject to  mu I <= Q <= I,  Q A_H + A_H' Q - 2 H'H <= -mu I
 
-solved with cvxpy + Clarabel (imported lazily; SCS above :data:`CLARABEL_MAX_ORDER`).  Whatever the solver's status, the
+solved with cvxpy + Clarabel (imported lazily; SCS above :data:`cdr_design.synthesis.observer_sdp.CLARABEL_MAX_ORDER`).  Whatever the solver's status, the
 result is accepted only when the inequalities re-check in numpy with a margin above
 rounding, and only when the observer it defines, ``A_H - G H``, is Hurwitz beyond the
 rounding of its own eigenvalues (:func:`cdr_design.rules.hurwitz`): a decay rate
@@ -19,37 +19,10 @@ it runs beside the LMI as an independent cross-check reported in the margins; wi
 weight of :mod:`cdr_design.synthesis.riccati` it is the design itself for large orders
 (:mod:`cdr_design.synthesis.observer_route` chooses).
 
-**Decay rate beta** (``design.decay_rate``).  The same SDP on ``A_H + beta I``: with
-``M_beta = Q (A_H + beta I) + (A_H + beta I)' Q - 2 H'H < 0``, the identity of
-``docs/maths.md``, M4, applied to ``A_H + beta I`` gives every block
-``A_H - c lambda G H`` with ``c Re(lambda) >= 1`` an abscissa below ``-beta``.  It is
-always feasible when (A_H, H) is observable (so is (A_H + beta I, H); M3 on the shifted
-matrix constructs a member).  The design reports the exponent it certifies,
-``rate = beta - lambda_max(M_beta) / (2 lambda_max(Q))`` less rounding
-(:func:`cdr_design.rules.lmi_rate`), and re-checks that the unit observer
-``A_H - G H + beta I`` is Hurwitz beyond rounding.
-
-**Gain bound g** (``design.gain_bound``).  The convex constraint ``Q >= I / g'`` with
-``g' = g (1 - GAIN_SLACK)`` (:func:`cdr_design.rules.gain_target`) gives
-``||G||_2 = ||Q^-1 H'||_2 <= ||Q^-1||_2 ||H||_2 <= g'`` (``||H||_2 = 1``).  This is a
-*sufficient* condition for ``||G||_2 <= g``, not a necessary one: the returned
-``norm_G`` is usually below g' and the least bound reported is that of this
-formulation.  The claim is re-checked from G itself (:func:`cdr_design.rules.gain_norm`).
-The normalisation ``Q <= I`` cannot hold with ``Q >= I / g'`` when ``g' < 1``, and some
-upper cap is needed because the LMI's feasible set is closed under ``Q -> s Q``
-(0 < s < 1), so the SDP alone would not fix the scale.  With a gain bound the cap is
-``q_cap = max(1, GAIN_ROOM / g')``: Q ranges over ``[I / g', q_cap I]``, i.e. its
-condition number may reach ``max(GAIN_ROOM, g')``.  ``GAIN_ROOM`` is a room knob, not
-a tolerance: a larger room certifies smaller gain bounds at a worse-conditioned Q
-(at decay rate 0 on a Hurwitz A the least bound falls without limit as the room
-grows, because a slow enough observer needs almost no gain).  For ``g' >= GAIN_ROOM``
-the cap is 1, today's normalisation.  The family of feasible sets so defined grows
-with g (scale a feasible Q by ``g' / g''`` for a larger ``g''``, or towards ``Q <= I``),
-so the least feasible bound is a threshold: when a bound cannot be met, a second SDP
-finds it (minimise g over ``I <= g Q <= GAIN_ROOM I`` and, above ``GAIN_ROOM``, maximise
-t over ``t I <= Q <= I``, with the rate target raised by a small margin
-:func:`cdr_design.rules.rate_search_margin` so that its answer re-checks), and the
-DesignError names that number and the ||G||_2 of the Q that attains it.
+The SDPs themselves (the margin SDP, the decay-rate and gain-bound objectives, the least
+gain bound) are :mod:`cdr_design.synthesis.observer_sdp`; this module holds what every
+route shares: the augmented pair, the LMI's matrix, the certified :class:`ObserverDesign`
+and its re-check, and the Riccati route.
 """
 
 from __future__ import annotations
@@ -61,19 +34,11 @@ import numpy as np
 import scipy.linalg as sla
 
 from cdr_design.errors import DesignError, SpecError
-from cdr_design.rules import (STORED_ROUNDINGS, gain_norm, gain_target, hurwitz, lmi_rate, negative_definite,
-                              positive_definite, rate_search_margin, spectral_abscissa,
-                              sym_eig_extremes, symmetrise)
+from cdr_design.rules import (STORED_ROUNDINGS, gain_norm, hurwitz, lmi_rate, negative_definite,
+                              positive_definite, spectral_abscissa, sym_eig_extremes, symmetrise)
 
-__all__ = ["augmented", "ObserverDesign", "lmi_observer", "riccati_observer", "lmi_matrix",
-           "GAIN_ROOM", "least_gain_bound", "LeastGainBound", "CLARABEL_MAX_ORDER", "SCS_EPS", "sdp_solvers"]
-
-#: With a gain bound g, Q is sought in ``[I / g', max(1, GAIN_ROOM / g') I]``: the
-#: condition number of Q may reach ``max(GAIN_ROOM, g')``.  A room knob (the price is
-#: a worse-conditioned Q, whose certificate is still judged beyond rounding), not a
-#: tolerance.  1000 keeps the LMI's rounding bound (about 1e-13 cond(Q) ||A_H||) far
-#: below the margins the SDP finds.
-GAIN_ROOM = 1000.0
+__all__ = ["augmented", "ObserverDesign", "riccati_observer", "lmi_matrix", "certify", "check_objectives",
+           "scale_note", "at_rate", "rate_field", "numerical_note", "shifted"]
 
 
 def augmented(A: np.ndarray, D: np.ndarray, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -84,7 +49,7 @@ def augmented(A: np.ndarray, D: np.ndarray, S: np.ndarray) -> tuple[np.ndarray, 
     return a_h, h
 
 
-def _shifted(A_H: np.ndarray, beta: float) -> np.ndarray:
+def shifted(A_H: np.ndarray, beta: float) -> np.ndarray:
     """``A_H + beta I`` (A_H itself, bit for bit, when beta = 0)."""
     return A_H if beta == 0 else A_H + float(beta) * np.eye(A_H.shape[0])
 
@@ -92,7 +57,7 @@ def _shifted(A_H: np.ndarray, beta: float) -> np.ndarray:
 def lmi_matrix(Q: np.ndarray, A_H: np.ndarray, H: np.ndarray, beta: float = 0.0) -> np.ndarray:
     """``M_beta = Q (A_H + beta I) + (A_H + beta I)' Q - 2 H'H`` (symmetric by construction);
     beta = 0 is (4)'s ``M``."""
-    A_b = _shifted(A_H, beta)
+    A_b = shifted(A_H, beta)
     return symmetrise(Q @ A_b + A_b.T @ Q - 2.0 * H.T @ H)
 
 
@@ -109,9 +74,11 @@ class ObserverDesign:
     lmi_max_eig : float
         lambda_max(M) < 0, with ``M = Q A_H + A_H' Q - 2 H'H`` ((4) itself, at any beta).
     Q_min_eig, Q_max_eig : float
-    decay_rate : float
-        ``-lambda_max(M) / lambda_max(Q)``: V = e'Qe certifies dV/dt <= -rate V
-        for one agent's error with c lambda = 1 (``docs/maths.md``, M2), from (4) alone.
+    lyapunov_rate : float
+        ``-lambda_max(M) / lambda_max(Q)``: the decay rate of the Lyapunov function
+        ``V = e'Qe`` (``dV/dt <= -lyapunov_rate V``) for one agent's error with c lambda = 1
+        (``docs/maths.md``, M2), from (4) alone.  ``||e||`` decays at half of it: that is
+        :attr:`rate` (less rounding), the observer's certified decay rate.
     unit_abscissa : float
         Spectral abscissa of ``A_H - G H`` (c lambda = 1).
     method : str
@@ -128,7 +95,7 @@ class ObserverDesign:
     norm_G : float
         ``||G||_2`` as computed.
     rate : float
-        The certified exponent: every eigenvalue of ``A_H - c lambda G H`` with
+        The observer's certified decay rate (of ``||e||``, not of V): every eigenvalue of ``A_H - c lambda G H`` with
         ``c Re(lambda) >= 1`` has real part at most ``-rate`` (``rate > decay_target``),
         from ``lambda_max(M_beta)`` and ``lambda_max(Q)`` less rounding
         (:func:`cdr_design.rules.lmi_rate`).
@@ -143,7 +110,7 @@ class ObserverDesign:
     lmi_max_eig: float
     Q_min_eig: float
     Q_max_eig: float
-    decay_rate: float
+    lyapunov_rate: float
     unit_abscissa: float
     method: str
     solver: str
@@ -175,7 +142,7 @@ def scale_note(A_H: np.ndarray, n: int) -> str:
                      for k, v in blocks.items())
 
 
-def _check_objectives(decay_rate: float, gain_bound: float | None) -> tuple[float, float | None]:
+def check_objectives(decay_rate: float, gain_bound: float | None) -> tuple[float, float | None]:
     """beta finite and >= 0, g finite and > 0 (the spec parser refuses others first)."""
     beta = float(decay_rate)
     if not (math.isfinite(beta) and beta >= 0):
@@ -188,22 +155,22 @@ def _check_objectives(decay_rate: float, gain_bound: float | None) -> tuple[floa
     return beta, g
 
 
-def _at(beta: float) -> str:
+def at_rate(beta: float) -> str:
     return f" at decay_rate {beta:g}" if beta > 0 else ""
 
 
-def _field(beta: float) -> str:
+def rate_field(beta: float) -> str:
     return "design.decay_rate" if beta > 0 else ""
 
 
-def _certify(Q: np.ndarray, A_H: np.ndarray, H: np.ndarray, method: str, solver: str,
+def certify(Q: np.ndarray, A_H: np.ndarray, H: np.ndarray, method: str, solver: str,
              status: str, target: float, *, beta: float = 0.0,
              gain_bound: float | None = None) -> ObserverDesign:
     """Re-check (4) at beta (and ||G||_2 <= g) from the numbers; raise DesignError unless
     every margin beats rounding."""
     Q = symmetrise(Q)
     if not np.all(np.isfinite(Q)):
-        raise DesignError(_field(beta), f"observer LMI (4){_at(beta)}: the {method} route returned "
+        raise DesignError(rate_field(beta), f"observer LMI (4){at_rate(beta)}: the {method} route returned "
                                         f"non-finite Q (status {status})")
     q_min, q_max = sym_eig_extremes(Q)
     M = lmi_matrix(Q, A_H, H)
@@ -211,13 +178,13 @@ def _certify(Q: np.ndarray, A_H: np.ndarray, H: np.ndarray, method: str, solver:
     M_b = lmi_matrix(Q, A_H, H, beta) if beta > 0 else M
     _, mb_max = sym_eig_extremes(M_b)
     if not (positive_definite(Q).holds and negative_definite(M).holds and negative_definite(M_b).holds):
-        shifted = (f", lambda_max(Q (A_H + {beta:g} I) + (A_H + {beta:g} I)' Q - 2 H'H) = {mb_max:.3e}"
+        at_beta = (f", lambda_max(Q (A_H + {beta:g} I) + (A_H + {beta:g} I)' Q - 2 H'H) = {mb_max:.3e}"
                    if beta > 0 else "")
         raise DesignError(
-            _field(beta),
-            f"observer LMI (4){_at(beta)}: the {method} route (solver {solver}, status {status}) "
+            rate_field(beta),
+            f"observer LMI (4){at_rate(beta)}: the {method} route (solver {solver}, status {status}) "
             f"returned a Q that does not satisfy the LMI when re-checked: lambda_min(Q) = {q_min:.3e}, "
-            f"lambda_max(Q A_H + A_H' Q - 2 H'H) = {m_max:.3e}{shifted} (both margins must exceed "
+            f"lambda_max(Q A_H + A_H' Q - 2 H'H) = {m_max:.3e}{at_beta} (both margins must exceed "
             "rounding)."
         )
     n = H.shape[0]
@@ -228,11 +195,11 @@ def _certify(Q: np.ndarray, A_H: np.ndarray, H: np.ndarray, method: str, solver:
     # exists only if G' H' = G_x' is symmetric.
     n0 = H.shape[0]
     G[:n0] = (G[:n0] + G[:n0].T) / 2.0
-    unit = hurwitz(_shifted(A_H - G @ H, beta))
+    unit = hurwitz(shifted(A_H - G @ H, beta))
     if not unit.holds:
         raise DesignError(
-            _field(beta),
-            f"observer LMI (4){_at(beta)}: the {method} route (solver {solver}, status {status}) "
+            rate_field(beta),
+            f"observer LMI (4){at_rate(beta)}: the {method} route (solver {solver}, status {status}) "
             f"certified (4), but the problem is numerically ill-conditioned at this scale: the "
             f"observer A_H - G H{f' + {beta:g} I' if beta > 0 else ''} has spectral abscissa "
             f"{unit.value:.3e} (certified decay rate {-m_max / q_max:.3e}), not below "
@@ -243,7 +210,7 @@ def _certify(Q: np.ndarray, A_H: np.ndarray, H: np.ndarray, method: str, solver:
     if gain_bound is not None and not norm.holds:
         raise DesignError(
             "design.gain_bound",
-            f"the {method} route{_at(beta)} returned G with ||G||_2 = {norm.value:.6g}, which does not "
+            f"the {method} route{at_rate(beta)} returned G with ||G||_2 = {norm.value:.6g}, which does not "
             f"prove ||G||_2 <= {gain_bound:g} beyond rounding (at most {norm.bound:.6g})."
         )
     rate = lmi_rate(Q, M_b, beta, roundings=STORED_ROUNDINGS)
@@ -251,10 +218,10 @@ def _certify(Q: np.ndarray, A_H: np.ndarray, H: np.ndarray, method: str, solver:
         raise DesignError(
             "design.decay_rate" if beta > 0 else "",
             f"observer LMI (4): the {method} route's margin lambda_max(M) = {mb_max:.3e} is within twice its "
-            f"rounding bound, so no decay rate can be stored with room for a re-check; {_numerical(A_H, n)}.")
+            f"rounding bound, so no decay rate can be stored with room for a re-check; {numerical_note(A_H, n)}.")
     return ObserverDesign(
         Q=Q, G=G, n=n, lmi_max_eig=m_max, Q_min_eig=q_min, Q_max_eig=q_max,
-        decay_rate=-m_max / q_max,
+        lyapunov_rate=-m_max / q_max,
         unit_abscissa=unit.value if beta == 0 else spectral_abscissa(A_H - G @ H),
         method=method, solver=solver, status=status, target_margin=target,
         decay_target=beta, gain_bound=gain_bound, norm_G=norm.value, rate=rate.value,
@@ -262,234 +229,10 @@ def _certify(Q: np.ndarray, A_H: np.ndarray, H: np.ndarray, method: str, solver:
     )
 
 
-def _numerical(A_H: np.ndarray, n: int) -> str:
+def numerical_note(A_H: np.ndarray, n: int) -> str:
     return (f"(A_H, H) passes the observability test (Lemma 1) before this step, so this is "
             f"numerical: the problem is ill-conditioned at this scale ({scale_note(A_H, n)}); "
             "rescale the states, the disturbance or time so that these norms are comparable")
-
-
-#: Orders n + s up to which the SDPs use Clarabel (an interior-point method: accurate,
-#: and under a second there); above it SCS (first order), whose cost grows far more slowly.
-#: Measured on this 2-core machine (one BLAS thread), the margin SDP on seeded plants with
-#: oscillator exosystems: k = 24 Clarabel 0.35 s, SCS 0.04-0.09 s; k = 48 Clarabel 6.4 s, SCS
-#: 0.4 s; k = 96 Clarabel over 150 s, SCS 7.1 s; SCS's lambda_max(M) agreed with Clarabel's to
-#: 1e-8 at k = 48.  The answer is judged by the same re-check whatever the solver, and a
-#: SCS answer that does not re-check is solved again with Clarabel.  The paper's example
-#: (k = 6) and every shipped config stay on Clarabel, so their numbers do not move.
-CLARABEL_MAX_ORDER = 24
-
-#: SCS's stopping tolerances (absolute and relative).  Not an acceptance rule: the returned
-#: Q is re-checked beyond rounding like any other; tighter than SCS's default so that the
-#: margin it returns is within 1e-6 of the optimum.
-SCS_EPS = 1e-6
-
-
-def sdp_solvers(k: int) -> tuple[str, ...]:
-    """The solvers tried, in order, for an SDP in a k x k Q (:data:`CLARABEL_MAX_ORDER`)."""
-    return ("CLARABEL",) if k <= CLARABEL_MAX_ORDER else ("SCS", "CLARABEL")
-
-
-class _Infeasible(DesignError):
-    """A solver's 'infeasible' status: an answer about the problem, not a solver failure, so
-    another solver is not asked again."""
-
-
-def _solve(prob, what: str, field: str, numerical: str, cap_text: str, solver: str = "CLARABEL"):
-    """Solve with ``solver``; map every status other than a solution to a DesignError."""
-    import cvxpy as cp
-
-    opts = {"eps_abs": SCS_EPS, "eps_rel": SCS_EPS} if solver == "SCS" else {}
-    name = {"CLARABEL": "Clarabel"}.get(solver, solver)
-    try:
-        prob.solve(solver=solver, **opts)
-    except cp.error.SolverError as exc:
-        raise DesignError(field, f"{what}: {name} failed ({exc}). {numerical}; no gains written.") from None
-    status = str(prob.status)
-    accepted = {cp.OPTIMAL, cp.OPTIMAL_INACCURATE}
-    if status not in accepted or any(v.value is None for v in prob.variables()):
-        meaning = {
-            cp.INFEASIBLE: f"infeasible: (A_H, H) is not observable, or {numerical}",
-            cp.INFEASIBLE_INACCURATE: f"infeasible (inaccurate): {numerical}",
-            cp.UNBOUNDED: f"unbounded: impossible for {cap_text}, so the formulation or the solver is broken",
-            cp.UNBOUNDED_INACCURATE: f"unbounded (inaccurate): {numerical}",
-            cp.USER_LIMIT: f"stopped at a user limit: {numerical}",
-        }.get(status, f"no solution: {numerical}")
-        kind = _Infeasible if status == cp.INFEASIBLE else DesignError
-        raise kind(field, f"{what}: {name} status '{status}' ({meaning}); no gains written.")
-    return status
-
-
-def _solve_first(prob, what: str, field: str, numerical: str, cap_text: str, k: int):
-    """:func:`_solve` with each of :func:`sdp_solvers` in turn until one returns a solution:
-    ``(status, solver)``; the last solver's error if none does (an 'infeasible' at once)."""
-    solvers = sdp_solvers(k)
-    for i, solver in enumerate(solvers):
-        try:
-            return _solve(prob, what, field, numerical, cap_text, solver), solver
-        except _Infeasible:
-            raise
-        except DesignError:
-            if i == len(solvers) - 1:
-                raise
-    raise AssertionError("unreachable")
-
-
-def _margin_sdp(A_H: np.ndarray, H: np.ndarray, beta: float, g_target: float | None, solver: str):
-    """maximise mu s.t. mu I <= Q <= q_cap I, M_beta(Q) <= -mu I (and Q >= I / g'): (Q, mu, status)."""
-    import cvxpy as cp  # lazy: `--help` and the certificate path never import it
-
-    k = A_H.shape[0]
-    eye = np.eye(k)
-    A_b = _shifted(A_H, beta)
-    Q = cp.Variable((k, k), symmetric=True)
-    mu = cp.Variable()
-    M = Q @ A_b + A_b.T @ Q - 2.0 * H.T @ H
-    cap = 1.0 if g_target is None else max(1.0, GAIN_ROOM / g_target)
-    constraints = [Q >> mu * eye, Q << cap * eye, (M + M.T) / 2 << -mu * eye]
-    if g_target is not None:
-        constraints.append(Q >> eye / g_target)
-    prob = cp.Problem(cp.Maximize(mu), constraints)
-    cap_text = "mu I <= Q <= I" if cap == 1.0 else f"mu I <= Q <= {cap:g} I"
-    status = _solve(prob, f"observer LMI (4){_at(beta)}", _field(beta), _numerical(A_H, H.shape[0]), cap_text,
-                    solver)
-    return np.asarray(Q.value), float(mu.value), status
-
-
-def lmi_observer(A_H: np.ndarray, H: np.ndarray, *, decay_rate: float = 0.0,
-                 gain_bound: float | None = None) -> ObserverDesign:
-    """Solve (4) on ``A_H + decay_rate I`` by SDP with the margin formulation above
-    (cvxpy + Clarabel), with ``Q >= I / g'`` when ``gain_bound`` is given.
-
-    Raises
-    ------
-    DesignError
-        On any status other than a solution that re-checks (field ``design.decay_rate``
-        when a decay rate is asked for); with a gain bound that cannot be met, field
-        ``design.gain_bound`` and the least bound this formulation certifies at that rate.
-    """
-    beta, g = _check_objectives(decay_rate, gain_bound)
-    g_target = None if g is None else gain_target(g)
-    if g is None:
-        return _margin_design(A_H, H, beta, None, None)
-    try:
-        return _margin_design(A_H, H, beta, g_target, g)
-    except DesignError as exc:
-        failure = exc
-    least = least_gain_bound(A_H, H, decay_rate=beta)  # raises, mapped, if it cannot be found
-    if g >= least.bound:
-        raise DesignError(
-            "design.gain_bound",
-            f"||G||_2 <= {g:g} is above the least bound this formulation certifies at decay rate "
-            f"{beta:g} ({least.bound:.4g}), but the design did not certify: {failure}"
-        ) from None
-    raise DesignError(
-        "design.gain_bound",
-        f"||G||_2 <= {g:g} cannot be met together with decay_rate {beta:g}: the least bound this "
-        f"formulation certifies at that rate is {least.bound:.4g} (with a rate margin of "
-        f"{least.margin:.2g}; its Q gives ||G||_2 = {least.norm_G:.4g}; Q >= I/g with "
-        f"cond(Q) <= {GAIN_ROOM:g}, docs/maths.md, M2, M4). Raise gain_bound or lower decay_rate."
-    ) from None
-
-
-def _margin_design(A_H: np.ndarray, H: np.ndarray, beta: float, g_target: float | None,
-                   g: float | None) -> ObserverDesign:
-    """The margin SDP solved and certified with each of :func:`sdp_solvers` in turn: the
-    first certified answer, or the last solver's DesignError."""
-    solvers = sdp_solvers(A_H.shape[0])
-    for i, solver in enumerate(solvers):
-        try:
-            Q, mu, status = _margin_sdp(A_H, H, beta, g_target, solver)
-            return _certify(Q, A_H, H, "lmi", solver, status, mu, beta=beta, gain_bound=g)
-        except _Infeasible:
-            raise
-        except DesignError:  # inaccurate, or an answer that does not re-check: ask the next solver
-            if i == len(solvers) - 1:
-                raise
-    raise AssertionError("unreachable")
-
-
-@dataclass(frozen=True)
-class LeastGainBound:
-    """The least ``design.gain_bound`` the formulation above meets at a decay rate.
-
-    ``bound`` is rounded up to 4 significant digits and includes the SDP's slack
-    (:func:`cdr_design.rules.gain_target`), so ``gain_bound = bound`` is meant to
-    succeed; ``norm_G`` is ``||Q^-1 H'||_2`` of the Q that attains it (at most the
-    bound: the formulation is sufficient, not necessary); ``margin`` the rate margin
-    delta it was found with; ``regime`` ``"room"`` (``I <= g Q <= GAIN_ROOM I``) or
-    ``"unit cap"`` (``I / g <= Q <= I``).
-    """
-
-    bound: float
-    norm_G: float
-    margin: float
-    regime: str
-
-
-def _round_up(x: float, digits: int = 4) -> float:
-    """The least number of ``digits`` significant digits that is >= x."""
-    if not (x > 0 and math.isfinite(x)):
-        return x
-    step = 10.0 ** (math.floor(math.log10(x)) - digits + 1)
-    out = float(f"{math.ceil(x / step) * step:.{digits}g}")
-    while out < x:
-        out = float(f"{out + step:.{digits}g}")
-    return out
-
-
-def least_gain_bound(A_H: np.ndarray, H: np.ndarray, *, decay_rate: float = 0.0) -> LeastGainBound:
-    """The least g for which ``lmi_observer(A_H, H, decay_rate=beta, gain_bound=g)`` is
-    feasible in this formulation, found at the rate ``beta + delta``
-    (:func:`cdr_design.rules.rate_search_margin`).
-
-    First ``minimise g s.t. I <= P <= GAIN_ROOM I, P A_b + A_b' P - 2 g H'H <= 0`` with
-    ``A_b = A_H + (beta + delta) I``, the feasible set at ``g' <= GAIN_ROOM`` written in
-    ``P = g' Q`` (jointly linear in P and g); if its least g' is above ``GAIN_ROOM`` (or
-    it is infeasible), ``maximise t s.t. t I <= Q <= I, M_{beta+delta}(Q) <= 0``, g' = 1/t.
-    The Q found satisfies ``M_beta(Q) <= -2 delta Q``, so the margin SDP at any
-    ``g > bound`` has ``mu >= 2 delta / g' > 0``.
-
-    The margin delta matters where the least bound falls with the rate margin: at
-    decay rate 0 on a Hurwitz A the infimum over exact arithmetic is 0 (a slow enough
-    observer needs almost no gain; on the YF-22 plant the bound found falls from
-    1.4e-4 at delta = 6e-5 to 3e-6 at delta = 6e-7), so the number reported is the
-    least bound *with that margin*, and a smaller g may still certify a slower
-    observer.  At a positive decay rate it is insensitive to delta (YF-22, beta = 1:
-    2.856 at every delta from 0 to 6e-5, and 0.99 of it fails).
-    """
-    import cvxpy as cp
-
-    beta, _ = _check_objectives(decay_rate, None)
-    delta = rate_search_margin(A_H, beta)
-    k = A_H.shape[0]
-    eye = np.eye(k)
-    A_b = _shifted(A_H, beta + delta)
-    numerical = _numerical(A_H, H.shape[0])
-    what = f"least gain bound at decay rate {beta:g}"
-    P = cp.Variable((k, k), symmetric=True)
-    g = cp.Variable()
-    N = P @ A_b + A_b.T @ P - 2.0 * g * H.T @ H
-    room = cp.Problem(cp.Minimize(g), [P >> eye, P << GAIN_ROOM * eye, (N + N.T) / 2 << 0])
-    try:
-        _solve_first(room, what, "design.gain_bound", numerical, "I <= P <= GAIN_ROOM I", k)
-        found = float(g.value) <= GAIN_ROOM
-    except DesignError:
-        found = False  # no Q with cond(Q) <= GAIN_ROOM meets the rate: only the unit cap can
-    if found:
-        g_prime, Q, regime = float(g.value), symmetrise(P.value) / float(g.value), "room"
-    else:
-        Qv = cp.Variable((k, k), symmetric=True)
-        t = cp.Variable()
-        M = Qv @ A_b + A_b.T @ Qv - 2.0 * H.T @ H
-        unit = cp.Problem(cp.Maximize(t), [Qv >> t * eye, Qv << eye, (M + M.T) / 2 << 0])
-        _solve_first(unit, what, "design.gain_bound", numerical, "t I <= Q <= I", k)
-        if not float(t.value) > 0:
-            raise DesignError("design.gain_bound", f"{what}: the SDP found no Q > 0 (t = {float(t.value):.3e}). "
-                                                   f"{numerical}.")
-        g_prime, Q, regime = 1.0 / float(t.value), symmetrise(Qv.value), "unit cap"
-    bound = _round_up(g_prime / gain_target(1.0))  # undo the slack: gain_target(bound) >= g'
-    norm = float(np.linalg.norm(np.linalg.solve(Q, H.T), 2))
-    return LeastGainBound(bound=bound, norm_G=norm, margin=delta, regime=regime)
 
 
 def riccati_observer(A_H: np.ndarray, H: np.ndarray, weight: float = 1.0, *,
@@ -501,11 +244,11 @@ def riccati_observer(A_H: np.ndarray, H: np.ndarray, weight: float = 1.0, *,
     1 is the cross-check beside the LMI; the Riccati design route chooses its own
     (:func:`cdr_design.synthesis.riccati.riccati_design`).
     """
-    beta, _ = _check_objectives(decay_rate, None)
+    beta, _ = check_objectives(decay_rate, None)
     k = A_H.shape[0]
     try:
-        Y = sla.solve_continuous_are(_shifted(A_H, beta).T, H.T, weight * np.eye(k), np.eye(H.shape[0]))
+        Y = sla.solve_continuous_are(shifted(A_H, beta).T, H.T, weight * np.eye(k), np.eye(H.shape[0]))
     except (np.linalg.LinAlgError, ValueError) as exc:
-        raise DesignError(_field(beta), f"observer Riccati route{_at(beta)}: no stabilising solution ({exc})") from None
-    return _certify(np.linalg.inv(symmetrise(Y)), A_H, H, "riccati", "scipy.solve_continuous_are",
+        raise DesignError(rate_field(beta), f"observer Riccati route{at_rate(beta)}: no stabilising solution ({exc})") from None
+    return certify(np.linalg.inv(symmetrise(Y)), A_H, H, "riccati", "scipy.solve_continuous_are",
                     "none", weight, beta=beta)

@@ -1,7 +1,7 @@
 """Which route finds the observer's Q (``design.observer: lmi | riccati | auto``), and the
 design by that route with auto's fallback (``docs/maths.md``, M2-M3, M15).
 
-Both routes end in the same certificate (:func:`cdr_design.synthesis.observer._certify`):
+Both routes end in the same certificate (:func:`cdr_design.synthesis.observer.certify`):
 Q > 0, (4) at beta and the unit observer re-checked beyond rounding, the rate stored
 with two rounding bounds; cdr-verify and ``--exact`` judge the stored Q the same way
 whichever route produced it.  The choice is about cost and about what each route can
@@ -14,12 +14,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cdr_design.synthesis.observer import ObserverDesign, lmi_observer
+from cdr_design.synthesis.observer import ObserverDesign
+from cdr_design.synthesis.observer_sdp import lmi_observer
 from cdr_design.synthesis.riccati import riccati_design
 from cdr_design.errors import DesignError, SpecError
 from cdr_design.spec import ObserverRoute
 
-__all__ = ["AUTO_LMI_MAX_ORDER", "RouteChoice", "ObserverResult", "choose_route", "design_observer"]
+__all__ = ["AUTO_LMI_MAX_ORDER", "RouteChoice", "ObserverResult", "choose_observer_route", "design_observer"]
 
 #: ``auto`` solves the LMI up to this order k = n + s (without a gain bound) and uses the
 #: Riccati route above it.  Measured on this 2-core machine (one BLAS thread; seeded plants,
@@ -51,7 +52,7 @@ class RouteChoice:
     reason: str
 
 
-def choose_route(requested: ObserverRoute, order: int, gain_bound: float | None) -> RouteChoice:
+def choose_observer_route(requested: ObserverRoute, order: int, gain_bound: float | None) -> RouteChoice:
     """The route for ``design.observer = requested`` at order ``k = n + s``.
 
     ``lmi`` and ``riccati`` are taken as asked (``riccati`` with a gain bound is refused:
@@ -99,7 +100,7 @@ class ObserverResult:
 
 def design_observer(A_H: np.ndarray, H: np.ndarray, requested: ObserverRoute = ObserverRoute.AUTO, *,
                     decay_rate: float = 0.0, gain_bound: float | None = None) -> ObserverResult:
-    """The observer by the route :func:`choose_route` picks.
+    """The observer by the route :func:`choose_observer_route` picks.
 
     Raises
     ------
@@ -108,7 +109,7 @@ def design_observer(A_H: np.ndarray, H: np.ndarray, requested: ObserverRoute = O
         does not re-check (field ``design.observer``, with what failed).  ``auto`` whose
         Riccati Q does not re-check solves the LMI instead and says so in ``fallback``.
     """
-    choice = choose_route(requested, A_H.shape[0], gain_bound)
+    choice = choose_observer_route(requested, A_H.shape[0], gain_bound)
     if choice.route is ObserverRoute.LMI:
         return ObserverResult(lmi_observer(A_H, H, decay_rate=decay_rate, gain_bound=gain_bound), choice)
     try:

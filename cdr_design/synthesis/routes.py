@@ -128,10 +128,15 @@ class CouplingResult:
 
     @property
     def c_min(self) -> float | None:
-        """The chosen route's c_min (exact: the grid threshold, a grid result)."""
-        if self.route is Coupling.EXACT:
-            return self.grid.threshold if self.grid is not None else None
+        """The chosen route's certified c_min; None for the exact route, which certifies c by a
+        rate at c and has no certified minimum (see :attr:`grid_threshold`)."""
         return self.of(self.route).c_min
+
+    @property
+    def grid_threshold(self) -> float | None:
+        """The least c of the exact route's log grid above which every grid point has Hurwitz
+        error dynamics: a grid result, not a certificate (None when the grid was not run)."""
+        return self.grid.threshold if self.grid is not None else None
 
 
 def spectral_evidence(mode: Mode, matrix) -> tuple[SpectralBound, float | None]:

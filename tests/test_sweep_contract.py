@@ -1,4 +1,4 @@
-"""Review of ``cdr-sweep`` (issue 10) against its acceptance criteria and the project's
+"""``cdr-sweep`` against its contract (the README's study contract) and the project's
 standards.  A test marked ``xfail(strict=True)`` pins a defect found in review: it asserts
 the right behaviour, fails today, and turns into an error (XPASS) once fixed, so that
 its mark is removed with the fix.  The unmarked tests pin right behaviour that the

@@ -1,4 +1,4 @@
-"""Adversarial review of the Python API (issue 11): a notebook user's wrong arguments.
+"""The Python API against a notebook user's wrong arguments (found in an adversarial review).
 
 Every failure of a library call must be a ``cdr.CdrError`` with a ``.field`` naming the
 argument or spec field and ``.exit_code`` 2 for bad input; never a raw TypeError /
@@ -272,9 +272,13 @@ def test_a_failing_document_names_its_source(paper):
     assert err.field == "source" and err.exit_code == 1
 
 
-def test_changing_the_gains_handed_out_does_not_change_the_design():
+def test_the_gains_handed_out_are_read_only_arrays():
     d = cdr.design(spec())
     gains = d.gains
-    gains["c"] = 99.0
-    gains["K"][0][0] = 1.0
+    assert isinstance(gains["K"], np.ndarray) and gains["K"].shape == (1, 4) and gains["G_w"].shape == (2, 4)
+    with pytest.raises(TypeError):
+        gains["c"] = 99.0
+    with pytest.raises(ValueError, match="read-only"):
+        gains["K"][0, 0] = 1.0
     assert d.document()["gains"]["c"] == 10.0 and d.document()["gains"]["K"][0][0] == 0.0
+    assert np.array_equal(gains["G_x"], np.array(d.document()["gains"]["G_x"]))

@@ -1,4 +1,4 @@
-"""Progress of a long simulation on a terminal: one self-overwriting line on stderr.
+"""Progress of a long run (a simulation, a sweep) on a terminal: one self-overwriting line on stderr.
 
 Shown only when the stream is a terminal (a log file or a pipe gets nothing), only
 once the run has taken :data:`DELAY` seconds (a short run prints nothing), at most

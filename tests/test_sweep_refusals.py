@@ -1,5 +1,5 @@
-"""An adversarial review of ``cdr-sweep`` (issue 10): hostile but realistic studies,
-result folders and options.
+"""``cdr-sweep`` against hostile but realistic studies, result folders and options (found in an
+adversarial review).
 
 Each ``xfail(strict=True)`` test asserts the behaviour the issue and the README's study
 contract ask for, and fails today because of a real defect (its reason says which); it

@@ -1,4 +1,4 @@
-"""Adversarial review of issue 6 (coupling routes, objectives, cdr-gains/2).
+"""Coupling routes and objectives (decay rate, the feedback's rate, c: fastest) against false claims and hostile weights.
 
 Each test demonstrates one defect found in review and is marked
 ``xfail(strict=True)``: it fails today for the reason given, and turns the suite red

@@ -1,4 +1,4 @@
-"""Adversarial review of issue 8 (exact proofs): each defect found is a strict xfail.
+"""Exact proofs of false or hostile documents: what each must say (found in an adversarial review).
 
 Every test builds a document whose claim is false (judged independently here, in
 floats with a margin far above any rounding, or combinatorially) or a hostile but
@@ -20,7 +20,7 @@ import scipy.sparse as sp
 import scipy.sparse.csgraph as csg
 
 from cdr_design.proof.document import prove_document, prove_text
-from cdr_design.proof.outcome import Outcome
+from cdr_design.proof.outcome import ProofOutcome
 
 
 def _error_abscissa(doc: dict) -> float:
@@ -65,7 +65,7 @@ def test_negative_c_with_a_negative_spectral_lower_bound_is_not_proven(yf22):
     assert _error_abscissa(doc) > 1.0  # the error dynamics diverge: the network does not reach consensus
     report = prove_text(json.dumps(doc))
     assert not report.proven
-    assert any(p.key.startswith("exact.coupling") and p.outcome is Outcome.REFUTED for p in report.proofs)
+    assert any(p.key.startswith("exact.coupling") and p.outcome is ProofOutcome.REFUTED for p in report.proofs)
 
 
 def test_a_document_without_any_coupling_claim_is_not_proven(yf22):

@@ -1,5 +1,5 @@
-"""Adversarial review of the large-spec work (issue 9, section 3): the YAML fast path, the
-compact edges form, compact graphs inside gains.json, the exact reader of the graph.
+"""Large specs' forms against hostile input: the YAML fast path, the compact edges form,
+compact graphs inside gains.json, and the exact reader of the graph.
 
 The review found three defects, since fixed (a null weight read as 1, which also made
 ``--exact`` exit 3; integers beyond the float range that cancel in a row's sum passing

@@ -1,4 +1,4 @@
-"""Adversarial review of issue 9's simulator routes and observer routes (sections 1 and 2).
+"""The simulator's integrator routes and the observer's routes (LMI, Riccati) at their edges.
 
 Each ``xfail(strict=True)`` test fails today because of the defect its reason names; the
 other tests pin behaviours that were checked and hold.
@@ -11,6 +11,9 @@ while a wrong or missing term (1e-3 and more) cannot pass it.
 """
 
 from __future__ import annotations
+
+from cdr_design.rules import resolvable_growth
+from cdr_design.simulation.integrators import BDF_ATOL_SCALE, BDF_RTOL
 
 import io
 import re
@@ -27,7 +30,7 @@ from cdr_design.synthesis import observer_route as orr
 from cdr_design.errors import DesignError, SimulationError, SpecError
 from cdr_design.simulation import integrators as ig
 from cdr_design.simulation.operator import closed_loop
-from cdr_design.simulation.progress import terminal_progress
+from cdr_design.cli.progress import terminal_progress
 from cdr_design.simulation.simulator import simulate
 from cdr_design.spec import ObserverRoute, parse_spec, spec_sha256
 
@@ -91,7 +94,7 @@ def test_auto_route_simulates_a_heavy_weight_network(yf22_gains):
     L = sp.csr_matrix(np.diag(adj.sum(axis=1)) - adj)
     op = closed_loop(yf22_gains["A"], yf22_gains["B"], yf22_gains["B"] @ yf22_gains["F"], yf22_gains["S"],
                      yf22_gains["K"], yf22_gains["F"], yf22_gains["G_x"], yf22_gains["G_w"], L, 1e-4, 0)
-    assert ig.choose_route(op.states, ig.coupling_strength(op), 1.0) == "series"
+    assert ig.choose_integrator(op.states, ig.coupling_strength(op), 1.0) == "series"
     _assert_matches_expm(yf22_gains, adj, 1e-4, 1.0, 3, method="auto")
 
 
@@ -139,12 +142,12 @@ def test_series_matches_expm_on_the_smallest_networks(yf22_gains, adj, leader):
         assert np.all(got.chi[:, leader] == 0.0) and np.all(got.z[:, leader] == 0.0)
 
 
-def test_choose_route_at_its_thresholds():
+def test_choose_integrator_at_its_thresholds():
     T = ig.SERIES_MAX_STRENGTH_TIME
-    assert ig.choose_route(ig.EXPM_MAX_STATES, 1e9, 1.0) == "expm"
-    assert ig.choose_route(ig.EXPM_MAX_STATES + 1, T, 1.0) == "series"
-    assert ig.choose_route(ig.EXPM_MAX_STATES + 1, T * (1 + 1e-12), 1.0) == "stiff"
-    assert ig.choose_route(ig.EXPM_MAX_STATES + 1, 0.0, 1e300) == "series"
+    assert ig.choose_integrator(ig.EXPM_MAX_STATES, 1e9, 1.0) == "expm"
+    assert ig.choose_integrator(ig.EXPM_MAX_STATES + 1, T, 1.0) == "series"
+    assert ig.choose_integrator(ig.EXPM_MAX_STATES + 1, T * (1 + 1e-12), 1.0) == "stiff"
+    assert ig.choose_integrator(ig.EXPM_MAX_STATES + 1, 0.0, 1e300) == "series"
 
 
 def test_series_on_absurd_numbers_is_exit_one_not_a_hang(yf22_gains):
@@ -220,10 +223,10 @@ def test_riccati_with_a_gain_bound_is_refused_naming_the_key():
 
 
 def test_auto_switches_route_between_orders_24_and_25():
-    assert orr.choose_route(ObserverRoute.AUTO, 24, None).route is ObserverRoute.LMI
-    assert orr.choose_route(ObserverRoute.AUTO, 25, None).route is ObserverRoute.RICCATI
-    assert orr.choose_route(ObserverRoute.AUTO, 25, 3.0).route is ObserverRoute.LMI
-    assert orr.choose_route(ObserverRoute.LMI, 200, None).route is ObserverRoute.LMI
+    assert orr.choose_observer_route(ObserverRoute.AUTO, 24, None).route is ObserverRoute.LMI
+    assert orr.choose_observer_route(ObserverRoute.AUTO, 25, None).route is ObserverRoute.RICCATI
+    assert orr.choose_observer_route(ObserverRoute.AUTO, 25, 3.0).route is ObserverRoute.LMI
+    assert orr.choose_observer_route(ObserverRoute.LMI, 200, None).route is ObserverRoute.LMI
 
 
 def _observable_pair(n: int, seed: int):
@@ -313,7 +316,7 @@ def test_the_document_and_report_tell_which_route_produced_q_after_a_fallback(mo
 
 
 def test_an_scs_answer_that_does_not_recheck_is_solved_again_with_clarabel(monkeypatch):
-    from cdr_design.synthesis import observer as ob
+    from cdr_design.synthesis import observer_sdp as ob
 
     real = ob._margin_sdp
     asked: list[str] = []
@@ -369,7 +372,7 @@ def test_no_progress_line_when_stderr_is_not_a_terminal(docs, tmp_path, monkeypa
     """Even with the delay and interval at zero (every sample would report): nothing on a pipe."""
     import sys
 
-    import cdr_design.simulation.progress as progress
+    import cdr_design.cli.progress as progress
     from cdr_design.cli.verify import main
 
     monkeypatch.setattr(progress, "DELAY", 0.0)
@@ -386,10 +389,10 @@ def test_ctrl_c_while_writing_keeps_the_previous_runs_figures(docs, tmp_path, mo
 
     import cdr_design.simulation.plots as plots
     from cdr_design.cli.verify import main
-    from cdr_design.gains.writer import write_bytes_atomic
+    from cdr_design.files import write_bytes_atomic
 
-    def first_figure_then_interrupt(spec, sim, folder, written):
-        written.append(write_bytes_atomic(folder / "fig1_first_state.png", lambda fh: fh.write(b"new"), "--plots"))
+    def first_figure_then_interrupt(spec, sim, folder, out):
+        out.add(write_bytes_atomic(folder / "fig1_first_state.png", lambda fh: fh.write(b"new"), "--plots"))
         raise KeyboardInterrupt
 
     figs = tmp_path / "figs"
@@ -431,11 +434,12 @@ class _Budget(Exception):
     """Raised by the progress callback once the integrator has evaluated too often."""
 
 
-@pytest.mark.xfail(strict=True, reason="the stiff route (BDF, atol 1e-12 of the initial state) grinds "
-                   "once a diverging leader's states outgrow what rtol 1e-8 can resolve: the spec's own "
-                   "40 s horizon takes minutes on 5 agents (25 s: 34,000 evaluations; 40 s: over 150 s "
-                   "measured), where the adaptive design stops at rules.resolvable_growth with a "
-                   "SimulationError. Auto takes this route beyond 600 states when kappa T > 1.5e5")
+@pytest.mark.xfail(strict=True, reason=(
+    f"BDF (rtol {BDF_RTOL:g}, atol {BDF_ATOL_SCALE:g} x max |y0|) grinds on ever smaller steps once a "
+    "diverging leader's states pass what its absolute tolerance resolves, long before the growth stop "
+    f"(rules.resolvable_growth(1e-3, {BDF_RTOL:g}) = {resolvable_growth(1e-3, BDF_RTOL):g} times the "
+    "initial size) ends the run: more than 5,000 evaluations over the spec's 40 s on 5 agents. BDF is the "
+    "stiff route's fallback and --method bdf only (auto takes the rational propagator)"))
 def test_stiff_route_on_a_diverging_leader_stops_or_finishes(unstable_lf):
     calls = 0
 
