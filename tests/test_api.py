@@ -132,6 +132,39 @@ def test_bad_graphs_and_models_raise_field_named_spec_errors():
 def paper():
     return cdr.design(paper_from_arrays())
 
+@pytest.mark.parametrize("agents", [("a", "b"), ["a", "b"], np.array(["a", "b"])])
+def test_a_sparse_adjacency_takes_as_many_names_as_it_has_rows(agents):
+    """Names in a tuple, a list or an array name the rows, as for the dense form (a tuple
+    was read as no names, and the edges 1 -> 2 then named unknown agents)."""
+    A, B, S, F = arrays()
+    adj = np.array([[0.0, 0.0], [0.5, 0.0]])  # agent b receives agent a, weight 0.5
+    for graph in (adj, sp.csr_array(adj), sp.coo_matrix(adj)):
+        spec = cdr.Spec.from_matrices(A, B, S, F=F, graph=graph, agents=agents, mode="leader-follower")
+        assert spec.graph.agents == ("a", "b")
+        assert (spec.graph.senders.tolist(), spec.graph.receivers.tolist(), spec.graph.weights.tolist()) == \
+            ([0], [1], [0.5])
+
+
+@pytest.mark.parametrize("agents, how", [(5, "a count"), (3, "a count"), (["a", "b", "c"], "a list of names"),
+                                         (("a", "b", "c"), "a list of names")])
+def test_a_sparse_adjacency_refuses_an_agent_count_that_is_not_its_size(agents, how):
+    """agents=5 with a 2 x 2 sparse adjacency made 3 agents without a row; now the dense
+    form's refusal, naming graph.agents and the size the matrix has."""
+    A, B, S, F = arrays()
+    adj = np.array([[0.0, 0.0], [1.0, 0.0]])
+    errors = []
+    for graph in (adj, sp.csr_array(adj)):
+        with pytest.raises(cdr.SpecError) as info:
+            cdr.Spec.from_matrices(A, B, S, F=F, graph=graph, agents=agents, mode="leader-follower")
+        errors.append((info.value.field, info.value.message))
+    dense, sparse = errors
+    assert sparse == dense
+    count = agents if isinstance(agents, int) else len(agents)
+    assert sparse[0] == "graph.adjacency" and sparse[1].startswith(
+        f"graph.agents gives {count} agents ({how}), so expected a {count} x {count} matrix")
+    assert "found 2 x 2; give 2 agents" in sparse[1]
+
+
 
 def test_design_save_is_the_file_cdr_design_writes(tmp_path):
     path = CONFIGS / "yf22.yaml"

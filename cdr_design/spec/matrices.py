@@ -29,7 +29,7 @@ import numpy as np
 
 from cdr_design.errors import InputError, SpecError
 from cdr_design.spec.fields import describe
-from cdr_design.spec.parser import parse_spec
+from cdr_design.spec.parser import agents_mismatch, parse_spec
 
 __all__ = ["from_matrices", "graph_section", "statespace_matrices", "control_module"]
 
@@ -215,7 +215,8 @@ def graph_section(graph: Any, *, agents: Any = None, weight: str = "weight") -> 
 
 def _sparse_section(graph: Any, agents: Any) -> dict:
     """A scipy.sparse adjacency as edges, its entries judged as the dense form's are (and
-    named by their place in the matrix, ``graph.adjacency[i][j]``)."""
+    named by their place in the matrix, ``graph.adjacency[i][j]``), and ``agents`` (a count
+    or a list or tuple of names) held to the matrix's size as the dense form's is."""
     coo = graph.tocoo()
     data = np.asarray(coo.data)
     if np.iscomplexobj(data) or data.dtype == bool or not np.issubdtype(data.dtype, np.number):
@@ -228,10 +229,19 @@ def _sparse_section(graph: Any, agents: Any) -> dict:
         if i == j and w != 0:
             raise SpecError(f"graph.adjacency[{i}]", f"self-loop: the diagonal entry of row {i} is {w!r}, expected 0")
     names = _plain(agents) if agents is not None else None
-    if isinstance(names, list):
-        if len(names) != N:
-            raise SpecError("graph.agents", f"expected {N} names, one per row of the {N} x {N} adjacency, "
-                                            f"found {len(names)}")
+    if isinstance(names, tuple):
+        names = list(names)
+    listed = isinstance(names, list)
+    count = None  # anything but a count or names: the parser says what it expected
+    if listed:
+        count = len(names)
+    elif isinstance(names, numbers.Integral) and not isinstance(names, bool):
+        count = int(names)
+    if count is not None and count != N:
+        if count < 2:  # refused by the parser with its own message, before any edge is read
+            return {"agents": names, "edges": []}
+        raise agents_mismatch(count, "a list of names" if listed else "a count", (N, N))
+    if listed:
         end = names.__getitem__
     else:
         end = lambda k: k + 1  # noqa: E731 - agents 1..N

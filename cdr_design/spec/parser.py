@@ -354,6 +354,18 @@ def _parse_edges(value: Any, agents: tuple[str, ...], lookup: _Lookup,
     return senders, receivers, weights
 
 
+def agents_mismatch(count: int, agents_field: str | None, shape: tuple[int, int]) -> SpecError:
+    """The error for ``graph.agents`` giving ``count`` agents (``agents_field``: "a count" or
+    "a list of names") where the adjacency is ``shape``; the dense and the sparse form's."""
+    rows, cols = shape
+    return SpecError(
+        "graph.adjacency",
+        f"graph.agents gives {count} agents ({agents_field}), so expected a {count} x {count} matrix "
+        f"(one row and column per agent), found {rows} x {cols}; give {rows} agents or leave "
+        f"graph.agents out (then the agents are 1..{rows})",
+    )
+
+
 def _parse_adjacency(value: Any, agents: tuple[str, ...] | None,
                      agents_field: str | None) -> tuple[tuple[str, ...], tuple[np.ndarray, ...]]:
     """The adjacency's edges, and the agents: as given, or ``1..N`` from the matrix's size.
@@ -376,13 +388,7 @@ def _parse_adjacency(value: Any, agents: tuple[str, ...] | None,
         agents = tuple(str(k) for k in range(1, adj.shape[0] + 1))
     N = len(agents)
     if adj.shape != (N, N):
-        raise SpecError(
-            "graph.adjacency",
-            f"graph.agents gives {N} agents ({agents_field}), so expected a {N} x {N} matrix "
-            f"(one row and column per agent), found {adj.shape[0]} x {adj.shape[1]}; "
-            f"give {adj.shape[0]} agents or leave graph.agents out (then the agents are "
-            f"1..{adj.shape[0]})",
-        )
+        raise agents_mismatch(N, agents_field, adj.shape)
     negative = np.argwhere(adj < 0)
     if negative.size:
         i, j = (int(k) for k in negative[0])
