@@ -129,3 +129,39 @@ def test_claim_tampers_are_refuted_exactly(config_designs, name, path, value):
     report = prove_text(json_text(doc))
     assert not report.proven
     assert report.refuted, [(p.key, p.outcome.value, p.detail) for p in report.proofs if not p.proven]
+
+
+def _verify_text(tmp_path, text: str):
+    path = tmp_path / "gains.json"
+    path.write_text(text)
+    return runner.invoke(verify_app, [str(path), "--exact", "--certificates-only"])
+
+
+def test_a_number_of_more_digits_than_pythons_int_limit_is_read_exactly(tmp_path, yf22):
+    """40.000...0 (5,000 zeros) and 1.0e-000...03 (an exponent of 5,000 digits): the float
+    reader accepts them (40.0 and 0.001, the same spec hash), and the exact reader reads the
+    same numbers (it stopped at Python's 4,300-digit limit for int(): exit 3)."""
+    from cdr_design.gains.writer import json_text
+
+    text = json_text(yf22)
+    assert text.count('"horizon": 40.0') == 1 and text.count('"tolerance": 0.001') == 1
+    text = text.replace('"horizon": 40.0', '"horizon": 40.' + "0" * 5000)
+    text = text.replace('"tolerance": 0.001', '"tolerance": 1.0e-' + "0" * 5000 + "3")
+    result = _verify_text(tmp_path, text)
+    assert result.exit_code == 0, result.output[-2000:]
+    assert "VERIFIED" in result.output and "internal error" not in result.output
+    simulation = exact_json(text)["spec"]["simulation"]
+    assert simulation["horizon"] == 40 and simulation["tolerance"] == fmpq(1, 1000)
+
+
+def test_a_zero_written_with_a_large_exponent_is_zero_to_both_readers(tmp_path, yf22):
+    """0e999 is 0.0 to the float reader; the exact reader refused it (its exponent is beyond
+    the +-400 it reads), so the same file was accepted by one reader and refused by the other."""
+    from cdr_design.gains.writer import json_text
+
+    text = json_text(yf22)
+    assert text.count('"K": [[0.0, 0.0, 0.0, 0.0]]') == 1
+    text = text.replace('"K": [[0.0, 0.0, 0.0, 0.0]]', '"K": [[0e999, -0.0e-999, 0.000E+5000, 0]]')
+    result = _verify_text(tmp_path, text)
+    assert result.exit_code == 0, result.output[-2000:]
+    assert exact_problem(exact_json(text)).K.entries() == [0, 0, 0, 0]

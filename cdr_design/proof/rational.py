@@ -15,9 +15,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from fractions import Fraction
-
-from flint import fmpq, fmpq_mat
+from flint import fmpq, fmpq_mat, fmpz
 
 from cdr_design.errors import SpecError
 from cdr_design.proof.linalg import qmat
@@ -30,14 +28,46 @@ __all__ = ["exact_json", "ExactProblem", "exact_problem", "zeros", "identity", "
 #: deployed, and its exact value would need a 10^8-digit denominator.
 MAX_EXPONENT = 400
 
+#: An exponent written with more significant digits than this is beyond any bound above
+#: (a mantissa has fewer than 10^12 digits in a file the size limit lets through).
+_EXPONENT_DIGITS = 12
+
+
+def _exponent(text: str) -> int | None:
+    """The exponent a JSON number writes after its ``e`` (0 when none); None when it has
+    more than :data:`_EXPONENT_DIGITS` significant digits (leading zeros do not count)."""
+    digits = text.lstrip("+-").lstrip("0")
+    if len(digits) > _EXPONENT_DIGITS:
+        return None
+    value = int(digits or "0")
+    return -value if text.startswith("-") else value
+
 
 def _decimal(text: str) -> fmpq:
-    mantissa, _, exponent = text.lower().partition("e")
-    if exponent and abs(int(exponent)) > MAX_EXPONENT + len(mantissa):
+    """The rational a JSON number with a fraction or an exponent writes, exactly.
+
+    Read digit by digit with flint's ``fmpz`` (any number of digits: Python's ``int`` and
+    ``Fraction`` stop at 4,300, ``sys.get_int_max_str_digits``, where ``float`` does not).
+    """
+    mantissa, _, written = text.lower().partition("e")
+    whole, _, fraction = mantissa.lstrip("-").partition(".")
+    fraction = fraction.rstrip("0")  # 40.000...0 is 40: no 10^5000 to divide out
+    digits = (whole + fraction).lstrip("0")
+    if not digits:
+        return fmpq(0)  # 0, 0.000, 0e999: zero whatever the exponent
+    exponent = _exponent(written)
+    if exponent is None or abs(exponent) > MAX_EXPONENT + len(mantissa):
         raise SpecError("", f"the gains file writes the number {text[:40]}, whose decimal exponent is beyond "
                             f"+-{MAX_EXPONENT}: no float has that value, and its exact value is not read")
-    f = Fraction(text)  # exact: Fraction parses the decimal text itself
-    return fmpq(f.numerator, f.denominator)
+    numerator = fmpz(digits) * (-1 if mantissa.startswith("-") else 1)
+    shift = exponent - len(fraction)
+    return fmpq(numerator * fmpz(10) ** shift) if shift >= 0 else fmpq(numerator, fmpz(10) ** -shift)
+
+
+def _integer(text: str) -> int:
+    """A JSON integer of any number of digits (``int`` of a text refuses more than
+    ``sys.get_int_max_str_digits()``, 4,300 by default)."""
+    return int(text) if len(text) <= 18 else int(fmpz(text))
 
 
 def _refuse(text: str):
@@ -47,7 +77,7 @@ def _refuse(text: str):
 def exact_json(text: str):
     """The document with every number exact (ints stay ints; decimals become ``fmpq``)."""
     try:
-        return json.loads(text, parse_float=_decimal, parse_int=int, parse_constant=_refuse)
+        return json.loads(text, parse_float=_decimal, parse_int=_integer, parse_constant=_refuse)
     except json.JSONDecodeError as exc:
         raise SpecError("", f"not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") from None
 
