@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 import subprocess
 import sys
@@ -165,3 +166,61 @@ def test_a_zero_written_with_a_large_exponent_is_zero_to_both_readers(tmp_path, 
     result = _verify_text(tmp_path, text)
     assert result.exit_code == 0, result.output[-2000:]
     assert exact_problem(exact_json(text)).K.entries() == [0, 0, 0, 0]
+
+
+@pytest.mark.parametrize("name", ["yf22", "yf22_fastest"])
+@pytest.mark.parametrize("leader", ["null", "absent"])
+def test_a_leader_left_out_is_the_first_agent_to_both_readers(tmp_path, docs, name, leader):
+    """design.leader null, or no leader key: the float reader takes the first agent (the spec
+    hash is the same), and so does the exact proof now; it took none, and ended in exit 3
+    (yf22: an IndexError) or refuted the true rate of a c: fastest design (yf22_fastest)."""
+    from cdr_design.gains.writer import json_text
+
+    doc = copy.deepcopy(docs[name])
+    design = doc["spec"]["design"]
+    assert design["leader"] == doc["spec"]["graph"]["agents"][0]
+    if leader == "null":
+        design["leader"] = None
+    else:
+        del design["leader"]
+    text = json_text(doc)
+    result = _verify_text(tmp_path, text)
+    assert result.exit_code == 0, result.output[-2000:]
+    assert "VERIFIED" in result.output and "refuted" not in result.output
+    problem = exact_problem(exact_json(text))
+    assert problem.leader == 0 and problem.follower_rows()[1] == [1, 2, 3, 4]
+
+
+@pytest.mark.parametrize("form", ["rows", "compact", "compact unweighted", "adjacency", "count"])
+def test_the_exact_weights_are_the_parsed_edges_as_written(yf22, form):
+    """Every graph form: the edges are the float reader's, each weight the decimal as written
+    (1/10, not the float nearest to 0.1), and an edge written without one weighs exactly 1."""
+    from cdr_design.gains.writer import json_text
+
+    graph = yf22["spec"]["graph"]
+    names = graph["agents"]
+    written = [[a, b, 0.1 if (a, b) == ("1", "2") else 2.5] for a, b, _ in graph["edges"]]
+    expected = {(names.index(b), names.index(a)): fmpq(1, 10) if (a, b) == ("1", "2") else fmpq(5, 2)
+                for a, b, _ in written}
+    if form == "rows":
+        graph["edges"] = written[::-1]  # in any order: not the parser's (receiver, sender) order
+    elif form == "compact":
+        graph["edges"] = {"from": [e[0] for e in written], "to": [e[1] for e in written],
+                          "weight": [e[2] for e in written]}
+    elif form == "compact unweighted":
+        graph["edges"] = {"from": [e[0] for e in written], "to": [e[1] for e in written]}
+        expected = dict.fromkeys(expected, fmpq(1))
+    elif form == "adjacency":
+        del graph["edges"]
+        graph["adjacency"] = [[0] * len(names) for _ in names]
+        for a, b, w in written:
+            graph["adjacency"][names.index(b)][names.index(a)] = w
+        del graph["agents"]
+    else:  # a count, integer names, two edges without a weight
+        graph["agents"] = len(names)
+        graph["edges"] = [[int(a), int(b), w] if k >= 2 else [int(a), int(b)] for k, (a, b, w) in enumerate(written)]
+        yf22["spec"]["design"]["leader"] = 1
+        for a, b, _ in written[:2]:
+            expected[(names.index(b), names.index(a))] = fmpq(1)
+    problem = exact_problem(exact_json(json_text(yf22)))
+    assert problem.weights == expected and problem.names == tuple(names) and problem.leader == 0

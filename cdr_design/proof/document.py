@@ -54,15 +54,25 @@ class ExactReport:
         return f"{len(self.proofs)} exact proofs: {', '.join(parts)} in {self.seconds:.3g} s"
 
 
-def prove_text(text: str) -> ExactReport:
-    """Prove the document whose JSON text is ``text`` (already accepted by the float reader)."""
+def prove_text(text: str, spec=None) -> ExactReport:
+    """Prove the document whose JSON text is ``text`` (already accepted by the float reader).
+
+    Parameters
+    ----------
+    text : str
+        The document's JSON text: its numbers are read exactly, as written.
+    spec : Spec, optional
+        The float reader's parse of the text's embedded spec (``Verification.spec``): the
+        problem's structure (:func:`cdr_design.proof.rational.exact_problem`, which
+        parses it when not given).
+    """
     from cdr_design.proof.decay import prove_decay
     from cdr_design.proof.feedback import prove_feedback
     from cdr_design.proof.graph import prove_graph
     from cdr_design.proof.observer import prove_observer
 
     start = time.perf_counter()
-    problem = exact_problem(exact_json(text))
+    problem = exact_problem(exact_json(text), spec)
     proofs: list[Proof] = []
     for name, step in (("observer", prove_observer), ("feedback", prove_feedback), ("graph", prove_graph),
                        ("decay", prove_decay)):
@@ -77,11 +87,12 @@ def prove_text(text: str) -> ExactReport:
     return ExactReport(tuple(proofs), time.perf_counter() - start)
 
 
-def prove_document(document: dict) -> ExactReport:
-    """Prove a document as it will be written (its JSON text, numbers as written)."""
+def prove_document(document: dict, spec=None) -> ExactReport:
+    """Prove a document as it will be written (its JSON text, numbers as written); ``spec``
+    as in :func:`prove_text`."""
     from cdr_design.gains.writer import json_text
 
-    return prove_text(json_text(document))
+    return prove_text(json_text(document), spec)
 
 
 def self_proof(document: dict, spec, output, enabled: bool = True) -> str:
@@ -100,7 +111,7 @@ def self_proof(document: dict, spec, output, enabled: bool = True) -> str:
     if not cheap_enough(N, order):
         return (f"not run by default above {EXACT_DEFAULT_AGENTS} agents or order {EXACT_DEFAULT_ORDER} "
                 f"(N = {N}, n + s = {order}); prove it with {command}")
-    report = prove_document(document)
+    report = prove_document(document, spec)
     if report.refuted:
         raise DesignError("", "the design's own exact proof refuted: " + "; ".join(
             f"{p.name}: {p.detail}" for p in report.refuted) + "; no gains written.")

@@ -9,16 +9,23 @@ that will be deployed, with no float in between (docs/maths.md, M16).
 ``fmpq_mat``: the embedded system (A, B, S, D and A_H, H), the graph's exact weights
 (so the Laplacian's degrees are exact sums), the deployed gains (K, F, G = [G_x; G_w],
 c or c0) and the stored witnesses (Q, P, r0, ...), which are left in the exact document.
+Only the numbers come from the exact document: the structure of the problem (the agents,
+the leader, the mode, which edges exist, whether D is given, every default) is the float
+reader's parse of the same embedded spec (:func:`exact_problem` takes that ``Spec``), so
+the two readers cannot disagree on what the document is.
 """
 
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from flint import fmpq, fmpq_mat, fmpz
 
 from cdr_design.errors import SpecError
 from cdr_design.proof.linalg import qmat
+from cdr_design.spec import Spec, parse_spec
+from cdr_design.spec.written import written_weights
 
 __all__ = ["exact_json", "ExactProblem", "exact_problem", "zeros", "identity", "block"]
 
@@ -124,14 +131,17 @@ class ExactProblem:
         The deployed gains; ``G = [G_x; G_w]`` ((n+s) x n).
     c, c0 : fmpq or None
     weights : dict
-        ``(receiver, sender) -> fmpq``, agent indices.
+        ``(receiver, sender) -> fmpq``, agent indices: the parsed spec's edges, each
+        weight as written (:func:`cdr_design.spec.written.written_weights`).
     N : int
     leader : int or None
+        The parsed spec's leader (the first agent when the spec names none); None
+        unless leader-follower.
     mode : str
     document : dict
         The whole document, exact (the witnesses: Q, P, r0, the claims).
     names : tuple of str
-        The agents' names, from every graph form (a count gives ``"1"``..``"N"``).
+        The parsed spec's agent names (a count gives ``"1"``..``"N"``).
     """
 
     A: fmpq_mat
@@ -191,6 +201,8 @@ def _q(x) -> fmpq:
         return x
     if isinstance(x, bool):
         raise SpecError("", "a boolean where a number belongs")
+    if isinstance(x, float):  # a parsed default (an edge written without a weight: 1.0)
+        return fmpq(*x.as_integer_ratio())
     return fmpq(int(x))
 
 
@@ -198,56 +210,65 @@ def _mat(rows) -> fmpq_mat:
     return qmat([[_q(x) for x in row] for row in rows])
 
 
-def _graph(graph: dict) -> tuple[list[str], dict]:
-    """Agent names and exact weights ``(receiver, sender) -> fmpq``, from every graph form the
-    spec parser accepts: agents as a count or a list of names (or left out with an
-    adjacency), edges ``[from, to]`` / ``[from, to, weight]`` or as parallel lists
-    ``from``, ``to``, ``weight``, or an N x N adjacency."""
-    agents, edges, adjacency = graph.get("agents"), graph.get("edges"), graph.get("adjacency")
-    if isinstance(agents, int) and not isinstance(agents, bool):
-        names = [str(k) for k in range(1, agents + 1)]
-    elif agents is None:
-        names = [str(k) for k in range(1, len(adjacency) + 1)]
-    else:
-        names = [str(a) for a in agents]
-    index = {a: k for k, a in enumerate(names)}
-    weights: dict = {}
-    if isinstance(edges, dict):  # the compact form: parallel lists from, to, weight
-        ws = edges.get("weight") or [None] * len(edges["from"])
-        edges = [(a, b) if w is None else (a, b, w) for a, b, w in zip(edges["from"], edges["to"], ws)]
-    if edges is not None:
-        for edge in edges:
-            sender, receiver = index[str(edge[0])], index[str(edge[1])]
-            weights[(receiver, sender)] = _q(edge[2]) if len(edge) > 2 else fmpq(1)
-    else:
-        for i, row in enumerate(adjacency):
-            for j, value in enumerate(row):
-                w = _q(value)
-                if w != 0:
-                    weights[(i, j)] = w  # a_ij > 0: agent i receives agent j
-    return names, weights
+def _floats(node):
+    """``node`` with every exact number as the float nearest to it: what the float reader
+    reads from the same text (both round correctly), so :func:`parse_spec` of it is the
+    float reader's spec."""
+    if isinstance(node, dict):
+        return {key: _floats(value) for key, value in node.items()}
+    if isinstance(node, list):
+        return [_floats(value) for value in node]
+    if isinstance(node, fmpq):
+        try:
+            return int(node.p) / int(node.q)  # int / int rounds correctly
+        except OverflowError:  # the float reader's inf, which the parser refuses
+            return math.inf if node > 0 else -math.inf
+    return node
 
 
-def exact_problem(doc: dict) -> ExactProblem:
-    """The :class:`ExactProblem` of an exact document (:func:`exact_json`); the document must
-    already have passed the float reader's schema check (``gains.reader.validate_document``)."""
-    spec = doc["spec"]
-    system, graph, design = spec["system"], spec["graph"], spec["design"]
+def exact_problem(doc: dict, spec: Spec | None = None) -> ExactProblem:
+    """The :class:`ExactProblem` of an exact document (:func:`exact_json`).
+
+    Parameters
+    ----------
+    doc : dict
+        The document, exact; it must already have passed the float reader's schema
+        check (``gains.reader.validate_document``).
+    spec : Spec, optional
+        The float reader's parse of the same document's embedded spec
+        (``Verification.spec``); when not given, the spec parser's reading of
+        ``doc["spec"]`` with each number as the float nearest to it (the same spec).
+        Its structure is the problem's: the agents, the leader, the mode, which edges
+        exist, whether D is given, every default; only the numbers are read from ``doc``,
+        as written.
+
+    Returns
+    -------
+    ExactProblem
+
+    Raises
+    ------
+    SpecError
+        The embedded spec is not a valid spec (a document the float reader refuses).
+    """
+    if spec is None:
+        try:
+            spec = parse_spec(_floats(doc["spec"]), source="(embedded spec, exact)", simulation_memory=False)
+        except SpecError as exc:
+            raise exc.under("spec") from None
+    system = doc["spec"]["system"]
     A, B, S = _mat(system["A"]), _mat(system["B"]), _mat(system["S"])
     n, s = A.nrows(), S.nrows()
-    if system.get("D") is not None:
-        D = _mat(system["D"])
-    else:
-        D = B * _mat(system["F"])
+    D = _mat(system["D"]) if spec.system.d_given else B * _mat(system["F"])
     A_H = block([[A, D], [zeros(s, n), S]])
     H = block([[identity(n), zeros(n, s)]])
     gains = doc["gains"]
     G = block([[_mat(gains["G_x"])], [_mat(gains["G_w"])]])
-    names, weights = _graph(graph)
-    index = {a: k for k, a in enumerate(names)}
-    leader = design.get("leader")
+    graph = spec.graph
+    weights = dict(zip(zip(graph.receivers.tolist(), graph.senders.tolist()),
+                       map(_q, written_weights(doc["spec"]["graph"], graph))))
     return ExactProblem(
         A=A, B=B, S=S, D=D, A_H=A_H, H=H, K=_mat(gains["K"]), F=_mat(gains["F"]), G=G,
         c=_q(gains["c"]) if "c" in gains else None, c0=_q(gains["c0"]) if "c0" in gains else None,
-        weights=weights, N=len(names), leader=index[str(leader)] if leader is not None else None,
-        mode=doc["mode"], document=doc, names=tuple(names))
+        weights=weights, N=graph.N, leader=spec.design.leader, mode=spec.design.mode.value, document=doc,
+        names=graph.agents)
