@@ -261,3 +261,57 @@ def test_any_replaced_value_is_exit_2_or_a_verdict_never_a_crash(honest, tmp_pat
     except SpecError:
         return
     assert isinstance(ver.ok, bool)
+
+
+def _adjacency_text(doc, entry: str) -> str:
+    """The document with its embedded graph as the paper's adjacency rows, ``entry`` written
+    (as text) where agent 3 would receive agent 2 (no edge in the paper's graph)."""
+    graph = doc["spec"]["graph"]
+    names = graph["agents"]
+    rows = [[0.0] * len(names) for _ in names]
+    for a, b, w in graph.pop("edges"):
+        rows[names.index(b)][names.index(a)] = w
+    assert rows[2][1] == 0.0
+    rows[2][1] = "@"
+    graph["adjacency"] = rows
+    return json.dumps(doc).replace('"@"', entry)
+
+
+@pytest.mark.parametrize("entry", ["-1e-400", "1e-400", "1E-999", "0." + "0" * 400 + "1", "-2.5e-330"])
+def test_an_adjacency_entry_that_underflows_is_refused_as_written(doc, tmp_path, entry):
+    """Not 0, but 0.0 (or -0.0) as a float: the float reader took it for no edge, the exact
+    reader for an edge (or a negative weight). Refused as the weight it is not, with its path."""
+    err = refused(_adjacency_text(doc, entry), tmp_path)
+    assert err.field == "spec.graph.adjacency[2][1]"
+    assert err.message.startswith(f"expected 0 (no edge) or a weight between 1e-09 and 1e+09, found {entry[:37]}")
+    assert f"it would read as {'-' if entry.startswith('-') else ''}0.0 (it underflows)" in err.message
+
+
+@pytest.mark.parametrize("entry", ["0", "0.0", "-0.0", "0e-400", "-0.000e-999", "2.5e-9"])
+def test_a_zero_written_any_way_and_a_small_weight_are_read_alike_by_both_readers(doc, entry):
+    """0 however written is no edge to both readers; 2.5e-9 is a weight (nonzero to both)."""
+    from cdr_design.certify.verify import check_gains_text
+    from cdr_design.proof.rational import exact_json, exact_problem
+
+    text = _adjacency_text(doc, entry)
+    ver = check_gains_text(text, "gains.json")  # read (the certificates no longer match: no matter)
+    float_edges = set(zip(ver.spec.graph.receivers.tolist(), ver.spec.graph.senders.tolist()))
+    exact = exact_problem(exact_json(text))
+    assert set(exact.weights) == float_edges and ((2, 1) in float_edges) is (entry == "2.5e-9")
+
+
+@pytest.mark.parametrize("where, field", [
+    (("spec", "graph", "edges", 0, 2), "spec.graph.edges[0][2]"),
+    (("spec", "system", "A", 0, 0), "spec.system.A[0][0]"),
+    (("gains", "K", 0, 1), "gains.K[0][1]"),
+    (("certificates", "observer", "Q", 2, 3), "certificates.observer.Q[2][3]"),
+])
+def test_a_number_that_underflows_is_refused_wherever_it_is(doc, tmp_path, where, field):
+    """One rule for every number: the float reader's 0.0 would be the exact reader's 1e-400
+    (an A entry, a deployed gain, a witness), two documents; an edge weight was refused as
+    0.0, now as written."""
+    _set(where)(doc, "@")
+    err = refused(json.dumps(doc).replace('"@"', "1e-400"), tmp_path)
+    assert err.field == field and "found 1e-400, which is not 0" in err.message
+    assert err.message.startswith("expected a weight between 1e-09 and 1e+09" if "edges" in field else
+                                  "expected 0 or a number no smaller in magnitude than the smallest float")

@@ -776,6 +776,49 @@ def test_neither_agents_nor_adjacency():
     assert "only when graph.adjacency is given" in err.message
 
 
+def _adjacency_yaml(entry: str, block: bool) -> str:
+    """YF22 with ADJ4 as its graph, written as YAML text, ``entry`` in row 1, column 2."""
+    rows = [[str(x) for x in row] for row in ADJ4]
+    rows[1][2] = entry
+    body = "".join(f"    - [{', '.join(r)}]\n" for r in rows) if block else \
+        "    [" + ", ".join(f"[{', '.join(r)}]" for r in rows) + "]\n"
+    graph = YF22[YF22.index("graph:"):YF22.index("design:")]
+    return YF22.replace(graph, "graph:\n  adjacency:\n" + body).replace("  leader: 1\n", "")
+
+
+@pytest.mark.parametrize("block", [False, True])
+@pytest.mark.parametrize("entry", ["-1e-400", "1e-400", "1.0E-401", "-0." + "0" * 330 + "5"])
+def test_an_adjacency_entry_that_underflows_is_refused_as_written(tmp_path, entry, block):
+    """The float of -1e-400 is -0.0 (>= 0, so no edge) and of 1e-400 0.0 (no edge), where the
+    number written is a weight outside WEIGHT_RANGE (the exact reader saw a negative weight,
+    or an edge): refused by cdr-design as the edge-list form refuses it, nothing written."""
+    from typer.testing import CliRunner
+
+    from cdr_design.cli.design import app
+
+    path = tmp_path / "spec.yaml"
+    path.write_text(_adjacency_yaml(entry, block))
+    with pytest.raises(SpecError) as info:
+        load_spec(path)
+    err = info.value
+    assert err.field == "graph.adjacency[1][2]" and err.exit_code == 2
+    assert err.message.startswith("expected 0 (no edge) or a weight between 1e-09 and 1e+09, found " + entry[:37])
+    assert "it would read as " + ("-0.0" if entry.startswith("-") else "0.0") in err.message
+    out = tmp_path / "gains.json"
+    result = CliRunner().invoke(app, [str(path), "-o", str(out)])
+    assert result.exit_code == 2 and "graph.adjacency[1][2]" in result.output, result.output
+    assert "Traceback" not in result.output and not out.exists()
+
+
+@pytest.mark.parametrize("entry", ["0", "-0.0", "0e-400", "-0.0e-999", "1e-9"])
+def test_an_adjacency_entry_written_as_zero_is_no_edge_and_a_small_weight_is_one(tmp_path, entry):
+    path = tmp_path / "spec.yaml"
+    path.write_text(_adjacency_yaml(entry, block=True))
+    g = load_spec(path).graph
+    edges = dict(zip(zip(g.receivers.tolist(), g.senders.tolist()), g.weights.tolist()))
+    assert edges.get((1, 2)) == (1e-9 if entry == "1e-9" else None) and len(edges) == 4 + (entry == "1e-9")
+
+
 # ------------------------------------------------------------- the error family
 
 

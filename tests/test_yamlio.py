@@ -344,3 +344,33 @@ def test_a_block_sequence_of_flow_lists_is_one_region():
     data = load_yaml(text, "x")
     assert data == load_yaml(text, "x", fast_min=None)
     assert data["edges"][:2] == [[1, 2], [2, 3]] and len(data["edges"]) == 2999 and data["agents"] == 3000
+
+
+@pytest.mark.parametrize("text, field", [
+    ("graph:\n  adjacency: [[0, 0], [-1e-400, 0]]\n", "graph.adjacency[1][0]"),  # a fast-path region
+    ("graph:\n  adjacency:\n    - [0, 1e-400]\n    - [1, 0]\n", "graph.adjacency[0][1]"),  # a block region
+    ("system:\n  A: [[1, 2.5E-999]]\n", "system.A[0][1]"),
+    ("graph:\n  edges: [[1, 2, 1.0e-400]]\n", "graph.edges[0][2]"),
+    ("design:\n  decay_rate: -1e-400\n", "design.decay_rate"),
+    ("a: !!float 1e-400\n", "a"),
+    ("a: [1_0e-400]\n", "a[0]"),  # YAML 1.1 digits with underscores (PyYAML's only)
+    ("a: 0." + "0" * 400 + "1\n", "a"),
+])
+def test_a_float_that_underflows_is_refused_naming_its_path(text, field):
+    """Not 0 as written, 0.0 or -0.0 as a float: the loader is the last to see its text.
+    The same refusal through the fast path (json.loads) and through PyYAML."""
+    fast, generic = _both(text)
+    assert fast == generic
+    assert fast[0] == field and "which is not 0 but too small for a float" in fast[1], fast
+    assert "it would read as " + ("-0.0" if "-1e-400" in text else "0.0") in fast[1]
+
+
+@pytest.mark.parametrize("text", ["a: [0e-400, -0.0e-999, 0.0, -0]\n", "a: [1e-150, 4.9e-324, 2.5E-300]\n",
+                                  "a: '1e-400'\n"])
+def test_zeros_small_floats_and_strings_are_not_underflows(text):
+    """A zero however written, a float that is small but not 0 (a region the fast path
+    still reads), a quoted string: read as before."""
+    fast, generic = _both(text)
+    assert fast == generic and isinstance(fast, dict), fast
+    if text.startswith("a: [1e"):
+        assert _takes_fast_path(text) and fast["a"][1][0] == "float" and fast["a"][1][1] > 0

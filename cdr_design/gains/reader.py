@@ -3,7 +3,8 @@
 Two stages.  :func:`read_gains` turns bytes into a document: a regular file within the
 size limit, UTF-8, JSON nested at most ``MAX_DEPTH`` deep (checked on the text before
 the parser can recurse), no repeated key, no NaN or Infinity, no number outside the
-float range, a known ``format`` and an embedded ``spec`` object.  :func:`validate_document`
+float range (``1e400``, nor ``1e-400``, which is not 0 but reads as 0.0: see
+:func:`cdr_design.spec.fields.underflows`), a known ``format`` and an embedded ``spec`` object.  :func:`validate_document`
 then checks the type and shape of every field against the schema of
 :mod:`cdr_design.gains.format`, with shapes taken from the (parsed) embedded spec.
 Field names are dotted JSON paths: ``gains.K[0][1]``, ``certificates.observer.Q``.
@@ -23,7 +24,7 @@ from cdr_design.spec import Mode
 from cdr_design.files import read_input_file
 from cdr_design.gains.format import (FORMAT, KNOWN_FORMATS, LEGACY_FORMAT, MAX_DEPTH, Boolean, Integer, Json, ListOf, Mapping,
                                      Matrix, Number, Optional, Record, Text, Vector, document_schema)
-from cdr_design.spec.fields import describe
+from cdr_design.spec.fields import describe, may_underflow, underflow_error, underflows
 
 __all__ = ["read_gains", "read_gains_text", "parse_gains_text", "validate_document"]
 
@@ -33,6 +34,16 @@ class _Refused:
 
     def __init__(self, why: str):
         self.why = why
+
+    def error(self, where: str) -> SpecError:
+        return SpecError(where, f"expected a finite number, found {self.why}")
+
+
+class _Underflow(_Refused):
+    """A number written nonzero that reads as 0.0 (``1e-400``): spec.fields.underflows."""
+
+    def error(self, where: str) -> SpecError:
+        return underflow_error(self.why, where)
 
 
 class _Duplicated(dict):
@@ -60,6 +71,13 @@ def _parse_int(text: str):
     except OverflowError:
         return _Refused(f"an integer of {digits} digits, beyond the float range")
     return value
+
+
+def _parse_float(text: str):
+    """json's float, or the refusal of a literal that underflows (read only when the text
+    has a candidate, :func:`~cdr_design.spec.fields.may_underflow`)."""
+    value = float(text)
+    return _Underflow(text) if underflows(text, value) else value
 
 
 def _parse_constant(text: str):
@@ -96,7 +114,7 @@ def _scan(doc) -> None:
     while stack:
         node, where = stack.pop()
         if isinstance(node, _Refused):
-            raise SpecError(where, f"expected a finite number, found {node.why}")
+            raise node.error(where)
         if isinstance(node, dict):
             if isinstance(node, _Duplicated):
                 raise SpecError(_path(where, node.duplicate),
@@ -158,14 +176,16 @@ def parse_gains_text(text: str, source: str) -> dict:
     if depth > MAX_DEPTH:
         raise SpecError(source, f"JSON nested {depth} deep, more than the limit of {MAX_DEPTH} "
                                 "(a gains file nests about 5 deep)")
+    hooks = {"object_pairs_hook": _pairs, "parse_constant": _parse_constant}
+    if may_underflow(text):  # a number may be too small for a float: see each one
+        hooks["parse_float"] = _parse_float
     try:
         try:  # json's own int and float readers; the scan judges their range
-            doc = json.loads(text, object_pairs_hook=_pairs, parse_constant=_parse_constant)
+            doc = json.loads(text, **hooks)
         except json.JSONDecodeError:
             raise
         except ValueError:  # an integer past Python's digit limit: read again to name it
-            doc = json.loads(text, object_pairs_hook=_pairs, parse_int=_parse_int,
-                             parse_constant=_parse_constant)
+            doc = json.loads(text, parse_int=_parse_int, **hooks)
     except json.JSONDecodeError as exc:
         raise SpecError(source, f"not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") from None
     except RecursionError:  # the depth scan should have caught it; be safe anyway

@@ -10,6 +10,7 @@ from __future__ import annotations
 import difflib
 import math
 import numbers
+import re
 from enum import Enum
 from typing import Any, Callable
 
@@ -17,7 +18,7 @@ import numpy as np
 
 from cdr_design.errors import SpecError
 
-__all__ = ["describe", "plural", "agents_phrase", "fmt", "is_real", "real", "positive", "at_most", "weight", "integer", "string", "choice", "section", "column_hint", "row_hint", "matrix", "rows", "cols", "square", "labels", "MAX_ENTRY", "WEIGHT_RANGE", "MAX_GAIN", "MAX_HORIZON", "MAX_INTEGER"]
+__all__ = ["describe", "plural", "agents_phrase", "fmt", "is_real", "real", "positive", "at_most", "weight", "integer", "string", "choice", "section", "column_hint", "row_hint", "matrix", "rows", "cols", "square", "labels", "MAX_ENTRY", "WEIGHT_RANGE", "MAX_GAIN", "MAX_HORIZON", "MAX_INTEGER", "may_underflow", "SMALLEST_FLOAT", "underflows", "underflow_error"]
 
 # --------------------------------------------------------------------- messages
 
@@ -119,6 +120,51 @@ def weight(value: Any, where: str) -> float:
     if not lo <= out <= hi:
         raise SpecError(where, f"expected a weight between {lo:g} and {hi:g}, found {out:g}")
     return out
+
+
+# ------------------------------------------------------- literals that underflow
+# A number written with nonzero digits that is too small for a float (1e-400) reads as 0.0,
+# or -0.0 from a negative literal: like 1e400, which reads as inf, it is beyond the float
+# range. It is refused wherever it is written, while its text is still seen (the YAML
+# loader, the gains reader), because the float reader would take it for 0 -- no edge, a
+# weight >= 0 -- where the exact reader (cdr-verify --exact) reads the nonzero number
+# written: two different documents. Every other number reads as nonzero in both.
+
+#: A negative exponent of three digits or more, each case apart: a literal prefix lets the
+#: regex engine skip ahead (one pattern with [eE] costs more than json.loads of the text).
+_SMALL_EXPONENTS = (re.compile(r"e-0*[1-9][0-9]{2}"), re.compile(r"E-0*[1-9][0-9]{2}"))
+
+
+def may_underflow(text: str) -> bool:
+    """Whether the JSON text ``text`` may hold a literal that underflows: a negative exponent
+    of three digits or more, or 223 zeros in a row (0.000...1 below 1e-323 with an exponent
+    above -100). A superset: a text without either has none (:func:`underflows` decides)."""
+    return "0" * 223 in text or any(pattern.search(text) for pattern in _SMALL_EXPONENTS)
+
+#: The smallest positive float (a subnormal); a literal below half of it reads as 0.
+SMALLEST_FLOAT = 5e-324
+
+
+def underflows(text: str, value: float) -> bool:
+    """Whether the number literal ``text``, read as the float ``value``, is nonzero as
+    written but zero as read (any digit 1-9 before its exponent, and ``value`` is +-0.0)."""
+    return value == 0 and any(c in "123456789" for c in text.lower().partition("e")[0])
+
+
+def underflow_error(text: str, where: str) -> SpecError:
+    """The refusal of an underflowing literal ``text`` (:func:`underflows`) at ``where``,
+    saying what the field expects (a weight in ``graph.edges``, 0 or a weight in
+    ``graph.adjacency``, else 0 or a number a float can hold)."""
+    lo, hi = WEIGHT_RANGE
+    shown = text if len(text) <= 40 else text[:37] + "..."
+    expected = f"0 or a number no smaller in magnitude than the smallest float (about {SMALLEST_FLOAT!r})"
+    if "graph.adjacency" in where:
+        expected = f"0 (no edge) or a weight between {lo:g} and {hi:g}"
+    elif "graph.edges" in where:
+        expected = f"a weight between {lo:g} and {hi:g}"
+    sign = "-" if text.lstrip().startswith("-") else ""
+    return SpecError(where, f"expected {expected}, found {shown}, which is not 0 but too small for a float: "
+                            f"it would read as {sign}0.0 (it underflows)")
 
 
 #: Largest integer a count or a seed may be: int64, which numpy's generators and the

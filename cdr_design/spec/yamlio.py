@@ -13,7 +13,10 @@ four times faster on large graphs).  Compared with plain ``yaml.safe_load``:
   top level that is not a mapping -- is a :class:`~cdr_design.errors.SpecError`
   whose field is the source (the path) and whose message is one paragraph;
 * YAML 1.1 booleans (``yes``, ``no``, ``on``, ``off``, ``true``, ``false``) load as
-  booleans, and the spec parser refuses a boolean wherever a number belongs.
+  booleans, and the spec parser refuses a boolean wherever a number belongs;
+* a float written nonzero that reads as 0.0 or -0.0 (``1e-400``) is refused, naming its
+  path (:func:`cdr_design.spec.fields.underflows`): past the loader its text is gone, and
+  the float 0 would pass where the number written does not (an adjacency entry).
 
 The fast path (:func:`_fast_regions`).  PyYAML builds, resolves and constructs one
 Python node per scalar: 600,000 of them (a 200,000-edge flow list) take seconds
@@ -56,6 +59,7 @@ import yaml
 
 from cdr_design.errors import SpecError
 from cdr_design.files import read_input_file
+from cdr_design.spec.fields import may_underflow, underflow_error, underflows
 from cdr_design.spec.table import required
 
 __all__ = ["SpecLoader", "load_yaml", "load_yaml_file"]
@@ -67,6 +71,7 @@ _TOP_KEYS = ", ".join(required(""))
 _EXP_FLOAT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$")
 
 _MERGE_TAG = "tag:yaml.org,2002:merge"
+_FLOAT_TAG = "tag:yaml.org,2002:float"
 
 #: Shortest region (characters) read by the fast path; shorter lists are cheap for PyYAML.
 FAST_PATH_MIN_CHARS = 2048
@@ -88,14 +93,19 @@ _BLOCK = re.compile(r"^(?P<lead>[ ]*)[A-Za-z_][A-Za-z0-9_]*:(?P<gap>[ ]*\n)"
 _ITEM = re.compile(r"^[ ]*- (\[[-+0-9eE.,\[\] ]*\])[ ]*$", re.MULTILINE)
 # JSON would read any length of digits; the YAML reader's int() refuses above 4300.
 _LONG_DIGITS = re.compile(r"[0-9]{31}")
+# A number with a negative exponent, in a region (which has no long runs of digits): the
+# only form of a literal there that may underflow (spec.fields.underflows).
+_SMALL_LITERAL = re.compile(r"-?[0-9.]+[eE]-[0-9]+")
 _FAST_TAG = "tag:cdr-design,2026:fast-path"
 
 
 class _SpecRules:
-    """Duplicate-key check shared by the pure-Python and the libyaml loader."""
+    """The checks of a composed document shared by the pure-Python and the libyaml loader."""
 
     def check_duplicates(self, root: yaml.Node) -> None:
-        """Refuse any mapping in the node tree under ``root`` that repeats a key.
+        """Refuse any mapping in the node tree under ``root`` that repeats a key, and any
+        float written nonzero that reads as 0.0 (``1e-400``, :func:`~cdr_design.spec.fields.underflows`:
+        its text is seen here only).
 
         Parameters
         ----------
@@ -105,7 +115,7 @@ class _SpecRules:
         Raises
         ------
         SpecError
-            Field: the dotted path of the repeated key.
+            Field: the dotted path of the repeated key, or of the number.
         """
         seen: set[int] = set()
         stack: list[tuple[yaml.Node, str]] = [(root, "")]
@@ -114,7 +124,10 @@ class _SpecRules:
             if id(node) in seen:  # aliases may share or even cycle
                 continue
             seen.add(id(node))
-            if isinstance(node, yaml.SequenceNode):
+            if isinstance(node, yaml.ScalarNode):
+                if node.tag == _FLOAT_TAG and underflows(node.value, self.construct_yaml_float(node)):  # type: ignore[attr-defined]
+                    raise underflow_error(node.value, path)
+            elif isinstance(node, yaml.SequenceNode):
                 stack.extend((item, f"{path}[{i}]") for i, item in enumerate(node.value))
             elif isinstance(node, yaml.MappingNode):
                 first_line: dict[object, int] = {}
@@ -197,6 +210,8 @@ def _block_value(items: list[str]) -> object | None:
         value = json.loads(joined)
     except ValueError:
         return None
+    if _underflow_in(joined):
+        return None  # PyYAML's to read, and the loader's check to refuse
     codes = np.frombuffer(joined.encode("ascii"), dtype=np.uint8)
     depth = np.cumsum((codes == ord("[")).astype(np.int64) - (codes == ord("]")))
     lengths = np.fromiter(map(len, items), dtype=np.int64, count=len(items))
@@ -209,6 +224,13 @@ def _block_value(items: list[str]) -> object | None:
     if not (np.all(depth[inside] >= 2) and np.all(depth[ends] == 1)):
         return None
     return value
+
+
+def _underflow_in(region: str) -> bool:
+    """Whether the JSON text ``region`` (no long runs of digits) writes a number that
+    underflows (``1e-400``): the fast path would read it as 0.0 and lose its text."""
+    return may_underflow(region) and any(
+        underflows(m, float(m)) for m in _SMALL_LITERAL.findall(region))
 
 
 def _fast_regions(text: str, min_chars: int) -> tuple[str, dict[str, object]] | None:
@@ -239,6 +261,8 @@ def _fast_regions(text: str, min_chars: int) -> tuple[str, dict[str, object]] | 
             value = json.loads(region)
         except ValueError:
             continue
+        if _underflow_in(region):
+            continue  # PyYAML's to read, and the loader's check to refuse
         spans.append((match.start("region"), match.end("region"), "", value))
     if not spans:
         return None
