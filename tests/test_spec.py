@@ -819,6 +819,27 @@ def test_an_adjacency_entry_written_as_zero_is_no_edge_and_a_small_weight_is_one
     assert edges.get((1, 2)) == (1e-9 if entry == "1e-9" else None) and len(edges) == 4 + (entry == "1e-9")
 
 
+@pytest.mark.parametrize("depth", [100, 1100])
+def test_a_matrix_nested_past_the_limit_is_bad_input_not_an_internal_error(tmp_path, depth):
+    """A: [[[[...1...]]]] 1100 deep ended in exit 3 (json.loads, on the YAML fast path, raised
+    RecursionError); now exit 2, one paragraph naming the file and the nesting limit."""
+    from typer.testing import CliRunner
+
+    from cdr_design.cli.design import app
+    from cdr_design.spec.yamlio import MAX_DEPTH
+
+    path = tmp_path / "spec.yaml"
+    path.write_text(YF22.replace(YF22.split("\n")[2], "  A: " + "[" * depth + "1" + "]" * depth))
+    with pytest.raises(SpecError) as info:
+        load_spec(path)
+    assert info.value.field == str(path) and f"more than the limit of {MAX_DEPTH}" in info.value.message
+    out = tmp_path / "gains.json"
+    result = CliRunner().invoke(app, [str(path), "-o", str(out)])
+    assert result.exit_code == 2, result.output
+    assert str(path) in result.output and f"limit of {MAX_DEPTH}" in result.output
+    assert "Traceback" not in result.output and "internal error" not in result.output and not out.exists()
+
+
 # ------------------------------------------------------------- the error family
 
 

@@ -374,3 +374,58 @@ def test_zeros_small_floats_and_strings_are_not_underflows(text):
     assert fast == generic and isinstance(fast, dict), fast
     if text.startswith("a: [1e"):
         assert _takes_fast_path(text) and fast["a"][1][0] == "float" and fast["a"][1][1] > 0
+
+
+def _nested(form: str, depth: int) -> str:
+    """``a:`` holding ``depth`` collections inside one another (the top mapping is one more)."""
+    if form == "flow":
+        return "a: " + "[" * depth + "1" + "]" * depth + "\n"
+    if form == "flow map":
+        return "a: " + "{b: " * depth + "1" + "}" * depth + "\n"
+    if form == "block":
+        return "a:\n" + "".join("  " * k + "-\n" for k in range(1, depth)) + "  " * depth + "- 1\n"
+    if form == "block map":
+        return "a:\n" + "".join("  " * k + f"k{k}:\n" for k in range(1, depth)) + "  " * depth + "k: 1\n"
+    return "a:\n  " + "- " * depth + "1\n"  # compact block sequences on one line
+
+
+@pytest.mark.parametrize("loader", ["libyaml", "pure Python"])
+@pytest.mark.parametrize("depth", [yamlio.MAX_DEPTH, 1100])
+@pytest.mark.parametrize("form", ["flow", "flow map", "block", "block map", "compact"])
+def test_nesting_past_the_limit_is_refused_naming_the_file_and_the_limit(monkeypatch, loader, depth, form):
+    """1100 deep in a flow list took the fast path, where json.loads raised RecursionError
+    (exit 3); libyaml stopped at 1000 without naming a limit, and the pure-Python composer
+    recursed. One refusal now, naming the file and MAX_DEPTH, whichever path reads it."""
+    if loader == "pure Python":
+        monkeypatch.setattr(yamlio, "_LOADER", SpecLoader)
+    text = _nested(form, depth)  # the top mapping and ``depth`` more: one past the limit at least
+    fast, generic = _both(text)
+    assert fast == generic
+    field, message = fast
+    assert field == "spec.yaml" and message.startswith(f"YAML nested more than {yamlio.MAX_DEPTH} deep")
+    assert f"more than the limit of {yamlio.MAX_DEPTH}" in message and "\n" not in message
+
+
+@pytest.mark.parametrize("form", ["flow", "flow map", "block", "block map", "compact"])
+def test_nesting_at_the_limit_is_read(form):
+    text = _nested(form, yamlio.MAX_DEPTH - 1)
+    fast, generic = _both(text)
+    assert fast == generic and isinstance(fast, dict)
+    node, depth = fast["a"], 1
+    while not isinstance(node, tuple):  # down to the scalar, typed by _typed
+        node = node[0] if isinstance(node, list) else next(iter(node.values()))
+        depth += 1
+    assert depth == yamlio.MAX_DEPTH and node == ("int", 1)
+
+
+def test_a_fast_path_region_counts_its_own_nesting():
+    """A long flow list 3 deep under 62 block mappings: 65 deep in all, the region's brackets
+    included (the fast path reads the region as one scalar node)."""
+    keys = "".join("  " * k + f"k{k}:\n" for k in range(61))
+    row = "[" + ", ".join(["[1, 2]"] * 600) + "]"
+    text = keys + "  " * 61 + f"x: [{row}]\n"
+    assert yamlio._fast_regions(text, yamlio.FAST_PATH_MIN_CHARS) is not None
+    err = _error(text)
+    assert err.field == "spec.yaml" and f"more than the limit of {yamlio.MAX_DEPTH}" in err.message
+    shallower = "".join("  " * k + f"k{k}:\n" for k in range(58)) + "  " * 58 + f"x: [{row}]\n"
+    assert _takes_fast_path(shallower) and load_yaml(shallower, "spec.yaml") == load_yaml(shallower, "x", fast_min=None)

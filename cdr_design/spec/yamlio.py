@@ -16,7 +16,10 @@ four times faster on large graphs).  Compared with plain ``yaml.safe_load``:
   booleans, and the spec parser refuses a boolean wherever a number belongs;
 * a float written nonzero that reads as 0.0 or -0.0 (``1e-400``) is refused, naming its
   path (:func:`cdr_design.spec.fields.underflows`): past the loader its text is gone, and
-  the float 0 would pass where the number written does not (an adjacency entry).
+  the float 0 would pass where the number written does not (an adjacency entry);
+* mappings and lists nested more than :data:`MAX_DEPTH` deep are refused, naming the
+  file and the limit, in flow or block style and on every path (the fast path's
+  ``json.loads``, libyaml, the pure-Python composer), before anything can recurse.
 
 The fast path (:func:`_fast_regions`).  PyYAML builds, resolves and constructs one
 Python node per scalar: 600,000 of them (a 200,000-edge flow list) take seconds
@@ -98,14 +101,47 @@ _LONG_DIGITS = re.compile(r"[0-9]{31}")
 _SMALL_LITERAL = re.compile(r"-?[0-9.]+[eE]-[0-9]+")
 _FAST_TAG = "tag:cdr-design,2026:fast-path"
 
+#: Deepest nesting of collections (mappings and sequences, the top level's included) a
+#: document may have: a spec nests 4 deep (system.A and its rows), a study a few more.
+#: Checked on the composed nodes (a fast-path region counts its own brackets), before
+#: anything recurses; libyaml stops at 1000 on its own and the pure-Python composer
+#: recurses, and both are reported as this limit too.
+MAX_DEPTH = 64
+
+
+class _TooDeep(Exception):
+    """Nesting beyond :data:`MAX_DEPTH`; ``where`` says where (a path, a line)."""
+
+    def __init__(self, where: str):
+        super().__init__(where)
+        self.where = where
+
+    @classmethod
+    def at(cls, path: str, node: yaml.Node) -> "_TooDeep":
+        shown = path if len(path) <= 60 else path[:60] + "..."
+        return cls(f"at {shown}, line {node.start_mark.line + 1}")
+
+
+def _too_deep(source: str, where: str) -> SpecError:
+    at = f" ({where})" if where else ""
+    return SpecError(source, f"YAML nested more than {MAX_DEPTH} deep{at}: more than the limit of {MAX_DEPTH} "
+                             "mappings and lists inside one another (a spec nests about 4 deep)")
+
+
+def _bracket_depth(region: str) -> int:
+    """Deepest nesting of ``[`` in a fast-path region (brackets, numbers, commas, spaces)."""
+    codes = np.frombuffer(region.encode("ascii"), dtype=np.uint8)
+    steps = (codes == ord("[")).astype(np.int64) - (codes == ord("]"))
+    return int(np.cumsum(steps).max()) if steps.size else 0
+
 
 class _SpecRules:
     """The checks of a composed document shared by the pure-Python and the libyaml loader."""
 
     def check_duplicates(self, root: yaml.Node) -> None:
-        """Refuse any mapping in the node tree under ``root`` that repeats a key, and any
+        """Refuse any mapping in the node tree under ``root`` that repeats a key, any
         float written nonzero that reads as 0.0 (``1e-400``, :func:`~cdr_design.spec.fields.underflows`:
-        its text is seen here only).
+        its text is seen here only), and nesting deeper than :data:`MAX_DEPTH`.
 
         Parameters
         ----------
@@ -116,19 +152,26 @@ class _SpecRules:
         ------
         SpecError
             Field: the dotted path of the repeated key, or of the number.
+        _TooDeep
+            Where the nesting passes the limit (the caller names the file).
         """
         seen: set[int] = set()
-        stack: list[tuple[yaml.Node, str]] = [(root, "")]
+        stack: list[tuple[yaml.Node, str, int]] = [(root, "", 1)]  # depth: collections around, self included
         while stack:
-            node, path = stack.pop()
+            node, path, depth = stack.pop()
             if id(node) in seen:  # aliases may share or even cycle
                 continue
             seen.add(id(node))
             if isinstance(node, yaml.ScalarNode):
+                if node.tag == _FAST_TAG and depth - 1 + node.depth > MAX_DEPTH:  # a region in place of a list
+                    raise _TooDeep.at(path, node)
                 if node.tag == _FLOAT_TAG and underflows(node.value, self.construct_yaml_float(node)):  # type: ignore[attr-defined]
                     raise underflow_error(node.value, path)
-            elif isinstance(node, yaml.SequenceNode):
-                stack.extend((item, f"{path}[{i}]") for i, item in enumerate(node.value))
+                continue
+            if depth > MAX_DEPTH:
+                raise _TooDeep.at(path, node)
+            if isinstance(node, yaml.SequenceNode):
+                stack.extend((item, f"{path}[{i}]", depth + 1) for i, item in enumerate(node.value))
             elif isinstance(node, yaml.MappingNode):
                 first_line: dict[object, int] = {}
                 for key_node, value_node in node.value:
@@ -144,9 +187,9 @@ class _SpecRules:
                                 "mapping",
                             )
                         first_line[key] = line
-                        stack.append((value_node, key_path))
-                    else:
-                        stack.append((value_node, path))
+                        stack.append((value_node, key_path, depth + 1))
+                    else:  # a merge key, or a collection as a key: its nesting counts too
+                        stack.extend(((key_node, path, depth + 1), (value_node, path, depth + 1)))
 
 
 def _add_float_resolver(cls: type) -> None:
@@ -199,13 +242,14 @@ def _yaml_problem(exc: yaml.YAMLError, source: str) -> SpecError:
     return SpecError(source, f"not valid YAML{where}: {what}")
 
 
-def _block_value(items: list[str]) -> object | None:
-    """The list of the flow sequences ``items`` (one per ``- [...]`` line), or None unless
-    each item is exactly one JSON value: joined as one JSON list, every character of an
-    item but its last is nested at least two deep and its last closes back to one."""
+def _block_value(items: list[str]) -> tuple[object, int] | None:
+    """The list of the flow sequences ``items`` (one per ``- [...]`` line) and its depth, or
+    None unless each item is exactly one JSON value: joined as one JSON list, every character
+    of an item but its last is nested at least two deep and its last closes back to one."""
     joined = "[" + ",".join(items) + "]"
-    if _LONG_DIGITS.search(joined):
-        return None
+    deepest = _bracket_depth(joined)
+    if _LONG_DIGITS.search(joined) or deepest > MAX_DEPTH:
+        return None  # PyYAML's to read (past MAX_DEPTH, json.loads could recurse too far)
     try:
         value = json.loads(joined)
     except ValueError:
@@ -223,7 +267,7 @@ def _block_value(items: list[str]) -> object | None:
     inside = np.cumsum(inside)[:-1].astype(bool)  # an item's characters but its last
     if not (np.all(depth[inside] >= 2) and np.all(depth[ends] == 1)):
         return None
-    return value
+    return value, deepest
 
 
 def _underflow_in(region: str) -> bool:
@@ -236,11 +280,11 @@ def _underflow_in(region: str) -> bool:
 def _fast_regions(text: str, min_chars: int) -> tuple[str, dict[str, object]] | None:
     """``text`` with each long numeric flow sequence, and each long block sequence of them
     (``key:`` then ``- [...]`` lines), replaced by a marker word, and the marker -> the
-    region read by ``json.loads``; None when there is no such region."""
+    region read by ``json.loads`` and its depth; None when there is no such region."""
     stem = "cdrfast" + secrets.token_hex(6)
     if stem in text:  # pragma: no cover - 48 random bits
         return None
-    spans: list[tuple[int, int, str, object]] = []  # start, end, replacement, value
+    spans: list[tuple[int, int, str, tuple[object, int]]] = []  # start, end, replacement, (value, depth)
     for match in _BLOCK.finditer(text):
         body = match.group("items")
         if len(body) < min_chars or len(match.group("ind")) < len(match.group("lead")):
@@ -255,15 +299,15 @@ def _fast_regions(text: str, min_chars: int) -> tuple[str, dict[str, object]] | 
     for match in _REGION.finditer(text):
         region = match.group("region")
         if (len(region) < min_chars or _LONG_DIGITS.search(region)
-                or any(a <= match.start() < b for a, b in taken)):
-            continue
+                or any(a <= match.start() < b for a, b in taken) or _bracket_depth(region) > MAX_DEPTH):
+            continue  # past MAX_DEPTH, PyYAML's to read: json.loads could recurse too far
         try:
             value = json.loads(region)
         except ValueError:
             continue
         if _underflow_in(region):
             continue  # PyYAML's to read, and the loader's check to refuse
-        spans.append((match.start("region"), match.end("region"), "", value))
+        spans.append((match.start("region"), match.end("region"), "", (value, _bracket_depth(region))))
     if not spans:
         return None
     parts, found, last = [], {}, 0
@@ -317,11 +361,17 @@ def _use_fast_regions(root: yaml.Node, found: dict[str, object], stem: str) -> b
     for container, k, marker in places:
         if isinstance(container[k], tuple):
             key, old = container[k]
-            container[k] = (key, yaml.ScalarNode(_FAST_TAG, found[marker], old.start_mark, old.end_mark))
+            container[k] = (key, _fast_node(found[marker], old))
         else:
-            old = container[k]
-            container[k] = yaml.ScalarNode(_FAST_TAG, found[marker], old.start_mark, old.end_mark)
+            container[k] = _fast_node(found[marker], container[k])
     return True
+
+
+def _fast_node(region: tuple[object, int], old: yaml.Node) -> yaml.ScalarNode:
+    """The node of a fast-path region (its value, and its depth for the nesting check)."""
+    node = yaml.ScalarNode(_FAST_TAG, region[0], old.start_mark, old.end_mark)
+    node.depth = region[1]
+    return node
 
 
 class _FastMiss(Exception):
@@ -349,9 +399,16 @@ def _compose_once(text: str, source: str, found: dict[str, object] | None, keys:
             raise _FastMiss()
         loader.check_duplicates(node)
         return loader.construct_document(node)
+    except _TooDeep as exc:
+        raise _too_deep(source, exc.where) from None
+    except RecursionError:  # the pure-Python composer, past a few hundred levels
+        raise _too_deep(source, "") from None
     except yaml.YAMLError as exc:
         if found is not None:
             raise _FastMiss() from None
+        mark = getattr(exc, "problem_mark", None)
+        if "nesting depth" in str(getattr(exc, "problem", "")):  # libyaml's own limit (1000)
+            raise _too_deep(source, f"at line {mark.line + 1}, column {mark.column + 1}" if mark else "") from None
         raise _yaml_problem(exc, source) from None
     except (ValueError, TypeError, OverflowError) as exc:
         if isinstance(exc, SpecError):
