@@ -165,7 +165,8 @@ class _SpecRules:
             if isinstance(node, yaml.ScalarNode):
                 if node.tag == _FAST_TAG and depth - 1 + node.depth > MAX_DEPTH:  # a region in place of a list
                     raise _TooDeep.at(path, node)
-                if node.tag == _FLOAT_TAG and underflows(node.value, self.construct_yaml_float(node)):  # type: ignore[attr-defined]
+                if node.tag == _FLOAT_TAG and _may_underflow(node.value) and underflows(
+                        node.value, self.construct_yaml_float(node)):  # type: ignore[attr-defined]
                     raise underflow_error(node.value, path)
                 continue
             if depth > MAX_DEPTH:
@@ -190,6 +191,12 @@ class _SpecRules:
                         stack.append((value_node, key_path, depth + 1))
                     else:  # a merge key, or a collection as a key: its nesting counts too
                         stack.extend(((key_node, path, depth + 1), (value_node, path, depth + 1)))
+
+
+def _may_underflow(text: str) -> bool:
+    """Whether a YAML float's text may be too small for a float: only with a negative
+    exponent, or 200 characters and more (0.000...1 with 323 zeros, underscores between)."""
+    return "-" in text[1:] or len(text) >= 200
 
 
 def _add_float_resolver(cls: type) -> None:
