@@ -224,3 +224,15 @@ def test_the_exact_weights_are_the_parsed_edges_as_written(yf22, form):
             expected[(names.index(b), names.index(a))] = fmpq(1)
     problem = exact_problem(exact_json(json_text(yf22)))
     assert problem.weights == expected and problem.names == tuple(names) and problem.leader == 0
+
+
+def test_a_document_for_another_mode_than_its_spec_is_refused_by_the_exact_reader(yf22):
+    """The mode is the spec's too: a document whose mode differs (cdr-verify fails its 'mode'
+    check first) is refused, not proven as the other problem."""
+    from cdr_design.errors import SpecError
+    from cdr_design.proof.document import prove_text
+
+    yf22["mode"] = "leaderless"
+    with pytest.raises(SpecError) as info:
+        prove_text(json.dumps(yf22))
+    assert info.value.field == "mode" and "'leader-follower'" in info.value.message

@@ -249,13 +249,17 @@ def exact_problem(doc: dict, spec: Spec | None = None) -> ExactProblem:
     Raises
     ------
     SpecError
-        The embedded spec is not a valid spec (a document the float reader refuses).
+        The embedded spec is not a valid spec, or is for another mode than the document
+        (a document the float reader refuses, or whose checks fail).
     """
     if spec is None:
         try:
             spec = parse_spec(_floats(doc["spec"]), source="(embedded spec, exact)", simulation_memory=False)
         except SpecError as exc:
             raise exc.under("spec") from None
+    if doc["mode"] != spec.design.mode.value:  # the float checks fail it first ("mode")
+        raise SpecError("mode", f"expected the embedded spec's design.mode {spec.design.mode.value!r}, found "
+                                f"{doc['mode']!r}: the gains and claims are for another problem")
     system = doc["spec"]["system"]
     A, B, S = _mat(system["A"]), _mat(system["B"]), _mat(system["S"])
     n, s = A.nrows(), S.nrows()
