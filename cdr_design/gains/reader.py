@@ -4,9 +4,10 @@ Two stages.  :func:`read_gains` turns bytes into a document: a regular file with
 size limit, UTF-8, JSON nested at most ``MAX_DEPTH`` deep (checked on the text before
 the parser can recurse), no repeated key, no NaN or Infinity, no number outside the
 float range (``1e400``, nor ``1e-400``, which is not 0 but reads as 0.0: see
-:func:`cdr_design.spec.fields.underflows`), a known ``format`` and an embedded ``spec`` object.  :func:`validate_document`
-then checks the type and shape of every field against the schema of
-:mod:`cdr_design.gains.format`, with shapes taken from the (parsed) embedded spec.
+:func:`cdr_design.spec.fields.underflows`), a known ``format`` and an embedded ``spec``
+object.  :func:`validate_document` then checks the type and shape of every field
+against the schema of :mod:`cdr_design.gains.format`, with shapes taken from the
+(parsed) embedded spec.
 Field names are dotted JSON paths: ``gains.K[0][1]``, ``certificates.observer.Q``.
 """
 

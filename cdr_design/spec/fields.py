@@ -128,7 +128,7 @@ def weight(value: Any, where: str) -> float:
 # range. It is refused wherever it is written, while its text is still seen (the YAML
 # loader, the gains reader), because the float reader would take it for 0 -- no edge, a
 # weight >= 0 -- where the exact reader (cdr-verify --exact) reads the nonzero number
-# written: two different documents. Every other number reads as nonzero in both.
+# written: two different documents. Any other nonzero number is nonzero to both.
 
 #: A negative exponent of three digits or more, each case apart: a literal prefix lets the
 #: regex engine skip ahead (one pattern with [eE] costs more than json.loads of the text).
@@ -140,6 +140,7 @@ def may_underflow(text: str) -> bool:
     of three digits or more, or 223 zeros in a row (0.000...1 below 1e-323 with an exponent
     above -100). A superset: a text without either has none (:func:`underflows` decides)."""
     return "0" * 223 in text or any(pattern.search(text) for pattern in _SMALL_EXPONENTS)
+
 
 #: The smallest positive float (a subnormal); a literal below half of it reads as 0.
 SMALLEST_FLOAT = 5e-324
