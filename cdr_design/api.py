@@ -147,7 +147,7 @@ def verify(source: Design | dict | str | os.PathLike, *, spec: str | os.PathLike
         from cdr_design.proof.document import prove_text
 
         with one_blas_thread():
-            proofs = prove_text(ver.text)
+            proofs = prove_text(ver.text, ver.spec)  # the float reader's parse: one reader of the structure
         ver = CertificateReport(ver.document, ver.spec, ver.spec_checks, ver.certificate, ver.text, exact=proofs)
     return ver
 

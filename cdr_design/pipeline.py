@@ -216,7 +216,7 @@ class Design:
         as written (``cdr-verify --exact``): an ``ExactReport`` (``.proven``, ``.proofs``)."""
         from cdr_design.proof.document import prove_document
 
-        return prove_document(self._document)
+        return prove_document(self._document, self.spec)
 
     def self_proof(self, output: str | os.PathLike, enabled: bool = True) -> str:
         """cdr-design's proof of its own output, as the sentence its report prints.

@@ -344,3 +344,88 @@ def test_a_block_sequence_of_flow_lists_is_one_region():
     data = load_yaml(text, "x")
     assert data == load_yaml(text, "x", fast_min=None)
     assert data["edges"][:2] == [[1, 2], [2, 3]] and len(data["edges"]) == 2999 and data["agents"] == 3000
+
+
+@pytest.mark.parametrize("text, field", [
+    ("graph:\n  adjacency: [[0, 0], [-1e-400, 0]]\n", "graph.adjacency[1][0]"),  # a fast-path region
+    ("graph:\n  adjacency:\n    - [0, 1e-400]\n    - [1, 0]\n", "graph.adjacency[0][1]"),  # a block region
+    ("system:\n  A: [[1, 2.5E-999]]\n", "system.A[0][1]"),
+    ("graph:\n  edges: [[1, 2, 1.0e-400]]\n", "graph.edges[0][2]"),
+    ("design:\n  decay_rate: -1e-400\n", "design.decay_rate"),
+    ("a: !!float 1e-400\n", "a"),
+    ("a: [1_0e-400]\n", "a[0]"),  # YAML 1.1 digits with underscores (PyYAML's only)
+    ("a: 0." + "0" * 400 + "1\n", "a"),
+])
+def test_a_float_that_underflows_is_refused_naming_its_path(text, field):
+    """Not 0 as written, 0.0 or -0.0 as a float: the loader is the last to see its text.
+    The same refusal through the fast path (json.loads) and through PyYAML."""
+    fast, generic = _both(text)
+    assert fast == generic
+    assert fast[0] == field and "which is not 0 but too small for a float" in fast[1], fast
+    assert "it would read as " + ("-0.0" if "-1e-400" in text else "0.0") in fast[1]
+
+
+@pytest.mark.parametrize("text", ["a: [0e-400, -0.0e-999, 0.0, -0]\n", "a: [1e-150, 4.9e-324, 2.5E-300]\n",
+                                  "a: '1e-400'\n"])
+def test_zeros_small_floats_and_strings_are_not_underflows(text):
+    """A zero however written, a float that is small but not 0 (a region the fast path
+    still reads), a quoted string: read as before."""
+    fast, generic = _both(text)
+    assert fast == generic and isinstance(fast, dict), fast
+    if text.startswith("a: [1e"):
+        assert _takes_fast_path(text) and fast["a"][1][0] == "float" and fast["a"][1][1] > 0
+
+
+def _nested(form: str, depth: int) -> str:
+    """``a:`` holding ``depth`` collections inside one another (the top mapping is one more)."""
+    if form == "flow":
+        return "a: " + "[" * depth + "1" + "]" * depth + "\n"
+    if form == "flow map":
+        return "a: " + "{b: " * depth + "1" + "}" * depth + "\n"
+    if form == "block":
+        return "a:\n" + "".join("  " * k + "-\n" for k in range(1, depth)) + "  " * depth + "- 1\n"
+    if form == "block map":
+        return "a:\n" + "".join("  " * k + f"k{k}:\n" for k in range(1, depth)) + "  " * depth + "k: 1\n"
+    return "a:\n  " + "- " * depth + "1\n"  # compact block sequences on one line
+
+
+@pytest.mark.parametrize("loader", ["libyaml", "pure Python"])
+@pytest.mark.parametrize("depth", [yamlio.MAX_DEPTH, 1100])
+@pytest.mark.parametrize("form", ["flow", "flow map", "block", "block map", "compact"])
+def test_nesting_past_the_limit_is_refused_naming_the_file_and_the_limit(monkeypatch, loader, depth, form):
+    """1100 deep in a flow list took the fast path, where json.loads raised RecursionError
+    (exit 3); libyaml stopped at 1000 without naming a limit, and the pure-Python composer
+    recursed. One refusal now, naming the file and MAX_DEPTH, whichever path reads it."""
+    if loader == "pure Python":
+        monkeypatch.setattr(yamlio, "_LOADER", SpecLoader)
+    text = _nested(form, depth)  # the top mapping and ``depth`` more: one past the limit at least
+    fast, generic = _both(text)
+    assert fast == generic
+    field, message = fast
+    assert field == "spec.yaml" and message.startswith(f"YAML nested more than {yamlio.MAX_DEPTH} deep")
+    assert f"more than the limit of {yamlio.MAX_DEPTH}" in message and "\n" not in message
+
+
+@pytest.mark.parametrize("form", ["flow", "flow map", "block", "block map", "compact"])
+def test_nesting_at_the_limit_is_read(form):
+    text = _nested(form, yamlio.MAX_DEPTH - 1)
+    fast, generic = _both(text)
+    assert fast == generic and isinstance(fast, dict)
+    node, depth = fast["a"], 1
+    while not isinstance(node, tuple):  # down to the scalar, typed by _typed
+        node = node[0] if isinstance(node, list) else next(iter(node.values()))
+        depth += 1
+    assert depth == yamlio.MAX_DEPTH and node == ("int", 1)
+
+
+def test_a_fast_path_region_counts_its_own_nesting():
+    """A long flow list 3 deep under 62 block mappings: 65 deep in all, the region's brackets
+    included (the fast path reads the region as one scalar node)."""
+    keys = "".join("  " * k + f"k{k}:\n" for k in range(61))
+    row = "[" + ", ".join(["[1, 2]"] * 600) + "]"
+    text = keys + "  " * 61 + f"x: [{row}]\n"
+    assert yamlio._fast_regions(text, yamlio.FAST_PATH_MIN_CHARS) is not None
+    err = _error(text)
+    assert err.field == "spec.yaml" and f"more than the limit of {yamlio.MAX_DEPTH}" in err.message
+    shallower = "".join("  " * k + f"k{k}:\n" for k in range(58)) + "  " * 58 + f"x: [{row}]\n"
+    assert _takes_fast_path(shallower) and load_yaml(shallower, "spec.yaml") == load_yaml(shallower, "x", fast_min=None)
