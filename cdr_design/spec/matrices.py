@@ -29,7 +29,8 @@ import numpy as np
 
 from cdr_design.errors import InputError, SpecError
 from cdr_design.spec.fields import describe
-from cdr_design.spec.parser import agents_mismatch, parse_spec
+from cdr_design.spec.graph_parser import agents_mismatch
+from cdr_design.spec.parser import parse_spec
 
 __all__ = ["from_matrices", "graph_section", "statespace_matrices", "control_module"]
 

@@ -89,9 +89,9 @@ class Given:
 _ENTRY = Number(minimum=-MAX_ENTRY, maximum=MAX_ENTRY)
 #: An edge weight (``fields.weight``): in WEIGHT_RANGE.
 _WEIGHT = Number(minimum=WEIGHT_RANGE[0], maximum=WEIGHT_RANGE[1])
-#: An adjacency entry: 0 (no edge) or a weight (``parser._parse_adjacency``).
+#: An adjacency entry: 0 (no edge) or a weight (``graph_parser._parse_adjacency``).
 _ADJACENCY = Union((Number(minimum=0, maximum=0), _WEIGHT))
-#: An agent's name: a string or an integer (``parser._agent_names``).
+#: An agent's name: a string or an integer (``graph_parser._agent_names``).
 _AGENT = Union((Text(min_length=1), Integer()))
 _LABELS = ListOf(Text(min_length=1), unique=True)
 _GAIN = Number(exclusive_minimum=0, maximum=MAX_GAIN)
