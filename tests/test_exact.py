@@ -15,8 +15,8 @@ import scipy.sparse as sp
 
 from cdr_design.synthesis.coupling import error_abscissa
 from cdr_design.synthesis.enclosure import Enclosure, follower_enclosure, laplacian_enclosure
-from cdr_design.synthesis.exact import (RATE_GOAL_LOSS, certified_rate, fastest_c, grid_threshold,
-                                     rate_estimate)
+from cdr_design.synthesis.exact import RATE_GOAL_LOSS, certified_rate, rate_estimate
+from cdr_design.synthesis.fastest import fastest_c, grid_threshold
 from cdr_design.synthesis.graph import follower_block, laplacian
 from cdr_design.synthesis.observer import augmented, lmi_observer
 from cdr_design.rules import robust_lyapunov

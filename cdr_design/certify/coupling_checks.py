@@ -28,7 +28,8 @@ from cdr_design.certify.evidence import Check
 from cdr_design.synthesis.coupling import DEFAULT_C_FACTOR, c_rtol, default_c
 from cdr_design.synthesis.enclosure import follower_enclosure, laplacian_enclosure
 from cdr_design.synthesis.observer import lmi_matrix
-from cdr_design.synthesis.exact import certified_rate, fastest_c, feedback_rate_holds, grid_threshold
+from cdr_design.synthesis.exact import certified_rate, feedback_rate_holds
+from cdr_design.synthesis.fastest import fastest_c, grid_threshold
 from cdr_design.synthesis.routes import auto_route, spectral_evidence
 from cdr_design.rules import (EPS, FASTEST_RTOL, SPECTRAL_STORE_RTOL, coupling, digits, gain_norm, lmi_rate,
                               reproduced, stored_rate)

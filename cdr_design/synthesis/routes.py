@@ -30,7 +30,8 @@ import numpy as np
 
 from cdr_design.synthesis.coupling import bound_verdict, c_rtol, default_c
 from cdr_design.synthesis.enclosure import Enclosure, follower_enclosure, laplacian_enclosure
-from cdr_design.synthesis.exact import GridThreshold, RateCertificate, certified_rate, fastest_c, grid_threshold
+from cdr_design.synthesis.exact import RateCertificate, certified_rate
+from cdr_design.synthesis.fastest import GridThreshold, fastest_c, grid_threshold
 from cdr_design.synthesis.spectrum import SpectralBound, follower_bound, laplacian_bound
 from cdr_design.errors import DesignError
 from cdr_design.rules import digits, exact_rate_stored, spectral_lower_stored
