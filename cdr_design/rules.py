@@ -835,3 +835,27 @@ def stiff_resolvable(eigenvalues, H: float) -> Verdict:
     live = z[z.real > -STIFF_NEGLIGIBLE_DECAY]
     worst = float(np.abs(live.imag).max()) if live.size else 0.0
     return Verdict(bool(worst <= STIFF_PHASE_LIMIT), worst, STIFF_PHASE_LIMIT, STIFF_PHASE_LIMIT - worst)
+
+
+# ---- per-block verdicts of the error dynamics (the exact grid threshold, design.c: fastest)
+# Added for graphs whose weights span many decades: each block A_H - c lambda G H is judged
+# on its own scale, and a verdict that rounding cannot give is not read as "not Hurwitz".
+
+__all__ += ["block_abscissa_rounding"]
+
+
+def block_abscissa_rounding(A_H: np.ndarray, G: np.ndarray, H: np.ndarray, c: float, eigenvalues) -> np.ndarray:
+    """Rounding bound of each block's computed abscissa: ``1e3 eps max(1, ||A_H||_1 + c |lambda| ||G H||_1)``, one per lambda.
+
+    :func:`hurwitz_margin` on the scale of the block ``A_H - c lambda G H`` alone, whose
+    1-norm is at most ``||A_H||_1 + c |lambda| ||G H||_1``.  Each block's eigenvalues are
+    computed by a QR iteration of its own (a batched LAPACK call treats every matrix of
+    the stack separately), so their backward error is relative to that block, not to the
+    largest block of the network: :func:`abscissa_rounding`, which bounds the whole
+    network matrix, would judge a block with ``|lambda| = 1e-5`` by the rounding of one
+    with ``|lambda| = 1e5``.  A computed abscissa inside ``[-bound, bound]`` is not a
+    verdict either way: rounding cannot decide it (``docs/maths.md``, M10, M12).
+    """
+    lam = np.abs(np.asarray(eigenvalues, dtype=complex)).ravel()
+    scale = float(np.linalg.norm(A_H, 1)) + float(c) * lam * float(np.linalg.norm(np.asarray(G) @ np.asarray(H), 1))
+    return 1e3 * EPS * np.maximum(1.0, scale)

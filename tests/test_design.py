@@ -17,7 +17,7 @@ from numpy.testing import assert_allclose
 from cdr_design.pipeline import design
 from cdr_design.errors import AssumptionError, DesignError
 from cdr_design.spec import Coupling, parse_spec
-from conftest import CONFIGS
+from conftest import CONFIGS, load_config
 
 
 def config(name):
@@ -324,3 +324,73 @@ def test_constant_disturbance_s1_writes_and_verifies(yf22_doc, tmp_path):
     doc["assumptions"][1]["min_eigenvalue_separation"] = 1.0  # a finite claim for an infinite number
     ver = check_gains(write_json_atomic(tmp_path / "s1.json", doc))
     assert [c.key for c in ver.checks if c.failed] == ["assumptions.2"]
+
+
+# --------------------------------------------- c: fastest on weights spanning ten decades
+
+
+def _wide(w: float) -> dict:
+    """The paper's plant on a chain leader -> 2 -> 3 -> 4 with weights w, 1 / w, 1 and c: fastest."""
+    doc = load_config("yf22")
+    doc["graph"] = {"agents": 4, "edges": [[1, 2, w], [2, 3, 1.0 / w], [3, 4, 1.0]]}
+    doc["design"] = {"mode": "leader-follower", "leader": 1, "c": "fastest"}
+    return doc
+
+
+def _true_rate(d, lams) -> float:
+    """min over lambda of -abscissa(A_H - c lambda G H) at the design's c, in 60-digit arithmetic."""
+    from test_exact import abscissa60
+
+    from cdr_design.synthesis.observer import augmented
+
+    A_H, H = augmented(d.spec.system.A, d.spec.system.D, d.spec.system.S)
+    return -max(abscissa60(A_H, d.observer.G, H, d.c, lam) for lam in lams)
+
+
+@pytest.mark.numerics
+def test_fastest_on_the_wide_weights_fixture_designs():
+    """tests/data/wide_weights_lf40.yaml (weights 4e-6 .. 1e6) with c: fastest: was refused as not
+    Hurwitz at the top of the grid; the top seven points are undecided, the search stops below
+    the proven ones, and the design certifies a rate the 60-digit truth confirms."""
+    from fractions import Fraction as Fr
+
+    from conftest import ROOT
+
+    doc = yaml.safe_load((ROOT / "tests" / "data" / "wide_weights_lf40.yaml").read_text())
+    doc["design"]["c"] = "fastest"
+    d = design(parse_spec(doc))
+    cr = d.coupling
+    assert d.certificate.ok and cr.exact.certified
+    assert cr.grid.verdicts.count("undecided") == 7 and cr.grid.verdicts[-1] == "undecided"
+    assert cr.grid.lo <= d.c <= cr.grid.top < cr.grid.hi
+    # every follower has its own strong component (39 singletons): the eigenvalues of Lbar are the
+    # exact in-degrees, summed here in rationals from the spec's weights
+    degree = {}
+    for sender, receiver, w in doc["graph"]["edges"]:
+        degree[receiver] = degree.get(receiver, Fr(0)) + Fr(w)
+    assert cr.enclosure.method.startswith("components: 39 singletons")
+    true = _true_rate(d, [float(v) for v in degree.values()])
+    assert 0.3 < cr.exact.rate < true
+
+
+def test_fastest_says_when_rounding_cannot_decide(tmp_path):
+    """Weights 1e9 and 1e-9: no grid point can be judged in floating point (the truth, -0.4335 at
+    every point, is in tests/test_exact.py).  The refusal says so, with the numbers, and never
+    'not Hurwitz'; cdr-design exits 1 (a design matter, not an input error)."""
+    from typer.testing import CliRunner
+
+    from cdr_design.cli.design import app
+
+    with pytest.raises(DesignError) as info:
+        design(parse_spec(_wide(1e9)))
+    msg = str(info.value)
+    assert info.value.field == "design.c" and "not Hurwitz" not in msg
+    assert "floating-point rounding cannot decide whether the error dynamics are Hurwitz at 25 of the 25 grid points" in msg
+    assert "at c = 1e+05 the block of |lambda| = 1e+09 has computed abscissa" in msg
+    assert "inside its rounding bound 2" in msg and "no Lyapunov matrix proves it Hurwitz" in msg
+    assert "because the edge weights span 1e-09 to 1e+09 (a ratio of 1e+18)" in msg
+    spec, out = tmp_path / "spec.yaml", tmp_path / "gains.json"
+    spec.write_text(yaml.safe_dump(_wide(1e9)))
+    result = CliRunner().invoke(app, [str(spec), "-o", str(out)])
+    assert result.exit_code == 1 and not out.exists()
+    assert "rounding cannot decide" in result.output and "not Hurwitz" not in result.output

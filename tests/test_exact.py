@@ -176,3 +176,76 @@ def test_many_distinct_discs_are_certified_by_refinement(paper):
     numeric = -rc.abscissa
     assert rc.certified and rc.discs < n
     assert numeric * (1 - 2 * RATE_GOAL_LOSS) <= rc.rate <= numeric
+
+
+# --------------------------------------------- the grid on weights spanning ten decades
+
+
+def abscissa60(A_H, G, H, c: float, lam) -> float:
+    """max Re eig(A_H - c lambda G H) in 60-digit ball arithmetic (python-flint), independent of
+    numpy/LAPACK: the floats are read exactly, c lambda G H is formed without rounding, and the
+    eigenvalues come with certified radii.  Returns the upper end of the largest real part's ball."""
+    from flint import acb, acb_mat, ctx
+
+    old = ctx.dps
+    ctx.dps = 60
+    try:
+        GH = np.asarray(G) @ np.asarray(H)  # exact here: H = [I, 0]
+        assert np.array_equal(GH[:, :np.asarray(G).shape[1]], G)
+        k = acb(float(c)) * acb(complex(lam).real, complex(lam).imag)
+        M = acb_mat([[acb(float(A_H[i, j])) - k * acb(float(GH[i, j])) for j in range(A_H.shape[1])]
+                     for i in range(A_H.shape[0])])
+        worst = max((e.real for e in M.eig(multiple=True)), key=lambda r: float(r.mid()))
+        return float(worst.mid()) + float(worst.rad())
+    finally:
+        ctx.dps = old
+
+
+#: The eigenvalues of Lbar for tests/data/wide_weights_1e5.yaml: Lbar is triangular and each
+#: follower has one in-edge, so they are the weights themselves, exactly.
+WIDE_1E5 = np.array([1e5, 1e-5, 1.0])
+
+
+def test_the_grid_judges_each_block_on_its_own_scale(paper):
+    """Weights 1e5 and 1e-5: at the top of the grid (c = 1e7) the block of |lambda| = 1e5 has norm
+    1e12 ||G H|| and its rounding bound (2.4) exceeds its true abscissa (-0.4335): the whole-network
+    rule called that 'not Hurwitz' and 'fastest' refused.  Per block, the smaller blocks are decided
+    and the largest is proven Hurwitz by a Lyapunov matrix, so the grid is Hurwitz everywhere."""
+    A_H, G, H, _ = paper
+    gt = grid_threshold(A_H, G, H, WIDE_1E5, 1e5)
+    assert (gt.lo, gt.hi, gt.points) == (pytest.approx(10.0), pytest.approx(1e7), 25)
+    truth = [max(abscissa60(A_H, G, H, c, lam) for lam in WIDE_1E5) for c in gt.c_values]
+    assert max(truth) < 0  # the truth: Hurwitz at every grid point
+    assert truth[-1] == pytest.approx(-0.43349346, abs=1e-7)  # the block of |lambda| = 1e5 at c = 1e7
+    assert gt.threshold == gt.lo and all(gt.hurwitz)
+    from cdr_design.rules import abscissa_rounding, block_abscissa_rounding
+
+    assert abscissa_rounding(A_H, G, H, gt.hi, WIDE_1E5) > 2.0  # the old rule cannot decide the top
+    assert block_abscissa_rounding(A_H, G, H, gt.hi, [1e-5])[0] < 1e-9  # the smallest block can be
+    assert gt.threshold == gt.lo and all(gt.hurwitz) and gt.why == ""
+    # the top three points are proven (bound 0.75 to 2.4 against -0.4335); the search stops below them
+    assert gt.verdicts[-3:] == ("proven",) * 3 and set(gt.verdicts[:-3]) == {"hurwitz"}
+    assert gt.top == gt.c_values[-4] == pytest.approx(10 ** 6.25)
+    assert "3 of them proven by a Lyapunov matrix" in gt.label
+
+
+def test_the_grid_says_when_rounding_cannot_decide(paper):
+    """Weights 1e9 and 1e-9: every block of |lambda| = 1e9 has norm above 1e15 on the grid; its
+    rounding bound (236 at the bottom) dwarfs its abscissa and no Lyapunov matrix survives the
+    rounding of forming it.  The truth (60 digits) is Hurwitz everywhere; the grid says undecided."""
+    A_H, G, H, _ = paper
+    lam = np.array([1e9, 1e-9, 1.0])
+    gt = grid_threshold(A_H, G, H, lam, 1e9)
+    assert abscissa60(A_H, G, H, gt.lo, 1e9) == pytest.approx(-0.43349346, abs=1e-7)
+    assert abscissa60(A_H, G, H, gt.hi, 1e9) == pytest.approx(-0.43349346, abs=1e-7)
+    assert max(abscissa60(A_H, G, H, c, z) for c in (gt.lo, gt.hi) for z in lam) < 0
+    assert gt.threshold == np.inf and not any(gt.hurwitz)
+    assert gt.label.startswith("undecided") and "not Hurwitz" not in gt.label + gt.why
+    assert set(gt.verdicts) == {"undecided"} and gt.top == np.inf
+    from cdr_design.rules import block_abscissa_rounding
+
+    bound = block_abscissa_rounding(A_H, G, H, gt.lo, [1e9])[0]
+    assert 200 < bound < 300
+    assert f"at c = {gt.lo:.3g} the block of |lambda| = 1e+09 has computed abscissa" in gt.why
+    assert f"inside its rounding bound {bound:.3g}" in gt.why and "no Lyapunov matrix proves it" in gt.why
+    assert "rounding cannot decide whether the error dynamics are Hurwitz at 25 of the 25 grid points" in gt.why

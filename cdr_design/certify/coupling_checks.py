@@ -15,7 +15,8 @@ another route would certify c.
 * the route is the requested one, or (``auto``) the one :func:`routes.auto_route` names,
   and under ``auto`` a route left out must not certify c here;
   ``gains.c`` is what ``design.c`` gives (a number, 1.1 x the route's c_min, or the
-  fastest c, whose certified rate must match a fresh search's).
+  fastest c, whose certified rate must match a fresh search's on the stored interval,
+  once that interval is shown to be the grid's).
 * ``decay``: the error rate is the best claim's, the feedback rate is proven from the
   stored K by a Lyapunov matrix of A - BK + r I, and the rate meets ``design.decay_rate``.
 """
@@ -187,21 +188,26 @@ def _default_c_checks(doc, spec, c, lower, lemma3_c_min, A_H, H, G, enc) -> list
             return [Check.of("gains.c", "gains.c is the fastest c", False, c, None, None,
                              "design.c is 'fastest' but the document has no fastest search with an exact claim"
                              if grid is not None else "no certified spectrum to search on here")]
-        best_c, best = fastest_c(A_H, G, H, enc.centers, grid.threshold, grid.hi)
-        rate = float(claims["exact"]["rate"])
+        if not np.isfinite(grid.threshold):
+            return [Check.of("gains.c", "gains.c is the fastest c (design.c: fastest)", False, c, None, None,
+                             f"the grid has no threshold here, so there is nothing to search: {grid.why or grid.label}")]
         step = (grid.hi / grid.lo) ** (1.0 / max(1, grid.points - 1))
-        # lo is the grid threshold: a grid point whose verdict is within rounding may flip on
-        # another machine, so a neighbouring grid point is accepted (as for the exact default c)
-        lo_ok = any(reproduced(float(fast["lo"]), grid.threshold * f, grid.threshold * f).holds
-                    for f in (1.0, step, 1.0 / step))
-        hi_ok = reproduced(float(fast["hi"]), grid.hi, grid.hi).holds
+
+        def near(stored, grid_c):  # a grid point whose verdict is within rounding may flip on another machine
+            return any(reproduced(float(stored), grid_c * f, grid_c * f).holds for f in (1.0, step, 1.0 / step))
+
+        lo_ok, hi_ok = near(fast["lo"], grid.threshold), near(fast["hi"], grid.top)
         searched = Check.of("coupling.fastest.bounds", "coupling.fastest search bounds reproduced",
                             lo_ok and hi_ok, None, None, None,
-                            f"stored [{fast['lo']!r}, {fast['hi']!r}], re-derived [{grid.threshold!r}, {grid.hi!r}]")
-        ok = rate >= best * (1.0 - FASTEST_RTOL) and grid.threshold <= c <= grid.hi
+                            f"stored [{fast['lo']!r}, {fast['hi']!r}], re-derived [{grid.threshold!r}, {grid.top!r}] "
+                            "(the grid threshold and the top of the search; a neighbouring grid point is accepted)")
+        lo, hi = (float(fast["lo"]), float(fast["hi"])) if lo_ok and hi_ok else (grid.threshold, grid.top)
+        best_c, best = fastest_c(A_H, G, H, enc.centers, lo, hi)
+        rate = float(claims["exact"]["rate"])
+        ok = rate >= best * (1.0 - FASTEST_RTOL) and lo <= c <= hi
         return [Check.of("gains.c", "gains.c is the fastest c (design.c: fastest)", ok, rate, best, None,
                          f"certified rate {digits(rate)} at c = {digits(c)}; a fresh search over "
-                         f"[{grid.threshold:.6g}, {grid.hi:.6g}] finds {digits(best)} at c = {digits(best_c)} "
+                         f"[{lo:.6g}, {hi:.6g}] finds {digits(best)} at c = {digits(best_c)} "
                          f"(the stored c must reach it to {FASTEST_RTOL:g})"),
                 Check.of("coupling.fastest.rate", "coupling.fastest.rate is the exact claim's",
                          float(fast["rate"]) == rate, fast["rate"], rate, None,

@@ -154,6 +154,20 @@ def _refusal(c: float, evidence: list[RouteEvidence], requested: Coupling) -> De
     return DesignError("design.c", f"the coupling gain c = {digits(c)} is not certified by {which}: {parts}.")
 
 
+def _grid_refusal(spec, grid: GridThreshold) -> str:
+    """Why the grid has no threshold: not Hurwitz at its top, or rounding cannot decide there
+    (then with the span of the edge weights, which is what puts the blocks' norms out of reach)."""
+    if not grid.why:
+        return f"the error dynamics are not Hurwitz even at the top of the grid ({grid.label})"
+    if "rounding cannot decide" not in grid.why:
+        return grid.why
+    weights = np.abs(np.asarray(spec.graph.weights, dtype=float))
+    weights = weights[weights > 0]
+    span = (f" because the edge weights span {weights.min():.3g} to {weights.max():.3g} (a ratio of "
+            f"{weights.max() / weights.min():.3g})" if weights.size else "")
+    return f"{grid.why}{span}"
+
+
 def certify_coupling(spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarray, lmi_rate: float,
                      matrix, lemma3_c_min: float | None, lemma3_what: str) -> CouplingResult:
     """Choose c and certify it by every route the graph allows (module docstring).
@@ -197,14 +211,14 @@ def certify_coupling(spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarray, lmi_ra
     fastest = None
     if d.fastest:
         if grid is not None and not np.isfinite(grid.threshold):
-            raise DesignError("design.c", f"'fastest' has nothing to search: the error dynamics are not Hurwitz "
-                                          f"even at the top of the grid ({grid.label}); give c as a number.")
+            raise DesignError("design.c", f"'fastest' has nothing to search: {_grid_refusal(spec, grid)}; "
+                                          "give c as a number.")
         if not enc_ok or grid is None:
             raise DesignError("design.c", f"'fastest' needs the exact route's certified spectrum, which is "
                                           f"not available on this graph: {enc.why or 'no certified bound on c to scale the search'}; "
                                           "give c as a number.")
-        c, estimate = fastest_c(A_H, G, H, enc.centers, grid.threshold, grid.hi)
-        fastest = FastestSearch(grid.threshold, grid.hi, c, estimate)
+        c, estimate = fastest_c(A_H, G, H, enc.centers, grid.threshold, grid.top)
+        fastest = FastestSearch(grid.threshold, grid.top, c, estimate)
     elif d.c_value is not None:
         c = d.c_value
     elif requested is Coupling.LEMMA3:
@@ -215,8 +229,8 @@ def certify_coupling(spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarray, lmi_ra
         c = default_c(sp_c_min)
     elif requested is Coupling.EXACT:
         if grid is not None and not np.isfinite(grid.threshold):
-            raise DesignError("design.c", f"the exact route finds no c on its grid with Hurwitz error dynamics "
-                                          f"({grid.label}); give c as a number.")
+            raise DesignError("design.c", f"the exact route finds no c on its grid with Hurwitz error dynamics: "
+                                          f"{_grid_refusal(spec, grid)}; give c as a number.")
         if grid is None:
             raise DesignError("design.coupling", "the exact route has no grid threshold to scale c from on "
                                                  "this graph (no certified bound on c); give c as a number.")
