@@ -317,13 +317,29 @@ def spectral_lower_stored(lower: float) -> float:
     return float(lower) * (1.0 - SPECTRAL_STORE_RTOL)
 
 
-#: ``design.c: fastest``: the certified rate at the stored c must reach a fresh search's
-#: best numeric rate to this relative accuracy.  The search ends on a bracket of
-#: relative width far below 1e-6 in log c, and the certified rate sits below the numeric
-#: one by the Lyapunov test's back-off (a relative 1e-6 or less); 1e-3 leaves room for
-#: both and for another machine's rounding, and still exposes a c moved by a few
-#: percent off a peak of the rate.
+#: ``design.c: fastest``: the NUMERIC rate at the stored c must reach a fresh search's best
+#: NUMERIC rate to this relative accuracy (:func:`fastest_reached`).  Both numbers are the
+#: same function, ``min_z -abscissa(A_H - c z G H)`` over the enclosure's centres
+#: (``exact.rate_estimate``), so they differ only by another machine's rounding of those
+#: eigenvalues (a few ulps times their condition numbers; about sqrt(eps) at a double
+#: eigenvalue) and by where the golden-section search stops (a bracket of about 4e-9
+#: in log c).  The rate can peak at a cusp (an exceptional point, a double eigenvalue
+#: of one block, where it falls like the square root of the distance in c: on the paper's
+#: plant a c moved by 1e-8 of itself past the cusp loses 1.2e-4 of the rate, by 1e-6
+#: 1.2e-3), so 1e-3 accepts where another machine's search stops and still exposes a c
+#: moved by 1e-6 past a cusp or a few percent off a smooth peak.  The certified rate is
+#: NOT compared with it: it sits below the numeric one by what the enclosure's discs and
+#: the Lyapunov test's rounding allowance cost, which is a property of the graph (2e-3 on
+#: weights spanning 1e10), not of the search; it is proven on its own by the exact claim.
 FASTEST_RTOL = 1e-3
+
+
+def fastest_reached(rate_at_c: float, best: float) -> Verdict:
+    """``rate_at_c >= best - FASTEST_RTOL |best|``: the numeric rate at the stored c reaches a fresh
+    search's best numeric rate (like with like; :data:`FASTEST_RTOL` says why the tolerance is
+    relative to ``|best|``).  ``value`` is the rate at c, ``bound`` the least rate accepted."""
+    bound = float(best) - FASTEST_RTOL * abs(float(best)) if np.isfinite(best) else float(best)
+    return Verdict(bool(rate_at_c >= bound), float(rate_at_c), bound, float(rate_at_c) - bound)
 
 
 def stored_rate(stored: float, proven: Verdict) -> Verdict:

@@ -348,6 +348,25 @@ def _true_rate(d, lams) -> float:
 
 
 @pytest.mark.numerics
+def test_fastest_designs_where_the_weights_span_1e10():
+    """Was refused: 'not Hurwitz even at the top of the grid' although the truth at every grid
+    point is Hurwitz (the largest block's abscissa is -0.43349346 at 60 digits)."""
+    from conftest import ROOT
+    from cdr_design.spec import load_spec
+
+    d = design(load_spec(ROOT / "tests" / "data" / "wide_weights_1e5.yaml"))
+    cr = d.coupling
+    assert d.certificate.ok and cr.route is Coupling.EXACT
+    assert cr.grid.threshold == pytest.approx(10.0, rel=1e-5) and cr.grid.top == pytest.approx(10 ** 6.25, rel=1e-5)
+    assert cr.fastest.hi == cr.grid.top and cr.grid.lo <= d.c <= cr.grid.top
+    # the fastest c: where the block of lambda = 1e-5 (rising) meets that of 1e5 (the limit 0.4335)
+    assert d.c == pytest.approx(2.7e4, rel=2e-2)
+    true = _true_rate(d, [1e5, 1e-5, 1.0])  # Lbar is triangular: its eigenvalues are the weights
+    assert true == pytest.approx(0.43349, abs=1e-5)
+    assert 0.43 < cr.exact.rate < true  # certified, and below the truth
+
+
+@pytest.mark.numerics
 def test_fastest_on_the_wide_weights_fixture_designs():
     """tests/data/wide_weights_lf40.yaml (weights 4e-6 .. 1e6) with c: fastest: was refused as not
     Hurwitz at the top of the grid; the top seven points are undecided, the search stops below

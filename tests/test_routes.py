@@ -340,3 +340,47 @@ def test_graph_c_min_is_rechecked_in_release_two(docs, name):
     if "lemma3" in doc["certificates"]["coupling"]["claims"]:
         doc["certificates"]["coupling"]["claims"]["lemma3"]["c_min"] = doc["certificates"]["graph"]["c_min"]
     assert "graph.c_min" in _failed(doc, parse_spec(doc["spec"]))
+
+
+@pytest.mark.numerics
+def test_fastest_is_judged_numeric_with_numeric():
+    """tests/data/fastest_certified_gap.yaml: at the fastest c the certified rate sits 2.2e-3 below
+    the numeric one (the block of in-degree 3e4 has norm near 7e9, and the Lyapunov test's rounding
+    allowance costs that much), so comparing the certified rate with a fresh search's numeric rate
+    (to FASTEST_RTOL = 1e-3) failed the design's own re-check although the verifier's search found
+    the same c.  The verifier now compares the numeric rate at the stored c with the fresh numeric
+    best; the certified rate is the exact claim's, proven on its own."""
+    from conftest import ROOT
+    from test_exact import abscissa60
+
+    from cdr_design.rules import FASTEST_RTOL
+    from cdr_design.spec import load_spec
+    from cdr_design.synthesis.enclosure import follower_enclosure
+    from cdr_design.synthesis.exact import certified_rate, rate_estimate
+    from cdr_design.synthesis.observer import augmented
+
+    d = design(load_spec(ROOT / "tests" / "data" / "fastest_certified_gap.yaml"))
+    cr, spec = d.coupling, d.spec
+    A_H, H = augmented(spec.system.A, spec.system.D, spec.system.S)
+    G = d.observer.G
+    numeric = rate_estimate(A_H, G, H, d.c, cr.enclosure.centers)
+    assert numeric == cr.fastest.estimate and d.c == pytest.approx(2.7e4, rel=2e-2)
+    # 60 digits: Lbar is triangular, its eigenvalues are the weights; the numeric rate is the truth
+    true = -max(abscissa60(A_H, G, H, d.c, lam) for lam in (3e4, 3.3333e-5, 1.0))
+    assert numeric == pytest.approx(true, rel=1e-9)
+    # the certified rate is sound and the gap is the certificate's cost, above the old tolerance
+    assert cr.exact.certified and cr.exact.rate < true
+    assert (numeric - cr.exact.rate) / numeric > 2 * FASTEST_RTOL
+    statuses = {c.key: c.status.value for c in d.certificate.checks}
+    assert statuses["gains.c"] == "ok" and statuses["coupling.fastest.bounds"] == "ok"
+    # and gains.c still catches a c moved off the peak (a consistent forgery: the exact claim
+    # re-certified at the moved c): c x 0.9 loses 1.6e-2 of the numeric rate
+    doc = d.document()
+    doc["gains"]["c"] = d.c * 0.9
+    lbar, _ = follower_block(laplacian(spec.graph.adjacency()), 0)
+    cert = certified_rate(A_H, G, H, doc["gains"]["c"], follower_enclosure(lbar))
+    doc["certificates"]["coupling"]["claims"]["exact"].update(rate=cert.rate, abscissa=cert.abscissa)
+    doc["certificates"]["coupling"]["fastest"]["rate"] = cert.rate
+    decay = doc["certificates"]["decay"]
+    decay.update(error_rate=cert.rate, rate=min(cert.rate, decay["feedback_rate"]))
+    assert _failed(doc, spec) == {"gains.c"}

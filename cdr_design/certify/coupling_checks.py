@@ -15,8 +15,9 @@ another route would certify c.
 * the route is the requested one, or (``auto``) the one :func:`routes.auto_route` names,
   and under ``auto`` a route left out must not certify c here;
   ``gains.c`` is what ``design.c`` gives (a number, 1.1 x the route's c_min, or the
-  fastest c, whose certified rate must match a fresh search's on the stored interval,
-  once that interval is shown to be the grid's).
+  fastest c, whose numeric rate must reach a fresh search's best numeric rate on the
+  stored interval, once that interval is shown to be the grid's: numeric with numeric,
+  ``rules.fastest_reached``; its certified rate is the exact claim's, proven on its own).
 * ``decay``: the error rate is the best claim's, the feedback rate is proven from the
   stored K by a Lyapunov matrix of A - BK + r I, and the rate meets ``design.decay_rate``.
 """
@@ -29,11 +30,11 @@ from cdr_design.certify.evidence import Check
 from cdr_design.synthesis.coupling import DEFAULT_C_FACTOR, c_rtol, default_c
 from cdr_design.synthesis.enclosure import follower_enclosure, laplacian_enclosure
 from cdr_design.synthesis.observer import lmi_matrix
-from cdr_design.synthesis.exact import certified_rate, feedback_rate_holds
+from cdr_design.synthesis.exact import certified_rate, feedback_rate_holds, rate_estimate
 from cdr_design.synthesis.fastest import fastest_c, grid_threshold
 from cdr_design.synthesis.routes import auto_route, spectral_evidence
-from cdr_design.rules import (EPS, FASTEST_RTOL, SPECTRAL_STORE_RTOL, coupling, digits, gain_norm, lmi_rate,
-                              reproduced, stored_rate)
+from cdr_design.rules import (EPS, FASTEST_RTOL, SPECTRAL_STORE_RTOL, coupling, digits, fastest_reached, gain_norm,
+                              lmi_rate, reproduced, stored_rate)
 from cdr_design.spec import Coupling, Mode
 
 __all__ = ["coupling_checks", "gain_checks", "observer_rate_checks"]
@@ -203,12 +204,17 @@ def _default_c_checks(doc, spec, c, lower, lemma3_c_min, A_H, H, G, enc) -> list
                             "(the grid threshold and the top of the search; a neighbouring grid point is accepted)")
         lo, hi = (float(fast["lo"]), float(fast["hi"])) if lo_ok and hi_ok else (grid.threshold, grid.top)
         best_c, best = fastest_c(A_H, G, H, enc.centers, lo, hi)
+        # numeric with numeric: the search maximises the numeric rate, so the stored c is judged by the
+        # same function; the certified rate (below it by what the enclosure and the Lyapunov test cost)
+        # is the exact claim's, proven above
+        at_c = rate_estimate(A_H, G, H, c, enc.centers)
         rate = float(claims["exact"]["rate"])
-        ok = rate >= best * (1.0 - FASTEST_RTOL) and lo <= c <= hi
-        return [Check.of("gains.c", "gains.c is the fastest c (design.c: fastest)", ok, rate, best, None,
-                         f"certified rate {digits(rate)} at c = {digits(c)}; a fresh search over "
-                         f"[{lo:.6g}, {hi:.6g}] finds {digits(best)} at c = {digits(best_c)} "
-                         f"(the stored c must reach it to {FASTEST_RTOL:g})"),
+        reached = fastest_reached(at_c, best)
+        ok = reached.holds and lo <= c <= hi
+        return [Check.of("gains.c", "gains.c is the fastest c (design.c: fastest)", ok, at_c, best, reached.margin,
+                         f"numeric rate {digits(at_c)} at the stored c = {digits(c)}; a fresh search over "
+                         f"[{lo:.6g}, {hi:.6g}] finds {digits(best)} at c = {digits(best_c)} (the stored c must "
+                         f"reach it to {FASTEST_RTOL:g}, rules.fastest_reached); certified at c: {digits(rate)}"),
                 Check.of("coupling.fastest.rate", "coupling.fastest.rate is the exact claim's",
                          float(fast["rate"]) == rate, fast["rate"], rate, None,
                          f"stored {fast['rate']!r}, exact claim {rate!r}"), searched]
