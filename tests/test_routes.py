@@ -384,3 +384,57 @@ def test_fastest_is_judged_numeric_with_numeric():
     decay = doc["certificates"]["decay"]
     decay.update(error_rate=cert.rate, rate=min(cert.rate, decay["feedback_rate"]))
     assert _failed(doc, spec) == {"gains.c"}
+
+
+# ------------------------------------------- the spectral route refused: what actually failed
+
+
+def _ring_doc(mode: str) -> dict:
+    """tests/test_spectrum.py's ring of 210 agents (least nonzero real part of L 1.8543e-6 at 60
+    digits), leaderless; or the same ring as followers of a leader feeding one of them with 1e-7."""
+    from test_spectrum import RING_WEIGHTS
+
+    doc = load_config("yf22_leaderless")
+    n = RING_WEIGHTS.size
+    if mode == "leaderless":
+        edges = [[i + 1, (i + 1) % n + 1, float(w)] for i, w in enumerate(RING_WEIGHTS)]
+        doc["graph"] = {"agents": n, "edges": edges}
+        doc["design"] = {"mode": "leaderless", "coupling": "spectral"}
+    else:
+        weights = RING_WEIGHTS.copy()
+        weights[106] = 1e7
+        edges = [[1, 2, 1e-7]] + [[i + 2, (i + 1) % n + 2, float(w)] for i, w in enumerate(weights)]
+        doc["graph"] = {"agents": n + 1, "edges": edges}
+        doc["design"] = {"mode": "leader-follower", "leader": 1, "coupling": "spectral"}
+    return doc
+
+
+@pytest.mark.numerics
+@pytest.mark.parametrize("mode, what, alternatives", [
+    ("leaderless", "agent 1 (size 210; the source component of L): the computed least real part of its "
+                   "nonzero eigenvalues is 1.85e-06, but",
+     "use coupling exact or lemma3, or auto (which tries every route), or mode leader-follower."),
+    ("leader-follower", "agent 2 (size 210; a Z-matrix block): the computed least real part of its "
+                        "eigenvalues is 9.7e-10, but",
+     "use coupling exact or lemma3, or auto (which tries every route)."),
+])
+def test_spectral_refusal_says_what_failed(tmp_path, mode, what, alternatives):
+    """Was 'min Re eig is not positive', which is false (1.8543e-6 and 9.7e-10 at 60 digits,
+    tests/test_spectrum.py): the certificate could not prove a positive bound.  Exit 1."""
+    import yaml
+    from typer.testing import CliRunner
+
+    from cdr_design.cli.design import app
+
+    doc = _ring_doc(mode)
+    with pytest.raises(DesignError) as info:
+        _design(doc)
+    msg = info.value.message
+    assert info.value.field == "design.coupling" and "is not positive" not in msg
+    assert msg.startswith("the spectral route is not available on this graph: no positive lower bound on "
+                          "min Re eig could be certified for the strongly connected component of " + what)
+    assert msg.endswith(alternatives)
+    spec, out = tmp_path / "spec.yaml", tmp_path / "gains.json"
+    spec.write_text(yaml.safe_dump(doc))
+    result = CliRunner().invoke(app, [str(spec), "-o", str(out)])
+    assert result.exit_code == 1 and not out.exists() and "no positive lower bound" in result.output

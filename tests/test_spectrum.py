@@ -242,3 +242,88 @@ def test_a_negative_weight_is_not_a_z_matrix():
     # the component certificates need l_ij <= 0 off the diagonal; a negative edge weight breaks it
     b = follower_bound(_lbar(_adjacency([(0, 1), (1, 2), (2, 1)], 3, [1.0, 1.0, -0.5])))
     assert not b.certified and b.c_bound is None and "Z-matrix" in b.why
+
+
+# ------------------------------- a bound that cannot be certified positive says what failed
+
+#: A directed ring of 210 agents, i -> i + 1 (0-based), with 106 unit links, one link of weight
+#: 1e5 and a weak chain of 103 links of weight 1e-3: strongly connected, least real part of a
+#: nonzero eigenvalue of L 1.8543e-6 (a ring of unit weights has 1 - cos(2 pi / 210) = 4.5e-4).
+RING_WEIGHTS = np.r_[np.ones(106), 1e5, np.full(103, 1e-3)]
+
+
+def _ring(weights, extra: float = 0.0) -> sp.csr_array:
+    """The ring's L (``extra = 0``), or its Lbar when a leader feeds agent 0 with weight ``extra``."""
+    n = len(weights)
+    lap = laplacian(_adjacency([(i, (i + 1) % n) for i in range(n)], n, weights))
+    return sp.csr_array(lap + sp.diags_array([extra] + [0.0] * (n - 1))) if extra else lap
+
+
+def least_root60(weights, extra: float = 0.0) -> float:
+    """Re of the least nonzero eigenvalue of the ring's L (or Lbar), at 60 digits (python-flint).
+
+    A weighted directed cycle has ``det(lambda I - L) = prod (d_i - lambda) - prod w_i`` (the
+    identity and the N-cycle are the only permutations with nonzero products), with d_i the
+    weight agent i receives (plus ``extra`` for agent 0).  So an eigenvalue solves ``F(lambda) =
+    sum_i log(1 - lambda / d_i) - log(prod w / prod d) - 2 pi i m = 0``; near 0 the roots are
+    ordered by |m|, and the least real part is at m = 0 when ``extra > 0`` (Lbar) and at m = 1
+    (and its conjugate, m = -1) otherwise, L's m = 0 root being its zero eigenvalue.  Newton's
+    method from the first-order root ``-(log(prod w / prod d) + 2 pi i m) / sum 1 / d_i``.
+    """
+    from flint import acb, arb, ctx
+
+    old = ctx.dps
+    ctx.dps = 60
+    try:
+        w = [arb(float(x)) for x in weights]
+        d = [w[-1] + arb(float(extra))] + w[:-1]
+        c0 = acb(w[-1] / d[0]).log() if extra else acb(0, 2) * arb.pi()  # m = 0, or m = 1
+        lam = -c0 / sum((1 / di for di in d), arb(0))
+        for _ in range(100):
+            f = sum(((1 - lam / di).log() for di in d), acb(0)) - c0
+            lam -= f / sum((-1 / (di - lam) for di in d), acb(0))
+        return float(lam.real.mid())
+    finally:
+        ctx.dps = old
+
+
+@pytest.mark.numerics
+def test_leaderless_bound_not_positive_says_what_failed():
+    """Was reported as 'min Re eig is not positive'; the least real part is 1.8543e-6 > 0 (60
+    digits).  What failed is the certificate: a Lyapunov matrix of the grounded block must beat the
+    rounding of forming it (eps ||R||_F ~ 3e-11 with the 1e5 link), and proves only Re > -3.6e-7."""
+    lap = _ring(RING_WEIGHTS)
+    true = least_root60(RING_WEIGHTS)
+    assert true == pytest.approx(1.8543109775831662e-06, rel=1e-12)
+    nz = np.linalg.eigvals(lap.toarray())
+    nz = nz[np.abs(nz) > 1e-9]
+    assert nz.real.min() == pytest.approx(true, rel=1e-3)  # dense eigensolver agrees
+    bound = laplacian_bound(lap)
+    assert bound.certified and bound.lower <= 0 < true  # a proven bound, just not a positive one
+    msg = bound.failure()
+    assert msg.startswith("no positive lower bound on min Re eig could be certified for the strongly "
+                          "connected component of agent 1 (size 210; the source component of L)")
+    assert "the computed least real part of its nonzero eigenvalues is 1.85e-06" in msg
+    assert "Lyapunov matrix of its grounded block R" in msg and "weights up to 1e+05" in msg
+    assert bound.failure([f"a{i}" for i in range(210)]).count("agent a0 (size 210") == 1
+
+
+@pytest.mark.numerics
+def test_follower_bound_not_positive_says_what_failed():
+    """The same ring as followers of a leader that feeds one of them with weight 1e-7 (and the heavy
+    link at 1e7): every eigenvalue of Lbar has positive real part (an irreducible, diagonally
+    dominant Z-matrix with a strict row: a nonsingular M-matrix), the least 9.7e-10 at 60 digits;
+    the Collatz-Wielandt bound less the rounding of B w (2e-8 on the heavy row) is not positive."""
+    weights = RING_WEIGHTS.copy()
+    weights[106] = 1e7
+    lbar = _ring(weights, extra=1e-7)
+    true = least_root60(weights, extra=1e-7)
+    assert 9.6e-10 < true < 9.8e-10
+    assert np.linalg.eigvals(lbar.toarray()).real.min() == pytest.approx(true, rel=1e-2)
+    bound = follower_bound(lbar)
+    assert bound.certified and bound.lower <= 0 < true
+    msg = bound.failure()
+    assert msg.startswith("no positive lower bound on min Re eig could be certified for the strongly "
+                          "connected component of agent 1 (size 210; a Z-matrix block)")
+    assert "the computed least real part of its eigenvalues is 9.7e-10" in msg
+    assert "Collatz-Wielandt" in msg or "least row sum" in msg

@@ -154,6 +154,14 @@ def _refusal(c: float, evidence: list[RouteEvidence], requested: Coupling) -> De
     return DesignError("design.c", f"the coupling gain c = {digits(c)} is not certified by {which}: {parts}.")
 
 
+def _row_names(spec) -> tuple[str, ...]:
+    """The agent of each row of the matrix the routes judge: L's rows are the agents, Lbar's the followers."""
+    agents = spec.graph.agents
+    if spec.design.mode is Mode.LEADER_FOLLOWER:
+        return tuple(a for i, a in enumerate(agents) if i != spec.design.leader)
+    return tuple(agents)
+
+
 def _grid_refusal(spec, grid: GridThreshold) -> str:
     """Why the grid has no threshold: not Hurwitz at its top, or rounding cannot decide there
     (then with the span of the edge weights, which is what puts the blocks' norms out of reach)."""
@@ -197,9 +205,12 @@ def certify_coupling(spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarray, lmi_ra
     enc_ok = enc.certified
 
     certified_mins = [m for m in (sp_c_min, lemma3_c_min) if m is not None]
+    spectral_failure = bound.failure(_row_names(spec))
     if requested is Coupling.SPECTRAL and sp_c_min is None:
+        others = ("coupling exact or lemma3, or auto (which tries every route), or mode leader-follower"
+                  if mode is Mode.LEADERLESS else "coupling exact or lemma3, or auto (which tries every route)")
         raise DesignError("design.coupling", f"the spectral route is not available on this graph: "
-                                             f"{bound.why or 'min Re eig is not positive'}; use coupling auto or lemma3.")
+                                             f"{spectral_failure}; use {others}.")
     if requested is Coupling.EXACT and not enc_ok:
         raise DesignError("design.coupling", f"the exact route is not available on this graph: {enc.why}; "
                                              "use coupling auto, spectral or lemma3.")
@@ -237,7 +248,7 @@ def certify_coupling(spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarray, lmi_ra
         c = default_c(grid.threshold)
     else:
         if c_ref is None:
-            raise DesignError("design.c", f"no route certifies a c_min on this graph ({bound.why}); "
+            raise DesignError("design.c", f"no route certifies a c_min on this graph ({spectral_failure}); "
                                           "give c as a number to try the exact route.")
         c = default_c(c_ref)
 
@@ -256,7 +267,7 @@ def certify_coupling(spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarray, lmi_ra
     else:
         evidence.append(RouteEvidence(Coupling.EXACT, False, None, False, None, f"not available: {enc.why}"))
     for route, c_min, what, why_not in (
-            (Coupling.SPECTRAL, sp_c_min, "1 / min Re(lambda)", bound.why or "min Re(lambda) not certified positive"),
+            (Coupling.SPECTRAL, sp_c_min, "1 / min Re(lambda)", spectral_failure),
             (Coupling.LEMMA3, lemma3_c_min, lemma3_what, "not available on this graph")):
         if c_min is None:
             evidence.append(RouteEvidence(route, False, None, False, None, f"not available: {why_not}"))

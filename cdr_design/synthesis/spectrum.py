@@ -42,7 +42,7 @@ import scipy.sparse.linalg as spla
 
 from cdr_design.rules import DENSE_LIMIT, EPS, eig_rounding, positive_definite, sym_eig_extremes
 
-__all__ = ["SpectralBound", "follower_bound", "laplacian_bound", "positive_solution", "BACKOFF_START", "BACKOFF_FACTOR",
+__all__ = ["SpectralBound", "ComponentNote", "follower_bound", "laplacian_bound", "positive_solution", "BACKOFF_START", "BACKOFF_FACTOR",
            "BACKOFF_STEPS", "SMALL_BLOCK"]
 
 #: The first shift below the estimated tau: ``a = tau - max(BACKOFF_START |tau|, BACKOFF_START ||B||_F eps^(1/2))``.
@@ -90,10 +90,47 @@ class SpectralBound:
     certified: bool
     why: str = ""
 
+    limiting: ComponentNote | None = None
+
     @property
     def c_bound(self) -> float | None:
         """``1 / lower`` when certified with ``0 < lower < inf`` (the spectral coupling bound, M4)."""
         return 1.0 / self.lower if self.certified and 0 < self.lower < np.inf else None
+
+    def failure(self, names=None) -> str:
+        """Why no positive lower bound is available, naming what failed ('' when one is).
+
+        ``names[i]`` is the agent of matrix row i (rows of Lbar are the followers).  Not
+        "min Re eig is not positive": the eigenvalues may well have positive real parts (they
+        do whenever Assumption 3 or 6 holds); what failed is the certificate of a bound.
+        """
+        if self.certified and 0 < self.lower:
+            return ""
+        note = self.limiting
+        if note is None:
+            return self.why or f"the certified bound {self.lower:.3g} is not positive"
+        who = names[note.first] if names is not None else note.first + 1
+        what = f"the strongly connected component of agent {who} (size {note.size}; {note.kind})"
+        seen = (f"the computed least real part of its {'nonzero ' if 'source' in note.kind else ''}"
+                f"eigenvalues is {note.estimate:.3g}, but " if np.isfinite(note.estimate) else "")
+        return f"no positive lower bound on min Re eig could be certified for {what}: {seen}{note.how}"
+
+
+@dataclass(frozen=True)
+class ComponentNote:
+    """The strongly connected component whose bound limits a :class:`SpectralBound` (the least one).
+
+    ``first`` is its least matrix row, ``estimate`` the computed least real part of its
+    eigenvalues (``nan`` when none was computed), ``lower`` its certified bound (``-inf``
+    when none), ``how`` how it was bounded and what limited the bound.
+    """
+
+    first: int
+    size: int
+    kind: str
+    estimate: float
+    lower: float
+    how: str
 
 
 # ----------------------------------------------------------------- rounding
@@ -214,21 +251,30 @@ def positive_solution(B: sp.csr_array, a: float) -> np.ndarray | None:
     return w if np.all(np.isfinite(w)) and np.all(w > 0) else None
 
 
-def _mmatrix_bound(B: sp.csr_array, diag: np.ndarray, roundings: np.ndarray) -> tuple[float, str]:
-    """Certified tau(B) for a Z-matrix block: (bound, note)."""
+def _mmatrix_bound(B: sp.csr_array, diag: np.ndarray, roundings: np.ndarray) -> tuple[float, str, float, str]:
+    """Certified tau(B) for a Z-matrix block: (bound, note, the estimate of tau, how it was bounded)."""
     m = B.shape[0]
     fallback = _collatz_wielandt(B, np.ones(m), diag, roundings)  # w = 1: the least row sum
+    rows = (f"the least row sum less its rounding ({fallback:.3g}; a row sum is the weight the row "
+            "receives from upstream)")
     try:
         tau = _tau_estimate(B)
     except (RuntimeError, ValueError, np.linalg.LinAlgError, spla.ArpackError) as exc:
-        return fallback, f"no tau estimate ({type(exc).__name__}); least row sum"
+        return fallback, f"no tau estimate ({type(exc).__name__}); least row sum", np.nan, rows
     delta = max(BACKOFF_START * abs(tau), BACKOFF_START * np.sqrt(EPS) * float(spla.norm(B)))
+    first = tau - delta
     for _ in range(BACKOFF_STEPS):
         w = positive_solution(B, tau - delta)
         if w is not None:
-            return max(fallback, _collatz_wielandt(B, w, diag, roundings)), ""
+            cw = _collatz_wielandt(B, w, diag, roundings)
+            how = (f"the Collatz-Wielandt bound min_i (B w)_i / w_i with w = (B - a I)^-1 1, a = {tau - delta:.3g}, "
+                   f"less the rounding of B w (relative to |B| w, with weights up to {float(abs(B).max()):.3g}), "
+                   f"is {cw:.3g}")
+            return max(fallback, cw), "", tau, how if cw >= fallback else rows
         delta *= BACKOFF_FACTOR
-    return fallback, "no positive vector near tau; least row sum"
+    return fallback, "no positive vector near tau; least row sum", tau, \
+        f"no w = (B - a I)^-1 1 was positive for a from {first:.3g} " \
+        f"down to {tau - delta / BACKOFF_FACTOR:.3g}, and {rows}"
 
 
 def _lyapunov_certifies(R: np.ndarray, a: float, perturbation: float) -> bool:
@@ -262,32 +308,43 @@ def _lyapunov_certifies(R: np.ndarray, a: float, perturbation: float) -> bool:
     return bool(lo > need)
 
 
-def _source_bound(Lc: sp.csr_array, diag: np.ndarray, roundings: np.ndarray) -> tuple[float, str, str]:
-    """Certified lower bound on the nonzero eigenvalues of a source block: (bound, kind, why-not)."""
+def _source_bound(Lc: sp.csr_array, diag: np.ndarray, roundings: np.ndarray) -> tuple[float, str, str, float, str]:
+    """Certified lower bound on the nonzero eigenvalues of a source block:
+    (bound, kind, why-not, the computed least real part, how it was bounded)."""
     m = Lc.shape[0]
     if m == 1:
-        return np.inf, "", ""
+        return np.inf, "", "", np.nan, ""
     if m > DENSE_LIMIT:
         return -np.inf, "", (f"the source component has {m} agents, above the dense limit {DENSE_LIMIT} "
-                             "(its nonzero eigenvalues need a dense certificate)")
+                             "(its nonzero eigenvalues need a dense certificate)"), np.nan, \
+            f"it has more agents than the dense limit {DENSE_LIMIT}, and its nonzero eigenvalues need a dense certificate"
     dense = Lc.toarray()
     diag_err = float((_degree_rounding(roundings) * diag).max(initial=0.0))
     if (abs(Lc - Lc.T)).nnz == 0:
         # Symmetric: lambda_2 moves by <= eig_rounding (eigensolver) + diag_err (stored vs exact
         # diagonal) by Weyl's inequality.
         lam = sla.eigvalsh(dense)
-        return float(lam[1]) - eig_rounding(dense) - diag_err, "symmetric (eigvalsh + Weyl)", ""
+        low = float(lam[1]) - eig_rounding(dense) - diag_err
+        return low, "symmetric (eigvalsh + Weyl)", "", float(lam[1]), \
+            (f"lambda_2 less the symmetric eigensolver's rounding bound 16 n eps ||L_c||_F = {eig_rounding(dense):.3g} "
+             f"(weights up to {float(abs(dense).max()):.3g}) and the degree rounding {diag_err:.3g} is {low:.3g}")
     R = dense[1:, 1:] - dense[0:1, 1:]
     # E: one rounding per entry of R (<= eps ||R||_F) and the stored-vs-exact diagonal.
     perturbation = EPS * float(np.linalg.norm(R, "fro")) + diag_err
     tau = float(np.linalg.eigvals(R).real.min())
     delta = max(BACKOFF_START * abs(tau), BACKOFF_START * np.sqrt(EPS) * float(np.linalg.norm(R, "fro")))
+    why = (f"the test must beat twice the Lyapunov matrix's norm times the rounding of forming that block, "
+           f"{perturbation:.3g} (eps ||R||_F, with weights up to {float(abs(R).max()):.3g})")
+    first = tau - delta
     for _ in range(BACKOFF_STEPS):
         a = tau - delta
         if _lyapunov_certifies(R, a, perturbation):
-            return a, "Lyapunov certificate", ""
+            return a, "Lyapunov certificate", "", tau, \
+                f"the strongest bound a Lyapunov matrix of its grounded block R proves is Re(lambda) > {a:.3g}: {why}"
         delta *= BACKOFF_FACTOR
-    return -np.inf, "", f"no Lyapunov certificate for the source component ({m} agents)"
+    return -np.inf, "", f"no Lyapunov certificate for the source component ({m} agents)", tau, \
+        (f"no Lyapunov matrix of its grounded block R proves Re(lambda) > a for any a from {first:.3g} down to "
+         f"{tau - delta / BACKOFF_FACTOR:.3g}: {why}")
 
 
 def _thousands(k: int) -> str:
@@ -316,6 +373,12 @@ def _bound(mat, leaderless: bool) -> SpectralBound:
     single_low = diag[singleton] * (1.0 - _degree_rounding(rnd[singleton]))
     lower = float(single_low.min()) if single_low.size else np.inf
     notes = [f"{_thousands(int(singleton.sum()))} singletons (exact diagonal)"] if singleton.any() else []
+    limiting = None
+    if single_low.size:
+        row = int(np.flatnonzero(singleton)[int(np.argmin(single_low))])
+        limiting = ComponentNote(row, 1, "a singleton", float(diag[row]), lower,
+                                 f"its eigenvalue is its diagonal entry (the weight it receives), less the "
+                                 f"rounding of that sum: {lower:.3g}")
 
     order = np.argsort(labels, kind="stable")
     starts = np.concatenate(([0], np.cumsum(counts)))
@@ -327,18 +390,24 @@ def _bound(mat, leaderless: bool) -> SpectralBound:
         idx = order[starts[k]:starts[k + 1]]
         block = sp.csr_array(permuted[starts[k]:starts[k + 1], starts[k]:starts[k + 1]])
         if source[k]:
-            low, kind, whynot = _source_bound(block, diag[idx], rnd[idx])
+            low, kind, whynot, estimate, how = _source_bound(block, diag[idx], rnd[idx])
+            note = ComponentNote(int(idx.min()), idx.size, "the source component of L", estimate, low, how)
             if whynot:
                 why.append(whynot)
+                if lower > -np.inf:  # the first component that could not be certified
+                    limiting = note
                 lower = -np.inf
                 continue
             if not kind:
                 continue  # a singleton source: only the zero eigenvalue
             kind = f"source, {kind}"
         else:
-            low, whynot = _mmatrix_bound(block, diag[idx], rnd[idx])
+            low, whynot, estimate, how = _mmatrix_bound(block, diag[idx], rnd[idx])
+            note = ComponentNote(int(idx.min()), idx.size, "a Z-matrix block", estimate, low, how)
             kind = "M-matrix certificate" if not whynot else f"M-matrix, {whynot}"
         kinds.setdefault(kind, []).append(idx.size)
+        if low < lower:
+            limiting = note
         lower = min(lower, low)
     for kind, sizes in kinds.items():
         size = f"size {sizes[0]}" if min(sizes) == max(sizes) else f"sizes {min(sizes)}..{max(sizes)}"
@@ -346,7 +415,7 @@ def _bound(mat, leaderless: bool) -> SpectralBound:
     method = "components: " + ", ".join(notes) if notes else "components: none"
     certified = not why
     return SpectralBound(lower if certified else -np.inf, method, ncomp, int(counts.max()), certified,
-                         "; ".join(why))
+                         "; ".join(why), limiting)
 
 
 def follower_bound(lbar) -> SpectralBound:
