@@ -350,3 +350,101 @@ def test_graph_c_min_is_rechecked_in_release_two(docs, name):
     if "lemma3" in doc["certificates"]["coupling"]["claims"]:
         doc["certificates"]["coupling"]["claims"]["lemma3"]["c_min"] = doc["certificates"]["graph"]["c_min"]
     assert "graph.c_min" in _failed(doc, parse_spec(doc["spec"]))
+
+
+@pytest.mark.numerics
+def test_fastest_is_judged_numeric_with_numeric():
+    """tests/data/fastest_certified_gap.yaml: at the fastest c the certified rate sits 2.2e-3 below
+    the numeric one (the block of in-degree 3e4 has norm near 7e9, and the Lyapunov test's rounding
+    allowance costs that much), so comparing the certified rate with a fresh search's numeric rate
+    (to FASTEST_RTOL = 1e-3) failed the design's own re-check although the verifier's search found
+    the same c.  The verifier now compares the numeric rate at the stored c with the fresh numeric
+    best; the certified rate is the exact claim's, proven on its own."""
+    from conftest import ROOT
+    from test_exact import abscissa60
+
+    from cdr_design.rules import FASTEST_RTOL
+    from cdr_design.spec import load_spec
+    from cdr_design.synthesis.enclosure import follower_enclosure
+    from cdr_design.synthesis.exact import certified_rate, rate_estimate
+    from cdr_design.synthesis.observer import augmented
+
+    d = design(load_spec(ROOT / "tests" / "data" / "fastest_certified_gap.yaml"))
+    cr, spec = d.coupling, d.spec
+    A_H, H = augmented(spec.system.A, spec.system.D, spec.system.S)
+    G = d.observer.G
+    numeric = rate_estimate(A_H, G, H, d.c, cr.enclosure.centers)
+    assert numeric == cr.fastest.estimate and d.c == pytest.approx(2.7e4, rel=2e-2)
+    # 60 digits: Lbar is triangular, its eigenvalues are the weights; the numeric rate is the truth
+    true = -max(abscissa60(A_H, G, H, d.c, lam) for lam in (3e4, 3.3333e-5, 1.0))
+    assert numeric == pytest.approx(true, rel=1e-9)
+    # the certified rate is sound and the gap is the certificate's cost, above the old tolerance
+    assert cr.exact.certified and cr.exact.rate < true
+    assert (numeric - cr.exact.rate) / numeric > 2 * FASTEST_RTOL
+    statuses = {c.key: c.status.value for c in d.certificate.checks}
+    assert statuses["gains.c"] == "ok" and statuses["coupling.fastest.bounds"] == "ok"
+    # and gains.c still catches a c moved off the peak (a consistent forgery: the exact claim
+    # re-certified at the moved c): c x 0.9 loses 1.6e-2 of the numeric rate
+    doc = d.document()
+    doc["gains"]["c"] = d.c * 0.9
+    lbar, _ = follower_block(laplacian(spec.graph.adjacency()), 0)
+    cert = certified_rate(A_H, G, H, doc["gains"]["c"], follower_enclosure(lbar))
+    doc["certificates"]["coupling"]["claims"]["exact"].update(rate=cert.rate, abscissa=cert.abscissa)
+    doc["certificates"]["coupling"]["fastest"]["rate"] = cert.rate
+    decay = doc["certificates"]["decay"]
+    decay.update(error_rate=cert.rate, rate=min(cert.rate, decay["feedback_rate"]))
+    assert _failed(doc, spec) == {"gains.c"}
+
+
+# ------------------------------------------- the spectral route refused: what actually failed
+
+
+def _ring_doc(mode: str) -> dict:
+    """tests/test_spectrum.py's ring of 210 agents (least nonzero real part of L 1.8543e-6 at 60
+    digits), leaderless; or the same ring as followers of a leader feeding one of them with 1e-7."""
+    from test_spectrum import RING_WEIGHTS
+
+    doc = load_config("yf22_leaderless")
+    n = RING_WEIGHTS.size
+    if mode == "leaderless":
+        edges = [[i + 1, (i + 1) % n + 1, float(w)] for i, w in enumerate(RING_WEIGHTS)]
+        doc["graph"] = {"agents": n, "edges": edges}
+        doc["design"] = {"mode": "leaderless", "coupling": "spectral"}
+    else:
+        weights = RING_WEIGHTS.copy()
+        weights[106] = 1e7
+        edges = [[1, 2, 1e-7]] + [[i + 2, (i + 1) % n + 2, float(w)] for i, w in enumerate(weights)]
+        doc["graph"] = {"agents": n + 1, "edges": edges}
+        doc["design"] = {"mode": "leader-follower", "leader": 1, "coupling": "spectral"}
+    return doc
+
+
+@pytest.mark.numerics
+@pytest.mark.parametrize("mode, what, alternatives", [
+    ("leaderless", "agent 1 (size 210; the source component of L): the computed least real part of its "
+                   "nonzero eigenvalues is 1.85e-06, but",
+     "use coupling exact or lemma3, or auto (which tries every route), or mode leader-follower."),
+    ("leader-follower", "agent 2 (size 210; a Z-matrix block): the computed least real part of its "
+                        "eigenvalues is 9.7e-10, but",
+     "use coupling exact or lemma3, or auto (which tries every route)."),
+])
+def test_spectral_refusal_says_what_failed(tmp_path, mode, what, alternatives):
+    """Was 'min Re eig is not positive', which is false (1.8543e-6 and 9.7e-10 at 60 digits,
+    tests/test_spectrum.py): the certificate could not prove a positive bound.  Exit 1."""
+    import yaml
+    from typer.testing import CliRunner
+
+    from cdr_design.cli.design import app
+
+    doc = _ring_doc(mode)
+    with pytest.raises(DesignError) as info:
+        _design(doc)
+    msg = info.value.message
+    assert info.value.field == "design.coupling" and "is not positive" not in msg
+    assert msg.startswith("the spectral route is not available on this graph: no positive lower bound on "
+                          "min Re eig could be certified for the strongly connected component of " + what)
+    assert msg.endswith(alternatives)
+    spec, out = tmp_path / "spec.yaml", tmp_path / "gains.json"
+    spec.write_text(yaml.safe_dump(doc))
+    result = CliRunner().invoke(app, [str(spec), "-o", str(out)])
+    assert result.exit_code == 1 and not out.exists() and "no positive lower bound" in result.output

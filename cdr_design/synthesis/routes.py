@@ -30,7 +30,8 @@ import numpy as np
 
 from cdr_design.synthesis.coupling import bound_verdict, c_rtol, default_c
 from cdr_design.synthesis.enclosure import Enclosure, follower_enclosure, laplacian_enclosure
-from cdr_design.synthesis.exact import GridThreshold, RateCertificate, certified_rate, fastest_c, grid_threshold
+from cdr_design.synthesis.exact import RateCertificate, certified_rate
+from cdr_design.synthesis.fastest import GridThreshold, fastest_c, grid_threshold
 from cdr_design.synthesis.spectrum import SpectralBound, follower_bound, laplacian_bound
 from cdr_design.errors import DesignError
 from cdr_design.rules import digits, exact_rate_stored, spectral_lower_stored
@@ -158,6 +159,28 @@ def _refusal(c: float, evidence: list[RouteEvidence], requested: Coupling) -> De
     return DesignError("design.c", f"the coupling gain c = {digits(c)} is not certified by {which}: {parts}.")
 
 
+def _row_names(spec) -> tuple[str, ...]:
+    """The agent of each row of the matrix the routes judge: L's rows are the agents, Lbar's the followers."""
+    agents = spec.graph.agents
+    if spec.design.mode is Mode.LEADER_FOLLOWER:
+        return tuple(a for i, a in enumerate(agents) if i != spec.design.leader)
+    return tuple(agents)
+
+
+def _grid_refusal(spec, grid: GridThreshold) -> str:
+    """Why the grid has no threshold: not Hurwitz at its top, or rounding cannot decide there
+    (then with the span of the edge weights, which is what puts the blocks' norms out of reach)."""
+    if not grid.why:
+        return f"the error dynamics are not Hurwitz even at the top of the grid ({grid.label})"
+    if "rounding cannot decide" not in grid.why:
+        return grid.why
+    weights = np.abs(np.asarray(spec.graph.weights, dtype=float))
+    weights = weights[weights > 0]
+    span = (f" because the edge weights span {weights.min():.3g} to {weights.max():.3g} (a ratio of "
+            f"{weights.max() / weights.min():.3g})" if weights.size else "")
+    return f"{grid.why}{span}"
+
+
 def certify_coupling(spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarray, lmi_rate: float,
                      matrix, lemma3_c_min: float | None, lemma3_what: str) -> CouplingResult:
     """Choose c and certify it by every route the graph allows (module docstring).
@@ -187,9 +210,12 @@ def certify_coupling(spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarray, lmi_ra
     enc_ok = enc.certified
 
     certified_mins = [m for m in (sp_c_min, lemma3_c_min) if m is not None]
+    spectral_failure = bound.failure(_row_names(spec))
     if requested is Coupling.SPECTRAL and sp_c_min is None:
+        others = ("coupling exact or lemma3, or auto (which tries every route), or mode leader-follower"
+                  if mode is Mode.LEADERLESS else "coupling exact or lemma3, or auto (which tries every route)")
         raise DesignError("design.coupling", f"the spectral route is not available on this graph: "
-                                             f"{bound.why or 'min Re eig is not positive'}; use coupling auto or lemma3.")
+                                             f"{spectral_failure}; use {others}.")
     if requested is Coupling.EXACT and not enc_ok:
         raise DesignError("design.coupling", f"the exact route is not available on this graph: {enc.why}; "
                                              "use coupling auto, spectral or lemma3.")
@@ -201,14 +227,14 @@ def certify_coupling(spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarray, lmi_ra
     fastest = None
     if d.fastest:
         if grid is not None and not np.isfinite(grid.threshold):
-            raise DesignError("design.c", f"'fastest' has nothing to search: the error dynamics are not Hurwitz "
-                                          f"even at the top of the grid ({grid.label}); give c as a number.")
+            raise DesignError("design.c", f"'fastest' has nothing to search: {_grid_refusal(spec, grid)}; "
+                                          "give c as a number.")
         if not enc_ok or grid is None:
             raise DesignError("design.c", f"'fastest' needs the exact route's certified spectrum, which is "
                                           f"not available on this graph: {enc.why or 'no certified bound on c to scale the search'}; "
                                           "give c as a number.")
-        c, estimate = fastest_c(A_H, G, H, enc.centers, grid.threshold, grid.hi)
-        fastest = FastestSearch(grid.threshold, grid.hi, c, estimate)
+        c, estimate = fastest_c(A_H, G, H, enc.centers, grid.threshold, grid.top)
+        fastest = FastestSearch(grid.threshold, grid.top, c, estimate)
     elif d.c_value is not None:
         c = d.c_value
     elif requested is Coupling.LEMMA3:
@@ -219,15 +245,15 @@ def certify_coupling(spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarray, lmi_ra
         c = default_c(sp_c_min)
     elif requested is Coupling.EXACT:
         if grid is not None and not np.isfinite(grid.threshold):
-            raise DesignError("design.c", f"the exact route finds no c on its grid with Hurwitz error dynamics "
-                                          f"({grid.label}); give c as a number.")
+            raise DesignError("design.c", f"the exact route finds no c on its grid with Hurwitz error dynamics: "
+                                          f"{_grid_refusal(spec, grid)}; give c as a number.")
         if grid is None:
             raise DesignError("design.coupling", "the exact route has no grid threshold to scale c from on "
                                                  "this graph (no certified bound on c); give c as a number.")
         c = default_c(grid.threshold)
     else:
         if c_ref is None:
-            raise DesignError("design.c", f"no route certifies a c_min on this graph ({bound.why}); "
+            raise DesignError("design.c", f"no route certifies a c_min on this graph ({spectral_failure}); "
                                           "give c as a number to try the exact route.")
         c = default_c(c_ref)
 
@@ -246,7 +272,7 @@ def certify_coupling(spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarray, lmi_ra
     else:
         evidence.append(RouteEvidence(Coupling.EXACT, False, None, False, None, f"not available: {enc.why}"))
     for route, c_min, what, why_not in (
-            (Coupling.SPECTRAL, sp_c_min, "1 / min Re(lambda)", bound.why or "min Re(lambda) not certified positive"),
+            (Coupling.SPECTRAL, sp_c_min, "1 / min Re(lambda)", spectral_failure),
             (Coupling.LEMMA3, lemma3_c_min, lemma3_what, "not available on this graph")):
         if c_min is None:
             evidence.append(RouteEvidence(route, False, None, False, None, f"not available: {why_not}"))
