@@ -44,7 +44,8 @@ __all__ = ["Design", "design", "DEFAULT_C_FACTOR"]
 
 
 def _read_only(a: np.ndarray) -> np.ndarray:
-    out = np.array(a, dtype=float)
+    """A read-only view of ``a`` (no copy)."""
+    out = np.asarray(a, dtype=float).view()
     out.flags.writeable = False
     return out
 
@@ -168,8 +169,11 @@ class Design:
 
         return copy.deepcopy(self._document)
 
-    @functools.cached_property
-    def _gains(self) -> MappingProxyType:
+    @property
+    def gains(self) -> MappingProxyType:
+        """The deployed gains, read-only: ``K`` (m, n), ``F`` (m, s), ``G_x`` (n, n),
+        ``G_w`` (s, n) as numpy arrays (read-only views: no copy, and none survives a
+        pickle as a writable array), and ``c`` (fixed-gain modes) or ``c0`` (adaptive)."""
         out: dict = {"K": _read_only(self.feedback.K), "F": _read_only(self.spec.system.F),
                      "G_x": _read_only(self.observer.G_x), "G_w": _read_only(self.observer.G_w)}
         if self.c is not None:
@@ -177,12 +181,6 @@ class Design:
         if self.c0 is not None:
             out["c0"] = self.c0
         return MappingProxyType(out)
-
-    @property
-    def gains(self) -> MappingProxyType:
-        """The deployed gains, read-only: ``K`` (m, n), ``F`` (m, s), ``G_x`` (n, n),
-        ``G_w`` (s, n) as numpy arrays, and ``c`` (fixed-gain modes) or ``c0`` (adaptive)."""
-        return self._gains
 
     # ---------------------------------------------------------------- doors
 

@@ -86,3 +86,12 @@ def test_the_package_loads_nothing_heavy_until_asked():
             "if m in sys.modules); v = cdr.__version__; cdr.Spec; print(before, v, 'cdr_design.api' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
     assert out == ["[]", "0.1.0", "True"]
+
+
+def test_a_design_pickles_and_copies_with_its_gains_still_read_only(paper):
+    import copy
+    import pickle
+
+    for other in (pickle.loads(pickle.dumps(paper)), copy.deepcopy(paper)):
+        assert repr(other) == repr(paper) and other.document() == paper.document()
+        assert not other.gains["K"].flags.writeable and np.array_equal(other.gains["G_x"], paper.gains["G_x"])
