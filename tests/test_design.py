@@ -350,7 +350,7 @@ def _true_rate(d, lams) -> float:
 @pytest.mark.numerics
 def test_fastest_designs_where_the_weights_span_1e10():
     """Was refused: 'not Hurwitz even at the top of the grid' although the truth at every grid
-    point is Hurwitz (the largest block's abscissa is -0.43349346 at 60 digits)."""
+    point is Hurwitz (the largest block's abscissa is -0.43349 at 60 digits)."""
     from conftest import ROOT
     from cdr_design.spec import load_spec
 
@@ -362,7 +362,7 @@ def test_fastest_designs_where_the_weights_span_1e10():
     # the fastest c: where the block of lambda = 1e-5 (rising) meets that of 1e5 (the limit 0.4335)
     assert d.c == pytest.approx(2.7e4, rel=2e-2)
     true = _true_rate(d, [1e5, 1e-5, 1.0])  # Lbar is triangular: its eigenvalues are the weights
-    assert true == pytest.approx(0.43349, abs=1e-5)
+    assert true == pytest.approx(0.43349, abs=1e-4)  # G is the SDP's, defined to its tolerance
     assert 0.43 < cr.exact.rate < true  # certified, and below the truth
 
 

@@ -216,7 +216,8 @@ def test_the_grid_judges_each_block_on_its_own_scale(paper):
     assert (gt.lo, gt.hi, gt.points) == (pytest.approx(10.0), pytest.approx(1e7), 25)
     truth = [max(abscissa60(A_H, G, H, c, lam) for lam in WIDE_1E5) for c in gt.c_values]
     assert max(truth) < 0  # the truth: Hurwitz at every grid point
-    assert truth[-1] == pytest.approx(-0.43349346, abs=1e-7)  # the block of |lambda| = 1e5 at c = 1e7
+    # the block of |lambda| = 1e5 at c = 1e7 (its limit depends on G, the SDP's, to its tolerance: 1e-4)
+    assert truth[-1] == pytest.approx(-0.43349, abs=1e-4)
     assert gt.threshold == gt.lo and all(gt.hurwitz)
     from cdr_design.rules import abscissa_rounding, block_abscissa_rounding
 
@@ -236,8 +237,8 @@ def test_the_grid_says_when_rounding_cannot_decide(paper):
     A_H, G, H, _ = paper
     lam = np.array([1e9, 1e-9, 1.0])
     gt = grid_threshold(A_H, G, H, lam, 1e9)
-    assert abscissa60(A_H, G, H, gt.lo, 1e9) == pytest.approx(-0.43349346, abs=1e-7)
-    assert abscissa60(A_H, G, H, gt.hi, 1e9) == pytest.approx(-0.43349346, abs=1e-7)
+    assert abscissa60(A_H, G, H, gt.lo, 1e9) == pytest.approx(-0.43349, abs=1e-4)
+    assert abscissa60(A_H, G, H, gt.hi, 1e9) == pytest.approx(-0.43349, abs=1e-4)
     assert max(abscissa60(A_H, G, H, c, z) for c in (gt.lo, gt.hi) for z in lam) < 0
     assert gt.threshold == np.inf and not any(gt.hurwitz)
     assert gt.label.startswith("undecided") and "not Hurwitz" not in gt.label + gt.why

@@ -1,7 +1,7 @@
 # The paper's plant (configs/yf22.yaml) on a chain leader -> 2 -> 3 -> 4 with weights 1e5,
 # 1e-5, 1 (tests/test_exact.py, tests/test_design.py): the weights span 1e10, so at the
 # top of the exact grid (c = 1e7) the block of |lambda| = 1e5 has norm 1e13 and its
-# rounding bound (2.4) exceeds its true abscissa (-0.43349346, 60 digits).  c: fastest
+# rounding bound (2.4) exceeds its true abscissa (-0.43349, 60 digits).  c: fastest
 # was refused as "not Hurwitz even at the top of the grid"; each block is now judged on
 # its own scale and, where rounding cannot decide, by a Lyapunov matrix.
 name: wide-weights-1e5
