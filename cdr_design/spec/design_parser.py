@@ -97,9 +97,9 @@ def _gain(d: _Section, coupling: Coupling) -> float | CChoice | None:
         if coupling in (Coupling.LEMMA3, Coupling.SPECTRAL):
             raise SpecError(
                 "design.c",
-                f"'fastest' searches c for the best certified decay rate, which only the exact route "
-                f"certifies at each c; design.coupling {coupling.value} certifies a lower bound on c, "
-                "not a rate at each c. Use design.coupling auto or exact, or give c as a number")
+                f"'fastest' searches c for the fastest decay of the error dynamics, and only the exact route "
+                f"certifies a decay rate at a chosen c; design.coupling {coupling.value} certifies a lower bound "
+                "on c, not a rate at each c. Use design.coupling auto or exact, or give c as a number")
         return c
     return at_most(positive(c, "design.c", f"a coupling gain > 0 or {', '.join(words)}"), "design.c",
                    "a coupling gain", MAX_GAIN)

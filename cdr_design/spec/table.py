@@ -142,7 +142,8 @@ FIELDS: tuple[Field, ...] = (
           "The state feedback: auto | zero | lqr | an m x n matrix."),
     Field("design.c", Union((_GAIN, Choice(CChoice))), False, CChoice.AUTO,
           "The coupling gain c > 0, or auto (1.1 x the route's certified c_min) or fastest "
-          "(the best certified decay rate); not in adaptive mode.", _FIXED),
+          "(the c of the fastest decay on the exact route's grid, certified by the exact route); not in adaptive mode.",
+          _FIXED),
     Field("design.c0", _GAIN, False, DEFAULT_C0,
           "Adaptive mode: the initial value of every coupling gain c_ij (> 0); read in adaptive mode only."),
     Field("design.recipe", Choice(Recipe), False, Recipe.AUTO,

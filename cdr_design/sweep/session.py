@@ -103,8 +103,9 @@ def run_study(path: Path, out: Path, *, scheduler: str | None = None, workers: i
               say: Callable[[str], None] = lambda _t: None) -> SweepResult:
     """Run the study at ``path`` into the folder ``out`` (see the module docstring).
 
-    ``bar`` shows the progress line (an object with ``show(text)`` and ``clear()``, such as
-    :class:`cdr_design.cli.progress.TerminalProgress`, or None); ``say`` is told what happens.
+    ``bar`` shows the progress line (an object with ``show(text, force=False)``, ``shown`` and
+    ``clear()``, such as :class:`cdr_design.cli.progress.TerminalProgress`, or None); its last
+    line is the final count, shown past its throttle; ``say`` is told what happens.
 
     Raises
     ------
@@ -171,6 +172,8 @@ def run_study(path: Path, out: Path, *, scheduler: str | None = None, workers: i
 
             engine.run(study, points, todo, cluster, record, stats, show)
             lost = len(stats.lost)
+            if bar is not None and bar.shown:  # the final count, past the line's throttle
+                bar.show(_status(stats), force=True)
         finally:
             if bar is not None:
                 bar.clear()
