@@ -280,3 +280,17 @@ def test_design_save_refuses_the_spec_it_was_read_from(tmp_path):
         d.save(tmp_path / "." / "s.yaml")
     assert err.value.field == "path" and "is the input spec" in err.value.message
     assert spec.read_text() == (CONFIGS / "yf22.yaml").read_text()
+
+
+def test_cdr_verify_refuses_its_outputs_in_its_own_words(tmp_path, config_designs):
+    """--plots at a file and --save at a folder are refused by the toolkit's output rule, in one
+    paragraph like every refusal, not by Click's "Usage: ... Invalid value"."""
+    from cdr_design.cli.verify import app as verify_app
+
+    gains = write_json_atomic(tmp_path / "g.json", config_designs["yf22"].document())
+    (tmp_path / "folder").mkdir()
+    result = runner.invoke(verify_app, [str(gains), "--plots", str(gains)])
+    assert result.exit_code == 2 and result.output == f"cdr-verify: error: --plots: {str(gains)!r} exists and is not a folder\n"
+    result = runner.invoke(verify_app, [str(gains), "--save", str(tmp_path / "folder")])
+    assert result.exit_code == 2 and result.output == (
+        f"cdr-verify: error: --save: {str(tmp_path / 'folder')!r} is a directory; expected a regular file or a new path\n")

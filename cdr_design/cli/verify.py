@@ -101,10 +101,10 @@ def verify_command(
     spec: Annotated[Path | None, typer.Option("--spec", help="Also check the gains are for this YAML spec.")] = None,
     certificates_only: Annotated[bool, typer.Option("--certificates-only",
                                                     help="Re-check the certificates; do not simulate.")] = False,
-    plots: Annotated[Path | None, typer.Option("--plots", file_okay=False,
+    plots: Annotated[Path | None, typer.Option("--plots",
                                                help="Write PNG figures (the paper's Figs. 1-3 and more) here; "
                                                     "a failed run's carry a FAILED title line.")] = None,
-    save: Annotated[Path | None, typer.Option("--save", dir_okay=False,
+    save: Annotated[Path | None, typer.Option("--save",
                                               help="Save the trajectories as .npz (with the verdict).")] = None,
     method: Annotated[Method, typer.Option(help="Integrator of the fixed-gain designs: auto (chosen from the "
                                                 "closed loop's size and coupling strength), expm (dense, "
