@@ -130,6 +130,23 @@ def test_the_schema_and_the_reader_agree_on_a_count_written_as_a_float(paper, ev
     assert schema_accepts == reader_accepts
 
 
+@pytest.mark.xfail(strict=True, reason="the memory check of a run names spec.simulation.samples ('the simulation "
+                                       "that cdr-verify runs with this spec's own settings') when the caller's "
+                                       "samples= asked for it: not the caller's option name")
+def test_too_many_samples_for_the_machine_is_named_by_the_callers_option(paper):
+    with pytest.raises(cdr.CdrError) as err:
+        cdr.simulate(paper, samples=10**9)
+    assert (err.value.field, err.value.exit_code) == ("samples", 2)
+
+
+@pytest.mark.xfail(strict=True, reason="the verbose conservatism table divides c by the exact route's grid "
+                                       "threshold in its 'c / c_min' column (1.808e+04 on the paper's example), as "
+                                       "if it were a certified minimum")
+def test_the_grid_threshold_gets_no_c_over_c_min_ratio(paper):
+    line = next(x for x in paper.report(verbose=True).splitlines() if "[grid]" in x and "exact" in x)
+    assert f"{paper.c / paper.grid_threshold:.4g}" not in line, line
+
+
 # ----------------------------------------------------------------------------- right behaviour
 
 
