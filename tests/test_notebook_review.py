@@ -105,6 +105,17 @@ def test_design_save_prints_nothing_when_it_cleans_up_a_temporary(paper, tmp_pat
     assert capfd.readouterr() == ("", "")
 
 
+@pytest.mark.xfail(strict=True, reason="SimulationResult says its arrays are read-only, but the cached "
+                                       "disagreement and observer_error series are writeable: an edit changes what "
+                                       "run.plot() draws afterwards")
+@pytest.mark.parametrize("series", ["disagreement", "observer_error"])
+def test_a_runs_cached_series_are_read_only(paper, series):
+    run = cdr.simulate(paper, horizon=2, samples=21)
+    values = getattr(run, series)
+    with pytest.raises(ValueError, match="read-only"):
+        values[0] = 0.0
+
+
 # ----------------------------------------------------------------------------- right behaviour
 
 
