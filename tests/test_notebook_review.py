@@ -116,6 +116,17 @@ def test_a_runs_cached_series_are_read_only(paper, series):
         values[0] = 0.0
 
 
+@pytest.mark.xfail(strict=True, reason="cdr.verify takes a str for JSON text only when it starts with '{': a "
+                                       "document behind a byte-order mark, or in a list, is taken for a path and "
+                                       "refused with the whole text as the field (7.5 kB, 'File name too long')")
+@pytest.mark.parametrize("wrap", ["\ufeff{}", "[{}]"], ids=["byte-order mark", "in a list"])
+def test_verify_of_json_text_that_is_not_a_bare_object_is_refused_briefly(paper, wrap):
+    text = wrap.format(json.dumps(paper.document()))
+    with pytest.raises(cdr.CdrError) as err:
+        cdr.verify(text)
+    assert err.value.exit_code == 2 and len(str(err.value)) <= 1000
+
+
 # ----------------------------------------------------------------------------- right behaviour
 
 
