@@ -147,6 +147,34 @@ def test_the_grid_threshold_gets_no_c_over_c_min_ratio(paper):
     assert f"{paper.c / paper.grid_threshold:.4g}" not in line, line
 
 
+@pytest.mark.xfail(strict=True, reason="the study file's vary.failures words (none, each_edge) are refused without "
+                                       "'did you mean', unlike graph.family, measure and every spec choice")
+@pytest.mark.parametrize("written, meant", [("each-edge", "each_edge"), ("Each_Edge", "each_edge"), ("nne", "none")])
+def test_a_misspelt_failures_word_says_did_you_mean(tmp_path, written, meant):
+    from cdr_design.sweep.study import load_study
+
+    study = tmp_path / "study.yaml"
+    study.write_text(f"base: {CONFIGS / 'yf22.yaml'}\nvary:\n  failures: {written}\nmeasure: [design]\n")
+    with pytest.raises(cdr.SpecError) as err:
+        load_study(study)
+    assert (err.value.field, err.value.exit_code) == ("vary.failures", 2)
+    assert f"did you mean '{meant}'" in err.value.message
+
+
+@pytest.mark.parametrize("text, field, meant", [
+    ("vary:\n  graph:\n    family: formaton\n    agents: [5]\nmeasure: [design]", "vary.graph.family", "formation"),
+    ("vary:\n  failures: each_edge\nmeasure: [desing]", "measure[0]", "design"),
+])
+def test_the_study_files_other_words_say_did_you_mean(tmp_path, text, field, meant):
+    from cdr_design.sweep.study import load_study
+
+    study = tmp_path / "study.yaml"
+    study.write_text(f"base: {CONFIGS / 'yf22.yaml'}\n{text}\n")
+    with pytest.raises(cdr.SpecError) as err:
+        load_study(study)
+    assert err.value.field == field and f"did you mean '{meant}'" in err.value.message
+
+
 # ----------------------------------------------------------------------------- right behaviour
 
 
