@@ -242,3 +242,22 @@ def test_every_command_has_version(command, monkeypatch, capsys):
     main = importlib.import_module(f"cdr_design.cli.{command}").main
     code, out, err = run(main, [f"cdr-{command}", "--version"], monkeypatch, capsys)
     assert (code, err) == (0, "") and out == f"cdr-{command} 0.1.0\n"
+
+
+def test_a_failed_runs_figures_carry_the_red_failed_run_title(config_designs):
+    import matplotlib.colors as colors
+
+    import cdr_design as cdr
+    from cdr_design.simulation.plots import iter_figures
+
+    design = config_designs["yf22"]
+    for horizon, failed in ((3.0, True), (40.0, False)):
+        run = cdr.simulate(design, horizon=horizon, samples=41)
+        assert bool(run.failed) == failed
+        for name, fig in iter_figures(run.spec, run):
+            title = fig._suptitle
+            if failed:
+                assert title is not None and title.get_text().startswith("FAILED RUN: sim.consensus"), name
+                assert colors.to_hex(title.get_color()) == "#ff0000"
+            else:
+                assert title is None, name
