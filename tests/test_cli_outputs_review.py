@@ -261,3 +261,34 @@ def test_a_failed_runs_figures_carry_the_red_failed_run_title(config_designs):
                 assert colors.to_hex(title.get_color()) == "#ff0000"
             else:
                 assert title is None, name
+
+
+def test_a_failed_design_writes_no_gains_file_and_json_prints_nothing(tmp_path, monkeypatch, capsys):
+    import yaml
+
+    from cdr_design.cli.design import main
+
+    doc = yaml.safe_load((CONFIGS / "yf22.yaml").read_text())
+    doc["design"].update(c=0.5, coupling="spectral")  # below the spectral c_min 5.53
+    spec = tmp_path / "slow.yaml"
+    spec.write_text(yaml.safe_dump(doc))
+    target = tmp_path / "g.json"
+    code, out, err = run(main, ["cdr-design", spec, "--json", "-o", target], monkeypatch, capsys)
+    assert (code, out) == (1, "") and not target.exists()
+    assert len(err.splitlines()) == 1 and err.startswith("cdr-design: error: design.c: ")
+
+
+def test_the_reports_of_the_papers_example_are_concise_and_verbose_on_demand(gains, tmp_path, monkeypatch, capsys):
+    from cdr_design.cli.design import main
+
+    lines = {}
+    for flag in ([], ["--verbose"]):
+        code, out, _ = run(main, ["cdr-design", CONFIGS / "yf22.yaml", "-o", tmp_path / "g.json", *flag],
+                           monkeypatch, capsys)
+        assert code == 0
+        lines[("design", bool(flag))] = len(out.splitlines())
+        code, out, _ = verify([gains, *flag], monkeypatch, capsys)
+        assert code == 0
+        lines[("verify", bool(flag))] = len(out.splitlines())
+    assert lines[("design", False)] <= 25 and lines[("verify", False)] <= 25
+    assert lines[("design", True)] > 2 * lines[("design", False)] and lines[("verify", True)] > 2 * lines[("verify", False)]
