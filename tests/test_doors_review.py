@@ -175,6 +175,29 @@ def test_the_study_files_other_words_say_did_you_mean(tmp_path, text, field, mea
     assert err.value.field == field and f"did you mean '{meant}'" in err.value.message
 
 
+@pytest.mark.xfail(strict=True, reason="the sparse route (expm_multiply) never calls progress: a caller's "
+                                       "progress is not even told that the run is done")
+def test_every_integrator_tells_progress_that_the_run_is_done(paper):
+    for method in ("expm", "series", "sparse", "stiff", "bdf"):
+        seen = []
+        cdr.simulate(paper, horizon=2, samples=21, method=method, progress=seen.append)
+        assert seen and float(seen[-1]) == 1.0, method
+
+
+@pytest.mark.xfail(strict=True, reason="an exception raised by the caller's progress callback is reported as "
+                                       "'the expm integration failed on these numbers' (SimulationError, exit 1)")
+def test_a_failing_progress_callback_is_not_blamed_on_the_integrator(paper):
+    def progress(fraction):
+        raise ZeroDivisionError("the caller's own bug")
+
+    with pytest.raises(Exception) as err:
+        cdr.simulate(paper, horizon=2, samples=21, method="expm", progress=progress)
+    if isinstance(err.value, cdr.CdrError):
+        assert err.value.field == "progress", err.value
+    else:
+        assert isinstance(err.value, ZeroDivisionError)
+
+
 # ----------------------------------------------------------------------------- right behaviour
 
 
