@@ -198,6 +198,14 @@ def test_a_failing_progress_callback_is_not_blamed_on_the_integrator(paper):
         assert isinstance(err.value, ZeroDivisionError)
 
 
+@pytest.mark.xfail(strict=True, reason="the one door's explanation of a slow run tells a Python caller to 'Rerun "
+                                       "with --horizon 73': the command line's option, not the caller's horizon=")
+def test_the_explanation_of_a_slow_run_names_the_callers_option(paper):
+    run = cdr.simulate(paper, horizon=3, samples=31)
+    assert run.explanation is not None and "73" in run.explanation
+    assert "--horizon" not in run.explanation, run.explanation[-80:]
+
+
 # ----------------------------------------------------------------------------- right behaviour
 
 
