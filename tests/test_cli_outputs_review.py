@@ -239,9 +239,11 @@ def test_cdr_design_interrupted_in_its_json_report_names_the_gains_file(tmp_path
 def test_every_command_has_version(command, monkeypatch, capsys):
     import importlib
 
+    from cdr_design.versions import package_version
+
     main = importlib.import_module(f"cdr_design.cli.{command}").main
     code, out, err = run(main, [f"cdr-{command}", "--version"], monkeypatch, capsys)
-    assert (code, err) == (0, "") and out == f"cdr-{command} 0.1.0\n"
+    assert (code, err) == (0, "") and out == f"cdr-{command} {package_version()}\n"
 
 
 def test_a_failed_runs_figures_carry_the_red_failed_run_title(config_designs):
