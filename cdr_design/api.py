@@ -130,7 +130,7 @@ def verify(source: Design | dict | str | os.PathLike, *, spec: str | os.PathLike
         raise InputError("exact", f"expected true or false, found {exact!r:.40}")
     if isinstance(source, Design):
         source = source._document
-    if isinstance(source, str) and source.lstrip().startswith("{"):  # a document's JSON text
+    if isinstance(source, str) and source.lstrip("\ufeff \t\r\n").startswith(("{", "[")):  # JSON text, not a path
         ver = check_gains_text(source, "<text>", spec)
     elif isinstance(source, dict):
         where = _not_json(source, "")

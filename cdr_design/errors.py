@@ -15,8 +15,20 @@ Nothing should split that string to rebuild an error: use :meth:`CdrError.under`
 
 from __future__ import annotations
 
+import difflib
+
 __all__ = ["CdrError", "InputError", "SpecError", "OutputError", "AssumptionError",
-           "DesignError", "CertificateError", "SimulationError"]
+           "DesignError", "CertificateError", "SimulationError", "did_you_mean"]
+
+
+def did_you_mean(value, words) -> str:
+    """``" (did you mean 'leader-follower'?)"`` for a mistyped word (case aside, or close by
+    difflib's ratio), else ``""``: the hint of every refused key and choice."""
+    if not isinstance(value, str):
+        return ""
+    words = [str(w) for w in words]
+    close = [w for w in words if w.lower() == value.lower()] or difflib.get_close_matches(value, words, n=1)
+    return f" (did you mean '{close[0]}'?)" if close else ""
 
 
 class CdrError(Exception):

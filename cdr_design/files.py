@@ -19,8 +19,9 @@ Stale temporaries: a write killed between creating its temporary file and the re
 leaves ``.<name>.XXXXXXXX.tmp`` beside the target.  The next check of that target
 removes every *regular* file matching exactly that pattern (our prefix, the eight
 characters ``tempfile`` draws, our suffix) that was last modified more than
-:data:`STALE_TEMP_SECONDS` ago, and says so on stderr; a younger one may belong to a
-write still in progress, so it is only reported.  Nothing else is touched.
+:data:`STALE_TEMP_SECONDS` ago, and says so (on a command's stderr, :func:`notes_to`; a
+library call prints nothing); a younger one may belong to a write still in progress, so it
+is only reported.  Nothing else is touched.
 
 A set of outputs (cdr-verify's figures and trajectories) is written as a whole or not at
 all by :class:`OutputSet`; :func:`recording` tells a command which files a run has
@@ -33,7 +34,6 @@ import json
 import os
 import re
 import stat
-import sys
 import tempfile
 import time
 from collections.abc import Callable, Iterable, Iterator
@@ -44,7 +44,8 @@ from cdr_design.errors import OutputError, SpecError
 
 __all__ = ["MAX_INPUT_BYTES", "STALE_TEMP_SECONDS", "read_input_file", "file_kind", "check_output_path",
            "same_file", "stale_temporaries", "write_bytes_atomic", "write_text_atomic", "write_json_atomic",
-           "json_text", "OutputSet", "recording"]
+           "json_text", "OutputSet", "recording", "notes_to", "append_durably", "cut_torn_line", "exclusive_lock",
+           "read_system_text"]
 
 #: Largest input file read (spec or gains document).  A 100,000-agent formation spec
 #: is about 4 MB of YAML and its gains document about 12 MB; 256 MiB leaves room for
@@ -136,8 +137,25 @@ def _folder(path: Path) -> Path:
     return path.parent if str(path.parent) else Path(".")
 
 
+#: Where the notes on temporaries go: nowhere unless a command says so (:func:`notes_to`); a
+#: library call never prints.
+_NOTES: list[Callable[[str], None]] = []
+
+
 def _say(text: str) -> None:
-    print(text, file=sys.stderr)
+    for sink in _NOTES[-1:]:
+        sink(text)
+
+
+@contextmanager
+def notes_to(sink: Callable[[str], None]) -> Iterator[None]:
+    """Within the block, the notes of :func:`check_output_path` (a stale temporary removed, a
+    young one left alone) go to ``sink``: a console command's stderr.  Outside, they go nowhere."""
+    _NOTES.append(sink)
+    try:
+        yield
+    finally:
+        _NOTES.remove(sink)
 
 
 def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
@@ -175,7 +193,7 @@ def check_output_path(path: str | os.PathLike, option: str, say: Callable[[str],
     option : str
         The option that named it (``"-o"``, ``"--save"``), the error's field.
     say : callable
-        Where the notes on temporaries go (default: stderr).
+        Where the notes on temporaries go (default: the sink of :func:`notes_to`, else nowhere).
     inputs : iterable of (str, path-like)
         The run's inputs, each with the name it was given by (``"spec"``, ``"--spec"``):
         the output may not be any of them.
@@ -324,6 +342,68 @@ def write_json_atomic(path: str | os.PathLike, document: dict, option: str = "-o
         Field ``option``: see :func:`check_output_path`, or the write failed.
     """
     return write_text_atomic(path, json_text(document) + "\n", option)
+
+
+# ------------------------------------------------------------ a growing table
+
+
+def append_durably(path: str | os.PathLike, data: bytes) -> None:
+    """Append ``data`` to an existing regular file with one ``write`` (a short write is
+    finished), then ``fsync``: a process killed at any moment leaves whole lines or none
+    (cdr-sweep's ``points.csv``).
+
+    Raises
+    ------
+    OSError
+        The file cannot be opened or written (the caller names its option).
+    """
+    fd = os.open(path, os.O_WRONLY | os.O_APPEND | getattr(os, "O_CLOEXEC", 0))
+    try:
+        view = memoryview(data)
+        while view:  # a regular file takes it in one write
+            view = view[os.write(fd, view):]
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+    for written in _RECORDERS:
+        if Path(path) not in written:
+            written.append(Path(path))
+
+
+def cut_torn_line(path: str | os.PathLike, data: bytes) -> None:
+    """Truncate ``path`` (whose content is ``data``) after its last newline: a line torn by a
+    killed append is not a line, and the next append starts a new one."""
+    if data and not data.endswith(b"\n"):
+        with open(path, "r+b") as fh:
+            fh.truncate(data.rfind(b"\n") + 1)
+
+
+def exclusive_lock(path: str | os.PathLike):
+    """An exclusive ``flock`` on ``path`` (created if needed), held until the returned file is
+    closed or the process ends, however it ends.
+
+    Raises
+    ------
+    BlockingIOError
+        Another process holds it.
+    """
+    import fcntl
+
+    fh = open(path, "a+")
+    try:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BaseException:
+        fh.close()
+        raise
+    return fh
+
+
+def read_system_text(path: str) -> str | None:
+    """A small system file's text (``/proc/meminfo``), or None when it cannot be read."""
+    try:
+        return read_input_file(path, "system file", 1 << 20).decode("ascii", errors="replace")
+    except SpecError:
+        return None
 
 
 # ------------------------------------------------------------- sets of outputs

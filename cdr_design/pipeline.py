@@ -22,7 +22,7 @@ import numpy as np
 from cdr_design.certify.checks import check_document
 from cdr_design.certify.evidence import CheckReport
 from cdr_design.errors import DesignError, OutputError
-from cdr_design.gains.document import design_document, design_margins
+from cdr_design.gains.document import design_document
 from cdr_design.rules import digits
 from cdr_design.spec import Coupling, Mode, Recipe, Spec
 from cdr_design.synthesis.assumptions import AssumptionCheck, assumption_list, require
@@ -153,10 +153,13 @@ class Design:
         return {"required": self.spec.design.decay_rate, "error_rate": error, "error_route": best.value,
                 "feedback_rate": feedback, "rate": min(error, feedback)}
 
-    @functools.cached_property
+    @property
     def margins(self) -> dict:
-        """The margin report's numbers (also stored under ``margins``; computed once)."""
-        return design_margins(self)
+        """The margin report's numbers (a copy of the document's ``margins``, built once with it:
+        editing it changes nothing that is saved)."""
+        import copy
+
+        return copy.deepcopy(self._document["margins"])
 
     @functools.cached_property
     def _document(self) -> dict:
@@ -273,7 +276,7 @@ class Design:
 def _carry_caches(old: Design, new: Design) -> Design:
     """``new`` (a :func:`dataclasses.replace` of ``old`` that changes no number of the
     document) keeps ``old``'s built document and margins: built once, not twice."""
-    for name in ("_document", "margins"):
+    for name in ("_document",):
         if name in old.__dict__:
             new.__dict__[name] = old.__dict__[name]
     return new
@@ -357,13 +360,13 @@ def _design(spec: Spec, cross_check: bool) -> Design:
             notes.append(f"warning: the Riccati cross-check of (4) (docs/maths.md, M3) did not "
                          f"certify: {exc.message} The LMI's Q above is certified on its own.")
 
-    coupling, conservatism, warnings = None, None, ()
+    coupling, conservatism = None, None
     if mode is not Mode.ADAPTIVE:
         coupling = certify_coupling(spec, A_H, H, observer.G, observer.rate, matrix, lemma3_c_min,
                                     lemma3_what)
         _require_rate(spec, coupling)
         conservatism = conservatism_report(spec, A_H, H, observer, coupling, l3, tried, matrix)
-        warnings = _slow_decay(spec, coupling, feedback, observer.rate)
+    warnings = _slow_decay(spec, coupling, feedback, observer.rate)
     result = Design(spec=spec, assumptions=tuple(checks), observer=observer, riccati=riccati,
                     feedback=feedback, spectrum=spectrum, lemma3=l3, lemma3_tried=tuple(tried),
                     coupling=coupling, c0=c0, notes=tuple(notes) + warnings, conservatism=conservatism,
@@ -389,14 +392,32 @@ def _require_rate(spec: Spec, cr: CouplingResult) -> None:
                       f"rate there is {cr.error_rate:.6g} (route {cr.route.value}){advice}.")
 
 
-def _slow_decay(spec: Spec, cr: CouplingResult, feedback: Feedback, lmi_rate: float) -> tuple[str, ...]:
+def _too_slow_feedback(spec: Spec, feedback: Feedback, need: float) -> str:
+    return (f"A - BK itself is too slow (rate {feedback.rate:.3g} 1/s: ln(1/{spec.simulation.tolerance:g}) / "
+            f"{feedback.rate:.3g} = {need / feedback.rate:.3g} s): choose K (design.K lqr, or design.decay_rate) "
+            "or a longer horizon" if feedback.rate > 0 else "A - BK has no certified decay: choose K")
+
+
+def _slow_decay(spec: Spec, cr: CouplingResult | None, feedback: Feedback, lmi_rate: float) -> tuple[str, ...]:
     """A warning when the certified decay of every disagreement is too slow to reach the
     simulation's tolerance within its horizon (docs/maths.md, M9): ``ln(1 / tolerance) / rate``
     seconds, against ``simulation.horizon``.  The design is certified, and a slow c may be
-    what the user means, so it is a warning, not a refusal; it names the c that would do."""
+    what the user means, so it is a warning, not a refusal; it names the c that would do.
+
+    The adaptive design (``cr`` None) has no certified rate (Theorem 5 proves convergence),
+    but its disagreement decays no faster than A - BK allows: the warning is that one."""
     sim = spec.simulation
-    rate = min(cr.error_rate, feedback.rate)
     need = math.log(1.0 / sim.tolerance)
+    if cr is None:
+        if feedback.rate * sim.horizon >= need:
+            return ()
+        seconds = f"{need / feedback.rate:.3g} s" if feedback.rate > 0 else "forever"
+        return (f"warning: the adaptive design's disagreement decays no faster than A - BK (certified rate "
+                f"{feedback.rate:.3g} 1/s), which reaches the simulation's tolerance {sim.tolerance:g} only after "
+                f"ln(1/{sim.tolerance:g}) / {feedback.rate:.3g} = {seconds}, longer than simulation.horizon = "
+                f"{sim.horizon:g} s: cdr-verify's consensus verdict will fail at that horizon; choose K (design.K "
+                "lqr, or design.decay_rate) or a longer horizon.",)
+    rate = min(cr.error_rate, feedback.rate)
     if rate > 0 and need / rate <= sim.horizon:
         return ()
     seconds = f"{need / rate:.3g} s" if rate > 0 else "forever"
@@ -405,8 +426,7 @@ def _slow_decay(spec: Spec, cr: CouplingResult, feedback: Feedback, lmi_rate: fl
             f"{sim.tolerance:g} only after ln(1/{sim.tolerance:g}) / {rate:.3g} = {seconds}, longer than "
             f"simulation.horizon = {sim.horizon:g} s: cdr-verify's consensus verdict will fail at that horizon")
     if feedback.rate * sim.horizon < need:
-        text += (f"; A - BK itself is too slow (rate {feedback.rate:.3g}): choose K (design.K lqr, or "
-                 "design.decay_rate) or a longer horizon")
+        text += "; " + _too_slow_feedback(spec, feedback, need)
     else:
         bounds = [e.c_min for e in (cr.of(Coupling.SPECTRAL), cr.of(Coupling.LEMMA3)) if e.c_min is not None]
         if bounds and min(lmi_rate, feedback.rate) * sim.horizon >= need:  # the LMI's rate holds there

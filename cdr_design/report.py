@@ -79,7 +79,7 @@ def _coupling_lines(d, m: dict) -> list[str]:
         for r in d.conservatism.rows:
             label = r.label + (" [grid]" if r.kind == "grid" else "")  # a grid threshold, labelled as one
             note = f"  ({r.note})" if r.note else ""
-            ratio = _g(d.c / r.c_min, 4) if r.c_min else "-"
+            ratio = _g(d.c / r.c_min, 4) if r.c_min and r.kind != "grid" else "-"  # a grid threshold is no c_min
             lines.append(f"  {label:<58} {_g(r.c_min):>10} {ratio:>10} {_g(r.rate_at_default):>18}{note}")
         cons = d.conservatism
         lines.append("  [grid]: the least c of a log grid above which every grid point has Hurwitz error "

@@ -342,8 +342,8 @@ def test_plots_under_a_file_exits_2_naming_the_option(gains_files, tmp_path):
     blocker.write_text("x")
     result = run([gains_files["yf22"], "--plots", blocker / "figs"])
     assert result.exit_code == 2, result.output
-    assert "cdr-verify: error: --plots: cannot create the folder" in result.output
-    assert "Simulation (" not in result.output  # refused before simulating
+    assert result.output == (f"cdr-verify: error: --plots: {str(blocker / 'figs')!r} would be made under "
+                             f"{str(blocker)!r}, which is not a folder\n")  # refused before any work
 
 
 def test_simulation_memory_is_judged_only_when_simulating(gains_files, monkeypatch):
@@ -515,65 +515,13 @@ def test_cli_no_progress_when_stderr_is_not_a_terminal(gains_files, monkeypatch)
 
 
 def test_cli_methods_are_the_simulators():
-    """--method's choices and the simulator's METHODS are one list, and the simulator uses it."""
-    from cdr_design.cli.verify import Method
+    """--method is judged by the simulator's one check: its help lists METHODS, a wrong word is
+    one paragraph with "did you mean", and the simulator uses the same list."""
     from cdr_design.simulation import simulator
     from cdr_design.simulation.methods import METHODS
 
-    assert tuple(m.value for m in Method) == METHODS and simulator.METHODS is METHODS
-
-
-# ------------------------------------------------------------------ what a user meets
-
-
-def test_the_default_output_is_a_summary_of_a_few_lines(gains_files, tmp_path):
-    result = run([gains_files["yf22"], "--plots", tmp_path / "figs", "--save", tmp_path / "run.npz"])
-    assert result.exit_code == 0, result.output
-    lines = result.output.splitlines()
-    assert len(lines) <= 25, result.output
-    assert re.match(r"VERIFIED: \d+ certificate checks hold, 5 informational; 3 simulation checks hold", lines[-1])
-    assert any(re.match(r"wrote 4 figures in .*figs/: fig1_first_state\.png, ", line) for line in lines)
-    verbose = run([gains_files["yf22"], "--verbose"])
-    assert verbose.exit_code == 0 and len(verbose.output.splitlines()) > 100
-
-
-def test_json_prints_the_report_as_json_only(gains_files):
-    import json as json_module
-
-    result = run([gains_files["yf22"], "--json", "--horizon", "5"])
-    assert result.exit_code == 1  # 5 s is too short: a failed verdict, reported in the JSON
-    report = json_module.loads(result.output)
-    assert report["verdict"] == "FAILED" and report["certificates"]["ok"]
-    consensus = next(c for c in report["simulation"]["checks"] if c["key"] == "sim.consensus")
-    assert consensus["status"] == "FAIL" and consensus["value"] > 1e-3
-    assert "certified, and slow" in report["simulation"]["explanation"]
-    assert json_module.loads(run([gains_files["yf22"], "--json", "--certificates-only"]).output)["verdict"] == "VERIFIED"
-
-
-def test_a_failed_verdict_still_writes_what_was_asked_marked_failed(gains_files, tmp_path):
-    figs, save = tmp_path / "figs", tmp_path / "run.npz"
-    result = run([gains_files["yf22"], "--horizon", "5", "--plots", figs, "--save", save])
-    assert result.exit_code == 1, result.output
-    assert "(marked FAILED)" in result.output and result.output.splitlines()[-1].startswith("FAILED: ")
-    assert sorted(p.name for p in figs.iterdir()) == ["fig1_first_state.png", "fig2_states.png", "fig3_inputs.png",
-                                                      "fig4_disagreement.png"]
-    with np.load(save) as saved:
-        assert str(saved["verdict"]) == "FAILED: sim.consensus, sim.observer_error"
-        assert saved["t"][-1] == 5.0
-
-
-def test_a_failed_run_is_titled_as_one_on_its_figures(gains_files):
-    import cdr_design as cdr
-
-    run_ = cdr.simulate(gains_files["yf22"], horizon=5.0)
-    titles = [fig._suptitle.get_text() if fig._suptitle is not None else "" for fig in run_.plot()]
-    assert titles == ["FAILED RUN: sim.consensus, sim.observer_error"] * 4
-    passed = cdr.simulate(gains_files["yf22"])
-    assert all(fig._suptitle is None for fig in passed.plot())
-
-
-@pytest.mark.parametrize("command", ["design", "verify", "sweep"])
-def test_every_command_says_its_version(command):
-    proc = subprocess.run([str(Path(sys.executable).parent / f"cdr-{command}"), "--version"], capture_output=True,
-                          text=True)
-    assert proc.returncode == 0 and proc.stdout == "cdr-" + command + " 0.1.0\n" and proc.stderr == ""
+    assert simulator.METHODS is METHODS
+    assert "[" + "|".join(METHODS) + "]" in " ".join(run(["--help"]).output.split())
+    result = run([DATA / "release1_yf22.json", "--method", "Series"])
+    assert result.exit_code == 2 and result.output == ("cdr-verify: error: --method: expected one of "
+                                                       f"{', '.join(METHODS)}, found 'Series' (did you mean 'series'?)\n")

@@ -118,7 +118,7 @@ def test_explain_a_certified_but_slow_chain(chain):
     assert "asymptotic" in text and "Jordan" in text and "true time is longer" in text
     assert run.decay.rate == pytest.approx(0.284, rel=1e-9)
     rerun = math.ceil(3 * math.log(1e3) / 0.284)  # 73
-    assert f"--horizon {rerun}" in text
+    assert f"horizon={rerun}" in text  # a Python caller's option (cdr-verify says --horizon)
     # the explanation is not given when a certificate failed, nor when the verdict holds
     bad = (Check.of("x", "x", False),)
     assert explain(spec, bad, run.checks, run.decay) is None
@@ -135,7 +135,7 @@ def test_explain_when_the_horizon_already_exceeds_the_prediction(chain):
     run = simulate(_ver(spec, doc), horizon=26.0)
     assert {c.key for c in run.failed} == {"sim.consensus"}
     assert "already exceeds the prediction" in run.explanation
-    assert "Rerun with --horizon 78 (3 x this horizon)" in run.explanation
+    assert "Rerun with horizon=78 (3 x this horizon)" in run.explanation
 
 
 def test_explain_says_the_rate_is_unknown_and_counts_skipped_checks(monkeypatch):
@@ -154,7 +154,7 @@ def test_explain_says_the_rate_is_unknown_and_counts_skipped_checks(monkeypatch)
     run = simulate(ver, horizon=2.0)
     assert run.explanation is not None
     assert "every certificate check that ran holds (1 skipped, see above)" in run.explanation
-    assert "exact decay rate is unknown" in run.explanation and "longer --horizon" in run.explanation
+    assert "exact decay rate is unknown" in run.explanation and "longer horizon" in run.explanation
 
 
 @pytest.mark.parametrize("value", [0.0, -1.0, float("nan"), float("inf"), 2e6])

@@ -8,12 +8,13 @@ not the same as holding), or only reports a number (info).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import Enum
+
+from cdr_design.spec.model import Word
 
 __all__ = ["Status", "Check", "CheckReport", "tally"]
 
 
-class Status(str, Enum):
+class Status(Word):
     """The outcome of one check."""
 
     PASS = "ok"

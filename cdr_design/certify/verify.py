@@ -83,7 +83,7 @@ class CertificateReport(CheckReport):
 def _embedded_spec(doc: dict, where: str) -> Spec:
     try:
         # the certificate needs the design's memory only; the simulation's is judged
-        # before cdr-verify simulates (simulate.outputs.simulate_verified)
+        # before anything simulates it (cdr_design.simulation.run.check_simulation_memory)
         return parse_spec(doc["spec"], source=f"{where} (embedded spec)", simulation_memory=False)
     except SpecError as exc:
         raise exc.under("spec") from None

@@ -11,7 +11,7 @@ import typer
 
 from cdr_design.errors import CdrError
 
-__all__ = ["run_app", "fail", "error_line", "interruptible", "interrupted", "interrupted_line", "version_option", "renamed",
+__all__ = ["run_app", "fail", "error_line", "interruptible", "interrupted", "interrupted_line", "say_on_stderr", "version_option", "renamed",
            "INTERRUPTED_EXIT", "INTERNAL_EXIT"]
 
 #: Exit code of a run stopped by Ctrl-C (128 + SIGINT, as shells report it).
@@ -53,6 +53,11 @@ def interrupted_line(prog: str, written) -> str:
     return (f"{prog}: interrupted; written complete before the interrupt, and kept: {', '.join(left)}")
 
 
+def say_on_stderr(text: str) -> None:
+    """A note for the user of a command (the files' notes on temporaries): one line on stderr."""
+    typer.echo(text, err=True)
+
+
 def interrupted(line: str) -> typer.Exit:
     """Say ``line`` on stderr (once per run: :func:`run_app` says nothing more) and return the
     Exit (130) to raise."""
@@ -68,15 +73,16 @@ def interruptible(prog: str):
     renamed into place (:func:`cdr_design.files.write_bytes_atomic`), which is removed
     when interrupted; a set of outputs is taken back as a whole
     (:class:`cdr_design.files.OutputSet`).  A file completed before the interrupt is named
-    in the line (:func:`cdr_design.files.recording`).  Inside the command body, so that
+    in the line (:func:`cdr_design.files.recording`), and the files' notes go to stderr
+    (:func:`cdr_design.files.notes_to`).  Inside the command body, so that
     Click does not turn the interrupt into its own "Aborted!" and exit 1.
     """
     def decorate(command: Callable[..., object]) -> Callable[..., object]:
         @functools.wraps(command)
         def wrapper(*args, **kwargs):
-            from cdr_design.files import recording
+            from cdr_design.files import notes_to, recording
 
-            with recording() as written:
+            with recording() as written, notes_to(say_on_stderr):
                 try:
                     return command(*args, **kwargs)
                 except KeyboardInterrupt:

@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from cdr_design.errors import CdrError
-from ._common import INTERNAL_EXIT, fail, interrupted, run_app, version_option
+from ._common import INTERNAL_EXIT, fail, interrupted, run_app, say_on_stderr, version_option
 
 __all__ = ["app", "main"]
 
@@ -48,14 +48,19 @@ def sweep_command(
     from cdr_design.sweep.session import run_study
     from cdr_design.sweep.summary import summary_table
 
+    from cdr_design.files import notes_to
+
     try:
-        with terminal_progress("cdr-sweep", quiet=quiet) as bar:
+        with terminal_progress("cdr-sweep", quiet=quiet) as bar, notes_to(say_on_stderr):
             result = run_study(study, output, scheduler=scheduler, workers=workers, emit=emit_specs, bar=bar,
                                say=lambda text: typer.echo(text, err=True))
     except CdrError as exc:
         raise fail("cdr-sweep", exc) from None
     except KeyboardInterrupt:
-        raise interrupted(f"cdr-sweep: interrupted; the points finished so far are kept in {output}/points.csv, "
+        table = output / "points.csv"
+        if not table.exists():
+            raise interrupted("cdr-sweep: interrupted before any point was recorded; no output was written") from None
+        raise interrupted(f"cdr-sweep: interrupted; the points finished so far are kept in {table}, "
                           "and a rerun goes on from them") from None
     if not quiet:
         typer.echo(summary_table(list(result.rows), result.varied))

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
-from enum import Enum
 from pathlib import Path
 from typing import Annotated
 
@@ -11,16 +11,14 @@ import typer
 
 from cdr_design.certify.evidence import Status, tally as _tally
 from cdr_design.errors import CdrError, InputError
-from cdr_design.simulation.methods import METHODS  # the list only: the simulator is not imported here
+from cdr_design.simulation.methods import METHODS, check_method  # not the simulator: --certificates-only
 from ._common import fail, interruptible, run_app, version_option
 
-__all__ = ["app", "main", "format_checks", "tally", "Method"]
+__all__ = ["app", "main", "format_checks", "tally"]
 
 app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, rich_markup_mode=None,
                   help=__doc__)
 
-#: ``--method``: the simulator's integrator choices (:data:`cdr_design.simulation.methods.METHODS`).
-Method = Enum("Method", {name: name for name in METHODS}, type=str)
 
 #: The library's argument names as this command's options (in error messages).
 OPTIONS = {"horizon": "--horizon", "method": "--method", "path": "--save"}
@@ -106,13 +104,15 @@ def verify_command(
                                                     "a failed run's carry a FAILED title line.")] = None,
     save: Annotated[Path | None, typer.Option("--save",
                                               help="Save the trajectories as .npz (with the verdict).")] = None,
-    method: Annotated[Method, typer.Option(help="Integrator of the fixed-gain designs: auto (chosen from the "
-                                                "closed loop's size and coupling strength), expm (dense, "
-                                                "exact), series (Laplacian series on the structured "
-                                                "operator), sparse (expm_multiply), stiff (rational steps "
-                                                "with sparse LU, for a large coupling gain), bdf (solve_ivp "
-                                                "BDF).")
-                      ] = Method.auto,
+    # a plain word, judged by the simulator's own check (check_method): one door, one message
+    method: Annotated[str, typer.Option(metavar="[" + "|".join(METHODS) + "]",
+                                        help="Integrator of the fixed-gain designs: auto (chosen from the "
+                                             "closed loop's size and coupling strength), expm (dense, "
+                                             "exact), series (Laplacian series on the structured "
+                                             "operator), sparse (expm_multiply), stiff (rational steps "
+                                             "with sparse LU, for a large coupling gain), bdf (solve_ivp "
+                                             "BDF).")
+                      ] = "auto",
     horizon: Annotated[float | None, typer.Option("--horizon", metavar="T",
                                                   help="Simulate T seconds (overrides simulation.horizon).")] = None,
     exact: Annotated[bool, typer.Option("--exact",
@@ -138,9 +138,10 @@ def verify_command(
     out = _Out(as_json)
     inputs = [("gains", gains)] + ([("--spec", spec)] if spec is not None else [])
     try:
+        check_method(None, method, "--method")  # the word itself; the design's mode is judged later
         if certificates_only:  # bad input first, before any work
-            given = [name for name, v in (("--save", save), ("--plots", plots), ("--horizon", horizon))
-                     if v is not None]
+            given = [name for name, v in (("--save", save), ("--plots", plots), ("--horizon", horizon),
+                                          ("--method", None if method == "auto" else method)) if v is not None]
             if given:
                 raise InputError(given[0], "needs the simulation, which --certificates-only skips: "
                                            f"drop {' and '.join(given)} or --certificates-only")
@@ -192,7 +193,7 @@ def verify_command(
         out.echo(f"VERIFIED: {tally(ver.checks, 'certificate')}{proved}.")
         out.finish("VERIFIED")
         return
-    run, written = _simulate(api, ver, method.value, horizon, plots, save, quiet)
+    run, written = _simulate(api, ver, method, horizon, plots, save, quiet)
     out.doc["simulation"] = {"method": run.method, "samples": int(run.t.size), "horizon": float(run.t[-1]),
                              "checks": [c.to_json() for c in run.checks], "explanation": run.explanation,
                              "written": [str(p) for p in written]}
@@ -226,6 +227,7 @@ def _simulate(api, ver, method: str, horizon, plots, save, quiet: bool):
     again when it fails or is interrupted before anything is in it."""
     from cdr_design.cli.progress import terminal_progress
     from cdr_design.simulation.outputs import prepare_outputs, remove_created, write_outputs
+    from cdr_design.simulation.verdicts import explain
 
     try:
         created = prepare_outputs(plots, save)
@@ -234,6 +236,9 @@ def _simulate(api, ver, method: str, horizon, plots, save, quiet: bool):
     try:
         with terminal_progress("cdr-verify: simulating", quiet=quiet) as progress:
             run = api.simulate(ver, horizon=horizon, method=method, progress=progress)
+        if run.explanation is not None:  # said with this command's option, --horizon
+            run = dataclasses.replace(run, explanation=explain(run.spec, ver.checks, run.checks, run.decay,
+                                                               "--horizon {}"))
         written = write_outputs(run, plots, save)
     except CdrError as exc:
         remove_created(created)

@@ -68,8 +68,8 @@ def design_margins(d) -> dict:
         if d.grid_threshold is not None:
             out["grid_threshold"] = d.grid_threshold
         out["decay"] = d.decay
-        if d.warnings:
-            out["warnings"] = list(d.warnings)
+    if d.warnings:
+        out["warnings"] = list(d.warnings)
     if d.c0 is not None:
         out["c0"] = d.c0
         if d.spectrum is not None:
@@ -159,7 +159,7 @@ def design_document(d) -> dict:
         "gains": gains,
         "certificates": certificates,
         "assumptions": [json_safe(a.to_json()) for a in d.assumptions],
-        "margins": d.margins,
+        "margins": design_margins(d),
         "notes": list(d.notes),
         "provenance": _provenance(d),
     }

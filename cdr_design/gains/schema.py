@@ -10,7 +10,10 @@ say, the strict reader (:mod:`cdr_design.gains.reader`) checks: matrix shapes ag
 embedded spec (Q is (n+s) x (n+s)), ``certificates.gain`` present exactly when the spec
 sets ``design.gain_bound``, a cdr-gains/1 leader-follower document's ``error_dynamics``
 present exactly up to the dense limit; the embedded ``spec`` is a spec document
-(``docs/spec.schema.json``).  The schema never refuses a document the reader accepts.
+(``docs/spec.schema.json``); and a count written ``3.0``, which JSON Schema's ``integer``
+takes for the number 3 and the reader refuses (an integer is written without a fraction,
+as cdr-design writes it; JSON Schema has no way to say so).  The schema never refuses a
+document the reader accepts.
 """
 
 from __future__ import annotations

@@ -48,7 +48,7 @@ import scipy.sparse.csgraph as csg
 
 from cdr_design.synthesis.graph import follower_block, laplacian
 from cdr_design.synthesis.observer import augmented
-from cdr_design.errors import InputError
+from cdr_design.errors import InputError, did_you_mean
 from cdr_design.rules import DENSE_LIMIT
 # the StateSpace reader is the spec's (one home: Spec.from_matrices uses it)
 from cdr_design.spec.matrices import control_module as _control, statespace_matrices
@@ -91,7 +91,7 @@ def to_statespace(design, kind: str = "network"):
         dense StateSpace; field ``control``: python-control is not installed.
     """
     if kind not in KINDS:
-        raise InputError("kind", f"expected network or observer_error, found {kind!r}")
+        raise InputError("kind", f"expected network or observer_error, found {kind!r}{did_you_mean(kind, KINDS)}")
     if design.mode is Mode.ADAPTIVE:
         raise InputError("kind", "the adaptive closed loop is nonlinear (its gains adapt): no StateSpace")
     control = _control()

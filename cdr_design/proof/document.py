@@ -10,6 +10,7 @@ whether what it claims is true.
 
 from __future__ import annotations
 
+import shlex
 import time
 from dataclasses import dataclass
 
@@ -105,7 +106,7 @@ def self_proof(document: dict, spec, output, enabled: bool = True) -> str:
     from cdr_design.errors import DesignError
 
     N, order = spec.graph.N, spec.system.n + spec.system.s
-    command = f"cdr-verify --exact --certificates-only {output}"
+    command = f"cdr-verify --exact --certificates-only {shlex.quote(str(output))}"
     if not enabled:
         return f"skipped (--no-exact); prove it with {command}"
     if not cheap_enough(N, order):

@@ -3,14 +3,15 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import Enum
+
+from cdr_design.spec.model import Word
 
 from cdr_design.proof.linalg import Sign
 
 __all__ = ["ProofOutcome", "Proof"]
 
 
-class ProofOutcome(str, Enum):
+class ProofOutcome(Word):
     """``proven``: the claim holds exactly; ``refuted``: it is false exactly (the sign found
     is in the detail); ``not proven``: the method ran out (the detail says which and why)."""
 

@@ -9,8 +9,7 @@ choices from :data:`METHODS` without loading the simulator, and every caller
 
 from __future__ import annotations
 
-from cdr_design.errors import InputError
-from cdr_design.spec.model import Mode
+from cdr_design.errors import InputError, did_you_mean
 
 __all__ = ["METHODS", "check_method"]
 
@@ -23,7 +22,8 @@ METHODS: tuple[str, ...] = ("auto", "expm", "series", "sparse", "stiff", "bdf")
 
 
 def check_method(mode, method, field: str = "method") -> str:
-    """``method`` when it is one of :data:`METHODS` and the design ``mode`` can use it.
+    """``method`` when it is one of :data:`METHODS` and the design ``mode`` can use it
+    (``mode`` None: the list alone, before the mode is known).
 
     Raises
     ------
@@ -32,8 +32,8 @@ def check_method(mode, method, field: str = "method") -> str:
         an unknown method, or a fixed integrator asked of the adaptive design.
     """
     if not isinstance(method, str) or method not in METHODS:
-        raise InputError(field, f"expected one of {', '.join(METHODS)}, found {method!r}")
-    if Mode(mode) is Mode.ADAPTIVE and method != "auto":
+        raise InputError(field, f"expected one of {', '.join(METHODS)}, found {method!r}{did_you_mean(method, METHODS)}")
+    if mode is not None and str(mode) == "adaptive" and method != "auto":  # a Mode prints as its word
         raise InputError(field, "the adaptive design is nonlinear and always integrated by solve_ivp; "
                                 f"expected auto, found {method}")
     return method

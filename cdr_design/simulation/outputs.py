@@ -19,22 +19,45 @@ from cdr_design.files import OutputSet, check_output_path, same_file, write_byte
 __all__ = ["check_outputs", "prepare_outputs", "remove_created", "write_outputs", "verdict_line"]
 
 
+def _same_path(a: Path, b: Path) -> bool:
+    """One file, existing (same inode) or to be written (the same resolved path)."""
+    return same_file(a, b) or Path(a).resolve() == Path(b).resolve()
+
+
 def check_outputs(plots: Path | None, save: Path | None, inputs: Iterable[tuple[str, Path]] = ()) -> None:
-    """Refuse unusable output paths before any work, creating nothing (exit 2): ``save`` by the
-    output-path rule (and never one of ``inputs``), ``plots`` a folder or a new path."""
+    """Refuse unusable output paths before any work, creating nothing (exit 2).
+
+    ``save`` by the output-path rule, and never one of ``inputs``; ``plots`` a folder or a new
+    path under a folder, each figure it would hold by the same rule (a folder or a link of a
+    figure's name is refused, as is a figure that would be an input); and the two never meet
+    (``--save`` the ``--plots`` folder, or one of its figures).
+    """
+    from cdr_design.simulation.plots import FIGURES
+
     inputs = tuple(inputs)
     if save is not None:
         check_output_path(Path(save), "--save", inputs=inputs)
-    if plots is not None:
-        if Path(plots).exists() and not Path(plots).is_dir():
-            raise OutputError("--plots", f"{str(plots)!r} exists and is not a folder")
-        from cdr_design.simulation.plots import FIGURES
-
-        for figure in FIGURES:
-            for name, source in inputs:
-                if source is not None and same_file(Path(plots) / figure, source):
-                    raise OutputError("--plots", f"the figure {str(Path(plots) / figure)!r} would replace the "
-                                                 f"input {name} ({str(source)!r}); name another folder")
+    if plots is None:
+        return
+    plots = Path(plots)
+    if plots.exists() and not plots.is_dir():
+        raise OutputError("--plots", f"{str(plots)!r} exists and is not a folder")
+    if not plots.exists():
+        ancestor = next(p for p in plots.resolve().parents if p.exists())
+        if not ancestor.is_dir():
+            raise OutputError("--plots", f"{str(plots)!r} would be made under {str(ancestor)!r}, which is not a folder")
+    for figure in (plots / name for name in FIGURES):
+        if plots.is_dir():
+            check_output_path(figure, "--plots", inputs=inputs)
+        for name, source in inputs:
+            if source is not None and same_file(figure, source):
+                raise OutputError("--plots", f"the figure {str(figure)!r} would replace the input {name} "
+                                             f"({str(source)!r}); name another folder")
+        if save is not None and _same_path(Path(save), figure):
+            raise OutputError("--save", f"{str(save)!r} is the figure {figure.name} of --plots {str(plots)!r}: "
+                                        "the trajectories would replace it; name another file")
+    if save is not None and _same_path(Path(save), plots):
+        raise OutputError("--save", f"{str(save)!r} is the --plots folder too; name two different paths")
 
 
 def prepare_outputs(plots: Path | None, save: Path | None) -> tuple[Path, ...]:

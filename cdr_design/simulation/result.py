@@ -143,9 +143,12 @@ class SimulationResult:
 
     def _per_block(self, series) -> np.ndarray:
         """``series(slice)`` over blocks of samples: the temporaries stay a fraction of one
-        state array (:data:`SAMPLE_BLOCK` samples at a time), whatever the run's length."""
+        state array (:data:`SAMPLE_BLOCK` samples at a time), whatever the run's length.
+        Read-only, like every array of the result."""
         T = self.t.size
-        return np.concatenate([series(slice(k, min(k + SAMPLE_BLOCK, T))) for k in range(0, T, SAMPLE_BLOCK)])
+        out = np.concatenate([series(slice(k, min(k + SAMPLE_BLOCK, T))) for k in range(0, T, SAMPLE_BLOCK)])
+        out.flags.writeable = False
+        return out
 
     def _disagreement(self, block: slice) -> np.ndarray:
         x = self.x[block]

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from cdr_design.errors import InputError, SimulationError, SpecError
+from cdr_design.rules import sample_step
 from cdr_design.simulation.initial import initial_states
 from cdr_design.simulation.methods import check_method
 from cdr_design.spec import Mode, Spec
@@ -53,19 +54,52 @@ def simulation_spec(spec: Spec, *, horizon: Any = None, x0: Any = None, w0: Any 
         changes["w0"] = _initial(w0, "w0", spec)
     if not changes:
         return spec
-    return dataclasses.replace(spec, simulation=dataclasses.replace(spec.simulation, **changes))
+    sim = dataclasses.replace(spec.simulation, **changes)
+    step = sample_step(sim.horizon, sim.samples)
+    if not step.holds:
+        where = "horizon" if horizon is not None else "samples"
+        raise InputError(where, f"the output step horizon / (samples - 1) = {step.value:.3g} s is below the least "
+                                f"normal float {step.bound:.3g}: the sample times would not be uniform; expected a "
+                                "longer horizon or fewer samples")
+    return dataclasses.replace(spec, simulation=sim)
 
 
-def check_simulation_memory(spec: Spec) -> None:
-    """Refuse, before simulating, a run that would not fit in this machine's memory (exit 2)."""
+def check_simulation_memory(spec: Spec, given: bool = False) -> None:
+    """Refuse, before simulating, a run that would not fit in this machine's memory (exit 2):
+    named ``samples`` when the caller's ``samples=`` asked for the run (``given``), else the
+    embedded spec's field."""
     from cdr_design.spec.limits import check_memory
     from cdr_design.spec.model import DEFAULT_SAMPLES
 
     g, sy, sim = spec.graph, spec.system, spec.simulation
     try:
-        check_memory(g.N, g.E, sy.n, sy.s, sim.samples, samples_given=True, default_samples=DEFAULT_SAMPLES)
+        named = {"samples_field": "samples", "run": "this simulation"} if given else {}
+        check_memory(g.N, g.E, sy.n, sy.s, sim.samples, samples_given=True, default_samples=DEFAULT_SAMPLES, **named)
     except SpecError as exc:
-        raise exc.under("spec") from None
+        raise (exc if exc.field == "samples" else exc.under("spec")) from None
+
+
+class _CallerRaised(BaseException):
+    """The caller's progress callback raised: carried through the integrators (which turn a
+    numerical failure into a SimulationError) untouched, and re-raised as it was."""
+
+    def __init__(self, error: BaseException):
+        super().__init__(error)
+        self.error = error
+
+
+class _Told:
+    """The caller's progress callback, its last fraction remembered, its failures its own."""
+
+    def __init__(self, progress):
+        self.progress, self.last = progress, None
+
+    def __call__(self, fraction: float) -> None:
+        self.last = float(fraction)
+        try:
+            self.progress(fraction)
+        except Exception as exc:  # noqa: BLE001 - any failure of the caller's code is the caller's
+            raise _CallerRaised(exc) from exc
 
 
 def simulate_gains(spec: Spec, gains: dict, method: str = "auto", progress=None):
@@ -134,9 +168,16 @@ def simulate(spec: Spec, gains: dict, *, certificates=(), horizon: float | None 
     if progress is not None and not callable(progress):
         raise InputError("progress", f"expected a callable told the fraction done, found {type(progress).__name__}")
     spec = simulation_spec(spec, horizon=horizon, x0=x0, w0=w0, samples=samples)
-    check_simulation_memory(spec)
+    check_simulation_memory(spec, given=samples is not None)
+    told = _Told(progress) if progress is not None else None
+    try:
+        with one_blas_thread():
+            sim = simulate_gains(spec, gains, method, told)
+    except _CallerRaised as raised:  # the caller's own callback failed: its exception, not the integrator's
+        raise raised.error from None
+    if told is not None and told.last != 1.0:
+        progress(1.0)  # every route ends by saying the run is done
     with one_blas_thread():
-        sim = simulate_gains(spec, gains, method, progress)
         judged = verdicts(spec, sim)
         slow = any(c.failed and c.key in DECAY_KEYS for c in judged)
         decay = decay_rate(spec, gains) if slow else None

@@ -22,7 +22,7 @@ from cdr_design.spec import Spec
 if TYPE_CHECKING:
     from cdr_design.simulation.decay import DecayRate
 
-__all__ = ["DECAY_KEYS", "verdicts", "explain", "SETTLE_FRACTION", "GAIN_SETTLE_RTOL", "LEADER_RTOL",
+__all__ = ["DECAY_KEYS", "PYTHON_HORIZON", "verdicts", "explain", "SETTLE_FRACTION", "GAIN_SETTLE_RTOL", "LEADER_RTOL",
            "RERUN_FACTOR"]
 
 #: The verdicts that a slow (certified) decay fails, and that ``explain`` explains.
@@ -152,14 +152,21 @@ def _g(x: float) -> str:
     return f"{x:.3g}"
 
 
+#: How a Python caller changes the horizon (``cdr.simulate(..., horizon=73)``); cdr-verify
+#: passes its own option, ``"--horizon {}"``.
+PYTHON_HORIZON = "horizon={}"
+
+
 def explain(spec: Spec, certificates: tuple[Check, ...], judged: tuple[Check, ...],
-            decay: "DecayRate | None") -> str | None:
+            decay: "DecayRate | None", horizon_option: str = PYTHON_HORIZON) -> str | None:
     """Why a design whose certificates hold missed the tolerance, or None.
 
     Only when the consensus or observer-error verdict failed and no certificate
     check failed: then the design is certified and slow, and the exact decay rate
     (``decay``, see :mod:`cdr_design.simulation.decay`) predicts how long it needs.
+    ``horizon_option`` is how the caller sets the horizon (a template for the number).
     """
+    option = horizon_option.format("").strip(" =")
     from cdr_design.spec.fields import MAX_HORIZON
 
     slow = [c for c in judged if c.failed and c.key in DECAY_KEYS]
@@ -169,7 +176,7 @@ def explain(spec: Spec, certificates: tuple[Check, ...], judged: tuple[Check, ..
         return ("The simulated verdict failed, yet every certificate check holds: the states grew "
                 "past what the integrator resolves (see 'states outgrew the integrator's resolution' "
                 "above), so the simulation cannot show the disagreement decay; a longer horizon "
-                "makes it worse. Shorten simulation.horizon (or --horizon).")
+                f"makes it worse. Shorten simulation.horizon (or {option}).")
     sim, tol = spec.simulation, spec.simulation.tolerance
     skipped = sum(c.status is Status.SKIP for c in certificates)
     holds = ("every certificate check that ran holds "
@@ -179,7 +186,7 @@ def explain(spec: Spec, certificates: tuple[Check, ...], judged: tuple[Check, ..
             f"tolerance {tol:g}), yet {holds}: the design is certified, and slow."]
     if decay is None or not decay.known:
         reason = decay.reason if decay is not None else "not computed"
-        text.append(f"The exact decay rate is unknown ({reason}); rerun with a longer --horizon.")
+        text.append(f"The exact decay rate is unknown ({reason}); rerun with a longer {option}.")
         return " ".join(text)
     predicted = decay.time_to(tol)
     parts = (f"A - B K: {_g(decay.plant_rate)}" + (f", error dynamics: {_g(decay.error_rate)}"
@@ -196,7 +203,7 @@ def explain(spec: Spec, certificates: tuple[Check, ...], judged: tuple[Check, ..
     rerun = math.ceil(RERUN_FACTOR * max(predicted, sim.horizon))
     if rerun <= MAX_HORIZON:
         which = "the prediction" if predicted >= sim.horizon else "this horizon"
-        text.append(f"Rerun with --horizon {rerun} ({RERUN_FACTOR:g} x {which}) to see it.")
+        text.append(f"Rerun with {horizon_option.format(rerun)} ({RERUN_FACTOR:g} x {which}) to see it.")
     else:
         text.append(f"That is beyond the longest horizon accepted ({MAX_HORIZON:g} s).")
     return " ".join(text)

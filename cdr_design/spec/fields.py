@@ -7,7 +7,6 @@ expected and what was found.
 
 from __future__ import annotations
 
-import difflib
 import math
 import numbers
 import re
@@ -16,7 +15,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from cdr_design.errors import SpecError
+from cdr_design.errors import SpecError, did_you_mean
 
 __all__ = ["describe", "plural", "agents_phrase", "fmt", "is_real", "real", "positive", "at_most", "horizon", "weight",
            "integer", "string", "did_you_mean", "choice", "section", "column_hint", "row_hint", "matrix", "rows", "cols",
@@ -197,16 +196,6 @@ def string(value: Any, where: str) -> str:
     if not isinstance(value, str):
         raise SpecError(where, f"expected a string, found {describe(value)}")
     return value
-
-
-def did_you_mean(value: Any, words) -> str:
-    """``" (did you mean 'leader-follower'?)"`` for a mistyped word (case aside, or close by
-    difflib's ratio), else ``""``: the hint of an unknown key and of an unknown choice."""
-    if not isinstance(value, str):
-        return ""
-    words = [str(w) for w in words]
-    close = [w for w in words if w.lower() == value.lower()] or difflib.get_close_matches(value, words, n=1)
-    return f" (did you mean '{close[0]}'?)" if close else ""
 
 
 def choice(value: Any, where: str, options: type[Enum], what: str = "") -> Enum:

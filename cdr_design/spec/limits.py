@@ -55,6 +55,7 @@ import os
 from dataclasses import dataclass
 
 from cdr_design.errors import SpecError
+from cdr_design.files import read_system_text
 from cdr_design.rules import DENSE_LIMIT
 
 __all__ = ["MemoryEstimate", "estimate_memory", "available_memory", "check_memory", "format_bytes",
@@ -150,13 +151,12 @@ def available_memory() -> int | None:
     ``MemAvailable`` of ``/proc/meminfo`` (Linux: free memory plus what the page
     cache would give back); else ``os.sysconf`` free pages times the page size.
     """
-    try:
-        with open("/proc/meminfo", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024  # the value is in kB
-    except (OSError, ValueError, IndexError):
-        pass
+    for line in (read_system_text("/proc/meminfo") or "").splitlines():
+        if line.startswith("MemAvailable:"):
+            try:
+                return int(line.split()[1]) * 1024  # the value is in kB
+            except (ValueError, IndexError):
+                break
     try:
         return int(os.sysconf("SC_AVPHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
     except (OSError, ValueError, AttributeError):
@@ -165,7 +165,9 @@ def available_memory() -> int | None:
 
 def check_memory(agents: int, edges: int, n: int, s: int, samples: int, *,
                  samples_given: bool, default_samples: int,
-                 available: int | None = None, simulation: bool = True) -> MemoryEstimate:
+                 available: int | None = None, simulation: bool = True,
+                 samples_field: str = "simulation.samples",
+                 run: str = "the simulation that cdr-verify runs with this spec's own settings") -> MemoryEstimate:
     """Refuse a problem whose design, or whose simulation as its spec sets it, cannot fit.
 
     Parameters
@@ -183,6 +185,8 @@ def check_memory(agents: int, edges: int, n: int, s: int, samples: int, *,
         Also refuse what the spec's simulation would need (cdr-design, and cdr-verify
         before it simulates); False judges the design and its certificate only
         (``cdr-verify --certificates-only`` on a document made on a larger machine).
+    samples_field, run : str
+        How the caller names the samples (``cdr.simulate(samples=)``: ``samples``) and the run.
 
     Returns
     -------
@@ -212,15 +216,14 @@ def check_memory(agents: int, edges: int, n: int, s: int, samples: int, *,
     total = est.design + est.simulation
     if not simulation or total <= available:
         return est
-    what = (f"need an estimated {format_bytes(total)} for the simulation that cdr-verify runs "
-            f"with this spec's own settings ({samples:,} samples x {agents:,} agents x "
+    what = (f"need an estimated {format_bytes(total)} for {run} ({samples:,} samples x {agents:,} agents x "
             f"{2 * (n + s)} states x {FLOAT_BYTES} bytes, held about {SIMULATION_COPIES} times, "
             f"plus the design's {format_bytes(est.design)}) {have}")
     default = estimate_memory(agents, edges, n, s, default_samples)
     if samples_given and samples > default_samples and default.design + default.simulation <= available:
-        raise SpecError("simulation.samples",
+        raise SpecError(samples_field,
                         f"{samples:,} samples of {size} {what}; the memory grows with "
-                        f"simulation.samples x N: use fewer samples (the default {default_samples} "
+                        f"{samples_field} x N: use fewer samples (the default {default_samples} "
                         "fits)")
     raise SpecError(graph_field,
                     f"{size} {what}; the design alone would need "

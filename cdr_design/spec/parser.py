@@ -31,7 +31,7 @@ from cdr_design.spec.graph_parser import parse_graph
 from cdr_design.spec.limits import check_memory
 from cdr_design.spec.table import default, keys, required
 from cdr_design.spec.yamlio import load_yaml_file
-from cdr_design.rules import MATCHED_RTOL, matched_residual
+from cdr_design.rules import MATCHED_RTOL, matched_residual, sample_step
 
 # ----------------------------------------------------------------------- parts
 
@@ -138,6 +138,11 @@ def _parse_simulation(sec: Any, system: System, graph: Graph) -> SimulationSpec:
             raise SpecError(
                 "simulation.tolerance", f"expected a number in (0, 1), found {fmt(tolerance)}"
             )
+    step = sample_step(horizon, samples)
+    if not step.holds:
+        raise SpecError("simulation.horizon", f"the output step horizon / (samples - 1) = {step.value:.3g} s is below "
+                                              f"the least normal float {step.bound:.3g}: the sample times would not be "
+                                              "uniform; expected a longer horizon or fewer samples")
     x0 = None if get("x0") is None else initial_states(get("x0"), "simulation.x0", system, graph.N)
     w0 = None if get("w0") is None else initial_states(get("w0"), "simulation.w0", system, graph.N)
     return SimulationSpec(
@@ -230,18 +235,40 @@ def replace_spec(spec: Spec, **sections: Any) -> Spec:
     ``name=`` and ``description=`` replace the text; ``system=`` and ``graph=`` merge like
     the others (``graph={"edges": [...]}``; give ``adjacency`` with ``edges=None``).
 
+    What the normalised spec wrote for the user (a key at its default, ``recipe: auto``,
+    ``c0: 1`` in adaptive mode) is not the user's: it is dropped before the merge, and so is
+    a key that the new ``design.mode`` does not read (``leader`` when a leader-follower spec
+    becomes leaderless), unless this call gives it.
+
     Raises
     ------
     SpecError
         An unknown section, or a value the spec format refuses (named ``design.c``...).
     """
+    from cdr_design.spec.table import field
+
     doc = spec.normalised()
     for key, value in sections.items():
         if key not in TOP_KEYS:
             raise SpecError(key, f"unknown section '{key}'; the spec's sections are {', '.join(TOP_KEYS)}")
         if isinstance(value, dict) and isinstance(doc.get(key), dict):
-            merged = {**doc[key], **value}
+            old = doc[key]
+            if key == "design":
+                mode = value.get("mode", old.get("mode"))
+                old = {k: v for k, v in old.items() if k == "mode" or not _written_for_the_user(
+                    field(f"design.{k}"), v, mode)}
+            merged = {**old, **value}
             doc[key] = {k: v for k, v in merged.items() if v is not None}
         else:
             doc[key] = value
     return parse_spec(doc, source=spec.source)
+
+
+def _written_for_the_user(f, value: Any, mode: Any) -> bool:
+    """Whether a normalised design key can go without changing the problem: null, its
+    default, or a key that ``mode`` does not read (``Field.modes``)."""
+    default_value = getattr(f.default, "value", f.default)
+    if value is None or (isinstance(value, (str, int, float)) and not isinstance(value, bool)
+                         and value == default_value):
+        return True
+    return f.modes is not None and mode not in {m.value for m in f.modes}

@@ -9,7 +9,8 @@ the study: ``graph.family``, ``graph.agents``, ``graph.seed``, a family paramete
 
 from __future__ import annotations
 
-from enum import Enum
+
+from cdr_design.spec.model import Word
 
 __all__ = ["PointOutcome", "MEASURED", "KEY", "FLOAT", "INT", "STR", "column_type", "REUSABLE"]
 
@@ -43,7 +44,7 @@ MEASURED: tuple[tuple[str, type], ...] = (
 _TYPES = dict(MEASURED)
 
 
-class PointOutcome(str, Enum):
+class PointOutcome(Word):
     """What became of a point."""
 
     OK = "ok"                          # every measure ran and held

@@ -28,7 +28,8 @@ from typing import Any, Iterable
 
 from cdr_design.errors import OutputError, SpecError
 from cdr_design.files import read_input_file
-from cdr_design.files import check_output_path, write_bytes_atomic
+from cdr_design.files import (append_durably, check_output_path, cut_torn_line, exclusive_lock,
+                              write_bytes_atomic)
 from cdr_design.sweep.columns import FLOAT, INT, KEY, MEASURED, REUSABLE, column_type
 
 __all__ = ["Store", "POINTS_CSV", "POINTS_PARQUET", "STUDY_JSON", "study_id", "columns_of", "read_rows",
@@ -93,7 +94,7 @@ def read_rows(path: Path, columns: tuple[str, ...] | None = None) -> list[dict]:
     OutputError
         The file is not a points.csv of these ``columns`` (field ``-o``).
     """
-    data = path.read_bytes()
+    data = _read(path)
     end = data.rfind(b"\n")
     text = data[: end + 1].decode("utf-8", errors="replace") if end >= 0 else ""
     reader = csv.reader(io.StringIO(text))
@@ -112,6 +113,14 @@ def read_rows(path: Path, columns: tuple[str, ...] | None = None) -> list[dict]:
         except ValueError:
             continue
     return out
+
+
+#: Largest results table read: a million points of a few hundred bytes each, with room.
+MAX_TABLE_BYTES = 4 * 1024 ** 3
+
+
+def _read(path: Path) -> bytes:
+    return read_input_file(path, "results table", MAX_TABLE_BYTES)
 
 
 class Store:
@@ -189,18 +198,13 @@ class Store:
     def _lock(self) -> None:
         """An exclusive lock on ``.cdr-sweep.lock`` for as long as this process runs (the
         kernel releases it when the process ends, however it ends)."""
-        import fcntl
-
         if getattr(self, "_lock_file", None) is not None:
             return
-        fh = open(self.folder / LOCK, "a+")
         try:
-            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            self._lock_file = exclusive_lock(self.folder / LOCK)
         except BlockingIOError:
-            fh.close()
             raise OutputError("-o", f"another cdr-sweep run is writing {str(self.folder)!r} (it holds "
                                     f"{LOCK}): wait for it to finish, or choose another -o folder") from None
-        self._lock_file = fh
 
     def close(self) -> None:
         """Release the folder's lock."""
@@ -211,24 +215,13 @@ class Store:
 
     def _repair(self) -> None:
         """Cut a torn last line (no newline), so that the next append starts a line."""
-        data = self.csv_path.read_bytes()
-        if data and not data.endswith(b"\n"):
-            with open(self.csv_path, "r+b") as fh:
-                fh.truncate(data.rfind(b"\n") + 1)
+        cut_torn_line(self.csv_path, _read(self.csv_path))
 
     def append(self, rows: list[dict]) -> None:
         """Append whole rows: one ``write`` of complete lines, then ``fsync``."""
         if not rows:
             return
-        data = _lines(rows, self.columns)
-        fd = os.open(self.csv_path, os.O_WRONLY | os.O_APPEND)
-        try:
-            view = memoryview(data)
-            while view:  # a regular file takes it in one write; a short write is finished
-                view = view[os.write(fd, view):]
-            os.fsync(fd)
-        finally:
-            os.close(fd)
+        append_durably(self.csv_path, _lines(rows, self.columns))
 
     def rewrite(self, rows: list[dict]) -> Path:
         """points.csv as the study's table: these rows, in order, written atomically."""

@@ -39,7 +39,8 @@ import itertools
 import json
 import numbers
 from dataclasses import dataclass
-from enum import Enum
+
+from cdr_design.spec.model import Word
 from pathlib import Path
 from typing import Any
 
@@ -64,7 +65,7 @@ BASE_FAMILY = "base"
 MAX_SEEDS = 1_000_000
 
 
-class Measure(str, Enum):
+class Measure(Word):
     """What each point runs (``design`` always; the rest when listed)."""
 
     DESIGN = "design"
@@ -73,7 +74,7 @@ class Measure(str, Enum):
     EXACT = "exact"
 
 
-class FailureKind(str, Enum):
+class FailureKind(Word):
     NONE = "none"
     EACH_EDGE = "each_edge"
     RANDOM = "random"
@@ -256,8 +257,9 @@ def _failures(value: Any) -> Failures:
             else:
                 seeds = _integers(raw, f"{where}.seeds", 0)
         return Failures(FailureKind.RANDOM, count, seeds)
+    words = (FailureKind.NONE.value, FailureKind.EACH_EDGE.value)
     raise SpecError(where, f"expected none, each_edge or {{random: K, seeds: S}} (K links removed, S seeds: "
-                           f"a count, a list or {{from, to}}), found {describe(value)}")
+                           f"a count, a list or {{from, to}}), found {describe(value)}{did_you_mean(value, words)}")
 
 
 def _path(path: str) -> None:

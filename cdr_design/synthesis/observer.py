@@ -202,7 +202,7 @@ def certify(Q: np.ndarray, A_H: np.ndarray, H: np.ndarray, method: str, solver: 
             f"observer LMI (4){at_rate(beta)}: the {method} route (solver {solver}, status {status}) "
             f"certified (4), but the problem is numerically ill-conditioned at this scale: the "
             f"observer A_H - G H{f' + {beta:g} I' if beta > 0 else ''} has spectral abscissa "
-            f"{unit.value:.3e} (certified decay rate {-m_max / q_max:.3e}), not below "
+            f"{unit.value:.3e} (Lyapunov rate of V = e'Qe {-m_max / q_max:.3e}), not below "
             f"-{-unit.bound:.2g}, the rounding margin of its eigenvalues, with {scale_note(A_H, n)}. "
             "Rescale the states, the disturbance or time so that these norms are comparable."
         )

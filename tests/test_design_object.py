@@ -1,11 +1,10 @@
-"""A notebook user's Design, attacked (review of issue 17, "One door per verb").
+"""A notebook user's Design against its promises (an adversarial review found the defects
+these tests now pin as fixed).
 
-The one ``Design`` promises a frozen object whose ``gains`` are a read-only mapping of
+The one ``Design`` is a frozen object whose ``gains`` are a read-only mapping of
 read-only arrays, whose document is built once and saved as built, that copies and
 pickles like any value, whose design keys are overridden through the spec parser, and
-whose choices come with "did you mean".  Each defect found is one test marked
-``xfail(strict=True)`` asserting the right behaviour; the plain tests pin what was
-checked and holds.
+whose choices come with "did you mean".
 """
 
 from __future__ import annotations
@@ -36,8 +35,6 @@ def fresh():
 # ----------------------------------------------------------------------------- defects
 
 
-@pytest.mark.xfail(strict=True, reason="Design.margins is the very dict the built document holds: a notebook's "
-                                       "edit of d.margins is written by d.save() (the document is not 'saved as built')")
 def test_editing_the_margins_a_design_hands_out_does_not_change_what_it_saves(tmp_path):
     d = fresh()
     try:
@@ -50,8 +47,6 @@ def test_editing_the_margins_a_design_hands_out_does_not_change_what_it_saves(tm
     assert d.document()["margins"]["c"] == 10.0
 
 
-@pytest.mark.xfail(strict=True, reason="the read-only gains own their data, and ndarray.resize ignores the "
-                                       "WRITEABLE flag: d.gains['K'].resize((2, 2)) rewrites the design's K in place")
 def test_the_read_only_gains_cannot_be_resized_in_place():
     d = fresh()
     K = d.gains["K"]
@@ -63,8 +58,6 @@ def test_the_read_only_gains_cannot_be_resized_in_place():
     assert np.array_equal(d.gains["K"], np.array(d.document()["gains"]["K"]))
 
 
-@pytest.mark.xfail(strict=True, reason="once d.gains has been read, the cached MappingProxyType makes "
-                                       "copy.deepcopy(d) and pickle.dumps(d) raise TypeError")
 @pytest.mark.parametrize("how", ["deepcopy", "pickle"])
 def test_a_design_whose_gains_were_read_still_copies_and_pickles(how):
     d = fresh()
@@ -74,15 +67,12 @@ def test_a_design_whose_gains_were_read_still_copies_and_pickles(how):
     assert other.document() == d.document()
 
 
-@pytest.mark.xfail(strict=True, reason="the normalised spec writes recipe: auto, a key the user never wrote, so "
-                                       "switching a leader-follower spec to leaderless is refused naming design.recipe")
 def test_design_keys_can_switch_a_leader_follower_spec_to_leaderless(paper):
     d = cdr.design(paper.spec, mode="leaderless", leader=None)
-    assert d.mode.value == "leaderless" and d.spec.design.recipe is None
+    assert d.mode.value == "leaderless" and d.spec.normalised()["design"]["recipe"] is None
+    assert cdr.design(paper.spec, mode="leaderless").mode.value == "leaderless"  # leader: not read there, dropped
 
 
-@pytest.mark.xfail(strict=True, reason="the choices of cdr.simulate(method=) and Design.to_statespace(kind=) "
-                                       "are refused without 'did you mean', unlike every spec choice")
 @pytest.mark.parametrize("call, suggestion", [
     (lambda d: cdr.simulate(d, method="BDF", horizon=1), "'bdf'"),
     (lambda d: d.to_statespace("observer-error"), "'observer_error'"),
@@ -93,8 +83,6 @@ def test_an_option_choice_off_by_its_case_or_a_dash_says_did_you_mean(paper, cal
     assert err.value.exit_code == 2 and f"did you mean {suggestion}" in err.value.message
 
 
-@pytest.mark.xfail(strict=True, reason="Design.save prints its notes on stale temporaries to stderr: a library "
-                                       "call that prints (README: 'Library calls never print and never exit')")
 def test_design_save_prints_nothing_when_it_cleans_up_a_temporary(paper, tmp_path, capfd):
     stale = tmp_path / ".g.json.abcd1234.tmp"
     stale.write_text("left by a killed run")
@@ -105,9 +93,6 @@ def test_design_save_prints_nothing_when_it_cleans_up_a_temporary(paper, tmp_pat
     assert capfd.readouterr() == ("", "")
 
 
-@pytest.mark.xfail(strict=True, reason="SimulationResult says its arrays are read-only, but the cached "
-                                       "disagreement and observer_error series are writeable: an edit changes what "
-                                       "run.plot() draws afterwards")
 @pytest.mark.parametrize("series", ["disagreement", "observer_error"])
 def test_a_runs_cached_series_are_read_only(paper, series):
     run = cdr.simulate(paper, horizon=2, samples=21)
@@ -116,9 +101,6 @@ def test_a_runs_cached_series_are_read_only(paper, series):
         values[0] = 0.0
 
 
-@pytest.mark.xfail(strict=True, reason="cdr.verify takes a str for JSON text only when it starts with '{': a "
-                                       "document behind a byte-order mark, or in a list, is taken for a path and "
-                                       "refused with the whole text as the field (7.5 kB, 'File name too long')")
 @pytest.mark.parametrize("wrap", ["\ufeff{}", "[{}]"], ids=["byte-order mark", "in a list"])
 def test_verify_of_json_text_that_is_not_a_bare_object_is_refused_briefly(paper, wrap):
     text = wrap.format(json.dumps(paper.document()))

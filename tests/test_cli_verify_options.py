@@ -1,11 +1,11 @@
-"""cdr-verify's and cdr-design's options and outputs attacked (review of issue 17).
+"""cdr-verify's and cdr-design's options and outputs against their contract (an adversarial
+review found the defects these tests now pin as fixed).
 
 Bad input is one paragraph on stderr naming the option, exit 2, refused before any work
 and with nothing written; ``--json`` puts only JSON on stdout; a failed run's outputs
-are written and marked; Ctrl-C is one line naming what it keeps.  Each defect found is
-one test marked ``xfail(strict=True)`` asserting the right behaviour; the plain tests pin
-what was checked and holds.  The commands run in-process through their ``main`` (so
-that the last line of defence, exit 3, is part of what is tested).
+are written and marked; Ctrl-C is one line naming what it keeps.  The commands run
+in-process through their ``main`` (so that the last line of defence, exit 3, is part of
+what is tested).
 """
 
 from __future__ import annotations
@@ -55,16 +55,12 @@ def sigint(*_args, **_kwargs):
 # ----------------------------------------------------------------------------- defects
 
 
-@pytest.mark.xfail(strict=True, reason="--method is checked by Click's Enum, not by the one door: a three-line "
-                                       "usage error, and no 'did you mean'")
 def test_a_method_in_capitals_is_one_line_with_did_you_mean(gains, monkeypatch, capsys):
     code, out, err = verify([gains, "--method", "BDF"], monkeypatch, capsys)
     assert code == 2 and out == ""
     assert one_error_line(err, "--method") and "did you mean 'bdf'" in err
 
 
-@pytest.mark.xfail(strict=True, reason="--plots keeps file_okay=False and --save dir_okay=False: Click refuses them "
-                                       "with its own three-line usage text (the comment says 'No Click checks on the paths')")
 @pytest.mark.parametrize("option", ["--plots", "--save"])
 def test_a_plots_file_or_a_save_folder_is_refused_as_one_paragraph(gains, tmp_path, monkeypatch, capsys, option):
     target = tmp_path / "a file" if option == "--plots" else tmp_path
@@ -75,9 +71,6 @@ def test_a_plots_file_or_a_save_folder_is_refused_as_one_paragraph(gains, tmp_pa
     assert one_error_line(err, option), err
 
 
-@pytest.mark.xfail(strict=True, reason="check_outputs judges only --save by the output-path rule and --plots by "
-                                       "existence: these are refused after the re-check (and the simulation), with "
-                                       "the report already on stdout")
 @pytest.mark.parametrize("case", ["same path for both", "a figure's name is a folder", "plots under a file"])
 def test_unusable_outputs_are_refused_before_any_work(gains, tmp_path, monkeypatch, capsys, case):
     if case == "same path for both":
@@ -95,8 +88,6 @@ def test_unusable_outputs_are_refused_before_any_work(gains, tmp_path, monkeypat
     assert err.startswith("cdr-verify: error: --")
 
 
-@pytest.mark.xfail(strict=True, reason="--save naming one of the --plots figures is accepted: the .npz silently "
-                                       "replaces fig1_first_state.png, exit 0, 'wrote 5 figures' lists it twice")
 def test_save_over_one_of_the_figures_is_refused(gains, tmp_path, monkeypatch, capsys):
     figs = tmp_path / "figs"
     figs.mkdir()  # the folder of a previous run (a new folder is refused: --save's folder does not exist)
@@ -105,23 +96,17 @@ def test_save_over_one_of_the_figures_is_refused(gains, tmp_path, monkeypatch, c
     assert not any(figs.iterdir())
 
 
-@pytest.mark.xfail(strict=True, reason="--certificates-only refuses --horizon, --save and --plots as needing the "
-                                       "simulation, but silently ignores --method")
 def test_certificates_only_refuses_a_method_as_it_refuses_a_horizon(gains, monkeypatch, capsys):
     code, out, err = verify([gains, "--certificates-only", "--method", "bdf"], monkeypatch, capsys)
     assert code == 2 and out == "" and one_error_line(err, "--method") and "--certificates-only" in err
 
 
-@pytest.mark.xfail(strict=True, reason="a subnormal horizon passes the horizon rule; the stiff propagator then "
-                                       "raises a raw ValueError (non-uniform grid): exit 3, 'this is a bug'")
 def test_a_subnormal_horizon_is_never_an_internal_error(gains, monkeypatch, capsys):
     code, out, err = verify([gains, "--horizon", "1e-310", "--method", "stiff", "--json"], monkeypatch, capsys)
     assert code in (1, 2), err
     assert "internal error" not in err
 
 
-@pytest.mark.xfail(strict=True, reason="cdr-sweep interrupted before anything was written says the points are "
-                                       "'kept in <out>/points.csv', a file that does not exist")
 def test_cdr_sweep_interrupted_before_any_point_names_no_file_it_has_not_written(tmp_path, monkeypatch, capsys):
     import cdr_design.sweep.session as session
     from cdr_design.cli.sweep import main
