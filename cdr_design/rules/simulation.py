@@ -8,7 +8,7 @@ import numpy as np
 
 from cdr_design.rules.core import EPS, Verdict
 
-__all__ = ["LEADER_RTOL", "SETTLE_FRACTION", "GAIN_SETTLE_RTOL", "nondecreasing_slack", "MIN_SAMPLE_STEP", "sample_step", "resolvable_growth", "GRID_STEP_ULPS", "uniform_grid", "STIFF_TARGET", "STIFF_SAFETY", "STIFF_RTOL_FLOOR", "stiff_accepted", "stiff_rtol", "STIFF_PHASE_LIMIT", "STIFF_NEGLIGIBLE_DECAY", "stiff_resolvable"]
+__all__ = ["LEADER_RTOL", "SETTLE_FRACTION", "GAIN_SETTLE_RTOL", "nondecreasing_slack", "resolvable_growth", "GRID_STEP_ULPS", "uniform_grid", "STIFF_TARGET", "STIFF_SAFETY", "STIFF_RTOL_FLOOR", "stiff_accepted", "stiff_rtol", "STIFF_PHASE_LIMIT", "STIFF_NEGLIGIBLE_DECAY", "stiff_resolvable"]
 
 # ------------------------------------------------------- simulation verdicts
 # The simulator is not a proof; these say how closely a trajectory must show what the
@@ -35,24 +35,6 @@ def nondecreasing_slack(gains_max: float, integrator_rtol: float) -> float:
     which is controlled to ``rtol`` relative to the gain; ten times that is noise.
     """
     return 10.0 * integrator_rtol * max(1.0, abs(gains_max))
-
-
-#: The least output step ``horizon / (samples - 1)``: the smallest normal float.
-MIN_SAMPLE_STEP = float(np.finfo(float).tiny)
-
-
-def sample_step(horizon: float, samples: int) -> Verdict:
-    """``horizon / (samples - 1) >= MIN_SAMPLE_STEP``: the output step is a normal float.
-
-    Below it the step is subnormal (or rounds to 0): the sample times ``linspace(0, horizon,
-    samples)`` are no longer uniform to a relative ``eps`` of the step, since a subnormal
-    number has fewer significant bits, and every route that steps by ``h`` (``expm(A h)``,
-    the stiff propagator's uniform grid, BDF's ``t_eval``) breaks its own contract.  The
-    bound is the float format's, not a physical time scale: any unit of time is allowed
-    whose steps a float can hold.  ``value`` is the step, ``bound`` the least one.
-    """
-    h = float(horizon) / max(int(samples) - 1, 1)
-    return Verdict(bool(h >= MIN_SAMPLE_STEP), h, MIN_SAMPLE_STEP, h - MIN_SAMPLE_STEP)
 
 
 def resolvable_growth(tolerance: float, integrator_rtol: float) -> float:

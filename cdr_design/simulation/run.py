@@ -19,7 +19,6 @@ from typing import Any
 import numpy as np
 
 from cdr_design.errors import InputError, SimulationError, SpecError
-from cdr_design.rules import sample_step
 from cdr_design.simulation.initial import initial_states
 from cdr_design.simulation.methods import check_method
 from cdr_design.spec import Mode, Spec
@@ -54,14 +53,7 @@ def simulation_spec(spec: Spec, *, horizon: Any = None, x0: Any = None, w0: Any 
         changes["w0"] = _initial(w0, "w0", spec)
     if not changes:
         return spec
-    sim = dataclasses.replace(spec.simulation, **changes)
-    step = sample_step(sim.horizon, sim.samples)
-    if not step.holds:
-        where = "horizon" if horizon is not None else "samples"
-        raise InputError(where, f"the output step horizon / (samples - 1) = {step.value:.3g} s is below the least "
-                                f"normal float {step.bound:.3g}: the sample times would not be uniform; expected a "
-                                "longer horizon or fewer samples")
-    return dataclasses.replace(spec, simulation=sim)
+    return dataclasses.replace(spec, simulation=dataclasses.replace(spec.simulation, **changes))
 
 
 def check_simulation_memory(spec: Spec, given: bool = False) -> None:

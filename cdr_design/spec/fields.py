@@ -19,7 +19,7 @@ from cdr_design.errors import SpecError, did_you_mean
 
 __all__ = ["describe", "plural", "agents_phrase", "fmt", "is_real", "real", "positive", "at_most", "horizon", "weight",
            "integer", "string", "did_you_mean", "choice", "section", "column_hint", "row_hint", "matrix", "rows", "cols",
-           "square", "labels", "MAX_ENTRY", "WEIGHT_RANGE", "MAX_GAIN", "MAX_HORIZON", "MAX_INTEGER", "may_underflow",
+           "square", "labels", "MAX_ENTRY", "WEIGHT_RANGE", "MAX_GAIN", "MAX_HORIZON", "MIN_HORIZON", "MAX_INTEGER", "may_underflow",
            "SMALLEST_FLOAT", "underflows", "underflow_error"]
 
 # --------------------------------------------------------------------- messages
@@ -102,6 +102,14 @@ MAX_ENTRY = 1e12
 WEIGHT_RANGE = (1e-9, 1e9)
 MAX_GAIN = 1e12
 MAX_HORIZON = 1e6
+#: The least horizon (seconds): then every output step ``horizon / (samples - 1)`` of any
+#: sample count the format admits (at most MAX_INTEGER, about 9.2e18) is at least 1e-299, a
+#: normal float; a subnormal step (or one that rounds to 0) has fewer significant bits, so
+#: the sample times ``linspace(0, horizon, samples)`` would not be uniform to a relative eps
+#: of the step, and every route that steps by it (expm of the step, the stiff propagator's
+#: uniform grid, BDF's t_eval) would break its contract.  The format's bound, not a physical
+#: time scale: any unit of time whose steps a float can hold is allowed.
+MIN_HORIZON = 1e-280
 #: ``design.decay_rate`` (1/s): beyond this the LQR on A + beta I and the LMI on
 #: A_H + beta I ask for gains of order beta, far outside any plant's scale.
 MAX_DECAY_RATE = 1e6
@@ -117,9 +125,13 @@ def at_most(value: float, where: str, what: str, limit: float) -> float:
 
 
 def horizon(value: Any, where: str) -> float:
-    """A simulated time in seconds: > 0 and at most :data:`MAX_HORIZON` (``simulation.horizon``,
-    ``cdr-verify --horizon``, ``cdr.simulate(horizon=)``: one rule)."""
-    return at_most(positive(value, where, "a horizon in seconds > 0"), where, "a horizon in seconds", MAX_HORIZON)
+    """A simulated time in seconds: in [:data:`MIN_HORIZON`, :data:`MAX_HORIZON`]
+    (``simulation.horizon``, ``cdr-verify --horizon``, ``cdr.simulate(horizon=)``: one rule)."""
+    out = at_most(positive(value, where, "a horizon in seconds > 0"), where, "a horizon in seconds", MAX_HORIZON)
+    if out < MIN_HORIZON:
+        raise SpecError(where, f"expected a horizon in seconds of at least {MIN_HORIZON:g} (below it the output "
+                               f"steps are not normal floats and the sample times not uniform), found {out!r}")
+    return out
 
 
 def weight(value: Any, where: str) -> float:

@@ -31,7 +31,7 @@ from cdr_design.spec.graph_parser import parse_graph
 from cdr_design.spec.limits import check_memory
 from cdr_design.spec.table import default, keys, required
 from cdr_design.spec.yamlio import load_yaml_file
-from cdr_design.rules import MATCHED_RTOL, matched_residual, sample_step
+from cdr_design.rules import MATCHED_RTOL, matched_residual
 
 # ----------------------------------------------------------------------- parts
 
@@ -138,11 +138,6 @@ def _parse_simulation(sec: Any, system: System, graph: Graph) -> SimulationSpec:
             raise SpecError(
                 "simulation.tolerance", f"expected a number in (0, 1), found {fmt(tolerance)}"
             )
-    step = sample_step(horizon, samples)
-    if not step.holds:
-        raise SpecError("simulation.horizon", f"the output step horizon / (samples - 1) = {step.value:.3g} s is below "
-                                              f"the least normal float {step.bound:.3g}: the sample times would not be "
-                                              "uniform; expected a longer horizon or fewer samples")
     x0 = None if get("x0") is None else initial_states(get("x0"), "simulation.x0", system, graph.N)
     w0 = None if get("w0") is None else initial_states(get("w0"), "simulation.w0", system, graph.N)
     return SimulationSpec(

@@ -21,7 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Union as _U
 
-from cdr_design.spec.fields import (GAIN_BOUND_RANGE, MAX_DECAY_RATE, MAX_ENTRY, MAX_GAIN, MAX_HORIZON,
+from cdr_design.spec.fields import (GAIN_BOUND_RANGE, MAX_DECAY_RATE, MAX_ENTRY, MAX_GAIN, MAX_HORIZON, MIN_HORIZON,
                                     MAX_INTEGER, WEIGHT_RANGE)
 from cdr_design.spec.model import (DEFAULT_C0, DEFAULT_HORIZON, DEFAULT_SAMPLES, DEFAULT_SEED,
                                    DEFAULT_TOLERANCE, CChoice, Coupling, KChoice, Mode, ObserverRoute,
@@ -160,7 +160,7 @@ FIELDS: tuple[Field, ...] = (
     Field("design.observer", Choice(ObserverRoute), False, ObserverRoute.AUTO,
           "How Q of LMI (4) is found: auto | lmi | riccati (auto: by the order and the objectives)."),
     # -- simulation
-    Field("simulation.horizon", Number(exclusive_minimum=0, maximum=MAX_HORIZON), False, DEFAULT_HORIZON,
+    Field("simulation.horizon", Number(minimum=MIN_HORIZON, maximum=MAX_HORIZON), False, DEFAULT_HORIZON,
           "The simulated time in seconds (> 0)."),
     Field("simulation.seed", _count(0), False, DEFAULT_SEED,
           "x0 and w0 are drawn from it (standard normal) unless given."),
