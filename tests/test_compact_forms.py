@@ -22,7 +22,8 @@ from cdr_design.gains.format import FORMAT
 from cdr_design.gains.reader import parse_gains_text
 from cdr_design.pipeline import design
 from cdr_design.spec import parse_spec, spec_sha256
-from cdr_design.spec.yamlio import FAST_PATH_MIN_CHARS, _fast_regions, load_yaml
+from cdr_design.spec.yaml_regions import fast_regions
+from cdr_design.spec.yamlio import FAST_PATH_MIN_CHARS, MAX_DEPTH, load_yaml
 
 from conftest import CONFIGS
 
@@ -109,7 +110,7 @@ def test_the_hostile_inputs_really_reach_the_fast_path():
                  "duplicate after block", "block inside flow mapping", "block inside flow sequence",
                  "block then a scalar item", "block without final newline", "second document",
                  "beyond float, signed zero, exponent", "very long line"):
-        assert _fast_regions(_HOSTILE[name], FAST_PATH_MIN_CHARS) is not None, name
+        assert fast_regions(_HOSTILE[name], FAST_PATH_MIN_CHARS, MAX_DEPTH) is not None, name
 
 
 def test_generic_yaml_reading_of_json_tokens_is_kept():

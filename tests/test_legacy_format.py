@@ -229,3 +229,22 @@ def test_a_release2_design_key_in_a_release1_spec_is_named(r1, key, value):
     r1["spec"]["design"][key] = value
     err = refusal(r1)
     assert err.field == "spec.design" and f"design.{key}" in str(err)
+
+
+@pytest.mark.parametrize("name", ["release2_yf22", "release2_yf22_fastest"])
+def test_a_gains_file_written_before_the_one_door_refactor_still_verifies_and_proves(name):
+    """Files cdr-design wrote before issue 17 (their margins call the Lyapunov rate decay_rate
+    and the exact route's grid threshold c_min): every claim still verifies and is proven,
+    and they follow the published schema."""
+    import jsonschema
+
+    import cdr_design as cdr
+    from conftest import ROOT
+
+    path = DATA / f"{name}.json"
+    doc = json.loads(path.read_text())
+    assert "decay_rate" in doc["margins"] and "lyapunov_rate" not in doc["margins"]  # the old names
+    report = cdr.verify(path, exact=True)
+    assert report.ok and report.exact.proven, report.summary()
+    schema = json.loads((ROOT / "docs" / "gains.schema.json").read_text())
+    assert jsonschema.Draft202012Validator(schema).is_valid(doc)

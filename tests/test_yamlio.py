@@ -177,6 +177,7 @@ import math  # noqa: E402
 from hypothesis import given, settings, strategies as st  # noqa: E402
 
 from cdr_design.spec import yamlio  # noqa: E402
+from cdr_design.spec.yaml_regions import fast_regions  # noqa: E402
 
 
 def _typed(value):
@@ -202,7 +203,7 @@ def _both(text: str):
 
 
 def _takes_fast_path(text: str) -> bool:
-    fast = yamlio._fast_regions(text, 1)
+    fast = fast_regions(text, 1, yamlio.MAX_DEPTH)
     if fast is None:
         return False
     try:
@@ -338,7 +339,7 @@ def test_fast_path_matches_pyyaml_on_random_flow_lists(values, block):
 
 def test_a_block_sequence_of_flow_lists_is_one_region():
     text = "name: x\nedges:\n" + "".join(f"  - [{k}, {k + 1}]\n" for k in range(1, 3000)) + "agents: 3000\n"
-    marked, found = yamlio._fast_regions(text, yamlio.FAST_PATH_MIN_CHARS)
+    marked, found = fast_regions(text, yamlio.FAST_PATH_MIN_CHARS, yamlio.MAX_DEPTH)
     assert [m[-1] for m in found] == ["b"] and marked.count("\n") == text.count("\n")
     assert _takes_fast_path(text)
     data = load_yaml(text, "x")
@@ -424,8 +425,26 @@ def test_a_fast_path_region_counts_its_own_nesting():
     keys = "".join("  " * k + f"k{k}:\n" for k in range(61))
     row = "[" + ", ".join(["[1, 2]"] * 600) + "]"
     text = keys + "  " * 61 + f"x: [{row}]\n"
-    assert yamlio._fast_regions(text, yamlio.FAST_PATH_MIN_CHARS) is not None
+    assert fast_regions(text, yamlio.FAST_PATH_MIN_CHARS, yamlio.MAX_DEPTH) is not None
     err = _error(text)
     assert err.field == "spec.yaml" and f"more than the limit of {yamlio.MAX_DEPTH}" in err.message
     shallower = "".join("  " * k + f"k{k}:\n" for k in range(58)) + "  " * 58 + f"x: [{row}]\n"
     assert _takes_fast_path(shallower) and load_yaml(shallower, "spec.yaml") == load_yaml(shallower, "x", fast_min=None)
+
+
+@pytest.mark.parametrize("text, field", [
+    ("simulation:\n  seed: 1" + "0" * 5000 + "\n", "simulation.seed"),
+    ("system:\n  A: [[1, -" + "9" * 4400 + "]]\n", "system.A[0][1]"),
+])
+def test_an_integer_longer_than_python_reads_is_refused_naming_its_field(tmp_path, text, field):
+    """Past Python's int-digit limit the reader's message was Python's ("use
+    sys.set_int_max_str_digits()"), naming the file: now the field, in the format's words."""
+    from cdr_design.errors import SpecError
+    from cdr_design.spec.yamlio import load_yaml_file
+
+    path = tmp_path / "long.yaml"
+    path.write_text(text)
+    with pytest.raises(SpecError) as err:
+        load_yaml_file(path)
+    assert err.value.field == field and "digits" in err.value.message
+    assert "set_int_max_str_digits" not in err.value.message
