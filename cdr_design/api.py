@@ -177,7 +177,7 @@ def _not_json(value: Any, path: str) -> tuple[str, str] | None:
 
 def simulate(source: Design | CertificateReport | dict | str | os.PathLike, *, horizon: float | None = None,
              x0: Any = None, w0: Any = None, samples: int | None = None, method: str = "auto",
-             progress=None) -> SimulationResult:
+             progress=None, max_seconds: float | None = None) -> SimulationResult:
     """Simulate the closed-loop network of a certified design and judge it.
 
     Parameters
@@ -193,9 +193,13 @@ def simulate(source: Design | CertificateReport | dict | str | os.PathLike, *, h
     samples : int, optional
         Output times ``linspace(0, horizon, samples)`` (default: the spec's, 401).
     method : str
-        The integrator (``cdr-verify --method``): auto, expm, series, sparse, stiff, bdf.
+        The integrator (``cdr-verify --method``): auto, expm, series, sparse, stiff, bdf,
+        spectral.
     progress : callable, optional
         Told the fraction of the run done, in [0, 1].
+    max_seconds : float, optional
+        Refuse a run expected to take longer (``cdr-verify --max-seconds``; default one
+        hour, ``inf`` for no limit): the estimate comes before any work.
 
     Returns
     -------
@@ -210,17 +214,19 @@ def simulate(source: Design | CertificateReport | dict | str | os.PathLike, *, h
     CertificateError
         The document's certificates fail their re-check (exit 1).
     InputError, SpecError
-        A bad ``horizon``, ``x0``, ``w0``, ``samples``, ``method`` or ``progress`` (exit 2).
+        A bad ``horizon``, ``x0``, ``w0``, ``samples``, ``method``, ``progress`` or
+        ``max_seconds``, or a run expected to take longer than ``max_seconds`` (exit 2).
     SimulationError
         The integration failed (exit 1).
     """
     from cdr_design.simulation.run import simulate as run
 
     if isinstance(source, Design):  # certified when it was designed
-        return source.simulate(horizon=horizon, x0=x0, w0=w0, samples=samples, method=method, progress=progress)
+        return source.simulate(horizon=horizon, x0=x0, w0=w0, samples=samples, method=method, progress=progress,
+                               max_seconds=max_seconds)
     ver = source if isinstance(source, CertificateReport) else verify(source)
     if not ver.ok:
         failed = ", ".join(c.key for c in ver.failed) or "exact proofs"
         raise CertificateError("source", f"the document's certificates do not hold ({failed}): not simulated")
     return run(ver.spec, ver.document["gains"], certificates=ver.checks, horizon=horizon, x0=x0, w0=w0,
-               samples=samples, method=method, progress=progress)
+               samples=samples, method=method, progress=progress, max_seconds=max_seconds)

@@ -254,7 +254,7 @@ class Design:
     def simulate(self, **options) -> SimulationResult:
         """Simulate this design's network and judge it: :func:`cdr_design.simulation.run.simulate`
         (``cdr.simulate``) with this design's spec and gains; the same options
-        (``horizon``, ``x0``, ``w0``, ``samples``, ``method``, ``progress``)."""
+        (``horizon``, ``x0``, ``w0``, ``samples``, ``method``, ``progress``, ``max_seconds``)."""
         from cdr_design.simulation.run import simulate
 
         checks = self.certificate.checks if self.certificate is not None else ()

@@ -1,4 +1,5 @@
-"""BLAS on one thread for the small dense work: :class:`one_blas_thread`.
+"""BLAS on one thread for the small dense work (:class:`one_blas_thread`), on every core
+for the large (:class:`all_blas_threads`).
 
 The design and the certificate re-check do thousands of small dense operations (6 x 6
 Riccati and Lyapunov solves, eigenvalues of n + s blocks, Cholesky of Q).  On such
@@ -7,7 +8,9 @@ computing, and on a busy machine a thread that is not scheduled stalls the other
 6 x 6 Riccati solve measured 16 ms with two OpenBLAS threads on a loaded 2-core
 machine against 1 ms on one (issue 9; ``bench/large.py`` measures it again, with and
 without, in the same run).  The large work here is sparse (scipy.sparse, SuperLU,
-ARPACK), which the BLAS thread count does not speed up.
+ARPACK), which the BLAS thread count does not speed up; the exception is the spectral
+route's dense basis and back transform (``N x N`` products and decompositions, N in the
+thousands), which run under :class:`all_blas_threads`.
 
 ``threadpoolctl`` finds every BLAS loaded in the process (numpy's and scipy's are two
 different OpenBLAS builds in the wheels) and sets their thread count; on exit the
@@ -23,7 +26,7 @@ import sys
 from contextlib import ContextDecorator
 from typing import Any
 
-__all__ = ["one_blas_thread", "blas_threads"]
+__all__ = ["one_blas_thread", "all_blas_threads", "blas_threads", "cores"]
 
 _controller: Any = None
 _modules_seen = -1
@@ -52,6 +55,16 @@ def blas_threads() -> dict[str, int]:
     return {lib.filepath: lib.num_threads for lib in blas.lib_controllers}
 
 
+def cores() -> int:
+    """The cores this process may run on."""
+    import os
+
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
 class one_blas_thread(ContextDecorator):
     """Run the block (or the decorated function) with every BLAS on one thread.
 
@@ -59,12 +72,14 @@ class one_blas_thread(ContextDecorator):
     the thread counts found at that entry.
     """
 
+    threads: int | None = 1
+
     def __init__(self) -> None:
         self._limits: list[Any] = []
 
     def __enter__(self) -> one_blas_thread:
         blas = _blas()
-        limit = blas.limit(limits=1) if blas is not None else None
+        limit = blas.limit(limits=self.threads or cores()) if blas is not None else None
         if limit is not None:
             limit.__enter__()
         self._limits.append(limit)
@@ -74,3 +89,10 @@ class one_blas_thread(ContextDecorator):
         limit = self._limits.pop()
         if limit is not None:
             limit.__exit__(*exc)
+
+
+class all_blas_threads(one_blas_thread):
+    """Run the block with every BLAS on every core this process may use (large dense
+    work inside a caller's :class:`one_blas_thread`)."""
+
+    threads = None

@@ -11,7 +11,7 @@ import typer
 
 from cdr_design.errors import CdrError
 
-__all__ = ["run_app", "fail", "error_line", "interruptible", "interrupted", "interrupted_line", "say_on_stderr", "version_option", "renamed",
+__all__ = ["run_app", "fail", "number", "error_line", "interruptible", "interrupted", "interrupted_line", "say_on_stderr", "version_option", "renamed",
            "INTERRUPTED_EXIT", "INTERNAL_EXIT"]
 
 #: Exit code of a run stopped by Ctrl-C (128 + SIGINT, as shells report it).
@@ -29,6 +29,19 @@ def error_line(prog: str, exc: CdrError) -> str:
     message = " ".join(str(exc.message).split())
     field = " ".join(str(exc.field).split())
     return f"{prog}: error: {field}: {message}" if field else f"{prog}: error: {message}"
+
+
+def number(text: str | None, option: str) -> float | None:
+    """An option's text as a number (``1e-3``, ``inf``), None passing: judged here rather
+    than by Click, so that a refusal reads like every other (one paragraph, exit 2)."""
+    from cdr_design.errors import InputError
+
+    if text is None:
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise InputError(option, f"expected a number, found {text!r}") from None
 
 
 def renamed(exc: CdrError, names: Mapping[str, str]) -> CdrError:

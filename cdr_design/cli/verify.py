@@ -12,7 +12,7 @@ import typer
 from cdr_design.certify.evidence import Status, tally as _tally
 from cdr_design.errors import CdrError, InputError
 from cdr_design.simulation.methods import METHODS, check_method  # not the simulator: --certificates-only
-from ._common import fail, interruptible, run_app, version_option
+from ._common import fail, interruptible, number, run_app, version_option
 
 __all__ = ["app", "main", "format_checks", "tally"]
 
@@ -21,7 +21,7 @@ app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, rich_mar
 
 
 #: The library's argument names as this command's options (in error messages).
-OPTIONS = {"horizon": "--horizon", "method": "--method", "path": "--save"}
+OPTIONS = {"horizon": "--horizon", "method": "--method", "path": "--save", "max_seconds": "--max-seconds"}
 
 
 def _num(x) -> str:
@@ -111,10 +111,16 @@ def verify_command(
                                              "exact), series (Laplacian series on the structured "
                                              "operator), sparse (expm_multiply), stiff (rational steps "
                                              "with sparse LU, for a large coupling gain), bdf (solve_ivp "
-                                             "BDF).")
+                                             "BDF), spectral (the Laplacian's modes, exact at any coupling "
+                                             "gain: circulant and undirected graphs, strongly connected "
+                                             "digraphs up to 2,000 agents).")
                       ] = "auto",
-    horizon: Annotated[float | None, typer.Option("--horizon", metavar="T",
-                                                  help="Simulate T seconds (overrides simulation.horizon).")] = None,
+    horizon: Annotated[str | None, typer.Option("--horizon", metavar="T",
+                                                help="Simulate T seconds (overrides simulation.horizon).")] = None,
+    max_seconds: Annotated[str | None, typer.Option("--max-seconds", metavar="S",
+                                                    help="Refuse, before it starts, a simulation expected to take "
+                                                         "longer than S seconds (default 3600; inf: no limit); "
+                                                         "the refusal says what would fit.")] = None,
     exact: Annotated[bool, typer.Option("--exact",
                                         help="Also prove every claim in exact rational arithmetic, for the "
                                              "gains as written (exit 1 unless all are proven).")] = False,
@@ -139,18 +145,24 @@ def verify_command(
     inputs = [("gains", gains)] + ([("--spec", spec)] if spec is not None else [])
     try:
         check_method(None, method, "--method")  # the word itself; the design's mode is judged later
+        horizon = number(horizon, "--horizon")
+        limit = number(max_seconds, "--max-seconds")
         if certificates_only:  # bad input first, before any work
             given = [name for name, v in (("--save", save), ("--plots", plots), ("--horizon", horizon),
+                                          ("--max-seconds", limit),
                                           ("--method", None if method == "auto" else method)) if v is not None]
             if given:
                 raise InputError(given[0], "needs the simulation, which --certificates-only skips: "
                                            f"drop {' and '.join(given)} or --certificates-only")
         else:
+            from cdr_design.simulation.choice import check_max_seconds
             from cdr_design.simulation.outputs import check_outputs
             from cdr_design.spec.fields import horizon as horizon_rule
 
             if horizon is not None:  # the simulator's own rule, before the (possibly long) re-check
                 horizon_rule(horizon, "--horizon")
+            if limit is not None:
+                check_max_seconds(limit, "--max-seconds")
             check_outputs(plots, save, inputs)
         ver = api.verify(gains, spec=spec, exact=exact)
     except CdrError as exc:
@@ -193,7 +205,7 @@ def verify_command(
         out.echo(f"VERIFIED: {tally(ver.checks, 'certificate')}{proved}.")
         out.finish("VERIFIED")
         return
-    run, written = _simulate(api, ver, method, horizon, plots, save, quiet)
+    run, written = _simulate(api, ver, method, horizon, limit, plots, save, quiet)
     out.doc["simulation"] = {"method": run.method, "samples": int(run.t.size), "horizon": float(run.t[-1]),
                              "checks": [c.to_json() for c in run.checks], "explanation": run.explanation,
                              "written": [str(p) for p in written]}
@@ -221,7 +233,7 @@ def verify_command(
     out.finish("VERIFIED")
 
 
-def _simulate(api, ver, method: str, horizon, plots, save, quiet: bool):
+def _simulate(api, ver, method: str, horizon, limit, plots, save, quiet: bool):
     """``cdr.simulate`` of the verified document, then its outputs (whatever the verdict:
     a failed run's are marked so); the ``--plots`` folder this call created is removed
     again when it fails or is interrupted before anything is in it."""
@@ -235,7 +247,7 @@ def _simulate(api, ver, method: str, horizon, plots, save, quiet: bool):
         raise fail("cdr-verify", exc, OPTIONS) from None
     try:
         with terminal_progress("cdr-verify: simulating", quiet=quiet) as progress:
-            run = api.simulate(ver, horizon=horizon, method=method, progress=progress)
+            run = api.simulate(ver, horizon=horizon, method=method, progress=progress, max_seconds=limit)
         if run.explanation is not None:  # said with this command's option, --horizon
             run = dataclasses.replace(run, explanation=explain(run.spec, ver.checks, run.checks, run.decay,
                                                                "--horizon {}"))

@@ -17,7 +17,8 @@ One module per subject, every name re-exported here (``from cdr_design.rules imp
   Lemma 3's Gershgorin certificate and recipes;
 * :mod:`~cdr_design.rules.coupling_gain`: c against c_min, stored rates and bounds,
   ``c: fastest``, the exact route's proof steps;
-* :mod:`~cdr_design.rules.simulation`: the simulation verdicts and the stiff propagator.
+* :mod:`~cdr_design.rules.simulation`: the simulation verdicts, the stiff propagator and the
+  spectral route.
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ import numpy as np
 
 from cdr_design.rules.core import EPS, Verdict
 
-__all__ = ["LEADER_RTOL", "SETTLE_FRACTION", "GAIN_SETTLE_RTOL", "nondecreasing_slack", "resolvable_growth", "GRID_STEP_ULPS", "uniform_grid", "STIFF_TARGET", "STIFF_SAFETY", "STIFF_RTOL_FLOOR", "stiff_accepted", "stiff_rtol", "STIFF_PHASE_LIMIT", "STIFF_NEGLIGIBLE_DECAY", "stiff_resolvable"]
+__all__ = ["LEADER_RTOL", "SETTLE_FRACTION", "GAIN_SETTLE_RTOL", "nondecreasing_slack", "resolvable_growth", "GRID_STEP_ULPS", "uniform_grid", "STIFF_TARGET", "STIFF_SAFETY", "STIFF_RTOL_FLOOR", "stiff_accepted", "stiff_rtol", "STIFF_PHASE_LIMIT", "STIFF_NEGLIGIBLE_DECAY", "stiff_resolvable", "SPECTRAL_CLUSTER_RTOL", "SPECTRAL_MAX_COND", "SPECTRAL_SAFETY", "spectral_basis", "spectral_rtol"]
 
 # ------------------------------------------------------- simulation verdicts
 # The simulator is not a proof; these say how closely a trajectory must show what the
@@ -134,3 +134,53 @@ def stiff_resolvable(eigenvalues, H: float) -> Verdict:
     live = z[z.real > -STIFF_NEGLIGIBLE_DECAY]
     worst = float(np.abs(live.imag).max()) if live.size else 0.0
     return Verdict(bool(worst <= STIFF_PHASE_LIMIT), worst, STIFF_PHASE_LIMIT, STIFF_PHASE_LIMIT - worst)
+
+
+# ---- the spectral route (cdr_design.simulation.modes, cdr_design.simulation.spectral)
+# When a basis of the Laplacian may carry the simulation, and what the route then claims
+# (docs/maths.md, M19).
+
+#: Eigenvalues of a non-normal Laplacian within this much of each other, relative to
+#: ``max(1, ||L||_1)``, are kept in one block of the Schur route: a Jordan block of size k
+#: is computed as k eigenvalues about ``eps^(1/k) ||L||`` apart (1.5e-8 at k = 2, 6e-6
+#: at k = 3, 1.2e-4 at k = 4), and separating them would need a Sylvester solution of
+#: about their inverse distance.
+SPECTRAL_CLUSTER_RTOL = 1e-3
+#: Largest condition number of the Schur route's basis ``V``: the initial modes
+#: ``V^-1 X0`` are computed to about ``N eps cond(V)`` of the state, which at N = 2,000
+#: and 1e4 is 4e-9, a decade below the claims of the stiff route.
+SPECTRAL_MAX_COND = 1e4
+#: The route claims this many times its rounding estimate (:func:`spectral_rtol`).
+SPECTRAL_SAFETY = 10.0
+
+
+def spectral_basis(cond: float) -> Verdict:
+    """``cond_2(V) <= SPECTRAL_MAX_COND``: the basis may carry the simulation."""
+    cond = float(cond)
+    ok = bool(np.isfinite(cond) and cond <= SPECTRAL_MAX_COND)
+    return Verdict(ok, cond, SPECTRAL_MAX_COND, SPECTRAL_MAX_COND - cond)
+
+
+def spectral_rtol(steps: int, block_states: int, transform: float, cond: float, cancellation: float,
+                  generator: float) -> float:
+    """The spectral route's claimed accuracy, relative to the largest state (docs/maths.md, M19).
+
+    Rounding: each of ``steps`` products of a mode block by its exponential rounds by
+    about ``block_states eps`` of the block; the transforms X -> Z -> X by ``transform
+    eps`` (N for a dense product, log2 N for the FFT).  An error in the modes returns in
+    X through ``|V|``: ``cancellation = max_i (|V| zhat)_i / max |x|``, with ``zhat`` each
+    mode's largest size over the run, measured on the run (about 1 when one mode
+    dominates, up to sqrt(N) when all modes are alike, large when an ill-conditioned
+    basis carries large modes that cancel); the initial modes are off by up to
+    ``transform cond eps``.  SPECTRAL_SAFETY times that.
+
+    The exponentials: scaling and squaring is backward stable, exact for a generator off
+    by about ``eps ||h A_b||_1``, and that error repeats at every step; ``generator =
+    max_i (|V| (g zhat))_i / max |x|`` with ``g_b = ||h A_b||_1`` per mode (large where
+    ``c lambda`` is).  Counted once, without the safety factor: measured against
+    exponentials in 300-bit ball arithmetic (python-flint, the 1,600-agent ring's modes at
+    ``||h A_b||`` from 600 to 1.2e6), scipy's error was 0.1 to 0.25 of ``eps ||h A_b||``.
+    Never below 1e-12 (the exact routes' claim).
+    """
+    rounding = SPECTRAL_SAFETY * ((steps * block_states + transform) * cancellation + transform * cond)
+    return max(1e-12, EPS * float(rounding + steps * generator))

@@ -450,10 +450,18 @@ _ASSEMBLED = {"expm": _integrate_expm, "sparse": _integrate_sparse}
 
 
 def integrate(op: ClosedLoop, route: str, out: np.ndarray, t: np.ndarray,
-              progress: Progress | None = None, growth: float | None = None) -> tuple[str, float]:
+              progress: Progress | None = None, growth: float | None = None, modes=None) -> tuple[str, float]:
     """Fill ``out`` (T, N, d; ``out[0]`` the initial state) along ``route``; return its
     label and relative accuracy (:data:`ROUTE_RTOL`, or what the stiff engine reports).
-    ``growth``: BDF stops there (:func:`bdf_propagate`)."""
+    ``growth``: BDF stops there (:func:`bdf_propagate`).  ``modes``: the Laplacian's
+    basis (:func:`cdr_design.simulation.modes.laplacian_modes`), for ``"spectral"``."""
+    if route == "spectral":  # large dense work (the basis, the back transform): every core
+        from cdr_design.simulation.spectral import integrate_spectral
+
+        label, rtol = integrate_spectral(op, modes, out, t, progress)
+        if op.leader is not None:
+            out[:, op.leader, op.n + op.s:] = 0.0
+        return label, rtol
     # The routes multiply small dense blocks (N x d by d x (K+1)d, or a 600 x 600 matrix
     # by a vector) thousands of times; measured on this 2-core machine under load
     # (N = 10,000, d = 12, K = 23, 50 steps): 6.1 s in those products with OpenBLAS's two

@@ -13,12 +13,13 @@ from cdr_design.errors import InputError, did_you_mean
 
 __all__ = ["METHODS", "check_method"]
 
-#: Integrator choices: ``"auto"`` (:func:`cdr_design.simulation.integrators.choose_integrator`),
+#: Integrator choices: ``"auto"`` (:func:`cdr_design.simulation.choice.choose_route`),
 #: dense ``expm``, the Laplacian ``series``, ``sparse`` (expm_multiply), ``stiff`` (rational
-#: steps with sparse LU) and ``bdf`` (solve_ivp BDF, the stiff route's fallback).  The
+#: steps with sparse LU), ``bdf`` (solve_ivp BDF, the stiff route's fallback) and
+#: ``spectral`` (the Laplacian's modes, exact per mode at any coupling gain).  The
 #: adaptive design takes only ``"auto"``: it is nonlinear, and always integrated by
 #: solve_ivp (:mod:`cdr_design.simulation.adaptive`).
-METHODS: tuple[str, ...] = ("auto", "expm", "series", "sparse", "stiff", "bdf")
+METHODS: tuple[str, ...] = ("auto", "expm", "series", "sparse", "stiff", "bdf", "spectral")
 
 
 def check_method(mode, method, field: str = "method") -> str:

@@ -94,7 +94,7 @@ class _Told:
             raise _CallerRaised(exc) from exc
 
 
-def simulate_gains(spec: Spec, gains: dict, method: str = "auto", progress=None):
+def simulate_gains(spec: Spec, gains: dict, method: str = "auto", progress=None, max_seconds: float | None = None):
     """Simulate ``spec``'s closed loop with ``gains`` (a gains document's ``gains`` section
     or ``Design.gains``: lists or arrays), unjudged: the simulator's ``SimulationResult``."""
     from cdr_design.simulation.simulator import simulate as simulate_arrays
@@ -111,13 +111,15 @@ def simulate_gains(spec: Spec, gains: dict, method: str = "auto", progress=None)
             leader=spec.design.leader if spec.design.mode is Mode.LEADER_FOLLOWER else None,
             x0=x0, w0=w0, horizon=spec.simulation.horizon, samples=spec.simulation.samples,
             method=method, D=spec.system.D, tolerance=spec.simulation.tolerance, progress=progress,
+            max_seconds=max_seconds,
         )
     except RuntimeError as exc:
         raise SimulationError("simulation", f"the integrator failed ({exc})") from None
 
 
 def simulate(spec: Spec, gains: dict, *, certificates=(), horizon: float | None = None, x0: Any = None,
-             w0: Any = None, samples: int | None = None, method: str = "auto", progress=None):
+             w0: Any = None, samples: int | None = None, method: str = "auto", progress=None,
+             max_seconds: float | None = None):
     """Simulate the closed-loop network of a certified design and judge it.
 
     Parameters
@@ -139,6 +141,10 @@ def simulate(spec: Spec, gains: dict, *, certificates=(), horizon: float | None 
         The integrator, one of :data:`cdr_design.simulation.methods.METHODS`.
     progress : callable, optional
         Told the fraction of the run done, in [0, 1].
+    max_seconds : float, optional
+        Refuse, before any work, a fixed-gain run whose time estimate is longer
+        (:func:`cdr_design.simulation.choice.choose_route`; default
+        :data:`~cdr_design.simulation.estimate.DEFAULT_MAX_SECONDS`, ``inf``: no limit).
 
     Returns
     -------
@@ -149,14 +155,18 @@ def simulate(spec: Spec, gains: dict, *, certificates=(), horizon: float | None 
     ------
     InputError, SpecError
         A bad option, named as given (``horizon``, ``samples``, ``x0``, ``w0``,
-        ``method``, ``progress``), or a run too large for this machine (exit 2).
+        ``method``, ``progress``, ``max_seconds``), a run too large for this machine's
+        memory, or one expected to take longer than ``max_seconds`` (exit 2).
     SimulationError
         The integration failed on valid numbers (exit 1).
     """
     from cdr_design.simulation.decay import decay_rate
     from cdr_design.simulation.verdicts import DECAY_KEYS, explain, verdicts
 
+    from cdr_design.simulation.choice import check_max_seconds
+
     check_method(spec.design.mode, method, "method")
+    check_max_seconds(max_seconds)
     if progress is not None and not callable(progress):
         raise InputError("progress", f"expected a callable told the fraction done, found {type(progress).__name__}")
     spec = simulation_spec(spec, horizon=horizon, x0=x0, w0=w0, samples=samples)
@@ -164,7 +174,7 @@ def simulate(spec: Spec, gains: dict, *, certificates=(), horizon: float | None 
     told = _Told(progress) if progress is not None else None
     try:
         with one_blas_thread():
-            sim = simulate_gains(spec, gains, method, told)
+            sim = simulate_gains(spec, gains, method, told, max_seconds)
     except _CallerRaised as raised:  # the caller's own callback failed: its exception, not the integrator's
         raise raised.error from None
     if told is not None and told.last != 1.0:

@@ -40,11 +40,14 @@ x, w, chi, z are read-only views of it (:mod:`cdr_design.simulation.result`).
 
 The fixed-gain designs are linear time-invariant, and :mod:`cdr_design.simulation.integrators`
 integrates them along one of its routes, ``"auto"`` choosing from the operator's size and
-coupling strength (:func:`~cdr_design.simulation.integrators.choose_integrator`): dense ``expm``
+coupling strength (:func:`~cdr_design.simulation.choice.choose_route`): dense ``expm``
 of the assembled matrix for small networks, the Laplacian ``series`` on the structured
 operator (the default beyond), and the ``stiff`` route (rational steps with a sparse LU,
 :mod:`cdr_design.simulation.stiff`, falling back to ``bdf``) when a large c makes the
-coupling stiff; ``sparse`` (``expm_multiply``) and ``bdf`` on request.  The adaptive design
+coupling stiff, unless the Laplacian's modes (:mod:`cdr_design.simulation.spectral`:
+circulant, symmetric, or a dense Schur form) are expected to be faster; ``sparse``
+(``expm_multiply``) and ``bdf`` on request.  A run whose time estimate
+(:mod:`cdr_design.simulation.estimate`) exceeds ``max_seconds`` is refused before it starts.  The adaptive design
 is nonlinear: :mod:`cdr_design.simulation.adaptive`.  ``make bench`` times the routes
 against scipy.
 
@@ -63,8 +66,8 @@ import scipy.sparse.linalg  # noqa: F401 - likewise (expm_multiply)
 from cdr_design.errors import SimulationError
 from cdr_design.rules import resolvable_growth, spectral_abscissa
 from cdr_design.simulation.adaptive import ADAPTIVE_RTOL, simulate_adaptive
-from cdr_design.simulation.integrators import (BDF_RTOL, EXPM_MAX_STATES, SERIES_MAX_STRENGTH_TIME, Progress,
-                                               choose_integrator, coupling_strength, integrate)
+from cdr_design.simulation.choice import check_max_seconds, choose_route
+from cdr_design.simulation.integrators import BDF_RTOL, EXPM_MAX_STATES, SERIES_MAX_STRENGTH_TIME, Progress, integrate
 from cdr_design.simulation.methods import METHODS, check_method
 from cdr_design.simulation.operator import ClosedLoop, closed_loop
 from cdr_design.simulation.problem import MODES, Problem, numerical_failures, trajectory_array, validate
@@ -80,19 +83,20 @@ def _operator(p: Problem, c: float) -> ClosedLoop:
 
 
 def _simulate_lti(p: Problem, method: str, progress: Progress | None,
-                  tolerance: float) -> tuple[np.ndarray, str, float]:
+                  tolerance: float, max_seconds: float) -> tuple[np.ndarray, str, float]:
     """Fixed-gain designs: trajectories (T, N, d), the label and the route's relative accuracy.
 
-    A trajectory that leaves the floating-point range (a diverging network over a long
-    horizon) is a SimulationError that says when, not a verdict judged on inf and nan.
+    The route and its time estimate come first (:func:`~cdr_design.simulation.choice.choose_route`):
+    a run expected to exceed ``max_seconds`` is refused before any work.  A trajectory
+    that leaves the floating-point range (a diverging network over a long horizon) is a
+    SimulationError that says when, not a verdict judged on inf and nan.
     """
     op = _operator(p, p.c)
-    if method == "auto":
-        method = choose_integrator(op.states, coupling_strength(op), float(p.t[-1] - p.t[0]))
+    choice = choose_route(op, p.t, method, max_seconds)
     out = trajectory_array(p)
-    with numerical_failures(method):
-        label, rtol = integrate(op, method, out, p.t, progress,
-                                growth=resolvable_growth(tolerance, BDF_RTOL))
+    with numerical_failures(choice.route):
+        label, rtol = integrate(op, choice.route, out, p.t, progress,
+                                growth=resolvable_growth(tolerance, BDF_RTOL), modes=choice.modes)
     for k in range(p.t.size):  # one sample at a time: no full-size temporary
         if not np.isfinite(out[k]).all():
             raise SimulationError(
@@ -136,6 +140,7 @@ def simulate(
     D=None,
     tolerance: float = DEFAULT_TOLERANCE,
     progress: Progress | None = None,
+    max_seconds: float | None = None,
 ) -> SimulationResult:
     """Simulate the true closed-loop network of one design.
 
@@ -179,14 +184,20 @@ def simulate(
         The consensus tolerance the result will be judged against (adaptive design:
         the integration stops once the states have grown too far to resolve it, see
         :func:`cdr_design.rules.resolvable_growth`).
-    method : {"auto", "expm", "series", "sparse", "stiff", "bdf"}
+    method : {"auto", "expm", "series", "sparse", "stiff", "bdf", "spectral"}
         Integrator of the fixed-gain designs (:mod:`cdr_design.simulation.integrators`):
         dense ``expm`` of the output step, the Laplacian ``series`` on the structured
         operator, sparse ``expm_multiply``, the stiff route (``stiff``: rational steps with
-        sparse LU, on the assembled matrix) or ``bdf`` (solve_ivp BDF, its fallback); ``"auto"`` is :func:`~cdr_design.simulation.integrators.choose_integrator`.
+        sparse LU, on the assembled matrix), ``bdf`` (solve_ivp BDF, its fallback) or
+        ``spectral`` (the Laplacian's modes, :mod:`cdr_design.simulation.spectral`);
+        ``"auto"`` is :func:`~cdr_design.simulation.choice.choose_route`.
         The adaptive design accepts only ``"auto"`` (it always uses ``solve_ivp``).
     progress : callable or None
         Called with the fraction of the run done (in [0, 1]) as it goes.
+    max_seconds : float or None
+        Refuse a fixed-gain run whose time estimate (:mod:`cdr_design.simulation.estimate`)
+        is longer (default :data:`~cdr_design.simulation.estimate.DEFAULT_MAX_SECONDS`;
+        ``inf``: no limit).  The adaptive design's nonlinear run has no estimate.
 
     Returns
     -------
@@ -198,18 +209,21 @@ def simulate(
         A wrong shape or value (a ``ValueError`` too); ``field`` is the argument's
         name and the message starts with it, e.g. ``"x0: expected (5, 4), found (4, 4)"``.
     cdr_design.errors.InputError
-        Field ``method``: not one of :data:`METHODS`, or not ``"auto"`` for the adaptive design.
+        Field ``method``: not one of :data:`METHODS`, not ``"auto"`` for the adaptive design,
+        or ``spectral`` on a network without a usable basis (the reason is said).  Field
+        ``max_seconds``: not a positive number, or the run is expected to take longer.
     cdr_design.errors.SimulationError
         The integration failed on valid numbers (exit 1).
     """
     p = validate(mode, A, B, S, F, adjacency, K, G_x, G_w, c, c0, leader, x0, w0, horizon, samples, D)
     check_method(p.mode, method)
+    limit = check_max_seconds(max_seconds)
     gains = edges = None
     if p.mode is Mode.ADAPTIVE:
         states, gains, edges, label = simulate_adaptive(p, tolerance, progress)
         rtol = ADAPTIVE_RTOL
     else:
-        states, label, rtol = _simulate_lti(p, method, progress, tolerance)
+        states, label, rtol = _simulate_lti(p, method, progress, tolerance, limit)
     n, s = p.n, p.s
     states.flags.writeable = False  # x, w, chi, z below are views of this one array
     return SimulationResult(

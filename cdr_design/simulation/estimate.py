@@ -1,0 +1,188 @@
+"""How long a simulation will take, said before it starts: a cost model per route.
+
+Each route's work is counted from what is known before it runs (N, d, the Laplacian's
+entries, the output samples, the coupling strength ``kappa``, the route's own plan) and
+priced at rates measured on the 2-core machine this toolkit is developed on
+(:data:`RATES`).  It is an estimate, not a bound: a faster machine runs faster, a loaded
+one slower, and the stiff route decides its substeps by a-posteriori checks that no
+count can foresee, so its number is a model of its ladder
+(:mod:`cdr_design.simulation.stiff`) fitted to directed rings.  ``make bench`` prints
+every estimate beside the measured time.
+
+What is counted, per route (T output steps, ``n = N d`` states):
+
+``expm``
+    one dense exponential of ``n x n`` (about ``(12 + squarings) 2 n^3`` flops) and T
+    dense products (``2 n^2`` each).
+``series``
+    its own plan (:func:`cdr_design.simulation.integrators.plan_series`, computed: d x d
+    work): T x substeps x (order sparse products with the ``N x |J|`` error states,
+    ``order + 1`` dense ``N x d`` ones).
+``spectral``
+    the basis (FFT; eigh or the real Schur form and its block diagonalisation, ``c N^3``
+    with c measured), N block exponentials, ``T N (b d)^2`` flops of block products and the
+    back transform (``2 N^2 d`` per sample, or an FFT).
+``stiff``
+    the rational propagator's ladder: the rung expected to pass (one substep when every
+    eigenvalue of L is real, as on undirected graphs and formations whose components are
+    single agents; else ``0.5 (kappa H)^(2/3)`` substeps, rounded up to a power of two, the
+    fit to the directed rings), every cheaper rung tried before it, each a number of
+    sparse LU solves priced by an estimate of the factors' size; beyond its last rung the
+    route falls back to BDF, priced at one solve per ``1 / (0.05 kappa)`` seconds simulated.
+``sparse``, ``bdf``
+    ``expm_multiply``: about ``||A||_1 t`` sparse products; BDF: as in the stiff fallback.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.csgraph
+
+from cdr_design.simulation.operator import ClosedLoop
+
+__all__ = ["RATES", "DEFAULT_MAX_SECONDS", "Estimate", "estimate", "real_spectrum"]
+
+#: Seconds a simulation may be expected to take before it is refused (exit 2, with the
+#: estimate and what would make it feasible): one hour, ``max_seconds`` / ``--max-seconds``
+#: to change it.
+DEFAULT_MAX_SECONDS: float = 3600.0
+
+#: Measured on this 2-core machine (OpenBLAS, two threads for the dense work; one for
+#: the many small products, as the routes run them).
+RATES = {
+    "dense_flops": 5e10,         # large GEMM and LAPACK decompositions, flops per second
+    "small_flops": 3e9,          # batched small products (einsum over d x d blocks)
+    "sparse_entries": 4e8,       # sparse x dense: stored entries times columns per second
+    "lu_solve_entries": 2e9,     # SuperLU triangular solves: factor entries per second
+    "lu_factor_entries": 5e7,    # SuperLU factorisation: factor entries per second
+    "lu_fill": 8.0,              # factor entries per entry of the shifted matrix
+    "eigh_n3": 1.2e-10,          # seconds per N^3, numpy.linalg.eigh
+    "schur_n3": 8e-10,           # seconds per N^3, the Schur route's basis
+    "expm_block_flops": 80.0,    # flops per (block size)^3 of one small expm
+}
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """``seconds`` expected by ``route``, and ``detail``: what was counted.  ``fails``: the
+    route cannot plan this run (it will say why itself, as a SimulationError, at once)."""
+
+    route: str
+    seconds: float
+    detail: str
+    fails: bool = False
+
+
+def real_spectrum(L: sp.spmatrix) -> bool:
+    """Every eigenvalue of L is real by structure: L symmetric, or every strongly connected
+    component a single agent (L is triangular in the components' order)."""
+    csr = sp.csr_array(L)
+    if (csr != csr.T).nnz == 0:
+        return True
+    count = scipy.sparse.csgraph.connected_components(csr, directed=True, connection="strong")[0]
+    return count == csr.shape[0]
+
+
+def _expm(op: ClosedLoop, steps: int, h: float) -> Estimate:
+    n = op.states
+    norm = h * float(abs(op.assembled()).sum(axis=0).max()) if n <= 20000 else math.inf
+    squarings = max(0, math.ceil(math.log2(max(norm, 1.0))))
+    work = (12 + squarings) * 2.0 * n ** 3 / RATES["dense_flops"] + steps * 2.0 * n * n / RATES["small_flops"]
+    return Estimate("expm", work, f"one dense exponential of {n} x {n} and {steps} products")
+
+
+def _series(op: ClosedLoop, steps: int, h: float) -> Estimate:
+    from cdr_design.simulation.integrators import _error_coordinates, plan_series
+
+    try:
+        plan = plan_series(op, h, steps)
+    except FloatingPointError as exc:
+        return Estimate("series", math.inf, f"the series has no plan here ({exc})", fails=True)
+    _, J, I = _error_coordinates(op)
+    N, d, K = op.N, op.d, plan.order
+    per = (K * plan.Ls.nnz * J.size / RATES["sparse_entries"]
+           + (K * 2.0 * N * J.size * I.size + 2.0 * N * d * d) / RATES["small_flops"])
+    return Estimate("series", steps * plan.substeps * per,
+                    f"{plan.substeps} substep(s) of order {K} per output step, {steps} steps")
+
+
+def _spectral(op: ClosedLoop, steps: int, kind: str, block: int = 2) -> Estimate:
+    N, d = op.N, op.d
+    basis = {"fft": 0.0, "eigh": RATES["eigh_n3"] * N ** 3, "schur": RATES["schur_n3"] * N ** 3}[kind]
+    b = 1 if kind in ("fft", "eigh") else block
+    words = 4.0 if kind == "fft" else 1.0  # complex arithmetic
+    exps = N / b * RATES["expm_block_flops"] * (b * d) ** 3 * words / RATES["small_flops"]
+    run = steps * N * 2.0 * b * d * d * words / RATES["small_flops"]
+    back = (steps * N * d * 5.0 * math.log2(max(N, 2)) / RATES["small_flops"] if kind == "fft"
+            else steps * 2.0 * N * N * d / RATES["dense_flops"])
+    return Estimate("spectral", basis + exps + run + back,
+                    f"a {kind} basis of {N} agents, {N} mode exponentials, {steps} steps")
+
+
+def _lu_entries(op: ClosedLoop) -> float:
+    """Entries of one factorisation of ``h A - z I``: the shifted matrix's times a fill."""
+    C = op.coupling_block()
+    per_agent = np.count_nonzero(op.M) + op.d
+    coupling = np.count_nonzero(C) * op.laplacian.nnz
+    return RATES["lu_fill"] * (op.N * per_agent + coupling)
+
+
+def _stiff(op: ClosedLoop, steps: int, h: float, kappa: float, fallback_only: bool = False) -> Estimate:
+    from cdr_design.simulation.stiff import LADDER, START_REFINE, Route
+
+    entries = _lu_entries(op)
+    solve = entries / RATES["lu_solve_entries"]
+    factor = entries / RATES["lu_factor_entries"]
+    bdf_steps = steps + 0.05 * kappa * h * steps
+    bdf = Estimate("bdf", bdf_steps * (solve + 4.0 * op.states * 1e-9) + 10 * factor,
+                   f"BDF, about {bdf_steps:.3g} steps of one sparse LU solve")
+    if fallback_only:
+        return bdf
+    if real_spectrum(op.laplacian):
+        need = 1
+    else:
+        need = 2 ** max(0, math.ceil(math.log2(max(1.0, 0.5 * (kappa * h) ** (2.0 / 3.0)))))
+    seconds, tried = 0.0, 0
+    for route, m in LADDER:
+        tried += 1
+        if route is Route.UNIFORM:
+            # 7 complex solves a step; a failing rung redoes only its first interval
+            start = (m + m * START_REFINE) * 7 * solve + 14 * factor
+            seconds += start if m < need else start + steps * 3 * solve * m + 3 * factor
+        else:
+            seconds += steps * m * 3 * solve + 2 * m * 3 * solve + 6 * factor
+        if m >= need:
+            return Estimate("stiff", seconds, f"the rational propagator at {m} substep(s) per output step "
+                                              f"({tried} attempt(s)), about {entries:.3g} LU entries each")
+    return Estimate("stiff", seconds + bdf.seconds,
+                    f"the rational propagator's {tried} attempts up to {LADDER[-1][1]} substeps, then "
+                    f"{bdf.detail} (its substeps would be about {need})")
+
+
+def estimate(op: ClosedLoop, route: str, t: np.ndarray, kappa: float, kind: str | None = None) -> Estimate:
+    """The expected seconds of ``route`` on this operator and time grid (module docstring).
+
+    ``kappa``: :func:`cdr_design.simulation.integrators.coupling_strength`; ``kind``: the
+    spectral basis (:func:`cdr_design.simulation.modes.spectral_kind`), for that route.
+    """
+    steps = int(t.size - 1)
+    h = float(t[1] - t[0])
+    if route == "expm":
+        return _expm(op, steps, h)
+    if route == "series":
+        return _series(op, steps, h)
+    if route == "spectral":
+        return _spectral(op, steps, kind or "schur")
+    if route == "stiff":
+        return _stiff(op, steps, h, kappa)
+    if route == "bdf":
+        return _stiff(op, steps, h, kappa, fallback_only=True)
+    # sparse: expm_multiply takes about ||A||_1 t products with the assembled matrix
+    A = op.assembled()
+    products = float(abs(A).sum(axis=0).max()) * float(t[-1] - t[0]) + steps
+    return Estimate("sparse", products * A.nnz / RATES["sparse_entries"],
+                    f"about {products:.3g} sparse products (||A||_1 t)")
