@@ -30,7 +30,7 @@ from cdr_design.synthesis.conservatism import Conservatism, conservatism_report
 from cdr_design.synthesis.coupling import DEFAULT_C_FACTOR, default_c
 from cdr_design.synthesis.feedback import Feedback, choose_feedback
 from cdr_design.synthesis.graph import Spectrum, follower_block, laplacian, nonsingular_spectrum, nonzero_spectrum
-from cdr_design.synthesis.lemma3 import Lemma3Result, lemma3
+from cdr_design.synthesis.lemma3 import Lemma3Result, Lemma3Work, lemma3
 from cdr_design.synthesis.observer import ObserverDesign, augmented, riccati_observer
 from cdr_design.synthesis.observer_route import RouteChoice, design_observer
 from cdr_design.synthesis.routes import CouplingResult, certify_coupling
@@ -301,11 +301,13 @@ def design(spec: Spec, *, cross_check: bool = True) -> Design:
 
 
 def _graph_step(spec: Spec, lap, notes: list[str]):
-    """The graph's part of the design: ``(spectrum, lemma3, tried, matrix, lemma3 c_min, its words)``."""
+    """The graph's part of the design: ``(spectrum, lemma3, tried, matrix, lemma3 c_min, its words,
+    the Lemma3Work of Lbar or None)``."""
     graph, mode = spec.graph, spec.design.mode
     if mode is Mode.LEADER_FOLLOWER:
         lbar, _ = follower_block(lap, spec.design.leader)
-        l3, tried = lemma3(lbar, spec.design.recipe)
+        work = Lemma3Work(lbar)  # one LU of Lbar, each P bounded once, for the whole design
+        l3, tried = lemma3(work, spec.design.recipe)
         if len(tried) > 1:
             paper = tried[0]
             notes.append(
@@ -318,7 +320,7 @@ def _graph_step(spec: Spec, lap, notes: list[str]):
             f"Leader-follower: the leader (agent {graph.agents[spec.design.leader]}) takes no control "
             "(u = 0), so its own disturbance is not rejected; the followers track the disturbed "
             "leader (docs/maths.md, M7).")
-        return nonsingular_spectrum(lbar), l3, tried, lbar, l3.c_min, "2 p_max / r0"
+        return nonsingular_spectrum(lbar), l3, tried, lbar, l3.c_min, "2 p_max / r0", work
     if mode is Mode.LEADERLESS:
         spectrum = nonzero_spectrum(lap)
         if not spectrum.covered:
@@ -328,8 +330,8 @@ def _graph_step(spec: Spec, lap, notes: list[str]):
                 f"certified: ARPACK did not show that the least real part of eig(L) is among the "
                 f"{spectrum.eigenvalues.size} eigenvalues nearest 0 that it found. Use mode "
                 "leader-follower (Lemma 3 needs no spectrum) or a smaller network.")
-        return spectrum, None, (), lap, 1.0 / spectrum.least_real_part, "1 / alpha"
-    return nonzero_spectrum(lap, symmetric=True), None, (), None, None, ""  # adaptive: 1/alpha informs
+        return spectrum, None, (), lap, 1.0 / spectrum.least_real_part, "1 / alpha", None
+    return nonzero_spectrum(lap, symmetric=True), None, (), None, None, "", None  # adaptive: 1/alpha informs
 
 
 def _design(spec: Spec, cross_check: bool) -> Design:
@@ -340,7 +342,7 @@ def _design(spec: Spec, cross_check: bool) -> Design:
 
     require(assumption_list(spec, A_H, H, adjacency))
     notes: list[str] = []
-    spectrum, l3, tried, matrix, lemma3_c_min, lemma3_what = _graph_step(spec, laplacian(adjacency), notes)
+    spectrum, l3, tried, matrix, lemma3_c_min, lemma3_what, work = _graph_step(spec, laplacian(adjacency), notes)
     alpha = spectrum.least_real_part if mode is not Mode.LEADER_FOLLOWER else None
     checks = assumption_list(spec, A_H, H, adjacency, alpha)  # Assumption 3 with its margin, alpha
     c0 = float(spec.design.c0) if mode is Mode.ADAPTIVE else None
@@ -365,7 +367,7 @@ def _design(spec: Spec, cross_check: bool) -> Design:
         coupling = certify_coupling(spec, A_H, H, observer.G, observer.rate, matrix, lemma3_c_min,
                                     lemma3_what)
         _require_rate(spec, coupling)
-        conservatism = conservatism_report(spec, A_H, H, observer, coupling, l3, tried, matrix)
+        conservatism = conservatism_report(spec, A_H, H, observer, coupling, l3, tried, matrix, work)
     warnings = _slow_decay(spec, coupling, feedback, observer.rate)
     result = Design(spec=spec, assumptions=tuple(checks), observer=observer, riccati=riccati,
                     feedback=feedback, spectrum=spectrum, lemma3=l3, lemma3_tried=tuple(tried),

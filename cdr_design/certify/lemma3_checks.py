@@ -9,7 +9,7 @@ import scipy.sparse as sp
 
 from cdr_design.certify.evidence import Check
 from cdr_design.synthesis.graph import DENSE_LIMIT, follower_block, nonsingular_spectrum
-from cdr_design.synthesis.lemma3 import Lemma3Result, certified_r0, lemma3, recipe_p
+from cdr_design.synthesis.lemma3 import Lemma3Result, Lemma3Work, certified_r0, lemma3, recipe_p
 from cdr_design.errors import DesignError
 from cdr_design.gains.format import json_safe
 from cdr_design.rules import RECIPE_RTOL, no_worse_than
@@ -95,7 +95,7 @@ def _recipe_checks(doc, spec, lbar, p, r0) -> list[Check]:
                            recipe is expected, None, None, None,
                            f"stored {recipe.value!r}; design.recipe {spec.design.recipe.value!r} "
                            f"chooses {expected.value!r}"))
-    checks.extend(_tried_checks(graph, rows, _sym_scale(lbar, p)))
+    checks.extend(_tried_checks(graph, rows, _sym_scale(lbar.lbar, p)))
     if recipe is Recipe.OPTIMAL:
         if not r0 > 0:
             return checks
@@ -147,7 +147,9 @@ def lemma3_graph_checks(doc, problem: Rebuilt, lbar, followers) -> list[Check]:
     names = [spec.graph.agents[i] for i in followers]
     checks = [Check.of("graph.followers", "certificates.graph.followers are the spec's", graph["followers"] == names,
                        None, None, None, f"stored {graph['followers'][:8]}, the spec's followers {names[:8]}")]
-    checks.extend(guarded("lemma3", "Lemma 3", lambda: _lemma3_checks(doc, spec, lbar)))
+    # one Lemma3Work for this re-check: Lbar factorised once, each P bounded once; nothing
+    # is shared with the design whose numbers are being re-derived
+    checks.extend(guarded("lemma3", "Lemma 3", lambda: _lemma3_checks(doc, spec, Lemma3Work(lbar))))
     return checks
 
 

@@ -64,10 +64,13 @@ def _measure(payload: dict, row: dict) -> None:
         _bounds(result, row)
     elif spec.design.mode is Mode.ADAPTIVE:
         row["decay_rate"] = result.feedback.rate
-    if "certificates" in measures:  # the verifier's own path: the document's JSON text, no cvxpy
-        ver = api.verify(result)
-        if not ver.ok:
-            failed = "; ".join(f"{c.key}: {c.detail}" for c in ver.failed)
+    if "certificates" in measures:
+        # The design re-checked its own document with the verifier's judge (no cvxpy, none of
+        # the design's numbers reused) before returning it: that is this measure.  Running
+        # it again would only repeat the same computation on the same document (issue 19).
+        ver = result.certificate
+        if ver is None or not ver.ok:
+            failed = "; ".join(f"{c.key}: {c.detail}" for c in ver.failed) if ver is not None else "no re-check"
             raise CertificateError("", f"the re-check failed: {failed}")
     if "simulate" in measures:
         run = api.simulate(result)

@@ -72,7 +72,7 @@ def _recipes(lbar, chosen: Lemma3Result, tried) -> list[Lemma3Result]:
     """Each Lemma 3 recipe that applies: the tried ones, and (up to the dense limit) every
     other closed form that is valid on this graph (``optimal`` only when it was asked for)."""
     out = {t.recipe: t for t in tried}
-    if lbar.shape[0] <= DENSE_LIMIT:
+    if lbar.shape[0] <= DENSE_LIMIT:  # lbar: the matrix, or its Lemma3Work
         for recipe in RECIPES:
             if recipe in out or recipe is Recipe.OPTIMAL:
                 continue
@@ -83,8 +83,9 @@ def _recipes(lbar, chosen: Lemma3Result, tried) -> list[Lemma3Result]:
     return [out[r] if out[r] is not None else r for r in RECIPES if r in out]
 
 
-def conservatism_report(spec, A_H, H, observer, cr, l3, tried, matrix) -> Conservatism:
-    """Build the report for a fixed-gain design (module docstring)."""
+def conservatism_report(spec, A_H, H, observer, cr, l3, tried, matrix, work=None) -> Conservatism:
+    """Build the report for a fixed-gain design (module docstring); ``work``: the design's
+    :class:`~cdr_design.synthesis.lemma3.Lemma3Work` of Lbar (its LU and bounds are reused)."""
     G = observer.G
     centers = cr.enclosure.centers if cr.enclosure is not None else None
 
@@ -95,7 +96,7 @@ def conservatism_report(spec, A_H, H, observer, cr, l3, tried, matrix) -> Conser
 
     rows: list[Row] = []
     if spec.design.mode is Mode.LEADER_FOLLOWER:
-        for item in _recipes(matrix, l3, tried):
+        for item in _recipes(work if work is not None else matrix, l3, tried):
             if isinstance(item, Recipe):
                 rows.append(Row(Coupling.LEMMA3, f"Lemma 3, {item.value} recipe: 2 p_max / r0", None,
                                 "certificate", None, "not valid on this graph (r0 <= 0)"))

@@ -20,6 +20,11 @@ r0 is certified, not estimated: below ``graph.DENSE_LIMIT`` followers it is the
 computed lambda_min less its rounding bound; above, the Gershgorin bound (the
 least row sum of the Z-matrix), which is exact arithmetic up to rounding and
 always >= 1 - residual for ``transpose``.
+
+No repeated work: every function takes Lbar or a :class:`Lemma3Work` of it, which
+factorises Lbar once (dense LU, solved with and without transposition: the paper's,
+the transpose and Qu's recipes need both) and evaluates each P once.  A design makes
+one, and its re-check another: the re-check shares nothing with what it re-derives.
 """
 
 from __future__ import annotations
@@ -36,7 +41,7 @@ from cdr_design.spec import Recipe
 from cdr_design.synthesis.graph import DENSE_LIMIT
 from cdr_design.rules import eig_rounding, gershgorin_slack
 
-__all__ = ["Lemma3Result", "lemma3", "certified_r0", "recipe_p", "RECIPES"]
+__all__ = ["Lemma3Result", "Lemma3Work", "lemma3", "certified_r0", "recipe_p", "RECIPES"]
 
 #: The recipes that name one P (``auto`` chooses among them).
 RECIPES = (Recipe.PAPER, Recipe.TRANSPOSE, Recipe.QU, Recipe.OPTIMAL)
@@ -114,13 +119,48 @@ def _triangular(mat: sp.csr_array) -> tuple[np.ndarray, bool] | None:
     return None
 
 
+class Lemma3Work:
+    """One Lbar and the work its recipes share: its dense LU (factorised once, when first
+    needed) and the certified bound of each P already evaluated (keyed by P's bytes: the
+    same P is never bounded twice).  Holds caches, so it is not frozen; one per design, one
+    per re-check, never shared between them."""
+
+    def __init__(self, lbar: sp.sparray):
+        self.lbar = sp.csr_array(lbar, dtype=float)
+        self._lu = None
+        self._bounds: dict[bytes, tuple[float, float, str, float | None]] = {}
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.lbar.shape
+
+    def solve(self, rhs: np.ndarray, transpose: bool) -> np.ndarray:
+        if self.lbar.shape[0] <= DENSE_LIMIT:
+            import scipy.linalg
+
+            if self._lu is None:
+                self._lu = scipy.linalg.lu_factor(self.lbar.toarray())
+            return scipy.linalg.lu_solve(self._lu, rhs, trans=1 if transpose else 0)
+        return _solve(self.lbar, rhs, transpose)
+
+    def bound(self, p: np.ndarray) -> tuple[float, float, str, float | None]:
+        p = np.asarray(p, dtype=float)
+        key = p.tobytes()
+        if key not in self._bounds:
+            self._bounds[key] = _bound_and_rounding(self.lbar, p)
+        return self._bounds[key]
+
+
+def _work(lbar) -> Lemma3Work:
+    return lbar if isinstance(lbar, Lemma3Work) else Lemma3Work(lbar)
+
+
 def _solve(lbar: sp.csr_array, rhs: np.ndarray, transpose: bool) -> np.ndarray:
-    """Solve Lbar y = rhs (or Lbar' y = rhs): dense LU when small, a triangular solve when a
-    permutation makes Lbar triangular (O(E), :func:`_triangular`), BiCGSTAB otherwise."""
+    """Solve Lbar y = rhs (or Lbar' y = rhs) beyond the dense limit (below it,
+    :meth:`Lemma3Work.solve` uses one dense LU): a triangular solve when a permutation makes
+    Lbar triangular (O(E), :func:`_triangular`), BiCGSTAB otherwise."""
     mat = lbar.T.tocsr() if transpose else lbar
     n = mat.shape[0]
-    if n <= DENSE_LIMIT:
-        return np.linalg.solve(mat.toarray(), rhs)
     tri = _triangular(mat)
     if tri is not None:
         perm, lower = tri
@@ -142,7 +182,7 @@ def _sym_part(lbar: sp.csr_array, p: np.ndarray) -> sp.csr_array:
     return sp.csr_array(dp @ lbar + lbar.T @ dp)
 
 
-def certified_r0(lbar: sp.sparray, p: np.ndarray) -> tuple[float, str, float | None]:
+def certified_r0(lbar, p: np.ndarray) -> tuple[float, str, float | None]:
     """A certified lower bound on lambda_min(P Lbar + Lbar' P).
 
     Dense (up to ``DENSE_LIMIT`` followers): the computed lambda_min less its
@@ -158,7 +198,7 @@ def certified_r0(lbar: sp.sparray, p: np.ndarray) -> tuple[float, str, float | N
     lambda_min : float or None
         The computed smallest eigenvalue (dense path), else None.
     """
-    bound, _, method, lam = _bound_and_rounding(lbar, p)
+    bound, _, method, lam = _work(lbar).bound(p)
     return bound, method, lam
 
 
@@ -180,12 +220,12 @@ def _bound_and_rounding(lbar: sp.sparray, p: np.ndarray) -> tuple[float, float, 
     return float(row_bound[k] - slack[k]), float(slack.max()), "gershgorin", None
 
 
-def _result(recipe: Recipe, lbar: sp.csr_array, p: np.ndarray) -> Lemma3Result:
+def _result(recipe: Recipe, work: Lemma3Work, p: np.ndarray) -> Lemma3Result:
     p = np.asarray(p, dtype=float)
     positive = bool(np.all(np.isfinite(p)) and np.all(p > 0))
     if not positive:
         return Lemma3Result(recipe, p, -np.inf, "none", None, np.inf, False)
-    bound, rounding, method, lam = _bound_and_rounding(lbar, p)
+    bound, rounding, method, lam = work.bound(p)
     # Store one more rounding of slack, so that a re-check elsewhere (another
     # LAPACK, another summation order) still finds bound >= r0.
     r0 = bound - rounding
@@ -218,27 +258,29 @@ def _optimal_p(lbar: sp.csr_array) -> np.ndarray:
     return np.asarray(p.value, dtype=float)
 
 
-def recipe_p(recipe: Recipe, lbar: sp.csr_array) -> np.ndarray:
-    """The diagonal of P by a named recipe (``optimal`` solves an SDP)."""
+def recipe_p(recipe: Recipe, lbar) -> np.ndarray:
+    """The diagonal of P by a named recipe (``optimal`` solves an SDP); ``lbar`` a matrix or
+    its :class:`Lemma3Work`."""
     recipe = Recipe(recipe)
-    ones = np.ones(lbar.shape[0])
+    work = _work(lbar)
+    ones = np.ones(work.shape[0])
     if recipe is Recipe.PAPER:
-        return 1.0 / _solve(lbar, ones, transpose=False)
+        return 1.0 / work.solve(ones, transpose=False)
     if recipe is Recipe.TRANSPOSE:
-        return _solve(lbar, ones, transpose=True)
+        return work.solve(ones, transpose=True)
     if recipe is Recipe.QU:
-        return _solve(lbar, ones, transpose=True) / _solve(lbar, ones, transpose=False)
+        return work.solve(ones, transpose=True) / work.solve(ones, transpose=False)
     if recipe is Recipe.OPTIMAL:
-        return _optimal_p(lbar)
+        return _optimal_p(work.lbar)
     raise ValueError(f"unknown Lemma 3 recipe {recipe!r}; expected one of {RECIPES} or 'auto'")
 
 
-def lemma3(lbar: sp.sparray, recipe: Recipe = Recipe.AUTO) -> tuple[Lemma3Result, tuple[Lemma3Result, ...]]:
+def lemma3(lbar, recipe: Recipe = Recipe.AUTO) -> tuple[Lemma3Result, tuple[Lemma3Result, ...]]:
     """Choose P for Lemma 3.
 
     Parameters
     ----------
-    lbar : sparse (N-1, N-1)
+    lbar : sparse (N-1, N-1), or its Lemma3Work
         The followers' block of L, a nonsingular M-matrix under Assumption 6.
     recipe : {"auto", "paper", "transpose", "qu", "optimal"}
 
@@ -254,15 +296,15 @@ def lemma3(lbar: sp.sparray, recipe: Recipe = Recipe.AUTO) -> tuple[Lemma3Result
     DesignError
         When the requested recipe is not valid on this graph.
     """
-    lbar = sp.csr_array(lbar, dtype=float)
+    work = _work(lbar)
     recipe = Recipe(recipe)
     if recipe is Recipe.AUTO:
-        paper = _result(Recipe.PAPER, lbar, recipe_p(Recipe.PAPER, lbar))
+        paper = _result(Recipe.PAPER, work, recipe_p(Recipe.PAPER, work))
         if paper.valid:
             return paper, (paper,)
-        fallback = _result(Recipe.TRANSPOSE, lbar, recipe_p(Recipe.TRANSPOSE, lbar))
+        fallback = _result(Recipe.TRANSPOSE, work, recipe_p(Recipe.TRANSPOSE, work))
         return fallback, (paper, fallback)
-    chosen = _result(recipe, lbar, recipe_p(recipe, lbar))
+    chosen = _result(recipe, work, recipe_p(recipe, work))
     if not chosen.valid:
         raise DesignError(
             "design.recipe",
