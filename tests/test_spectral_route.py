@@ -15,7 +15,6 @@ from test_simulate import kwargs, laplacian, random_plant, undirected_graph
 
 from cdr_design.errors import InputError
 from cdr_design.simulation.choice import check_max_seconds, choose_route
-from cdr_design.simulation.integrators import coupling_strength
 from cdr_design.simulation.modes import SPECTRAL_MAX_AGENTS, circulant_column, laplacian_modes, spectral_kind
 from cdr_design.simulation.operator import closed_loop
 from cdr_design.simulation.simulator import simulate

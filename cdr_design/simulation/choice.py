@@ -61,6 +61,25 @@ def check_max_seconds(value, field: str = "max_seconds") -> float:
     return value
 
 
+#: N x N float64 matrices the spectral route holds at once, per basis: eigh (L dense, V,
+#: LAPACK's work), the Schur route (L, T, U, V, W and the copy of its condition number's SVD).
+_DENSE_COPIES = {"fft": 0, "eigh": 3, "schur": 6}
+
+
+def _fits(kind: str, op: ClosedLoop, samples: int) -> str:
+    """``kind`` when its basis and its modes fit in this machine's memory, else why not."""
+    from cdr_design.spec.limits import available_memory, format_bytes
+
+    if kind not in SPECTRAL_KINDS:
+        return kind
+    need = 8 * _DENSE_COPIES[kind] * op.N ** 2 + samples * op.states * (16 if kind == "fft" else 8)
+    have = available_memory()
+    if have is not None and need > have:
+        return (f"its {kind} basis and modes need an estimated {format_bytes(need)} (N = {op.N}), more than "
+                f"the {format_bytes(have)} available")
+    return kind
+
+
 def _seconds(x: float) -> str:
     if not math.isfinite(x):
         return "without end"
@@ -102,6 +121,7 @@ def choose_route(op: ClosedLoop, t: np.ndarray, method: str, max_seconds: float,
     kappa = coupling_strength(op)
     horizon = float(t[-1] - t[0])
     kind = spectral_kind(op.laplacian) if op.states > EXPM_MAX_STATES or method == "spectral" else "small"
+    kind = _fits(kind, op, t.size)
     modes = None
     if method == "spectral":
         if kind not in SPECTRAL_KINDS:

@@ -57,9 +57,9 @@ RATES = {
     "dense_flops": 5e10,         # large GEMM and LAPACK decompositions, flops per second
     "small_flops": 3e9,          # batched small products (einsum over d x d blocks)
     "sparse_entries": 4e8,       # sparse x dense: stored entries times columns per second
-    "lu_solve_entries": 2e9,     # SuperLU triangular solves: factor entries per second
-    "lu_factor_entries": 5e7,    # SuperLU factorisation: factor entries per second
-    "lu_fill": 8.0,              # factor entries per entry of the shifted matrix
+    "lu_solve_entries": 1e9,     # SuperLU triangular solves: factor entries per second
+    "lu_factor_flops": 2e7,      # SuperLU factorisation: the pattern's block flops per second
+    "lu_block_fill": 3.5,        # factor entries per d^2 entries of the pattern's factors
     "eigh_n3": 1.2e-10,          # seconds per N^3, numpy.linalg.eigh
     "schur_n3": 8e-10,           # seconds per N^3, the Schur route's basis
     "expm_block_flops": 80.0,    # flops per (block size)^3 of one small expm
@@ -123,20 +123,32 @@ def _spectral(op: ClosedLoop, steps: int, kind: str, block: int = 2) -> Estimate
                     f"a {kind} basis of {N} agents, {N} mode exponentials, {steps} steps")
 
 
-def _lu_entries(op: ClosedLoop) -> float:
-    """Entries of one factorisation of ``h A - z I``: the shifted matrix's times a fill."""
-    C = op.coupling_block()
-    per_agent = np.count_nonzero(op.M) + op.d
-    coupling = np.count_nonzero(C) * op.laplacian.nnz
-    return RATES["lu_fill"] * (op.N * per_agent + coupling)
+def _lu_model(op: ClosedLoop) -> tuple[float, float]:
+    """Entries and seconds of one factorisation of ``h A - z I``, from the LU of the
+    Laplacian's own pattern (N x N, the same ordering): the closed loop's pattern is L's
+    with a d x d block per entry, so its factors hold about ``lu_block_fill`` d^2 entries per
+    entry of the pattern's, and eliminating block column j costs about ``8 d^3 (l_j + 1)
+    (u_j + 1)`` flops (complex), ``l_j``, ``u_j`` the pattern's counts below and right of
+    its diagonal."""
+    import scipy.sparse.linalg as spla
+
+    N, d = op.N, op.d
+    pattern = (abs(op.laplacian) + sp.identity(N, format="csr")).tocsc()
+    try:
+        lu = spla.splu(pattern, permc_spec="MMD_AT_PLUS_A")
+    except RuntimeError:  # pragma: no cover - L + I with L a Laplacian is never singular
+        return RATES["lu_block_fill"] * d * d * pattern.nnz, math.inf
+    below = np.diff(sp.csc_matrix(lu.L).indptr) - 1.0
+    right = np.diff(sp.csr_matrix(lu.U).indptr) - 1.0
+    flops = 8.0 * d ** 3 * float(np.sum((below + 1.0) * (right + 1.0)))
+    return RATES["lu_block_fill"] * d * d * lu.nnz, flops / RATES["lu_factor_flops"]
 
 
 def _stiff(op: ClosedLoop, steps: int, h: float, kappa: float, fallback_only: bool = False) -> Estimate:
     from cdr_design.simulation.stiff import LADDER, START_REFINE, Route
 
-    entries = _lu_entries(op)
+    entries, factor = _lu_model(op)
     solve = entries / RATES["lu_solve_entries"]
-    factor = entries / RATES["lu_factor_entries"]
     bdf_steps = steps + 0.05 * kappa * h * steps
     bdf = Estimate("bdf", bdf_steps * (solve + 4.0 * op.states * 1e-9) + 10 * factor,
                    f"BDF, about {bdf_steps:.3g} steps of one sparse LU solve")
@@ -149,12 +161,16 @@ def _stiff(op: ClosedLoop, steps: int, h: float, kappa: float, fallback_only: bo
     seconds, tried = 0.0, 0
     for route, m in LADDER:
         tried += 1
-        if route is Route.UNIFORM:
-            # 7 complex solves a step; a failing rung redoes only its first interval
-            start = (m + m * START_REFINE) * 7 * solve + 14 * factor
-            seconds += start if m < need else start + steps * 3 * solve * m + 3 * factor
+        # a rung that fails does so at its start check (the first output interval, refined);
+        # the rung that passes runs every step
+        if route is Route.UNIFORM:  # 7 complex solves a uniform step, 3 a Pade one
+            seconds += (m + m * START_REFINE) * 7 * solve + 14 * factor
+            if m >= need:
+                seconds += steps * 3 * solve * m + 3 * factor
         else:
-            seconds += steps * m * 3 * solve + 2 * m * 3 * solve + 6 * factor
+            seconds += 2 * m * 3 * solve + 6 * factor
+            if m >= need:
+                seconds += steps * m * 3 * solve
         if m >= need:
             return Estimate("stiff", seconds, f"the rational propagator at {m} substep(s) per output step "
                                               f"({tried} attempt(s)), about {entries:.3g} LU entries each")

@@ -46,8 +46,10 @@ __all__ = ["SPECTRAL_MAX_AGENTS", "SPECTRAL_MAX_SYMMETRIC", "SPECTRAL_MAX_BLOCK"
 #: Most agents of the dense real Schur route (real Schur, the Sylvester tree and the
 #: condition number: about 8 s at 2,000 agents on this 2-core machine, ``make bench``).
 SPECTRAL_MAX_AGENTS: int = 2000
-#: Most agents of the dense symmetric route (``eigh``: about 9 N^3 flops, 8 s at 4,000).
-SPECTRAL_MAX_SYMMETRIC: int = 4000
+#: Most agents of the dense symmetric route (``eigh``: 0.9 s at 2,000 agents and 107 s at
+#: 10,000 on this 2-core machine; two N x N matrices, 1.6 GB at 10,000).  Beyond, a large
+#: undirected network is left to the other routes.
+SPECTRAL_MAX_SYMMETRIC: int = 10000
 #: Most agents in one block of the Schur route (a cluster of eigenvalues solved as one:
 #: an exponential of ``m d x m d``, 384 x 384 for the YF-22 agent at 32).
 SPECTRAL_MAX_BLOCK: int = 32
@@ -256,7 +258,6 @@ def _decouple(T: np.ndarray, V: np.ndarray, W: np.ndarray, segments: list[tuple[
 
 
 def _schur_modes(L: np.ndarray) -> Modes:
-    N = L.shape[0]
     T, U = scipy.linalg.schur(L, output="real")
     scale = max(1.0, float(np.abs(L).sum(axis=0).max()))
     delta = SPECTRAL_CLUSTER_RTOL * scale
