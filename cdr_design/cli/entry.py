@@ -19,7 +19,16 @@ def _run(module: str, prog: str) -> None:
     except KeyboardInterrupt:
         sys.stderr.write(f"{prog}: interrupted; no output was written\n")
         sys.exit(130)
-    main()
+    try:
+        main()
+    finally:
+        # main() ends by raising SystemExit with its code: the run is over, its outputs are
+        # complete or taken back, and its line said.  A Ctrl-C from here to the process's
+        # exit (threads joined, modules torn down) would only kill it by the signal, with
+        # the code lost and a file already complete, so it is ignored.
+        import signal
+
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def design() -> None:
