@@ -146,6 +146,35 @@ def test_bad_options_with_json_leave_stdout_empty_and_say_one_line(gains, monkey
     assert (code, out) == (2, "") and one_error_line(err, option), err
 
 
+@pytest.mark.parametrize("value, says", [
+    ("0", "positive number"), ("-1", "positive number"), ("nan", "positive number"), ("abc", "expected a number"),
+    ("true", "expected a number"), ("", "expected a number"), ("1e400", "it overflows"),
+    ("1e-400", "it underflows"),
+])
+def test_max_seconds_that_is_not_a_positive_number_exits_2_naming_it(gains, monkeypatch, capsys, value, says):
+    code, out, err = verify([gains, "--max-seconds", value, "--json"], monkeypatch, capsys)
+    assert (code, out) == (2, "") and one_error_line(err, "--max-seconds") and says in err, err
+
+
+def test_a_run_over_max_seconds_exits_2_with_its_estimate_before_any_simulation(gains, tmp_path, monkeypatch, capsys):
+    npz = tmp_path / "run.npz"
+    code, out, err = verify([gains, "--max-seconds", "1e-12", "--save", npz], monkeypatch, capsys)
+    assert code == 2 and one_error_line(err, "--max-seconds"), err
+    assert "this simulation would take about" in err and "an estimate), more than the limit of 1e-12 s" in err
+    assert not npz.exists()
+    code, out, err = verify([gains, "--max-seconds", "inf", "--quiet"], monkeypatch, capsys)
+    assert code == 0 and "VERIFIED" in out
+
+
+def test_the_commands_run_as_python_modules():
+    import subprocess
+
+    for module, prog in (("verify", "cdr-verify"), ("design", "cdr-design"), ("sweep", "cdr-sweep")):
+        done = subprocess.run([sys.executable, "-m", f"cdr_design.cli.{module}", "--version"], capture_output=True,
+                              text=True, cwd=ROOT, timeout=120)
+        assert done.returncode == 0 and done.stdout.startswith(f"{prog} "), done
+
+
 def test_a_missing_gains_file_with_json_is_one_line_on_stderr(tmp_path, monkeypatch, capsys):
     code, out, err = verify([tmp_path / "missing.json", "--json"], monkeypatch, capsys)
     assert (code, out) == (2, "") and len(err.splitlines()) == 1 and "gains file not found" in err

@@ -260,7 +260,93 @@ def test_a_run_over_the_time_limit_is_refused_with_the_estimate_and_what_fits():
     message = err.value.message
     assert err.value.field == "max_seconds"
     assert "by the series route" in message and "more than the limit of 1e-09 s" in message
-    assert "a horizon of about" in message  # nothing fits in a nanosecond: a shorter run is said
+    # nothing fits in a nanosecond, not even a shorter horizon with the same samples
+    assert "nor any shorter horizon: fewer samples" in message
+
+
+def _op(adj: np.ndarray, c: float):
+    n = PLANT.n
+    return closed_loop(PLANT.A, PLANT.B, PLANT.D, PLANT.S, PLANT.K, PLANT.F, PLANT.G[:n], PLANT.G[n:],
+                       sp.csr_matrix(laplacian(adj)), c)
+
+
+def test_a_suggested_horizon_fits_when_it_is_followed():
+    """The refusal's horizon keeps the samples (the command line cannot change them), so
+    simulating it is accepted under the same limit; the suggestion is not a ratio that
+    the basis's fixed cost would defeat."""
+    import re
+
+    op = _op(with_leader(random_digraph(40, seed=5)), 30.0)
+    t = np.linspace(0.0, 40.0, 401)
+    full = choose_route(op, t, "series", np.inf).estimate.seconds
+    limit = full / 8
+    with pytest.raises(InputError) as err:
+        choose_route(op, t, "series", limit)
+    found = re.search(r"a horizon of ([0-9.e+-]+) s would fit by the (\w+) route", err.value.message)
+    if found is None:  # another route fits instead: then it is said, and it fits
+        route = re.search(r"the (\w+) route would take", err.value.message).group(1)
+        assert choose_route(op, t, route, limit).estimate.seconds <= limit
+        return
+    horizon, route = float(found.group(1)), found.group(2)
+    assert 0 < horizon < 40.0
+    choice = choose_route(op, np.linspace(0.0, horizon, 401), route, limit)  # no refusal
+    assert choice.estimate.seconds <= limit
+
+
+def chain(N: int) -> np.ndarray:
+    """A leader and a path of N - 1 followers: Lbar one Jordan block of size N - 1."""
+    adj = np.zeros((N, N))
+    adj[np.arange(1, N), np.arange(N - 1)] = 1.0
+    return adj
+
+
+def test_the_spectral_estimate_counts_the_real_blocks():
+    """A chain of 32 followers is one block of 32 agents: the estimate with the computed
+    modes is far above the guess before them (blocks of 2), and says the block size."""
+    op = _op(chain(33), 10.0)
+    t = np.linspace(0.0, 4.0, 41)
+    modes = laplacian_modes(op.laplacian)
+    assert not isinstance(modes, str) and modes.largest_block == 32
+    from cdr_design.simulation.estimate import estimate
+
+    guess = estimate(op, "spectral", t, 1.0, "schur")
+    real = estimate(op, "spectral", t, 1.0, modes=modes)
+    assert real.seconds > 10 * guess.seconds and "blocks of up to 32 agent(s)" in real.detail
+    assert choose_route(op, t, "spectral", np.inf).estimate.seconds == pytest.approx(real.seconds)
+
+
+def test_a_refusal_does_not_offer_the_spectral_route_where_it_would_be_refused():
+    op = _op(chain(52), 10.0)  # 51 followers in one Jordan block: no Schur basis
+    assert isinstance(laplacian_modes(op.laplacian), str)
+    with pytest.raises(InputError) as err:
+        choose_route(op, np.linspace(0.0, 4.0, 41), "bdf", 1e-9)
+    assert "spectral" not in err.value.message
+
+
+def test_one_heavy_link_does_not_merge_eigenvalues_that_are_apart():
+    """A directed ring of 40 with one link of weight 1e4: ||L||_1 is 1e4, and 1e-3 of it
+    would put 39 distinct eigenvalues (least gap about 0.16) in one block; the fine
+    tolerance comes first and gives a well-conditioned basis, checked against L."""
+    adj = ring(40)
+    adj[5, 4] = 1e4
+    L = laplacian(adj)
+    modes = laplacian_modes(sp.csr_matrix(L))
+    assert not isinstance(modes, str), modes
+    assert modes.largest_block <= 2 and modes.cond < 100
+    V, W = modes.basis, modes.inverse
+    assert np.abs(W @ V - np.eye(40)).max() < 1e-9
+    D = np.zeros((40, 40))
+    for g in modes.groups:
+        for k in range(g.count):
+            a = g.start + k * g.size
+            D[a:a + g.size, a:a + g.size] = g.D[k]
+    assert np.abs(L @ V - V @ D).max() <= 1e-12 * np.abs(L).sum(axis=0).max()
+
+
+def test_an_integer_past_the_float_range_is_refused_as_a_limit():
+    with pytest.raises(InputError) as err:
+        check_max_seconds(10 ** 400)
+    assert err.value.field == "max_seconds" and "too large for a float" in err.value.message
 
 
 def test_the_time_estimate_refuses_the_1600_ring_by_the_stiff_route_and_accepts_it_spectrally():
@@ -278,7 +364,7 @@ def test_the_time_estimate_refuses_the_1600_ring_by_the_stiff_route_and_accepts_
     with pytest.raises(InputError) as err:
         design.simulate(method="stiff")
     assert err.value.field == "max_seconds" and "by the stiff route" in err.value.message
-    assert "--method spectral would take" in err.value.message
+    assert "the spectral route would take" in err.value.message
     run = design.simulate(samples=101)
     assert run.method.startswith("spectral: 1600 modes in the unitary DFT")
     assert run.ok and run.rtol < 1e-6  # the contract of every route, with c lambda near 3e5

@@ -39,9 +39,19 @@ def number(text: str | None, option: str) -> float | None:
     if text is None:
         return None
     try:
-        return float(text)
+        value = float(text)
     except ValueError:
         raise InputError(option, f"expected a number, found {text!r}") from None
+    import math
+
+    from cdr_design.spec.fields import underflow_error, underflows
+
+    if math.isinf(value) and "inf" not in text.lower():  # 1e400: beyond the float range, not inf
+        raise InputError(option, f"expected a number a float can hold (or inf), found {text}, which is too "
+                                 "large for a float: it would read as inf (it overflows)")
+    if underflows(text, value):
+        raise underflow_error(text, option)
+    return value
 
 
 def renamed(exc: CdrError, names: Mapping[str, str]) -> CdrError:

@@ -81,3 +81,7 @@ def design_command(
 
 def main() -> None:
     run_app("cdr-design", app)
+
+
+if __name__ == "__main__":  # python -m cdr_design.cli.design
+    main()

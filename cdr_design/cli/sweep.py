@@ -83,3 +83,7 @@ def sweep_command(
 
 def main() -> None:
     run_app("cdr-sweep", app)
+
+
+if __name__ == "__main__":  # python -m cdr_design.cli.sweep
+    main()

@@ -118,9 +118,11 @@ def verify_command(
     horizon: Annotated[str | None, typer.Option("--horizon", metavar="T",
                                                 help="Simulate T seconds (overrides simulation.horizon).")] = None,
     max_seconds: Annotated[str | None, typer.Option("--max-seconds", metavar="S",
-                                                    help="Refuse, before it starts, a simulation expected to take "
-                                                         "longer than S seconds (default 3600; inf: no limit); "
-                                                         "the refusal says what would fit.")] = None,
+                                                    help="Refuse, before it starts, a fixed-gain simulation "
+                                                         "expected to take longer than S seconds (default 3600; "
+                                                         "inf: no limit); the refusal says what would fit. The "
+                                                         "adaptive design's run (solve_ivp) has no estimate and "
+                                                         "no limit.")] = None,
     exact: Annotated[bool, typer.Option("--exact",
                                         help="Also prove every claim in exact rational arithmetic, for the "
                                              "gains as written (exit 1 unless all are proven).")] = False,
@@ -263,3 +265,7 @@ def _simulate(api, ver, method: str, horizon, limit, plots, save, quiet: bool):
 
 def main() -> None:
     run_app("cdr-verify", app)
+
+
+if __name__ == "__main__":  # python -m cdr_design.cli.verify
+    main()

@@ -8,7 +8,7 @@ import numpy as np
 
 from cdr_design.rules.core import EPS, Verdict
 
-__all__ = ["LEADER_RTOL", "SETTLE_FRACTION", "GAIN_SETTLE_RTOL", "nondecreasing_slack", "resolvable_growth", "GRID_STEP_ULPS", "uniform_grid", "STIFF_TARGET", "STIFF_SAFETY", "STIFF_RTOL_FLOOR", "stiff_accepted", "stiff_rtol", "STIFF_PHASE_LIMIT", "STIFF_NEGLIGIBLE_DECAY", "stiff_resolvable", "SPECTRAL_CLUSTER_RTOL", "SPECTRAL_MAX_COND", "SPECTRAL_SAFETY", "spectral_basis", "spectral_rtol"]
+__all__ = ["LEADER_RTOL", "SETTLE_FRACTION", "GAIN_SETTLE_RTOL", "nondecreasing_slack", "resolvable_growth", "GRID_STEP_ULPS", "uniform_grid", "STIFF_TARGET", "STIFF_SAFETY", "STIFF_RTOL_FLOOR", "stiff_accepted", "stiff_rtol", "STIFF_PHASE_LIMIT", "STIFF_NEGLIGIBLE_DECAY", "stiff_resolvable", "SPECTRAL_CLUSTER_RTOLS", "SPECTRAL_MAX_COND", "SPECTRAL_SAFETY", "spectral_basis", "spectral_rtol"]
 
 # ------------------------------------------------------- simulation verdicts
 # The simulator is not a proof; these say how closely a trajectory must show what the
@@ -144,8 +144,11 @@ def stiff_resolvable(eigenvalues, H: float) -> Verdict:
 #: ``max(1, ||L||_1)``, are kept in one block of the Schur route: a Jordan block of size k
 #: is computed as k eigenvalues about ``eps^(1/k) ||L||`` apart (1.5e-8 at k = 2, 6e-6
 #: at k = 3, 1.2e-4 at k = 4), and separating them would need a Sylvester solution of
-#: about their inverse distance.
-SPECTRAL_CLUSTER_RTOL = 1e-3
+#: about their inverse distance.  Tried in order: the fine one first (one heavy link makes
+#: ``||L||_1`` large, and 1e-3 of it would merge eigenvalues that are well apart), then the
+#: coarse one; the first whose blocks and basis pass (:data:`SPECTRAL_MAX_COND`) is used.
+#: Any split is safe: one that should not have been made shows as a large cond(V), refused.
+SPECTRAL_CLUSTER_RTOLS = (1e-6, 1e-3)
 #: Largest condition number of the Schur route's basis ``V``: the initial modes
 #: ``V^-1 X0`` are computed to about ``N eps cond(V)`` of the state, which at N = 2,000
 #: and 1e4 is 4e-9, a decade below the claims of the stiff route.

@@ -55,7 +55,11 @@ def check_max_seconds(value, field: str = "max_seconds") -> float:
         return DEFAULT_MAX_SECONDS
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise InputError(field, f"expected a positive number of seconds, found {value!r}")
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # a Python int past the largest float
+        raise InputError(field, "expected a positive number of seconds (inf for no limit), found an integer "
+                                "too large for a float") from None
     if math.isnan(value) or value <= 0:
         raise InputError(field, f"expected a positive number of seconds (inf for no limit), found {value:g}")
     return value
@@ -90,21 +94,43 @@ def _seconds(x: float) -> str:
     return f"about {x / 3600:.3g} hours"
 
 
-def _alternatives(op: ClosedLoop, t: np.ndarray, kappa: float, kind: str, limit: float, taken: str) -> str:
-    """What would fit: another route within the limit, else the samples and horizon that would."""
-    routes = ["series", "stiff"] + (["spectral"] if kind in SPECTRAL_KINDS else [])
+def _alternatives(op: ClosedLoop, t: np.ndarray, kappa: float, spectral, limit: float, taken: str) -> str:
+    """What would fit: another route within the limit, else a horizon that would (with the
+    same number of samples: the command line cannot change them), else neither.
+    ``spectral()``: the Laplacian's modes, or why there are none (computed only if needed)."""
+    from cdr_design.spec.fields import MIN_HORIZON
+
+    routes = ["series", "stiff"] + (["spectral"] if taken != "spectral" else [])
     if op.states <= _EXPM_OFFERED:
         routes.append("expm")
-    others = [estimate(op, r, t, kappa, kind) for r in routes if r != taken]
+    others = []
+    for r in (r for r in routes if r != taken):
+        if r == "spectral":
+            modes = spectral()
+            if isinstance(modes, str):
+                continue  # not offered where it would be refused
+            others.append(estimate(op, r, t, kappa, modes=modes))
+        else:
+            others.append(estimate(op, r, t, kappa))
     fits = sorted((e for e in others if e.seconds <= limit and not e.fails), key=lambda e: e.seconds)
     if fits:
-        return "; " + "; ".join(f"--method {e.route} would take {_seconds(e.seconds)}" for e in fits[:2])
-    best = min([e for e in [estimate(op, taken, t, kappa, kind)] + others if not e.fails],
-               key=lambda e: e.seconds)
-    horizon = float(t[-1] - t[0]) * limit / best.seconds  # the time grows about linearly with it
-    return ("; no other route fits (" + ", ".join(f"{e.route} {_seconds(e.seconds)}" for e in others)
-            + f"): a horizon of about {horizon:.3g} s would fit by the {best.route} route, at the same sample "
-              "step")
+        return "; " + "; ".join(f"the {e.route} route would take {_seconds(e.seconds)}" for e in fits[:2])
+    listed = ", ".join(f"{e.route} {_seconds(e.seconds)}" for e in others)
+    taken_modes = spectral() if taken == "spectral" else None
+    horizon = float(t[-1] - t[0])
+    for k in range(1, 41):  # the longest horizon H 2^-k that fits, the samples kept
+        shorter = horizon * 2.0 ** -k
+        if shorter < MIN_HORIZON:
+            break
+        grid = np.linspace(float(t[0]), float(t[0]) + shorter, t.size)
+        for route in [taken] + [e.route for e in others if not e.fails]:
+            modes = taken_modes if route == taken else (spectral() if route == "spectral" else None)
+            e = estimate(op, route, grid, kappa, modes=None if isinstance(modes, str) else modes)
+            if not e.fails and e.seconds <= limit:
+                return (f"; no other route fits ({listed}): a horizon of {shorter:.3g} s would fit by the "
+                        f"{route} route ({_seconds(e.seconds)}, the same {t.size} samples)")
+    return (f"; no other route fits ({listed}), nor any shorter horizon: fewer samples "
+            "(simulation.samples), a smaller network, or a longer limit")
 
 
 def choose_route(op: ClosedLoop, t: np.ndarray, method: str, max_seconds: float,
@@ -122,12 +148,17 @@ def choose_route(op: ClosedLoop, t: np.ndarray, method: str, max_seconds: float,
     horizon = float(t[-1] - t[0])
     kind = spectral_kind(op.laplacian) if op.states > EXPM_MAX_STATES or method == "spectral" else "small"
     kind = _fits(kind, op, t.size)
+    found: list = []
+
+    def spectral():
+        """The Laplacian's modes, or why there are none: computed once, when first asked."""
+        if not found:
+            found.append(laplacian_modes(op.laplacian) if kind in SPECTRAL_KINDS else kind)
+        return found[0]
+
     modes = None
     if method == "spectral":
-        if kind not in SPECTRAL_KINDS:
-            raise InputError(field, f"the spectral route cannot simulate this network: {kind}; use auto, "
-                                    "series or stiff")
-        modes = laplacian_modes(op.laplacian)
+        modes = spectral()
         if isinstance(modes, str):
             raise InputError(field, f"the spectral route cannot simulate this network: {modes}; use auto, "
                                     "series or stiff")
@@ -135,15 +166,17 @@ def choose_route(op: ClosedLoop, t: np.ndarray, method: str, max_seconds: float,
     elif method == "auto":
         route = choose_integrator(op.states, kappa, horizon)
         if route != "expm" and kind in SPECTRAL_KINDS:
-            if estimate(op, "spectral", t, kappa, kind).seconds < estimate(op, route, t, kappa).seconds:
-                found = laplacian_modes(op.laplacian)
-                if not isinstance(found, str):
-                    route, modes = "spectral", found
+            other = estimate(op, route, t, kappa).seconds
+            # the guess first (the basis costs seconds at 2,000 agents), then its real blocks
+            if estimate(op, "spectral", t, kappa, kind).seconds < other:
+                got = spectral()
+                if not isinstance(got, str) and estimate(op, "spectral", t, kappa, modes=got).seconds < other:
+                    route, modes = "spectral", got
     else:
         route = method
-    cost = estimate(op, route, t, kappa, kind)
+    cost = estimate(op, route, t, kappa, kind, modes=modes)
     if cost.seconds > max_seconds and not cost.fails:  # a route that cannot plan says why itself
         raise InputError(limit_field, f"this simulation would take {_seconds(cost.seconds)} by the {route} route "
                                       f"({cost.detail}; an estimate), more than the limit of {max_seconds:g} s"
-                                      f"{_alternatives(op, t, kappa, kind, max_seconds, route)}")
+                                      f"{_alternatives(op, t, kappa, spectral, max_seconds, route)}")
     return Choice(route, modes, cost)

@@ -110,17 +110,28 @@ def _series(op: ClosedLoop, steps: int, h: float) -> Estimate:
                     f"{plan.substeps} substep(s) of order {K} per output step, {steps} steps")
 
 
-def _spectral(op: ClosedLoop, steps: int, kind: str, block: int = 2) -> Estimate:
+def _spectral(op: ClosedLoop, steps: int, kind: str, modes=None) -> Estimate:
+    """The basis (not yet computed: ``modes`` None, blocks of 2 agents guessed for the
+    Schur route), one exponential per block, the steps and the back transform.  Given the
+    computed :class:`~cdr_design.simulation.modes.Modes`, the blocks are its own and the
+    basis is already paid for."""
     N, d = op.N, op.d
-    basis = {"fft": 0.0, "eigh": RATES["eigh_n3"] * N ** 3, "schur": RATES["schur_n3"] * N ** 3}[kind]
-    b = 1 if kind in ("fft", "eigh") else block
     words = 4.0 if kind == "fft" else 1.0  # complex arithmetic
-    exps = N / b * RATES["expm_block_flops"] * (b * d) ** 3 * words / RATES["small_flops"]
-    run = steps * N * 2.0 * b * d * d * words / RATES["small_flops"]
+    if modes is None:
+        basis = {"fft": 0.0, "eigh": RATES["eigh_n3"] * N ** 3, "schur": RATES["schur_n3"] * N ** 3}[kind]
+        b = 1 if kind in ("fft", "eigh") else 2
+        sizes = [(N / b, b)]
+    else:
+        basis = 0.0
+        sizes = [(g.count, g.size) for g in modes.groups]
+        words = 4.0 if modes.complex else 1.0
+    exps = sum(n * RATES["expm_block_flops"] * (b * d) ** 3 for n, b in sizes) * words / RATES["small_flops"]
+    run = steps * sum(n * 2.0 * (b * d) ** 2 for n, b in sizes) * words / RATES["small_flops"]
     back = (steps * N * d * 5.0 * math.log2(max(N, 2)) / RATES["small_flops"] if kind == "fft"
             else steps * 2.0 * N * N * d / RATES["dense_flops"])
+    largest = max(b for _, b in sizes)
     return Estimate("spectral", basis + exps + run + back,
-                    f"a {kind} basis of {N} agents, {N} mode exponentials, {steps} steps")
+                    f"a {kind} basis of {N} agents, blocks of up to {largest:g} agent(s), {steps} steps")
 
 
 def _lu_model(op: ClosedLoop) -> tuple[float, float]:
@@ -132,6 +143,8 @@ def _lu_model(op: ClosedLoop) -> tuple[float, float]:
     its diagonal."""
     import scipy.sparse.linalg as spla
 
+    if "_lu_model" in op.__dict__:  # one factorisation of the pattern per operator
+        return op.__dict__["_lu_model"]
     N, d = op.N, op.d
     pattern = (abs(op.laplacian) + sp.identity(N, format="csr")).tocsc()
     try:
@@ -141,7 +154,9 @@ def _lu_model(op: ClosedLoop) -> tuple[float, float]:
     below = np.diff(sp.csc_matrix(lu.L).indptr) - 1.0
     right = np.diff(sp.csr_matrix(lu.U).indptr) - 1.0
     flops = 8.0 * d ** 3 * float(np.sum((below + 1.0) * (right + 1.0)))
-    return RATES["lu_block_fill"] * d * d * lu.nnz, flops / RATES["lu_factor_flops"]
+    model = RATES["lu_block_fill"] * d * d * lu.nnz, flops / RATES["lu_factor_flops"]
+    object.__setattr__(op, "_lu_model", model)  # a cache on the frozen operator, not a field
+    return model
 
 
 def _stiff(op: ClosedLoop, steps: int, h: float, kappa: float, fallback_only: bool = False) -> Estimate:
@@ -179,11 +194,13 @@ def _stiff(op: ClosedLoop, steps: int, h: float, kappa: float, fallback_only: bo
                     f"{bdf.detail} (its substeps would be about {need})")
 
 
-def estimate(op: ClosedLoop, route: str, t: np.ndarray, kappa: float, kind: str | None = None) -> Estimate:
+def estimate(op: ClosedLoop, route: str, t: np.ndarray, kappa: float, kind: str | None = None,
+             modes=None) -> Estimate:
     """The expected seconds of ``route`` on this operator and time grid (module docstring).
 
     ``kappa``: :func:`cdr_design.simulation.integrators.coupling_strength`; ``kind``: the
-    spectral basis (:func:`cdr_design.simulation.modes.spectral_kind`), for that route.
+    spectral basis (:func:`cdr_design.simulation.modes.spectral_kind`), for that route;
+    ``modes``: that basis once computed (its real block sizes).
     """
     steps = int(t.size - 1)
     h = float(t[1] - t[0])
@@ -192,7 +209,7 @@ def estimate(op: ClosedLoop, route: str, t: np.ndarray, kappa: float, kind: str 
     if route == "series":
         return _series(op, steps, h)
     if route == "spectral":
-        return _spectral(op, steps, kind or "schur")
+        return _spectral(op, steps, modes.kind if modes is not None else (kind or "schur"), modes)
     if route == "stiff":
         return _stiff(op, steps, h, kappa)
     if route == "bdf":

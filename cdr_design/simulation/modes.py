@@ -18,9 +18,9 @@ finds such a basis, the best one L has:
     Any other L (a strongly connected digraph, several components, a leader): the real
     Schur form ``L = U T U'`` (U orthogonal), then T block-diagonalised by Sylvester
     equations between groups of its eigenvalues (Bavely and Stewart's method): the
-    eigenvalues within :data:`cdr_design.rules.SPECTRAL_CLUSTER_RTOL` of each other (a
+    eigenvalues within :data:`cdr_design.rules.SPECTRAL_CLUSTER_RTOLS` of each other (a
     Jordan block, a repeated eigenvalue of two copies of a component) stay together in
-    one block, solved as one.  ``V = U S`` is not orthonormal; the route is offered only
+    one block, solved as one (a fine tolerance first, then a coarse one).  ``V = U S`` is not orthonormal; the route is offered only
     when ``cond(V)`` passes :func:`cdr_design.rules.spectral_basis`, and its accuracy
     claim is measured a posteriori from ``|V|`` and the modes
     (:mod:`cdr_design.simulation.spectral`).  Up to :data:`SPECTRAL_MAX_AGENTS` agents.
@@ -37,7 +37,7 @@ import scipy.linalg
 import scipy.sparse as sp
 import scipy.sparse.csgraph
 
-from cdr_design.rules import SPECTRAL_CLUSTER_RTOL, spectral_basis
+from cdr_design.rules import SPECTRAL_CLUSTER_RTOLS, spectral_basis
 from cdr_design.threads import all_blas_threads
 
 __all__ = ["SPECTRAL_MAX_AGENTS", "SPECTRAL_MAX_SYMMETRIC", "SPECTRAL_MAX_BLOCK", "Group", "Modes",
@@ -258,10 +258,22 @@ def _decouple(T: np.ndarray, V: np.ndarray, W: np.ndarray, segments: list[tuple[
 
 
 def _schur_modes(L: np.ndarray) -> Modes:
+    """One real Schur form, then the block diagonalisation at each cluster tolerance of
+    :data:`~cdr_design.rules.SPECTRAL_CLUSTER_RTOLS` until one passes (the last one's
+    reason otherwise)."""
     T, U = scipy.linalg.schur(L, output="real")
     scale = max(1.0, float(np.abs(L).sum(axis=0).max()))
-    delta = SPECTRAL_CLUSTER_RTOL * scale
-    T, U = _gather(np.asfortranarray(T), np.asfortranarray(U), delta)
+    for k, rtol in enumerate(SPECTRAL_CLUSTER_RTOLS):
+        try:
+            return _decoupled(T, U, rtol * scale)
+        except _NoBasis:
+            if k == len(SPECTRAL_CLUSTER_RTOLS) - 1:
+                raise
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+def _decoupled(T: np.ndarray, U: np.ndarray, delta: float) -> Modes:
+    T, U = _gather(np.array(T, order="F"), np.array(U, order="F"), delta)
     segments = _segments(T, delta)
     widest = max(stop - start for start, stop in segments)
     if widest > SPECTRAL_MAX_BLOCK:

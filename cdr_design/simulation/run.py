@@ -144,7 +144,8 @@ def simulate(spec: Spec, gains: dict, *, certificates=(), horizon: float | None 
     max_seconds : float, optional
         Refuse, before any work, a fixed-gain run whose time estimate is longer
         (:func:`cdr_design.simulation.choice.choose_route`; default
-        :data:`~cdr_design.simulation.estimate.DEFAULT_MAX_SECONDS`, ``inf``: no limit).
+        :data:`~cdr_design.simulation.estimate.DEFAULT_MAX_SECONDS`, ``inf``: no limit).  The
+        adaptive design's run (solve_ivp, nonlinear) has no estimate: the limit does not apply.
 
     Returns
     -------
