@@ -57,9 +57,17 @@ RATES = {
     "dense_flops": 5e10,         # large GEMM and LAPACK decompositions, flops per second
     "small_flops": 3e9,          # batched small products (einsum over d x d blocks)
     "sparse_entries": 4e8,       # sparse x dense: stored entries times columns per second
-    "lu_solve_entries": 1e9,     # SuperLU triangular solves: factor entries per second
-    "lu_factor_flops": 2e7,      # SuperLU factorisation: the pattern's block flops per second
-    "lu_block_fill": 3.5,        # factor entries per d^2 entries of the pattern's factors
+    # SuperLU on h A - z I (stiff.ORDERING), against the block model of _lu_model, measured
+    # on rings, formations, random digraphs (100 to 5,000 agents) and random geometric
+    # graphs (500 to 2,000), d = 12: solves 1.6e8 to 4.6e8 factor entries per second; the
+    # factors 0.13 to 0.7 of the model's entries and 1.3e9 to 2e10 of its flops per second,
+    # except on the undirected geometric graphs, where minimum degree on the whole matrix
+    # fills far more: 1 to 10 times the entries, 1.5e7 to 5e7 flops per second
+    "lu_solve_entries": 2.5e8,   # SuperLU triangular solves: factor entries per second
+    "lu_factor_flops": 2e9,      # SuperLU factorisation: the pattern's block flops per second
+    "lu_block_fill": 0.5,        # factor entries per d^2 entries of the pattern's factors
+    "lu_factor_flops_symmetric": 3e7,  # the same, L symmetric
+    "lu_block_fill_symmetric": 5.0,
     "eigh_n3": 1.2e-10,          # seconds per N^3, numpy.linalg.eigh
     "schur_n3": 8e-10,           # seconds per N^3, the Schur route's basis
     "expm_block_flops": 80.0,    # flops per (block size)^3 of one small expm
@@ -140,7 +148,7 @@ def _lu_model(op: ClosedLoop) -> tuple[float, float]:
     with a d x d block per entry, so its factors hold about ``lu_block_fill`` d^2 entries per
     entry of the pattern's, and eliminating block column j costs about ``8 d^3 (l_j + 1)
     (u_j + 1)`` flops (complex), ``l_j``, ``u_j`` the pattern's counts below and right of
-    its diagonal."""
+    its diagonal.  A symmetric L has its own measured rates (:data:`RATES`)."""
     import scipy.sparse.linalg as spla
 
     if "_lu_model" in op.__dict__:  # one factorisation of the pattern per operator
@@ -154,7 +162,8 @@ def _lu_model(op: ClosedLoop) -> tuple[float, float]:
     below = np.diff(sp.csc_matrix(lu.L).indptr) - 1.0
     right = np.diff(sp.csr_matrix(lu.U).indptr) - 1.0
     flops = 8.0 * d ** 3 * float(np.sum((below + 1.0) * (right + 1.0)))
-    model = RATES["lu_block_fill"] * d * d * lu.nnz, flops / RATES["lu_factor_flops"]
+    suffix = "_symmetric" if (op.laplacian != op.laplacian.T).nnz == 0 else ""
+    model = (RATES["lu_block_fill" + suffix] * d * d * lu.nnz, flops / RATES["lu_factor_flops" + suffix])
     object.__setattr__(op, "_lu_model", model)  # a cache on the frozen operator, not a field
     return model
 
