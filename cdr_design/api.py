@@ -198,8 +198,9 @@ def simulate(source: Design | CertificateReport | dict | str | os.PathLike, *, h
     progress : callable, optional
         Told the fraction of the run done, in [0, 1].
     max_seconds : float, optional
-        Refuse a run expected to take longer (``cdr-verify --max-seconds``; default one
-        hour, ``inf`` for no limit): the estimate comes before any work.
+        Refuse a fixed-gain run expected to take longer (``cdr-verify --max-seconds``;
+        default one hour, ``inf`` for no limit): the estimate comes before any work.  The
+        adaptive design's run (solve_ivp) has no estimate and no limit.
 
     Returns
     -------
