@@ -42,6 +42,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph
 
+from cdr_design.simulation.modes import is_symmetric
 from cdr_design.simulation.operator import ClosedLoop
 
 __all__ = ["RATES", "DEFAULT_MAX_SECONDS", "Estimate", "estimate", "real_spectrum"]
@@ -88,9 +89,9 @@ class Estimate:
 def real_spectrum(L: sp.spmatrix) -> bool:
     """Every eigenvalue of L is real by structure: L symmetric, or every strongly connected
     component a single agent (L is triangular in the components' order)."""
-    csr = sp.csr_array(L)
-    if (csr != csr.T).nnz == 0:
+    if is_symmetric(L):
         return True
+    csr = sp.csr_array(L)
     count = scipy.sparse.csgraph.connected_components(csr, directed=True, connection="strong")[0]
     return count == csr.shape[0]
 
@@ -162,7 +163,7 @@ def _lu_model(op: ClosedLoop) -> tuple[float, float]:
     below = np.diff(sp.csc_matrix(lu.L).indptr) - 1.0
     right = np.diff(sp.csr_matrix(lu.U).indptr) - 1.0
     flops = 8.0 * d ** 3 * float(np.sum((below + 1.0) * (right + 1.0)))
-    suffix = "_symmetric" if (op.laplacian != op.laplacian.T).nnz == 0 else ""
+    suffix = "_symmetric" if is_symmetric(op.laplacian) else ""
     model = (RATES["lu_block_fill" + suffix] * d * d * lu.nnz, flops / RATES["lu_factor_flops" + suffix])
     object.__setattr__(op, "_lu_model", model)  # a cache on the frozen operator, not a field
     return model
