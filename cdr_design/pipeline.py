@@ -326,10 +326,9 @@ def _graph_step(spec: Spec, lap, notes: list[str]):
         if not spectrum.covered:
             raise DesignError(
                 "graph",
-                f"the connectivity alpha of this {graph.N}-agent digraph could not be "
-                f"certified: ARPACK did not show that the least real part of eig(L) is among the "
-                f"{spectrum.eigenvalues.size} eigenvalues nearest 0 that it found. Use mode "
-                "leader-follower (Lemma 3 needs no spectrum) or a smaller network.")
+                f"the connectivity alpha of this {graph.N}-agent digraph is not computed: {spectrum.why}. "
+                "Use mode leader-follower (Lemma 3 needs no spectrum), decompose the network into "
+                "strongly connected parts of at most that size, or a smaller network.")
         return spectrum, None, (), lap, 1.0 / spectrum.least_real_part, "1 / alpha", None
     return nonzero_spectrum(lap, symmetric=True), None, (), None, None, "", None  # adaptive: 1/alpha informs
 

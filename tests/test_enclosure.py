@@ -205,10 +205,10 @@ def test_not_certified_cases_say_why(monkeypatch):
     enc = laplacian_enclosure(laplacian(adj))
     assert not enc.certified and "2 source components" in enc.why and enc.discs == 0
     # a component above the dense limit
-    monkeypatch.setattr(enclosure, "DENSE_LIMIT", 3)
+    monkeypatch.setattr(enclosure, "CERTIFIED_LIMIT", 3)
     lbar = _lbar(7, [(0, 1, 1.0)] + [(i, i % 6 + 1, 1.0) for i in range(1, 7)])
     enc = follower_enclosure(lbar)
-    assert not enc.certified and "of 6 agents, above the dense limit 3" in enc.why
+    assert not enc.certified and "of 6 agents, above the limit 3 of certified spectra" in enc.why
     # a negative weight: not a Laplacian
     enc = follower_enclosure(sp.csr_array(np.array([[1.0, 0.5], [0.0, 1.0]])))
     assert not enc.certified and "Z-matrix" in enc.why

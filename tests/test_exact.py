@@ -91,7 +91,9 @@ def test_a_disc_that_reaches_an_unstable_lambda_does_not_certify(paper):
     alone = certified_rate(A_H, G, H, 10.0, Enclosure([z], [0.0], "one point", 1, 1, True))
     assert alone.certified and alone.rate > 1.5  # the centre itself decays fast
     wide = certified_rate(A_H, G, H, 10.0, Enclosure([z], [0.2], "wide disc", 1, 1, True))
-    assert not wide.certified and "too wide" in wide.why
+    # refused before any search: the disc's leftmost point has a block that is not Hurwitz
+    assert not wide.certified and "reaches a point where the error dynamics are not Hurwitz" in wide.why
+    assert wide.discs == 0 and "|mu - (0.180827+0j)| <= 0.2" in wide.why
     assert not certified_rate(A_H, G, H, 10.0, Enclosure([z], [0.2], "wide", 1, 1, True), target=0.1).certified
 
 

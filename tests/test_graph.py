@@ -53,23 +53,19 @@ def _ring_eigenvalues(n, weight=1.0):
 
 @pytest.mark.numerics
 @pytest.mark.parametrize("weight", [1.0, 1e3])
-def test_sparse_spectrum_above_the_limit_matches_the_closed_form(weight):
-    # 1,600 agents: above DENSE_LIMIT, so shift-invert ARPACK is used; the reference is
-    # the closed form, not another dense eigensolver (no O(N^3) in the suite)
+def test_a_digraph_above_the_dense_limit_is_computed_by_its_component(weight):
+    # 1,600 agents: above DENSE_LIMIT, so no dense eigvals of the whole L; the one strong
+    # component's grounded block has one Schur form.  The reference is the closed form.
     n = 1600
     assert n > DENSE_LIMIT
     lap = laplacian(weight * _directed_ring(n))
-    sparse = nonzero_spectrum(lap)
-    assert not sparse.complete and sparse.method == "arpack-shift-invert" and sparse.covered
-    exact = _ring_eigenvalues(n, weight)
+    spec = nonzero_spectrum(lap)
+    assert spec.complete and spec.method == "dense" and spec.covered and spec.eigenvalues.size == n - 1
     alpha = weight * (1 - np.cos(2 * np.pi / n))  # 7.7e-6 x weight: a hard, tiny alpha
-    # ARPACK's shift-invert eigenvalues are accurate to about eps / |lambda - sigma| relative
-    # to the inverse; 1e-7 relative to alpha is a thousand times that here
-    assert_allclose(sparse.least_real_part, alpha, rtol=1e-7)
-    dist = np.abs(sparse.eigenvalues[:, None] - exact[None, 1:]).min(axis=1)
-    assert dist.max() <= 1e-7 * weight
-    # and the eigenvalues found are the ones nearest 0 (k and n - k small)
-    assert np.abs(sparse.eigenvalues).max() <= np.sort(np.abs(exact[1:]))[sparse.eigenvalues.size] * (1 + 1e-9)
+    # a normal matrix: every computed eigenvalue within a few hundred ulps of ||L||
+    assert_allclose(spec.least_real_part, alpha, rtol=1e-7)
+    dist = np.abs(spec.eigenvalues[:, None] - _ring_eigenvalues(n, weight)[None, 1:]).min(axis=1)
+    assert dist.max() <= 1e-10 * weight
 
 
 @pytest.mark.numerics
@@ -82,25 +78,27 @@ def test_ring_connectivity_formula():
     assert dist.max() <= 1e-12
 
 
-def test_a_digraph_whose_alpha_cannot_be_certified_is_refused_by_the_design():
-    """1,600 agents, a ring with one very heavy edge: the disc argument needs the k-th
-    eigenvalue nearest 0 above sqrt(2 d alpha) with d = 1e6, and every ring eigenvalue
-    is at most 2 in modulus, so ARPACK cannot show coverage: a DesignError, not a guess."""
+def test_a_strong_component_above_the_limit_is_refused_with_the_alternatives():
+    """A directed ring of CERTIFIED_LIMIT + 1 agents: one strong component too large for a
+    dense factorisation.  The design refuses (exit 1: a DesignError on field graph) before
+    any O(N^3) work, naming the size, the limit and the alternatives."""
     from cdr_design.errors import DesignError
     from cdr_design.pipeline import design
+    from cdr_design.rules import CERTIFIED_LIMIT
     from cdr_design.spec import parse_spec
 
     import yaml
     from conftest import CONFIGS
 
-    n = 1600
+    n = CERTIFIED_LIMIT + 1
     doc = yaml.safe_load((CONFIGS / "yf22_leaderless.yaml").read_text())
-    edges = [[i, i % n + 1] for i in range(1, n + 1)]
-    edges[0] = [1, 2, 1e6]
-    doc["graph"] = {"agents": n, "edges": edges}
-    with pytest.raises(DesignError, match=r"could not be certified: ARPACK did not show") as err:
+    doc["graph"] = {"agents": n, "edges": [[i, i % n + 1] for i in range(1, n + 1)]}
+    with pytest.raises(DesignError) as err:
         design(parse_spec(doc))
-    assert err.value.field == "graph" and f"{n}-agent digraph" in str(err.value)
+    text = str(err.value)
+    assert err.value.field == "graph" and f"{n}-agent digraph" in text
+    assert f"{n:,} agents, above the limit {CERTIFIED_LIMIT:,}" in text
+    assert "leader-follower" in text and "decompose" in text and "smaller network" in text
 
 
 @pytest.mark.numerics

@@ -407,7 +407,9 @@ def _ring_doc(mode: str) -> dict:
     doc = load_config("yf22_leaderless")
     n = RING_WEIGHTS.size
     if mode == "leaderless":
-        edges = [[i + 1, (i + 1) % n + 1, float(w)] for i, w in enumerate(RING_WEIGHTS)]
+        weights = RING_WEIGHTS.copy()
+        weights[106] = 1e7  # where the Lyapunov proof's rounding wins (tests/test_spectrum.py)
+        edges = [[i + 1, (i + 1) % n + 1, float(w)] for i, w in enumerate(weights)]
         doc["graph"] = {"agents": n, "edges": edges}
         doc["design"] = {"mode": "leaderless", "coupling": "spectral"}
     else:

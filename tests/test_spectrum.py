@@ -11,6 +11,7 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from cdr_design.synthesis import spectrum
 from cdr_design.synthesis.graph import DENSE_LIMIT, follower_block, laplacian
 from cdr_design.synthesis.spectrum import SMALL_BLOCK, follower_bound, laplacian_bound
 from cdr_design.rules import SQRT_EPS
@@ -165,10 +166,11 @@ def test_shipped_leader_follower_graphs(name, low, high):
 
 
 def test_shipped_leaderless_graph():
-    # ring 1..5 with chord 1->3: nonzero eigenvalues 1 +- i, 2, 2 (M6 (c)); the source is the
-    # whole graph, certified by the Lyapunov matrix on the grounded block
+    # ring 1..5 with chord 1->3: nonzero eigenvalues 1 +- i, 2, 2, the 2 defective (M6 (c)); the
+    # source is the whole graph, bounded by certified discs around its grounded block's
+    # eigenvalues (one Schur form, M20): the defective 2 gets a wide disc, 1 +- i a tight one
     b = _config_bound("yf22_leaderless")
-    assert b.certified and "Lyapunov" in b.method
+    assert b.certified and "certified discs" in b.method
     assert 1.0 - CLOSE <= b.lower <= 1.0
 
 
@@ -187,16 +189,18 @@ def test_leaderless_with_downstream_components():
     assert b.lower <= exact and b.lower >= exact * (1 - CLOSE)
 
 
-def test_refusals_are_honest():
+def test_refusals_are_honest(monkeypatch):
     # two source components: a double zero eigenvalue, nothing to bound
     two = laplacian(_adjacency([(0, 1), (2, 3)], 4))
     b = laplacian_bound(two)
     assert not b.certified and b.lower == -np.inf and "2 source components" in b.why
-    # a directed source ring above the dense limit: refused, with the reason
-    n = DENSE_LIMIT + 1
+    # a directed source ring above the limit of certified spectra: refused, with the reason,
+    # before any factorisation (the limit lowered to 40 here)
+    monkeypatch.setattr(spectrum, "CERTIFIED_LIMIT", 40)
+    n = 41
     ring = laplacian(_adjacency([(i, (i + 1) % n) for i in range(n)], n))
     b = laplacian_bound(ring)
-    assert not b.certified and b.c_bound is None and "dense limit" in b.why
+    assert not b.certified and b.c_bound is None and "41 agents, above the limit 40 of certified spectra" in b.why
 
 
 def test_design_reports_the_certified_bound(config_designs):
@@ -235,7 +239,7 @@ def test_leaderless_design_reports_the_certified_bound(config_designs):
     m = config_designs["yf22_leaderless"].margins
     assert 1.0 <= m["spectral_c_bound"] <= 1.0 + CLOSE
     assert m["spectral_c_bound"] >= m["c_min"] * (1 - CLOSE)  # the same alpha, certified
-    assert "Lyapunov" in m["spectral_bound_method"]
+    assert "certified discs" in m["spectral_bound_method"]
 
 
 def test_a_negative_weight_is_not_a_z_matrix():
@@ -288,10 +292,13 @@ def least_root60(weights, extra: float = 0.0) -> float:
 
 
 @pytest.mark.numerics
-def test_leaderless_bound_not_positive_says_what_failed():
-    """Was reported as 'min Re eig is not positive'; the least real part is 1.8543e-6 > 0 (60
-    digits).  What failed is the certificate: a Lyapunov matrix of the grounded block must beat the
-    rounding of forming it (eps ||R||_F ~ 3e-11 with the 1e5 link), and proves only Re > -3.6e-7."""
+def test_leaderless_bound_with_a_heavy_link():
+    """A ring of 210 with weights 1, 1e5 and 1e-3: the least real part is 1.8543e-6 > 0 (60
+    digits).  The grounded block is kept as L_g - 1 l^T of stored entries (M20), so the Lyapunov
+    certificate pays only for the rounding of its own products: it proves a positive bound below
+    the true value (before issue 22 it paid eps ||R||_F ~ 3e-11 for a rounded dense R and proved
+    only Re > -3.6e-7).  With the heavy link at 1e7 (true value 1.8543e-6 still) the proof's
+    rounding wins: a proven bound, not a positive one, and the message says what failed."""
     lap = _ring(RING_WEIGHTS)
     true = least_root60(RING_WEIGHTS)
     assert true == pytest.approx(1.8543109775831662e-06, rel=1e-12)
@@ -299,12 +306,17 @@ def test_leaderless_bound_not_positive_says_what_failed():
     nz = nz[np.abs(nz) > 1e-9]
     assert nz.real.min() == pytest.approx(true, rel=1e-3)  # dense eigensolver agrees
     bound = laplacian_bound(lap)
+    assert bound.certified and 0.5 * true < bound.lower < true and "Lyapunov certificate" in bound.method
+    heavy = RING_WEIGHTS.copy()
+    heavy[106] = 1e7
+    true = least_root60(heavy)
+    bound = laplacian_bound(_ring(heavy))
     assert bound.certified and bound.lower <= 0 < true  # a proven bound, just not a positive one
     msg = bound.failure()
     assert msg.startswith("no positive lower bound on min Re eig could be certified for the strongly "
                           "connected component of agent 1 (size 210; the source component of L)")
     assert "the computed least real part of its nonzero eigenvalues is 1.85e-06" in msg
-    assert "Lyapunov matrix of its grounded block R" in msg and "weights up to 1e+05" in msg
+    assert "Lyapunov matrix of the grounded block" in msg
     assert bound.failure([f"a{i}" for i in range(210)]).count("agent a0 (size 210") == 1
 
 

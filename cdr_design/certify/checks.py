@@ -171,7 +171,7 @@ def _alpha_checks(doc, spectrum: Spectrum) -> list[Check]:
     alpha = spectrum.least_real_part
     if not spectrum.covered:
         return [Check.of("graph.alpha_certified", "connectivity alpha certified", False, alpha, None, None,
-                         f"ARPACK could not show that the least real part of eig(L) is among the "
+                         spectrum.why or f"ARPACK could not show that the least real part of eig(L) is among the "
                          f"{spectrum.eigenvalues.size} eigenvalues it found")]
     stored_alpha = float(graph["alpha"])
     gap = abs(stored_alpha - alpha)

@@ -306,7 +306,9 @@ def coupling_checks(doc: dict, spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarr
                                False, None, None, None, "a fastest search is recorded but design.c is not 'fastest'"))
 
     enc = _enclosure(mode, matrix)
-    bound, lower = spectral_evidence(mode, matrix)  # once: every check below judges against it
+    # once: every check below judges against it; a stored spectral claim is proven at its value
+    stored_lower = float(claims["spectral"]["lower"]) if "spectral" in claims else None
+    bound, lower = spectral_evidence(mode, matrix, at=stored_lower)
     rates: dict = {}
     lmi = float(doc["certificates"]["observer"]["rate"])
     if "lemma3" in claims:

@@ -11,19 +11,26 @@ degree sums that the stored diagonal rounds) lies in the union of the closed dis
   (``spectrum._degree_rounding``).  Identical discs are merged (a disc per distinct
   centre, the largest radius), so 100,000 unit-weight followers give three discs.
   O(N + E).
-* **non-singleton** component up to ``DENSE_LIMIT`` agents: a dense eigen-decomposition
+* **non-singleton** component up to ``SMALL_BLOCK`` agents: a dense eigen-decomposition
   with a rigorous Bauer-Fike radius (:func:`bauer_fike`), which stays honest for a
   defective eigenvalue: the computed eigenvectors are then ill-conditioned and the
   radius grows like ``eps^(1/m)`` for a Jordan block of size m, as the true error
   does.  Blocks of one size are processed as one stack (one LAPACK call per stack).
   When the eigenvectors are too ill-conditioned for the inverse to be certified, the
   block's Gershgorin discs are used: always sound, maybe useless (``method`` says so).
+* a larger component, up to ``CERTIFIED_LIMIT`` agents: one real Schur form and a
+  certified disc per eigenvalue (:meth:`DenseBlock.discs`, docs/maths.md, M20), the
+  same Gershgorin fallback.
 * **source** component of L (leaderless; the one that receives from no one): its
   nonzero eigenvalues are exactly those of the grounded block ``R_ij = l_ij - l_1j``
-  (i, j >= 2; ``spectrum.py`` has the argument), one rounding per entry, then the same
-  Bauer-Fike enclosure.  A singleton source contributes nothing (its eigenvalue is 0).
-* a non-singleton component above ``DENSE_LIMIT`` is not enclosed: the enclosure is
-  then not certified, and ``why`` names the component's size.
+  (i, j >= 2; ``spectrum.py`` has the argument), kept as ``L_g - 1 l_1^T``, then the
+  same discs from its one Schur form (shared with the spectral route's bound).  A
+  symmetric source above ``DENSE_LIMIT`` agents (up to ``SYMMETRIC_LIMIT``): its
+  eigenvalues are real and lie in ``[lambda_2 floor, Gershgorin ceiling]``, the floor
+  proven by a Cholesky factorisation; :func:`interval_discs` covers that interval.  A
+  singleton source contributes nothing (its eigenvalue is 0).
+* a component above those limits is not enclosed: the enclosure is then not
+  certified, and ``why`` names the component's size.
 
 Every bound is relative to the block it encloses (its own entries and eigenvectors),
 never to the largest entry of the whole matrix, which would hide the small ones.
@@ -36,8 +43,11 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from cdr_design.synthesis.spectrum import _degree_rounding, _rows, _thousands
-from cdr_design.rules import DENSE_LIMIT, EPS, dot_rounding, rounded_up
+from cdr_design.synthesis.bauer_fike import _gershgorin, bauer_fike
+from cdr_design.synthesis.factorised import component_block, source_block, symmetric_ceiling, symmetric_floor
+from cdr_design.synthesis.spectrum import (BACKOFF_FACTOR, BACKOFF_START, BACKOFF_STEPS, SMALL_BLOCK, _rows,
+                                           _thousands)
+from cdr_design.rules import CERTIFIED_LIMIT, DENSE_LIMIT, EPS, SYMMETRIC_LIMIT, rounded_up
 
 __all__ = ["merged", "Enclosure", "follower_enclosure", "laplacian_enclosure", "coarsened", "clusters", "cover",
            "bauer_fike", "BATCH_ENTRIES"]
@@ -47,6 +57,11 @@ __all__ = ["merged", "Enclosure", "follower_enclosure", "laplacian_enclosure", "
 BATCH_ENTRIES = 1 << 20
 
 _BAUER_FIKE = "Bauer-Fike, certified inverse"
+_DISCS = "certified discs from one Schur form"
+_DISCS_FAILED = "Gershgorin: eigenvectors too ill-conditioned for certified discs"
+#: Discs that cover a symmetric component's certified interval [lambda_2 floor, ceiling],
+#: geometrically spaced (fine near lambda_2, where the rate is usually decided).
+INTERVAL_PIECES = 64
 _GERSHGORIN = "Gershgorin: eigenvectors too ill-conditioned for a smaller Bauer-Fike radius"
 
 
@@ -107,126 +122,6 @@ class Enclosure:
         if not self.discs:
             return np.inf
         return float(np.nextafter(self.centers.real - self.radii, -np.inf).min())
-
-
-# ---------------------------------------------------------------- Bauer-Fike
-
-
-def _inf_norm_up(nonneg: np.ndarray) -> np.ndarray:
-    """Upper bound on ``max_i sum_j x_ij`` of a stack of nonnegative matrices (..., m, m).
-
-    ``m - 1`` additions of nonnegative numbers (and one rounding where the entries
-    were absolute values of complex numbers): :func:`rules.rounded_up` with ``m + 1``
-    operations.  Relative to the norm itself.
-    """
-    m = nonneg.shape[-1]
-    return rounded_up(np.asarray(nonneg.sum(axis=-1).max(axis=-1)), m + 1)
-
-
-def _gershgorin(blocks: np.ndarray, perturbation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Gershgorin discs of each block ``B + E``, ``||E||_inf <= perturbation``: (centers, radii) (k, m).
-
-    Every eigenvalue of ``B + E`` lies in some disc ``|z - b_ii| <= sum_{j != i} |b_ij| +
-    ||E||_inf``: Gershgorin's disc of ``B + E`` is centred at ``b_ii + e_ii`` with radius
-    ``sum_{j != i} |b_ij + e_ij|``, inside the disc above by the triangle inequality.
-    The off-diagonal sums are rounded up (:func:`_inf_norm_up`'s argument, row by row).
-    """
-    k, m, _ = blocks.shape
-    centers = np.diagonal(blocks, axis1=1, axis2=2).astype(complex)
-    mask = ~np.eye(m, dtype=bool)
-    off = (np.abs(blocks) * mask[None]).sum(axis=2)
-    radii = rounded_up(off, m + 1) + perturbation[:, None]
-    return centers, rounded_up(radii, 1)
-
-
-def _decompose(blocks: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``(lam, V, Y, usable)``: eigen-decomposition and numerical inverse of V, block by block
-    when the batched LAPACK call fails (no convergence, an exactly singular V)."""
-    k, m, _ = blocks.shape
-    try:
-        lam, V = np.linalg.eig(blocks)
-        Y = np.linalg.inv(V)
-        return lam, V, Y, np.all(np.isfinite(Y), axis=(1, 2))
-    except np.linalg.LinAlgError:
-        pass
-    lam = np.zeros((k, m), dtype=complex)
-    V = np.zeros((k, m, m), dtype=complex)
-    Y = np.zeros((k, m, m), dtype=complex)
-    usable = np.zeros(k, dtype=bool)
-    for i in range(k):
-        try:
-            lam[i], V[i] = np.linalg.eig(blocks[i])
-            Y[i] = np.linalg.inv(V[i])
-            usable[i] = bool(np.all(np.isfinite(Y[i])))
-        except np.linalg.LinAlgError:
-            usable[i] = False
-    return lam, V, Y, usable
-
-
-def bauer_fike(blocks, perturbation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Certified discs around the eigenvalues of each ``B + E``, ``||E||_inf <= perturbation``.
-
-    Parameters
-    ----------
-    blocks : array (k, m, m) or (m, m), real or complex
-        The stored matrices.
-    perturbation : array (k,) or float
-        An upper bound on the row-infinity norm of ``E``, the difference between the
-        exact matrix and the stored one.
-
-    Returns
-    -------
-    centers : ndarray (k, m) complex
-    radii : ndarray (k, m) float
-        Every eigenvalue of block i's exact matrix lies in the union over j of the
-        closed discs ``|z - centers[i, j]| <= radii[i, j]``.
-    bauer_fike : ndarray (k,) bool
-        True where the Bauer-Fike radius was certified; False where the block fell
-        back to its Gershgorin discs.
-
-    The argument (all norms the row-infinity norm, for which ``||diag(d)|| = max |d_i|``,
-    so Bauer-Fike's theorem holds).  With computed eigenvalues ``Lambda`` and
-    eigenvectors ``V``, let ``R = B V - V Lambda`` exactly.  If V is nonsingular,
-    ``V^-1 (B + E) V = Lambda + F`` with ``F = V^-1 (R + E V)``, and every eigenvalue mu
-    of ``Lambda + F`` has ``min_j |mu - lambda_j| <= ||F||`` (if mu is no lambda_j,
-    ``Lambda - mu I + F`` is singular, so ``1 <= ||(Lambda - mu I)^-1|| ||F||``).  So
-    ``rho = ||V^-1|| (||R|| + ||E|| ||V||)`` is a common radius.  The computed ``R``
-    and ``I - Y V`` (``Y`` a numerical inverse) differ from the exact ones by at most
-    ``dot_rounding(m + 1)`` times ``|B||V| + |V||Lambda|`` and ``|Y||V|`` entrywise,
-    which is added to their absolute values before the norm is taken.  With
-    ``delta = ||I - Y V|| < 1``, V is nonsingular and ``||V^-1|| = ||(Y V)^-1 Y|| <=
-    ||Y|| / (1 - delta)``.  Every norm and the final products are rounded up
-    (:func:`rules.rounded_up`).  Nothing assumes the eigenvalues simple: for a Jordan
-    block of size m the computed V is ill-conditioned and rho comes out about
-    ``eps^(1/m)``, as large as the true error.  If ``delta >= 1``, the
-    decomposition failed, or rho exceeds the largest Gershgorin radius of the
-    block (an exactly defective block: V numerically singular), the block's
-    Gershgorin discs (:func:`_gershgorin`), also sound, are returned instead.
-    The radius is relative to the block's own ``V``, ``Y``, ``B`` and ``Lambda``.
-    """
-    B = np.asarray(blocks)
-    if B.ndim == 2:
-        B = B[None]
-    k, m, _ = B.shape
-    pert = np.broadcast_to(np.asarray(perturbation, dtype=float), (k,)).copy()
-    if m == 0:
-        return np.zeros((k, 0), complex), np.zeros((k, 0)), np.ones(k, dtype=bool)
-    lam, V, Y, usable = _decompose(B)
-    absV = np.abs(V)
-    R = B @ V - V * lam[:, None, :]
-    R_err = dot_rounding(m + 1) * (np.abs(B) @ absV + absV * np.abs(lam)[:, None, :])
-    r_norm = _inf_norm_up(np.abs(R) + R_err)
-    C = np.eye(m)[None] - Y @ V
-    C_err = dot_rounding(m + 1) * (np.abs(Y) @ absV)
-    delta = _inf_norm_up(np.abs(C) + C_err)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        v_inv = rounded_up(_inf_norm_up(np.abs(Y)) / (1.0 - delta), 2)
-        rho = rounded_up(v_inv * (r_norm + rounded_up(pert * _inf_norm_up(absV), 1)), 2)
-    g_centers, g_radii = _gershgorin(B, pert)
-    ok = usable & (delta < 1.0) & np.isfinite(rho) & (rho <= g_radii.max(axis=1))
-    centers = np.where(ok[:, None], lam.astype(complex), g_centers)
-    radii = np.where(ok[:, None], np.repeat(np.where(ok, rho, 0.0)[:, None], m, axis=1), g_radii)
-    return centers, radii, ok
 
 
 # ------------------------------------------------------------ the components
@@ -305,12 +200,27 @@ def merged(centers: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return uniq, out
 
 
+def interval_discs(low: float, high: float, pieces: int = INTERVAL_PIECES) -> tuple[np.ndarray, np.ndarray]:
+    """Real-centred discs whose union contains ``[low, high]`` (``0 < low <= high``): the pieces
+    between geometrically spaced points ``p_0 = low, ..., p_K = high``, each covered by the
+    disc at its computed middle with radius ``max(c - p_i, p_{i+1} - c)`` rounded up (two
+    roundings: the subtraction, and the middle's own).  Consecutive pieces share their end
+    points, which are the same floats, so nothing between them is left out."""
+    low, high = float(low), float(high)
+    p = low * (high / low) ** (np.arange(pieces + 1) / pieces) if high > low else np.array([low, high])
+    p[0], p[-1] = low, high
+    p = np.maximum.accumulate(p)
+    c = p[:-1] + (p[1:] - p[:-1]) / 2.0
+    r = rounded_up(np.maximum(c - p[:-1], p[1:] - c), 3)
+    return c.astype(complex), r
+
+
 def _enclose(mat, leaderless: bool) -> Enclosure:
     try:
         rows = _rows(mat)
     except ValueError as exc:
         return Enclosure((), (), "none", 0, 0, False, str(exc))
-    labels, csr, diag, rnd = rows.labels, rows.csr, rows.diag, rows.roundings
+    labels, csr, diag = rows.labels, rows.csr, rows.diag
     n = labels.size
     if n == 0:
         return Enclosure((), (), "empty matrix", 0, 0, True)
@@ -321,13 +231,7 @@ def _enclose(mat, leaderless: bool) -> Enclosure:
         return Enclosure((), (), "components", ncomp, largest, False,
                          f"{int(source.sum())} source components: L has a "
                          f"{int(source.sum())}-fold zero eigenvalue (Assumption 3 fails)")
-    # |stored - exact diagonal|, row by row, two-sided: a disc must contain the exact eigenvalue
-    # on either side, so every off-diagonal term counts as an addition (spectrum._roundings
-    # may count zero where a leader's weight was absorbed by rounding down, which is safe only
-    # for a lower bound): r = the row's off-diagonal entries bounds the additions of L's
-    # degree (r - 1) and of Lbar's (r, with the leader's term).
-    offdiag = (np.diff(csr.indptr) - (csr.diagonal() != 0)).astype(float)
-    err = _degree_rounding(np.maximum(rnd, offdiag)) * diag
+    err = rows.err
 
     singleton = (counts[labels] == 1) & ~source[labels]
     centers = [diag[singleton].astype(complex)]
@@ -336,16 +240,20 @@ def _enclose(mat, leaderless: bool) -> Enclosure:
     kinds: dict[str, list[int]] = {}
     why: list[str] = []
 
+    def add(c, r, kind, m):
+        centers.append(np.asarray(c).reshape(-1))
+        radii.append(np.asarray(r).reshape(-1))
+        kinds.setdefault(kind, []).append(int(m))
+
     multi = np.flatnonzero((counts > 1) & ~source)
-    over = multi[counts[multi] > DENSE_LIMIT]
-    for k in over:
-        why.append(f"a strongly connected component of {_thousands(int(counts[k]))} agents, above the "
-                   f"dense limit {_thousands(DENSE_LIMIT)} (its eigenvalues need a dense enclosure)")
-    multi = multi[counts[multi] <= DENSE_LIMIT]
-    if multi.size:
+    for k in multi[counts[multi] > CERTIFIED_LIMIT]:
+        why.append(f"a strongly connected component of {_thousands(int(counts[k]))} agents, above the limit "
+                   f"{_thousands(CERTIFIED_LIMIT)} of certified spectra (one dense factorisation each)")
+    small = multi[counts[multi] <= SMALL_BLOCK]
+    if small.size:
         lay = _layout(csr, labels, counts)
-        for m in np.unique(counts[multi]):
-            comps = multi[counts[multi] == m]
+        for m in np.unique(counts[small]):
+            comps = small[counts[small] == m]
             per = max(1, BATCH_ENTRIES // int(m * m))
             for start in range(0, comps.size, per):
                 chunk = comps[start:start + per]
@@ -355,21 +263,41 @@ def _enclose(mat, leaderless: bool) -> Enclosure:
                 radii.append(r.reshape(-1))
                 for kind, count in ((_BAUER_FIKE, int(ok.sum())), (_GERSHGORIN, int((~ok).sum()))):
                     kinds.setdefault(kind, []).extend([int(m)] * count)
+    for k in multi[(counts[multi] > SMALL_BLOCK) & (counts[multi] <= CERTIFIED_LIMIT)]:
+        idx = np.flatnonzero(labels == k)
+        c, r, ok, _ = component_block(mat, csr, idx, err).discs()
+        if ok:
+            add(c, r, _DISCS, idx.size)
+        else:
+            dense = sp.csr_array(csr[idx][:, idx]).toarray()
+            gc, gr = _gershgorin(dense[None], np.array([float(err[idx].max())]))
+            add(gc, gr, _DISCS_FAILED, idx.size)
 
     if leaderless:
         (k,) = np.flatnonzero(source)
         m = int(counts[k])
         idx = np.flatnonzero(labels == k)
-        if m > DENSE_LIMIT:
-            why.append(f"the source component has {_thousands(m)} agents, above the dense limit "
-                       f"{_thousands(DENSE_LIMIT)} (its nonzero eigenvalues need a dense enclosure)")
+        sub = sp.csr_array(csr[idx][:, idx])
+        symmetric = m > 1 and (abs(sub - sub.T)).nnz == 0
+        limit = SYMMETRIC_LIMIT if symmetric else CERTIFIED_LIMIT
+        if m > limit:
+            why.append(f"the source component has {_thousands(m)} agents, above the limit {_thousands(limit)} of "
+                       f"certified spectra of {'undirected' if symmetric else 'directed'} components")
+        elif symmetric and m > DENSE_LIMIT:
+            low, _, how = symmetric_floor(mat, csr, idx, err, (BACKOFF_START, BACKOFF_FACTOR, BACKOFF_STEPS))
+            if low == -np.inf:
+                why.append(f"the source component's lambda_2 could not be certified: {how}")
+            else:
+                c, r = interval_discs(low, symmetric_ceiling(csr, idx, err))
+                add(c, r, f"source, symmetric: [lambda_2 floor (Cholesky), Gershgorin ceiling] in {c.size} discs", m)
         elif m > 1:
-            R, pert = _grounded(csr, idx, err)
-            c, r, ok = bauer_fike(R, pert)
-            centers.append(c.reshape(-1))
-            radii.append(r.reshape(-1))
-            kinds.setdefault(f"source, grounded reduction, {_BAUER_FIKE if ok[0] else _GERSHGORIN}",
-                             []).append(m)
+            c, r, ok, _ = source_block(mat, csr, idx, err).discs()
+            if ok:
+                add(c, r, f"source, grounded reduction, {_DISCS}", m)
+            else:
+                R, pert = _grounded(csr, idx, err)
+                gc, gr = _gershgorin(R[None], np.array([pert]))
+                add(gc, gr, f"source, grounded reduction, {_DISCS_FAILED}", m)
     notes += [_size_note(kind, sizes) for kind, sizes in kinds.items() if sizes]
     method = "components: " + ", ".join(notes) if notes else "components: none"
     if why:

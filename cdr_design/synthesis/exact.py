@@ -204,6 +204,25 @@ def _shifted(p: _Problem, c: float, w: complex, beta: float) -> tuple[np.ndarray
     return M, rounded_up(error, 1)
 
 
+def _lyapunov_small(M: np.ndarray) -> np.ndarray | None:
+    """X with ``M^* X + X M = -I`` for a small M, symmetrised (exactly Hermitian), from the Kronecker
+    form ``(I (x) M^* + M^T (x) I) vec X = -vec I`` (column-major vec): one dense solve of order
+    k^2, far cheaper than a Schur-based solver at k of a few.  None when that system is
+    singular (an eigenvalue of M on the imaginary axis).  X need solve nothing exactly: the
+    caller proves what it needs of it (:func:`rules.robust_lyapunov`)."""
+    k = M.shape[0]
+    eye = np.eye(k)
+    op = np.kron(eye, M.conj().T) + np.kron(M.T, eye)
+    try:
+        x = np.linalg.solve(op, -eye.reshape(-1, order="F").astype(op.dtype))
+    except np.linalg.LinAlgError:
+        return None
+    X = x.reshape((k, k), order="F")
+    if not np.all(np.isfinite(X)):
+        return None
+    return (X + X.conj().T) / 2.0
+
+
 def _certifies(p: _Problem, c: float, box: _Box, beta: float) -> bool:
     """One Lyapunov matrix proves ``abscissa(A_H - c mu G H) < -beta`` for every mu in the box.
 
@@ -216,13 +235,9 @@ def _certifies(p: _Problem, c: float, box: _Box, beta: float) -> bool:
     the box has real part ``< -beta`` (``2 Re(lambda) v^* X v = v^* F v - 2 beta v^* X v``).
     """
     M0, _ = _shifted(p, c, box.middle, beta)
-    try:
-        with warnings.catch_warnings():  # a singular Lyapunov operator (an axis eigenvalue): X fails below
-            warnings.simplefilter("ignore", RuntimeWarning)
-            X = sla.solve_continuous_lyapunov(M0.conj().T, -np.eye(p.k))  # M^* X + X M = -I
-    except (np.linalg.LinAlgError, ValueError):
+    X = _lyapunov_small(M0)
+    if X is None:
         return False
-    X = (X + X.conj().T) / 2.0  # exactly Hermitian in floating point
     corners = [_shifted(p, c, w, beta) for w in box.corners]
     return robust_lyapunov(X, [M for M, _ in corners], [e for _, e in corners]).holds
 
@@ -302,6 +317,15 @@ def certified_rate(A_H, G, H, c: float, enc: Enclosure, target: float | None = N
         return RateCertificate(np.inf, -np.inf, 0, True, complex(np.nan))
     absc = _abscissae(p, c, centers)
     abscissa = float(absc.max())
+    # A disc reaching a point where the block is not Hurwitz (its leftmost point is the usual
+    # one) cannot be certified at any positive rate: refuse at once rather than search.
+    edge = _abscissae(p, c, centers - radii)
+    if np.any(edge >= 0):
+        i = int(np.argmax(edge))
+        return RateCertificate(-np.inf, abscissa, 0, False, complex(centers[i]),
+                               f"the disc {_disc(complex(centers[i]), float(radii[i]))} reaches a point where the "
+                               f"error dynamics are not Hurwitz (numeric abscissa {edge[i]:.6g} at its leftmost "
+                               "point): no rate is certified on it")
     goal = float(target) if target is not None else -abscissa - RATE_GOAL_LOSS * abs(abscissa)
     labels = clusters(centers, COARSEN_AT)
     order = np.argsort(labels, kind="stable")

@@ -140,11 +140,12 @@ class CouplingResult:
         return self.grid.threshold if self.grid is not None else None
 
 
-def spectral_evidence(mode: Mode, matrix) -> tuple[SpectralBound, float | None]:
+def spectral_evidence(mode: Mode, matrix, at: float | None = None) -> tuple[SpectralBound, float | None]:
     """The certified bound on min Re(lambda), and the lower bound a document stores
     (``rules.spectral_lower_stored``: a little below it, so that a re-check on another
-    machine, which re-derives the bound, still finds it at least as large)."""
-    bound = follower_bound(matrix) if mode is Mode.LEADER_FOLLOWER else laplacian_bound(matrix)
+    machine, which re-derives the bound, still finds it at least as large).  ``at``: a
+    stored bound to prove rather than search (leaderless source components)."""
+    bound = follower_bound(matrix) if mode is Mode.LEADER_FOLLOWER else laplacian_bound(matrix, at)
     if not bound.certified or not 0 < bound.lower < np.inf:
         return bound, None
     return bound, spectral_lower_stored(bound.lower)

@@ -22,12 +22,14 @@ eigenvalue (so it stays honest for defective eigenvalues, M6 (c)):
   zero eigenvalue): its other eigenvalues are those of the grounded block
   ``R_ij = l_ij - l_1j`` (i, j >= 2), because with ``V = [1, e_2, ..., e_m]``,
   ``V^-1 L_c V = [[0, *], [0, R]]`` (``L_c 1 = 0``).  Unlike an orthonormal basis of
-  ``1``-perp, ``V`` is exact, so R carries one rounding per entry.  ``Re(lambda) > a``
-  for every eigenvalue of R is certified by a Lyapunov matrix: ``X > 0`` with
-  ``X (R - aI) + (R - aI)' X > 0`` (for an eigenpair, ``2 Re(lambda - a) v^*Xv > 0``),
-  checked in floating point beyond the rounding of forming it
-  (:func:`_lyapunov_certifies`).  Dense, so only up to ``DENSE_LIMIT`` agents in that
-  component; a symmetric source block uses ``eigvalsh`` and Weyl's inequality.
+  ``1``-perp, ``V`` is exact, and R is kept as ``L_g - 1 l_1^T`` of stored entries.  R is
+  factorised once (one real Schur form, :mod:`cdr_design.synthesis.dense_block`, M20):
+  its certified discs give the bound when they stay off the imaginary axis; otherwise
+  (a strongly non-normal ring) ``Re(lambda) > a`` is certified by a Lyapunov matrix,
+  ``X > 0`` with ``X (R - aI) + (R - aI)' X > 0``, built on the Schur form and proven by
+  two Cholesky factorisations.  Up to ``CERTIFIED_LIMIT`` agents in that component.  A
+  symmetric source block uses ``eigvalsh`` and Weyl's inequality up to ``DENSE_LIMIT``
+  agents and a Cholesky proof of ``lambda_2 > a`` up to ``SYMMETRIC_LIMIT``.
 """
 
 from __future__ import annotations
@@ -40,7 +42,8 @@ import scipy.sparse as sp
 import scipy.sparse.csgraph as csg
 import scipy.sparse.linalg as spla
 
-from cdr_design.rules import DENSE_LIMIT, EPS, eig_rounding, positive_definite, sym_eig_extremes
+from cdr_design.synthesis.factorised import component_block, source_block, symmetric_floor
+from cdr_design.rules import CERTIFIED_LIMIT, DENSE_LIMIT, EPS, SYMMETRIC_LIMIT, eig_rounding
 
 __all__ = ["SpectralBound", "ComponentNote", "follower_bound", "laplacian_bound", "positive_solution", "BACKOFF_START", "BACKOFF_FACTOR",
            "BACKOFF_STEPS", "SMALL_BLOCK"]
@@ -175,6 +178,7 @@ class _Rows:
     roundings: np.ndarray   # r_i of _roundings
     labels: np.ndarray      # strongly connected component of each row
     fed: np.ndarray         # per component: receives an edge from another component
+    err: np.ndarray         # per row, two-sided: |stored - exact diagonal| (a bound)
 
 
 def _rows(mat) -> _Rows:
@@ -196,7 +200,14 @@ def _rows(mat) -> _Rows:
     fed[labels[rows[crossing]]] = True
     if np.any(vals > 0):
         raise ValueError("not a Z-matrix: positive off-diagonal entry (a negative edge weight)")
-    return _Rows(csr, diag, _roundings(diag, nnz, single), labels, fed)
+    roundings = _roundings(diag, nnz, single)
+    # |stored - exact diagonal|, row by row, two-sided: an enclosure must contain the exact
+    # eigenvalue on either side, so every off-diagonal term counts as an addition (_roundings
+    # may count zero where a leader's weight was absorbed by rounding down, which is safe only
+    # for a lower bound): the row's off-diagonal entries bound the additions of L's degree
+    # (r - 1) and of Lbar's (r, with the leader's term).
+    err = _degree_rounding(np.maximum(roundings, nnz.astype(float))) * np.abs(diag)
+    return _Rows(csr, diag, roundings, labels, fed, err)
 
 
 def _collatz_wielandt(B: sp.csr_array, w: np.ndarray, diag: np.ndarray, roundings: np.ndarray) -> float:
@@ -277,81 +288,113 @@ def _mmatrix_bound(B: sp.csr_array, diag: np.ndarray, roundings: np.ndarray) -> 
         f"down to {tau - delta / BACKOFF_FACTOR:.3g}, and {rows}"
 
 
-def _lyapunov_certifies(R: np.ndarray, a: float, perturbation: float) -> bool:
-    """True when a Lyapunov matrix proves ``Re(lambda) > a`` for every eigenvalue of R + E, ``||E||_2 <= perturbation``.
+def _source_bound(mat, rows: _Rows, idx: np.ndarray, Lc: sp.csr_array,
+                  at: float | None = None) -> tuple[float, str, str, float, str]:
+    """Certified lower bound on the nonzero eigenvalues of the source block ``Lc`` (agents ``idx``):
+    (bound, kind, why-not, the computed least real part, how it was bounded).
 
-    Solve ``(R - aI)' X + X (R - aI) = I``; with ``X`` symmetrised (so exactly
-    symmetric), demand ``X > 0`` beyond ``rules.eig_rounding`` and ``lambda_min(S) >
-    eig_rounding(S) + 2 m eps ||X||_F ||R - aI||_F + 2 ||X||_2 (perturbation + 2 eps
-    max_i |r_ii - a|)`` for the computed ``S = P + P'``, ``P = X (R - aI)``: the middle
-    term is the rounding of the two products (``gamma_m`` each, ``m`` the order), the
-    last the effect of ``E`` and of rounding the shifted diagonal (``||X E + E' X||_2 <=
-    2 ||X||_2 ||E||_2``, then Weyl).  Relative to ``||X||`` and ``||R||``, the sizes of
-    the matrices whose products are rounded.
+    Symmetric: ``eigvalsh`` and Weyl up to ``DENSE_LIMIT`` agents, a Cholesky proof above
+    (:func:`factorised.symmetric_floor`).  Otherwise the grounded block's one Schur form
+    (:func:`factorised.source_block`): its certified discs when they exist and keep off
+    the imaginary axis, else a Lyapunov matrix at shifts backing off from the computed
+    least real part (docs/maths.md, M20).  ``at`` given: the Lyapunov matrix is tried at
+    that shift only (the re-check of a stored bound does not repeat the design's search).
     """
-    m = R.shape[0]
-    Ra = R - a * np.eye(m)
-    try:
-        X = sla.solve_continuous_lyapunov(-Ra.T, -np.eye(m))
-    except (np.linalg.LinAlgError, ValueError):
-        return False
-    X = (X + X.T) / 2.0
-    if not np.all(np.isfinite(X)) or not positive_definite(X).holds:
-        return False
-    P = X @ Ra
-    S = P + P.T
-    lo, _ = sym_eig_extremes(S)
-    x2 = float(np.linalg.norm(X, 2))
-    shift_rounding = 2.0 * EPS * float(np.abs(np.diag(Ra)).max(initial=0.0))
-    need = (eig_rounding(S) + 2.0 * m * EPS * float(np.linalg.norm(X, "fro")) * float(np.linalg.norm(Ra, "fro"))
-            + 2.0 * x2 * (perturbation + shift_rounding))
-    return bool(lo > need)
-
-
-def _source_bound(Lc: sp.csr_array, diag: np.ndarray, roundings: np.ndarray) -> tuple[float, str, str, float, str]:
-    """Certified lower bound on the nonzero eigenvalues of a source block:
-    (bound, kind, why-not, the computed least real part, how it was bounded)."""
     m = Lc.shape[0]
     if m == 1:
         return np.inf, "", "", np.nan, ""
-    if m > DENSE_LIMIT:
-        return -np.inf, "", (f"the source component has {m} agents, above the dense limit {DENSE_LIMIT} "
-                             "(its nonzero eigenvalues need a dense certificate)"), np.nan, \
-            f"it has more agents than the dense limit {DENSE_LIMIT}, and its nonzero eigenvalues need a dense certificate"
-    dense = Lc.toarray()
-    diag_err = float((_degree_rounding(roundings) * diag).max(initial=0.0))
+    diag_err = float(rows.err[idx].max(initial=0.0))
     if (abs(Lc - Lc.T)).nnz == 0:
+        if m > SYMMETRIC_LIMIT:
+            return _too_large(m, SYMMETRIC_LIMIT, "undirected")
+        if m > DENSE_LIMIT:
+            low, est, how = symmetric_floor(mat, rows.csr, idx, rows.err, (BACKOFF_START, BACKOFF_FACTOR, BACKOFF_STEPS))
+            if low == -np.inf:
+                return low, "", f"no Cholesky proof for the source component ({m} agents)", est, how
+            return low, "symmetric (Cholesky)", "", est, how
         # Symmetric: lambda_2 moves by <= eig_rounding (eigensolver) + diag_err (stored vs exact
         # diagonal) by Weyl's inequality.
+        dense = Lc.toarray()
         lam = sla.eigvalsh(dense)
         low = float(lam[1]) - eig_rounding(dense) - diag_err
         return low, "symmetric (eigvalsh + Weyl)", "", float(lam[1]), \
             (f"lambda_2 less the symmetric eigensolver's rounding bound 16 n eps ||L_c||_F = {eig_rounding(dense):.3g} "
              f"(weights up to {float(abs(dense).max()):.3g}) and the degree rounding {diag_err:.3g} is {low:.3g}")
-    R = dense[1:, 1:] - dense[0:1, 1:]
-    # E: one rounding per entry of R (<= eps ||R||_F) and the stored-vs-exact diagonal.
-    perturbation = EPS * float(np.linalg.norm(R, "fro")) + diag_err
-    tau = float(np.linalg.eigvals(R).real.min())
-    delta = max(BACKOFF_START * abs(tau), BACKOFF_START * np.sqrt(EPS) * float(np.linalg.norm(R, "fro")))
-    why = (f"the test must beat twice the Lyapunov matrix's norm times the rounding of forming that block, "
-           f"{perturbation:.3g} (eps ||R||_F, with weights up to {float(abs(R).max()):.3g})")
+    if m > CERTIFIED_LIMIT:
+        return _too_large(m, CERTIFIED_LIMIT, "directed")
+    block = source_block(mat, rows.csr, idx, rows.err)
+    tau = float(block.eigenvalues.real.min())
+    centers, radii, certified, _ = block.discs()
+    if certified:
+        low = float(np.nextafter(centers.real - radii, -np.inf).min())
+        if low > 0:
+            return low, "certified discs", "", tau, \
+                (f"the least real part over certified discs around each eigenvalue of its grounded block (one Schur "
+                 f"form; radii up to {float(radii.max()):.3g}) is {low:.3g}")
+    why = "a Lyapunov matrix of the grounded block, from its one Schur form, proven by two Cholesky factorisations"
+    if at is not None:
+        if block.lyapunov_holds(at):
+            return float(at), "Lyapunov certificate", "", tau, f"{why} proves Re(lambda) > {at:.3g} (the stored bound)"
+        return -np.inf, "", f"no Lyapunov certificate at the stored bound {at:.6g} for the source component", tau, \
+            f"no Lyapunov matrix of its grounded block proves Re(lambda) > {at:.6g}, the stored bound"
+    delta = max(BACKOFF_START * abs(tau), BACKOFF_START * np.sqrt(EPS) * block._frobenius())
     first = tau - delta
     for _ in range(BACKOFF_STEPS):
         a = tau - delta
-        if _lyapunov_certifies(R, a, perturbation):
+        if block.lyapunov_holds(a):
             return a, "Lyapunov certificate", "", tau, \
-                f"the strongest bound a Lyapunov matrix of its grounded block R proves is Re(lambda) > {a:.3g}: {why}"
+                f"the strongest bound tried that {why} proves is Re(lambda) > {a:.3g}"
         delta *= BACKOFF_FACTOR
     return -np.inf, "", f"no Lyapunov certificate for the source component ({m} agents)", tau, \
-        (f"no Lyapunov matrix of its grounded block R proves Re(lambda) > a for any a from {first:.3g} down to "
-         f"{tau - delta / BACKOFF_FACTOR:.3g}: {why}")
+        (f"no Lyapunov matrix of its grounded block proves Re(lambda) > a for any a from {first:.3g} down to "
+         f"{tau - delta / BACKOFF_FACTOR:.3g}")
+
+
+def _too_large(m: int, limit: int, kind: str) -> tuple[float, str, str, float, str]:
+    text = (f"the source component has {m:,} agents, above the limit {limit:,} of certified spectra of "
+            f"{kind} components (one dense factorisation each)")
+    return -np.inf, "", text, np.nan, text
+
+
+def nonzero_eigenvalues(lap) -> tuple[np.ndarray, str]:
+    """The eigenvalues of a digraph's L other than its zero one, component by component: ``(values,
+    "")``, or ``(empty, why)`` when a component is above ``CERTIFIED_LIMIT`` agents.
+
+    Numeric (the computed eigenvalues): a singleton's is its diagonal entry, a source
+    component's are those of its grounded block, every other component's those of its
+    diagonal block, each from the one factorisation the certified bounds reuse
+    (:mod:`cdr_design.synthesis.factorised`).  Expects one source component (Assumption 3,
+    checked combinatorially first); with more, the others' zero eigenvalues are kept.
+    """
+    rows = _rows(lap)
+    labels = rows.labels
+    counts = np.bincount(labels)
+    order = np.argsort(labels, kind="stable")
+    starts = np.concatenate(([0], np.cumsum(counts)))
+    source = ~rows.fed
+    if source.sum() != 1:
+        source[:] = False
+    vals = [rows.diag[(counts[labels] == 1) & ~source[labels]].astype(complex)]
+    for k in np.flatnonzero(counts > 1):
+        idx = order[starts[k]:starts[k + 1]]
+        if idx.size > CERTIFIED_LIMIT:
+            return np.zeros(0, complex), (f"its strongly connected component of agent {int(idx[0]) + 1} has "
+                                          f"{idx.size:,} agents, above the limit {CERTIFIED_LIMIT:,} of certified "
+                                          "spectra (one dense factorisation per component)")
+        if source[k]:
+            vals.append(source_block(lap, rows.csr, idx, rows.err).eigenvalues)
+        elif idx.size <= SMALL_BLOCK:
+            vals.append(np.linalg.eigvals(sp.csr_array(rows.csr[idx][:, idx]).toarray()))
+        else:
+            vals.append(component_block(lap, rows.csr, idx, rows.err).eigenvalues)
+    return np.concatenate(vals), ""
 
 
 def _thousands(k: int) -> str:
     return f"{k:,}"
 
 
-def _bound(mat, leaderless: bool) -> SpectralBound:
+def _bound(mat, leaderless: bool, at: float | None = None) -> SpectralBound:
     try:
         rows = _rows(mat)
     except ValueError as exc:
@@ -390,7 +433,7 @@ def _bound(mat, leaderless: bool) -> SpectralBound:
         idx = order[starts[k]:starts[k + 1]]
         block = sp.csr_array(permuted[starts[k]:starts[k + 1], starts[k]:starts[k + 1]])
         if source[k]:
-            low, kind, whynot, estimate, how = _source_bound(block, diag[idx], rnd[idx])
+            low, kind, whynot, estimate, how = _source_bound(mat, rows, idx, block, at)
             note = ComponentNote(int(idx.min()), idx.size, "the source component of L", estimate, low, how)
             if whynot:
                 why.append(whynot)
@@ -426,10 +469,11 @@ def follower_bound(lbar) -> SpectralBound:
     return _bound(lbar, leaderless=False)
 
 
-def laplacian_bound(lap) -> SpectralBound:
+def laplacian_bound(lap, at: float | None = None) -> SpectralBound:
     """Certified lower bound on the real parts of the nonzero eigenvalues of L (leaderless; M6 (a)).
 
     Not certified when L has other than one source component, or when the source
-    component has more than ``DENSE_LIMIT`` agents.
+    component is above the limits of certified spectra.  ``at`` given (a re-check of a
+    stored bound): the source component is proven at that value, not searched.
     """
-    return _bound(lap, leaderless=True)
+    return _bound(lap, leaderless=True, at=at)
