@@ -253,3 +253,24 @@ def test_the_grid_says_when_rounding_cannot_decide(paper):
     assert f"at c = {gt.lo:.3g} the block of |lambda| = 1e+09 has computed abscissa" in gt.why
     assert f"inside its rounding bound {bound:.3g}" in gt.why and "no Lyapunov matrix proves it" in gt.why
     assert "rounding cannot decide whether the error dynamics are Hurwitz at 25 of the 25 grid points" in gt.why
+
+
+def test_batched_rectangle_tests_agree_with_one_at_a_time(paper):
+    """The batched test (Kronecker X per rectangle, corners on stacks) must give the verdict of
+    the one-rectangle test on every rectangle: real and complex, thin and wide, at rates that
+    pass and that fail."""
+    from cdr_design.synthesis import exact as ex
+
+    A_H, G, H, _ = paper
+    p = ex._problem(A_H, G, H)
+    rng = np.random.default_rng(5)
+    boxes = []
+    for _ in range(60):
+        re, im = rng.uniform(0.05, 3.0), rng.choice([0.0, rng.uniform(0.0, 1.5)])
+        w, h = rng.choice([0.0, 1e-6, 1e-2, 0.3]), rng.choice([0.0, 1e-6, 0.2])
+        boxes.append(ex._Box(re, re + w, im, im + h))
+    for beta in (0.05, 0.3, 1.0):
+        many = ex._certifies_many(p, 10.0, boxes, beta)
+        one = np.array([ex._certifies(p, 10.0, box, beta) for box in boxes])
+        assert np.array_equal(many, one)
+    assert ex._certifies_many(p, 10.0, boxes, 0.05).any() and not ex._certifies_many(p, 10.0, boxes, 1.0).all()

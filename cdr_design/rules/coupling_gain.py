@@ -10,7 +10,7 @@ import numpy as np
 
 from cdr_design.rules.core import EPS, SQRT_EPS, Verdict, eig_rounding
 
-__all__ = ["LEADERLESS_C_RTOL", "LEADER_FOLLOWER_C_RTOL", "coupling", "SPECTRAL_STORE_RTOL", "EXACT_STORE_RTOL", "exact_rate_stored", "spectral_lower_stored", "FASTEST_RTOL", "fastest_reached", "stored_rate", "suggest_c", "abscissa_rounding", "stored_abscissa", "dot_rounding", "rounded_up", "affine_rounding", "robust_lyapunov", "block_abscissa_rounding"]
+__all__ = ["LEADERLESS_C_RTOL", "LEADER_FOLLOWER_C_RTOL", "coupling", "SPECTRAL_STORE_RTOL", "EXACT_STORE_RTOL", "exact_rate_stored", "spectral_lower_stored", "FASTEST_RTOL", "fastest_reached", "stored_rate", "suggest_c", "abscissa_rounding", "stored_abscissa", "dot_rounding", "rounded_up", "affine_rounding", "robust_lyapunov", "robust_lyapunov_many", "block_abscissa_rounding"]
 
 # ------------------------------------------------------------ c against c_min
 
@@ -187,6 +187,9 @@ def affine_rounding(a_fro: float, w_abs: float, g_fro: float, beta: float, k: in
     product of ``w = c z`` itself, one more ``u |w||g_ij|``).  Relative to the
     magnitudes of the terms, not of the result (which may cancel).
     """
+    if np.ndim(w_abs) or np.ndim(beta):  # a stack of corners
+        total = float(a_fro) + np.asarray(w_abs, dtype=float) * float(g_fro) + np.abs(np.asarray(beta, dtype=float)) * math.sqrt(int(k))
+        return rounded_up(2.0 * EPS * np.asarray(total, dtype=float), 8)
     total = float(a_fro) + float(w_abs) * float(g_fro) + abs(float(beta)) * math.sqrt(int(k))
     return rounded_up(2.0 * EPS * total, 8)
 
@@ -242,6 +245,37 @@ def robust_lyapunov(X: np.ndarray, Ms, perturbations) -> Verdict:
     return worst
 
 
+
+
+def robust_lyapunov_many(X: np.ndarray, Ms: np.ndarray, perturbations: np.ndarray) -> np.ndarray:
+    """:func:`robust_lyapunov` on stacks: ``X`` (b, k, k) exactly Hermitian, ``Ms`` (b, c, k, k) and
+    ``perturbations`` (b, c); True where X_i proves every ``Ms[i, j]`` (with its perturbation) Hurwitz.
+
+    The same rule, entry for entry: ``X > eig_rounding(X)`` (16 k eps ||X||_F), and for every
+    M, ``lambda_min(S) > eig_rounding(S) + 2 dot_rounding(k) ||X||_F ||M||_F + 2 (lambda_max(X) +
+    eig_rounding(X)) perturbation``, rounded up, with ``S = -(X M + (X M)^*)``; batched LAPACK
+    calls instead of one Python-level call per matrix.
+    """
+    X = np.asarray(X)
+    Ms = np.asarray(Ms)
+    perts = np.asarray(perturbations, dtype=float)
+    b, k = X.shape[0], X.shape[-1]
+    finite = (np.all(np.isfinite(X), axis=(1, 2)) & np.all(np.isfinite(Ms), axis=(1, 2, 3))
+              & np.all(np.isfinite(perts), axis=1))
+    safe = np.where(finite[:, None, None], X, np.eye(k)[None])
+    x_eig = np.linalg.eigvalsh(safe)
+    x_fro = np.linalg.norm(safe, axis=(1, 2))
+    x_round = 16.0 * k * EPS * x_fro
+    ok = finite & (x_eig[:, 0] > x_round)
+    x2 = x_eig[:, -1] + x_round
+    Msafe = np.where(finite[:, None, None, None], Ms, 0.0)
+    P = safe[:, None] @ Msafe
+    S = -(P + np.conj(np.swapaxes(P, -1, -2)))
+    lo = np.linalg.eigvalsh(S)[..., 0]
+    need = rounded_up(16.0 * k * EPS * np.linalg.norm(S, axis=(2, 3))
+                      + 2.0 * dot_rounding(k) * x_fro[:, None] * np.linalg.norm(Msafe, axis=(2, 3))
+                      + 2.0 * x2[:, None] * np.where(finite[:, None], perts, 0.0), 6)
+    return ok & np.all(lo > need, axis=1)
 
 
 def block_abscissa_rounding(A_H: np.ndarray, G: np.ndarray, H: np.ndarray, c: float, eigenvalues) -> np.ndarray:

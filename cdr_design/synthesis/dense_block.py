@@ -113,7 +113,8 @@ def _quasi_eigenvalues(T: np.ndarray) -> np.ndarray:
 
 def _eigenvectors(Tc: np.ndarray, block: int = 64) -> np.ndarray | None:
     """Unit upper triangular W with ``Tc W = W diag(Tc)`` (Tc complex upper triangular), by
-    back-substitution, the rows in blocks (a matrix product per block); None on overflow."""
+    back-substitution, the rows in blocks (a matrix product per block); None once an entry
+    passes ``1 / (n eps)`` (or overflows): V would then be too ill-conditioned to certify."""
     n = Tc.shape[0]
     lam = np.diag(Tc).copy()
     tiny = EPS * max(float(np.abs(Tc).max(initial=0.0)), np.finfo(float).tiny)
@@ -130,7 +131,8 @@ def _eigenvectors(Tc: np.ndarray, block: int = 64) -> np.ndarray | None:
                 d = Tc[i, i] - lam[j:]
                 d = np.where(np.abs(d) < tiny, tiny, d)
                 W[i, j:] = -acc / d
-            if not np.all(np.isfinite(W[i0:i1])):
+            # an entry past 1 / (n eps) makes cond(V) too large to certify (see discs): stop early
+            if not float(np.abs(W[i0:i1]).max()) * n * EPS < 1.0:
                 return None
     return W
 
@@ -184,49 +186,61 @@ class DenseBlock:
             out = out + np.abs(self.u) * float(np.abs(self.l) @ x)
         return out
 
-    def _frobenius(self) -> float:
-        """An upper bound on ``||B||_F``: ``||S||_F + ||u|| ||l||``."""
+    def _frobenius(self, sparse_only: bool = False) -> float:
+        """An upper bound on ``||B||_F``: ``||S||_F + ||u|| ||l||`` (``||S||_F`` alone with ``sparse_only``)."""
         f = float(np.sqrt((self.S.data ** 2).sum()))
-        if self.u is not None:
+        if self.u is not None and not sparse_only:
             f += float(np.linalg.norm(self.u) * np.linalg.norm(self.l))
         return rounded_up(f, self.m + 4)
 
     # -------------------------------------------------------------- Lyapunov bound
 
     def lyapunov_holds(self, a: float) -> bool:
-        """See :meth:`_lyapunov_holds` (on every core for a large block)."""
+        """See :meth:`lyapunov_test`."""
+        return self.lyapunov_test(a)[0]
+
+    def lyapunov_test(self, a: float) -> tuple[bool, float]:
+        """``(proven, need)``: :meth:`_lyapunov_holds` (on every core for a large block) and the
+        rounding allowance it had to beat (``inf`` when X was not positive definite)."""
         with _threads(self.m):
             return self._lyapunov_holds(a)
 
-    def _lyapunov_holds(self, a: float) -> bool:
+    def _lyapunov_holds(self, a: float) -> tuple[bool, float]:
         """True when a Lyapunov matrix proves ``Re(lambda) > a`` for every eigenvalue of the exact B.
 
         ``X = U Xt U^T`` (symmetrised; any symmetric X would do) with ``Xt`` from
         :func:`lyapunov_quasi`.  Proven: ``X > 0`` and ``S_X = X (B - aI) + (B - aI)^T X >
-        need``, each by :func:`rules.cholesky_above`; ``need = 2 dot_rounding(k) ||X||_F
-        (||B||_F + |a| sqrt m) + 2 ||X||_2 max_i err_i`` covers the rounding of the product
-        (``|X||B - aI|`` entrywise, Frobenius-submultiplicative) and the distance to the
-        exact B (``||X E + E X||_2 <= 2 ||X||_2 ||E||_2``, E diagonal).  Then for an
+        need``, each by :func:`rules.cholesky_above`; ``need = 2 (dot_rounding(k_c) ||X||_F
+        (||S||_F + |a| sqrt m) + dot_rounding(m + 3) ||X||_F ||u|| ||l||) + 2 ||X||_2 max_i
+        err_i`` covers the rounding of the product ``X S - a X - (X u) l^T`` (``k_c`` the most
+        entries in a column of S, plus the shift and the subtractions; ``X u`` a dense sum of
+        m products; each term entrywise ``|X| |.|``, whose Frobenius norm is at most the
+        product of the two) and the distance to the exact B (``||X E + E X||_2 <= 2 ||X||_2
+        ||E||_2``, E diagonal).  Then for an
         eigenpair of the exact B, ``2 Re(lambda - a) v^* X v = v^* S_exact v > 0``.
         """
         m, a = self.m, float(a)
         Xt = lyapunov_quasi(self.T - a * np.eye(m), np.eye(m))
         if Xt is None:
-            return False
+            return False, np.inf
         X = self.U @ Xt @ self.U.T
         X = (X + X.T) / 2.0
         if not np.all(np.isfinite(X)) or not cholesky_above(X, 0.0).holds:
-            return False
+            return False, np.inf
         P = (self.S.T @ X).T - a * X   # X S - a X (X symmetric)
         if self.u is not None:
             P -= np.outer(X @ self.u, self.l)
         Sx = P + P.T
-        xf = float(np.linalg.norm(X, "fro"))
+        xf = rounded_up(float(np.linalg.norm(X, "fro")), m + 2)
         x2 = rounded_up(min(xf, float(np.abs(X).sum(axis=0).max())), m + 2)
-        ra = rounded_up(self._frobenius() + abs(a) * np.sqrt(m), 4)
-        need = rounded_up(2.0 * dot_rounding(self._terms()) * rounded_up(xf, m + 2) * ra
-                          + 2.0 * x2 * float(self.err.max(initial=0.0)), 4)
-        return cholesky_above(Sx, need).holds
+        # X S sums over a column of S's entries; the shift adds one product and a subtraction
+        kc = int(np.bincount(self.S.indices, minlength=m).max(initial=0)) + 4
+        sparse = dot_rounding(kc) * xf * rounded_up(self._frobenius(sparse_only=True) + abs(a) * np.sqrt(m), 4)
+        rank_one = 0.0
+        if self.u is not None:  # (X u) l^T: a dense sum of m products, then one more product
+            rank_one = dot_rounding(m + 3) * xf * rounded_up(float(np.linalg.norm(self.u) * np.linalg.norm(self.l)), 6)
+        need = rounded_up(2.0 * (sparse + rank_one) + 2.0 * x2 * float(self.err.max(initial=0.0)), 6)
+        return cholesky_above(Sx, need).holds, need
 
     # ------------------------------------------------------------------- the discs
 

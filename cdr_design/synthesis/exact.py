@@ -38,7 +38,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from cdr_design.synthesis.enclosure import Enclosure, clusters, merged
-from cdr_design.rules import affine_rounding, dot_rounding, robust_lyapunov, rounded_up
+from cdr_design.rules import affine_rounding, dot_rounding, robust_lyapunov, robust_lyapunov_many, rounded_up
 
 __all__ = ["RateCertificate", "certified_rate", "rate_estimate", "COARSEN_AT", "RATE_GOAL_LOSS",
            "RATE_TEST_BUDGET", "RATE_BACKOFF_START", "RATE_BACKOFF_FACTOR", "RATE_BACKOFF_STEPS",
@@ -69,6 +69,9 @@ RATE_BACKOFF_STEPS = 64
 RATE_REFINE_STEPS = 6
 #: Blocks per batched eigenvalue call (a stack of ``EIG_CHUNK`` k x k matrices).
 EIG_CHUNK = 512
+#: A rectangle's Lyapunov matrix comes from the Kronecker form up to this block order (a
+#: k^2 x k^2 solve, 0.1 ms at k = 6), from the Schur-based solver above it.  Speed only.
+KRONECKER_UP_TO = 12
 
 
 @dataclass(frozen=True)
@@ -208,9 +211,18 @@ def _lyapunov_small(M: np.ndarray) -> np.ndarray | None:
     """X with ``M^* X + X M = -I`` for a small M, symmetrised (exactly Hermitian), from the Kronecker
     form ``(I (x) M^* + M^T (x) I) vec X = -vec I`` (column-major vec): one dense solve of order
     k^2, far cheaper than a Schur-based solver at k of a few.  None when that system is
-    singular (an eigenvalue of M on the imaginary axis).  X need solve nothing exactly: the
+    singular (an eigenvalue of M on the imaginary axis).  Above ``KRONECKER_UP_TO`` (an
+    order-k^2 solve costs k^6), the Schur-based solver.  X need solve nothing exactly: the
     caller proves what it needs of it (:func:`rules.robust_lyapunov`)."""
     k = M.shape[0]
+    if k > KRONECKER_UP_TO:
+        try:
+            with warnings.catch_warnings():  # a singular Lyapunov operator (an axis eigenvalue): None
+                warnings.simplefilter("ignore", RuntimeWarning)
+                X = sla.solve_continuous_lyapunov(M.conj().T, -np.eye(k))
+        except (np.linalg.LinAlgError, ValueError):
+            return None
+        return (X + X.conj().T) / 2.0 if np.all(np.isfinite(X)) else None
     eye = np.eye(k)
     op = np.kron(eye, M.conj().T) + np.kron(M.T, eye)
     try:
@@ -240,6 +252,38 @@ def _certifies(p: _Problem, c: float, box: _Box, beta: float) -> bool:
         return False
     corners = [_shifted(p, c, w, beta) for w in box.corners]
     return robust_lyapunov(X, [M for M, _ in corners], [e for _, e in corners]).holds
+
+
+def _certifies_many(p: _Problem, c: float, boxes: list[_Box], beta: float) -> np.ndarray:
+    """:func:`_certifies` for many boxes at one rate, in batched LAPACK calls: each box's X from
+    the Kronecker form at its middle (:func:`_lyapunov_small`'s), its corners (repeated to
+    four) judged by :func:`rules.robust_lyapunov_many`, the same rule on stacks."""
+    if p.k > KRONECKER_UP_TO or len(boxes) < 2:
+        return np.array([_certifies(p, c, box, beta) for box in boxes], dtype=bool)
+    k = p.k
+    eye = np.eye(k)
+    mids = np.array([box.middle for box in boxes])
+    corners = np.array([(box.corners * 4)[:4] for box in boxes])  # (b, 4)
+    if p.real:
+        mids = np.where(mids.imag == 0, mids.real, mids)
+    cw0 = c * mids
+    M0 = p.A_H[None] - cw0[:, None, None] * p.GH[None] + beta * eye[None]
+    kron = (np.einsum("ij,bkl->bikjl", eye, np.conj(np.swapaxes(M0, 1, 2))).reshape(-1, k * k, k * k)
+            + np.einsum("bji,kl->bikjl", M0, eye).reshape(-1, k * k, k * k))
+    rhs = np.broadcast_to(-eye.reshape(-1, order="F").astype(kron.dtype), (len(boxes), k * k))
+    try:
+        x = np.linalg.solve(kron, rhs[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        return np.array([_certifies(p, c, box, beta) for box in boxes], dtype=bool)
+    X = np.swapaxes(x.reshape(-1, k, k), 1, 2)  # column-major vec
+    X = (X + np.conj(np.swapaxes(X, 1, 2))) / 2.0
+    cw = c * corners
+    if p.real:
+        cw = np.where(corners.imag == 0, cw.real, cw)
+    Ms = p.A_H[None, None] - cw[:, :, None, None] * p.GH[None, None] + beta * eye[None, None]
+    error = rounded_up(affine_rounding(p.a_fro, np.abs(cw), p.gh_fro, np.full(cw.shape, beta), k)
+                       + rounded_up(np.abs(cw) * p.gh_error, 2), 1)
+    return robust_lyapunov_many(X, Ms, error)
 
 
 def _box_rate(p: _Problem, c: float, box: _Box, absc: float) -> float:
@@ -288,10 +332,11 @@ def certified_rate(A_H, G, H, c: float, enc: Enclosure, target: float | None = N
     The discs (reflected to the upper half plane and merged, for a real problem) are
     grouped into at most ``COARSEN_AT`` clusters (:func:`enclosure.clusters`, the
     partition :func:`enclosure.coarsened` uses).  Each cluster's bounding rectangle
-    (a superset of its discs) is tested at a goal rate by :func:`_certifies`; a
-    cluster that fails is split in two and its halves tested, down to single discs of
-    the enclosure (branch and bound: only the clusters near the limiting eigenvalues
-    are refined).  The certified rate is the least over the leaves.
+    (a superset of its discs) is tested at a goal rate, every rectangle of a level in one
+    batch (:func:`_certifies_many`); a cluster that fails is split in two and its halves
+    tested at the next level, down to single discs of the enclosure (branch and bound:
+    only the clusters near the limiting eigenvalues are refined).  The certified rate is
+    the least over the leaves.
 
     * ``target=None``: the goal is ``rho* - RATE_GOAL_LOSS |rho*|`` with ``rho*`` the
       numeric ``min_z -abscissa(A_H - c z G H)`` over the centres; a single disc that
@@ -332,30 +377,31 @@ def certified_rate(A_H, G, H, c: float, enc: Enclosure, target: float | None = N
     pending = list(reversed(np.split(order, np.flatnonzero(np.diff(labels[order])) + 1)))
     leaves: list[tuple[float, complex]] = []
     tests = 0
-    while pending:
-        idx = pending.pop()
-        box = _box(centers[idx], radii[idx], p.real)
-        tests += 1
-        if _certifies(p, c, box, goal):
-            leaves.append((goal, complex(centers[idx[int(np.argmax(absc[idx]))]])))
-        elif idx.size > 1:
-            low, high = _split(centers, idx)
-            pending += [high, low]
-        else:
-            i = int(idx[0])
-            beta = _box_rate(p, c, box, float(absc[i])) if target is None else -np.inf
-            if beta == -np.inf:
-                what = (f"the rate {goal:.6g} is not certified" if target is not None
-                        else "no Lyapunov certificate at any rate")
-                return RateCertificate(-np.inf, abscissa, len(leaves) + 1, False, complex(centers[i]),
-                                       f"{what} on the disc {_disc(complex(centers[i]), float(radii[i]))} "
-                                       f"(numeric abscissa at its centre {absc[i]:.6g})")
-            leaves.append((beta, complex(centers[i])))
+    while pending:  # level by level: each level's rectangles in one batch (_certifies_many)
+        batch, pending = pending, []
+        boxes = [_box(centers[idx], radii[idx], p.real) for idx in batch]
+        tests += len(batch)
+        for idx, box, good in zip(batch, boxes, _certifies_many(p, c, boxes, goal)):
+            if good:
+                leaves.append((goal, complex(centers[idx[int(np.argmax(absc[idx]))]])))
+            elif idx.size > 1:
+                low, high = _split(centers, idx)
+                pending += [low, high]
+            else:
+                i = int(idx[0])
+                beta = _box_rate(p, c, box, float(absc[i])) if target is None else -np.inf
+                if beta == -np.inf:
+                    what = (f"the rate {goal:.6g} is not certified" if target is not None
+                            else "no Lyapunov certificate at any rate")
+                    return RateCertificate(-np.inf, abscissa, len(leaves) + 1, False, complex(centers[i]),
+                                           f"{what} on the disc {_disc(complex(centers[i]), float(radii[i]))} "
+                                           f"(numeric abscissa at its centre {absc[i]:.6g})")
+                leaves.append((beta, complex(centers[i])))
         if tests > RATE_TEST_BUDGET:
-            return RateCertificate(-np.inf, abscissa, len(leaves), False, box.middle,
-                                   f"gave up after {RATE_TEST_BUDGET:,} Lyapunov tests: too many of the "
-                                   f"{centers.size:,} enclosure discs lie where the rate is decided, or "
-                                   "they are too wide for the goal rate")
+            return RateCertificate(-np.inf, abscissa, len(leaves), False, boxes[-1].middle,
+                                   f"gave up after {tests:,} Lyapunov tests (more than {RATE_TEST_BUDGET:,}): too "
+                                   f"many of the {centers.size:,} enclosure discs lie where the rate is decided, "
+                                   "or they are too wide for the goal rate")
     rate, worst = min(leaves, key=lambda leaf: leaf[0])
     why = ""
     if not rate > 0 and abscissa >= 0:

@@ -55,6 +55,10 @@ __all__ = ["SpectralBound", "ComponentNote", "follower_bound", "laplacian_bound"
 #: is what the estimate of a component's least eigenvalue is (tau of an irreducible
 #: Z-matrix is simple).  Not a soundness parameter: the certificate below never uses it.
 BACKOFF_START = 1e-9
+#: The first shift for a component whose eigenvectors could not be certified (strongly
+#: non-normal): ``tau - NON_NORMAL_START |tau|``; a Lyapunov matrix within 1e-6 of such a tau is
+#: too large for its own rounding (measured: 4e-6 on a weighted ring of 1,400).  Speed only.
+NON_NORMAL_START = 1e-6
 #: Each failed attempt multiplies the distance ``tau - a`` by this.
 BACKOFF_FACTOR = 16.0
 #: Attempts before giving up (``16^12 ~ 3e14``: from 1e-9 |tau| past |tau| itself).
@@ -338,13 +342,19 @@ def _source_bound(mat, rows: _Rows, idx: np.ndarray, Lc: sp.csr_array,
         return -np.inf, "", f"no Lyapunov certificate at the stored bound {at:.6g} for the source component", tau, \
             f"no Lyapunov matrix of its grounded block proves Re(lambda) > {at:.6g}, the stored bound"
     delta = max(BACKOFF_START * abs(tau), BACKOFF_START * np.sqrt(EPS) * block._frobenius())
+    if not certified:  # numerically singular eigenvectors: a shift within 1e-6 cannot be proven
+        delta = max(delta, NON_NORMAL_START * abs(tau))
     first = tau - delta
     for _ in range(BACKOFF_STEPS):
         a = tau - delta
-        if block.lyapunov_holds(a):
+        proven, need = block.lyapunov_test(a)
+        if proven:
             return a, "Lyapunov certificate", "", tau, \
                 f"the strongest bound tried that {why} proves is Re(lambda) > {a:.3g}"
-        delta *= BACKOFF_FACTOR
+        # X solves the equation with right side I, so S_X is about I and the test fails when the
+        # rounding allowance passes 1; that allowance grows like ||X||, about 1 / (tau - a):
+        # back off at once by as much (a speed choice; every shift is proven or refused)
+        delta *= max(BACKOFF_FACTOR, 4.0 * need) if np.isfinite(need) else BACKOFF_FACTOR
     return -np.inf, "", f"no Lyapunov certificate for the source component ({m} agents)", tau, \
         (f"no Lyapunov matrix of its grounded block proves Re(lambda) > a for any a from {first:.3g} down to "
          f"{tau - delta / BACKOFF_FACTOR:.3g}")
