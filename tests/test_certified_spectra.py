@@ -171,6 +171,11 @@ def test_cholesky_above_against_a_known_spectrum():
     v = cholesky_above(A, 0.5e-3, perturbation=1e-4)
     assert v.holds and v.bound > 1e-4  # the perturbation is paid for
     assert not cholesky_above(A, 0.5e-3, perturbation=6e-4).holds
+    # a NaN pivot passes LAPACK's "<= 0" test, and inf - inf makes one: neither proves anything
+    # (the second matrix has lambda_min = -1e308; found by a review of this rule)
+    assert not cholesky_above(np.array([[1.0, np.nan], [np.nan, 1.0]]), 0.5).holds
+    big = np.array([[.01, .01, .01, 1e308], [.01, 1.01, 1.01, 0], [.01, 1.01, 2.01, 0], [1e308, 0, 0, 1]])
+    assert not cholesky_above(big, 0.0).holds
 
 
 def test_symmetric_source_above_the_dense_limit_is_an_interval():
@@ -226,3 +231,20 @@ def test_a_tampered_spectral_claim_on_a_2000_agent_ring_is_refused(tmp_path):
     result = runner.invoke(verify_app, [str(bad), "--certificates-only"])
     assert result.exit_code == 1 and "1 failed" in result.output
     assert "coupling claim spectral: min Re(lambda) >= lower" in result.output
+
+
+def test_an_undirected_component_without_a_positive_floor_is_not_enclosed(monkeypatch):
+    """A path of 80 with one link of 1e-12: lambda_2 is about 1e-14, below the Cholesky proof's own
+    rounding allowance, so the proven floor is not positive; the interval enclosure says so (it
+    used to build NaN discs).  DENSE_LIMIT lowered to 40 to take the large-component path."""
+    from cdr_design.synthesis import enclosure
+
+    monkeypatch.setattr(enclosure, "DENSE_LIMIT", 40)
+    n = 80
+    w = np.ones(n - 1)
+    w[40] = 1e-12
+    edges = [(i, i + 1, w[i]) for i in range(n - 1)] + [(i + 1, i, w[i]) for i in range(n - 1)]
+    enc = laplacian_enclosure(laplacian(_adjacency(edges, n)))
+    assert not enc.certified and "lambda_2 has no certified positive floor" in enc.why
+    with pytest.raises(ValueError):
+        interval_discs(0.0, 1.0)

@@ -39,8 +39,9 @@ def cholesky_above(A: np.ndarray, t: float, perturbation: float = 0.0) -> Verdic
     tr(B + D) <= tr(B) / (1 - g)``, so ``||D||_2 <= g / (1 - g) tr(B)``; ``B`` differs from
     ``A - s I`` by the rounding of its diagonal, at most ``u (|a_ii| + |s|)``.  So ``A - s I
     >= -(g / (1 - g) tr(B) + u max(|a_ii| + |s|)) I``, and with ``margin`` above that plus
-    ``perturbation`` and an underflow term ``4 n (2 n + max |a_ii|) tiny``, ``A + E - t I >
-    0``.  ``tr(B) <= sum |a_ii| + n |s|``.  Relative to the diagonal of ``A``: the trace of
+    ``perturbation``, an underflow term ``4 n (2 n + max |a_ii|) tiny`` and the rounding of
+    ``s = t + margin`` itself (``2 eps |t|``), ``A + E - t I > 0``.  A matrix or factor with a
+    NaN or an infinity proves nothing (LAPACK's pivot test ``<= 0`` lets a NaN through).  ``tr(B) <= sum |a_ii| + n |s|``.  Relative to the diagonal of ``A``: the trace of
     a matrix bounds its Cholesky factor's size.
 
     ``value`` is ``t``, ``bound`` the margin spent (``s - t``).
@@ -49,6 +50,8 @@ def cholesky_above(A: np.ndarray, t: float, perturbation: float = 0.0) -> Verdic
     n = A.shape[0]
     if n == 0:
         return Verdict(True, float(t), 0.0, np.inf)
+    if not (np.all(np.isfinite(A)) and np.isfinite(t) and np.isfinite(perturbation)):
+        return Verdict(False, float(t), np.inf, -np.inf)
     u = EPS / 2.0
     g = (n + 1) * u / (1.0 - (n + 1) * u)
     d = np.abs(np.diagonal(A))
@@ -57,12 +60,17 @@ def cholesky_above(A: np.ndarray, t: float, perturbation: float = 0.0) -> Verdic
     # margin >= k1 (dsum + n |t + margin|) + u (dmax + |t + margin|) + perturbation + underflow:
     # solve for margin with |t + margin| <= |t| + margin, then round up.
     k1 = g / (1.0 - g) * (1.0 + 4.0 * EPS)
-    fixed = k1 * (dsum + n * abs(t)) + u * (dmax + abs(t)) + float(perturbation) + 4.0 * n * (2.0 * n + dmax) * _TINY
+    # the last term: s = fl(t + margin) may lose u |s| <= u (|t| + margin), paid for in advance
+    fixed = (k1 * (dsum + n * abs(t)) + u * (dmax + abs(t)) + float(perturbation)
+             + 4.0 * n * (2.0 * n + dmax) * _TINY + 2.0 * EPS * abs(t))
     slope = k1 * n + u
     if not (np.isfinite(fixed) and slope < 0.5):
         return Verdict(False, t, np.inf, -np.inf)
     margin = fixed / (1.0 - slope) * (1.0 + 8.0 * EPS)
     s = t + margin
     B = A - s * np.eye(n)
-    _, info = lapack.dpotrf(B, lower=1, overwrite_a=1, clean=0)
-    return Verdict(info == 0 and bool(np.isfinite(s)), t, margin, margin if info == 0 else -np.inf)
+    R, info = lapack.dpotrf(B, lower=1, overwrite_a=1, clean=0)
+    # LAPACK tests a pivot by "<= 0", which a NaN passes: an overflow (inf - inf) anywhere in a
+    # row reaches its diagonal, so a finite diagonal is demanded as well
+    ok = info == 0 and bool(np.isfinite(s)) and bool(np.all(np.isfinite(np.diagonal(R))))
+    return Verdict(ok, t, margin, margin if ok else -np.inf)

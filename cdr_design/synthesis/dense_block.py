@@ -252,7 +252,7 @@ class DenseBlock:
         return self._discs
 
     def _discs_now(self) -> tuple[np.ndarray, np.ndarray, bool, str]:
-        """``(centers, radii, certified, why)``: a certified disc around each eigenvalue of the exact B.
+        """``(centers, radii, certified, why)``: discs whose union contains every eigenvalue of the exact B.
 
         With ``Lambda = diag(centers)`` (exact floats) and V the computed eigenvectors, ``G
         = B_exact V - V Lambda`` has row sums ``|G| 1 <= h``: the computed residual's, its

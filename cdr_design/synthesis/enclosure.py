@@ -207,6 +207,8 @@ def interval_discs(low: float, high: float, pieces: int = INTERVAL_PIECES) -> tu
     roundings: the subtraction, and the middle's own).  Consecutive pieces share their end
     points, which are the same floats, so nothing between them is left out."""
     low, high = float(low), float(high)
+    if not (0 < low <= high and np.isfinite(high / low)):
+        raise ValueError(f"interval_discs: need 0 < low <= high with a finite ratio, got {low!r}, {high!r}")
     p = low * (high / low) ** (np.arange(pieces + 1) / pieces) if high > low else np.array([low, high])
     p[0], p[-1] = low, high
     p = np.maximum.accumulate(p)
@@ -285,10 +287,13 @@ def _enclose(mat, leaderless: bool) -> Enclosure:
                        f"certified spectra of {'undirected' if symmetric else 'directed'} components")
         elif symmetric and m > DENSE_LIMIT:
             low, _, how = symmetric_floor(mat, csr, idx, err, (BACKOFF_START, BACKOFF_FACTOR, BACKOFF_STEPS))
-            if low == -np.inf:
-                why.append(f"the source component's lambda_2 could not be certified: {how}")
+            high = symmetric_ceiling(csr, idx, err)
+            if not (low > 0 and np.isfinite(high / low)):
+                why.append(f"the source component's lambda_2 has no certified positive floor: {how}"
+                           if low == -np.inf or not low > 0 else
+                           f"its certified interval [{low:.3g}, {high:.3g}] spans too many decades to cover")
             else:
-                c, r = interval_discs(low, symmetric_ceiling(csr, idx, err))
+                c, r = interval_discs(low, high)
                 add(c, r, f"source, symmetric: [lambda_2 floor (Cholesky), Gershgorin ceiling] in {c.size} discs", m)
         elif m > 1:
             c, r, ok, _ = source_block(mat, csr, idx, err).discs()
