@@ -10,7 +10,7 @@ import scipy.sparse as sp
 
 from cdr_design.rules.core import EPS, SQRT_EPS, Verdict
 
-__all__ = ["EDGE_SYMMETRY_ULPS", "Asymmetry", "edge_asymmetry", "eigenvalue_rtol", "gershgorin_slack", "RECIPE_RTOL", "OPTIMAL_RECIPE_RTOL", "no_worse_than"]
+__all__ = ["exactly_symmetric", "EDGE_SYMMETRY_ULPS", "Asymmetry", "edge_asymmetry", "eigenvalue_rtol", "gershgorin_slack", "RECIPE_RTOL", "OPTIMAL_RECIPE_RTOL", "no_worse_than"]
 
 # ---------------------------------------------------------------------- graph
 
@@ -98,3 +98,11 @@ def no_worse_than(c_min: float, closed_form_c_min: float) -> Verdict:
     bound = closed_form_c_min * (1.0 + OPTIMAL_RECIPE_RTOL)
     return Verdict(bool(c_min <= bound), c_min, bound, bound - c_min)
 
+
+def exactly_symmetric(mat) -> bool:
+    """A sparse matrix equals its transpose exactly, entry by entry (no tolerance: the symmetric
+    certificates, Weyl and Cholesky, hold only for a symmetric matrix, and the spectral
+    simulation's orthonormal basis only for a normal one).  :func:`edge_asymmetry` is the
+    tolerant test of an undirected graph as a user wrote it."""
+    csr = sp.csr_array(mat, dtype=float)
+    return (csr != csr.T).nnz == 0

@@ -37,7 +37,7 @@ import scipy.linalg
 import scipy.sparse as sp
 import scipy.sparse.csgraph
 
-from cdr_design.rules import SPECTRAL_CLUSTER_RTOLS, spectral_basis
+from cdr_design.rules import SPECTRAL_CLUSTER_RTOLS, exactly_symmetric, spectral_basis
 from cdr_design.threads import all_blas_threads
 
 __all__ = ["SPECTRAL_MAX_AGENTS", "SPECTRAL_MAX_SYMMETRIC", "SPECTRAL_MAX_BLOCK", "Group", "Modes",
@@ -117,9 +117,8 @@ def circulant_column(L: sp.spmatrix) -> np.ndarray | None:
 
 
 def is_symmetric(L: sp.spmatrix) -> bool:
-    """L equals its transpose exactly, entry by entry."""
-    csr = sp.csr_array(L, dtype=float)
-    return (csr != csr.T).nnz == 0
+    """L equals its transpose exactly, entry by entry (:func:`rules.exactly_symmetric`)."""
+    return exactly_symmetric(L)
 
 
 def spectral_kind(L: sp.spmatrix) -> str:

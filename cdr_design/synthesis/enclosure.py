@@ -47,7 +47,7 @@ from cdr_design.synthesis.bauer_fike import _gershgorin, bauer_fike
 from cdr_design.synthesis.factorised import component_block, source_block, symmetric_ceiling, symmetric_floor
 from cdr_design.synthesis.spectrum import (BACKOFF_FACTOR, BACKOFF_START, BACKOFF_STEPS, SMALL_BLOCK, _rows,
                                            _thousands)
-from cdr_design.rules import CERTIFIED_LIMIT, DENSE_LIMIT, EPS, SYMMETRIC_LIMIT, rounded_up
+from cdr_design.rules import CERTIFIED_LIMIT, DENSE_LIMIT, EPS, SYMMETRIC_LIMIT, exactly_symmetric, rounded_up
 
 __all__ = ["merged", "Enclosure", "follower_enclosure", "laplacian_enclosure", "coarsened", "clusters", "cover",
            "bauer_fike", "BATCH_ENTRIES"]
@@ -280,7 +280,7 @@ def _enclose(mat, leaderless: bool) -> Enclosure:
         m = int(counts[k])
         idx = np.flatnonzero(labels == k)
         sub = sp.csr_array(csr[idx][:, idx])
-        symmetric = m > 1 and (abs(sub - sub.T)).nnz == 0
+        symmetric = m > 1 and exactly_symmetric(sub)
         limit = SYMMETRIC_LIMIT if symmetric else CERTIFIED_LIMIT
         if m > limit:
             why.append(f"the source component has {_thousands(m)} agents, above the limit {_thousands(limit)} of "

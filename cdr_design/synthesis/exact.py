@@ -207,13 +207,30 @@ def _shifted(p: _Problem, c: float, w: complex, beta: float) -> tuple[np.ndarray
     return M, rounded_up(error, 1)
 
 
+def _lyapunov_stack(M: np.ndarray) -> np.ndarray | None:
+    """X_i with ``M_i^* X_i + X_i M_i = -I`` for a stack of small M (b, k, k), symmetrised (exactly
+    Hermitian), from the Kronecker form ``(I (x) M^* + M^T (x) I) vec X = -vec I`` (column-major
+    vec): one batched dense solve of order k^2, far cheaper than a Schur-based solver at k of a
+    few.  None when a system is singular (an eigenvalue of M on the imaginary axis).  X need
+    solve nothing exactly: the caller proves what it needs of it (:func:`rules.robust_lyapunov`)."""
+    b, k, _ = M.shape
+    eye = np.eye(k)
+    kron = (np.einsum("ij,bkl->bikjl", eye, np.conj(np.swapaxes(M, 1, 2))).reshape(b, k * k, k * k)
+            + np.einsum("bji,kl->bikjl", M, eye).reshape(b, k * k, k * k))
+    rhs = np.broadcast_to(-eye.reshape(-1, order="F").astype(kron.dtype), (b, k * k))
+    try:
+        x = np.linalg.solve(kron, rhs[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        return None
+    X = np.swapaxes(x.reshape(b, k, k), 1, 2)  # column-major vec
+    if not np.all(np.isfinite(X)):
+        return None
+    return (X + np.conj(np.swapaxes(X, 1, 2))) / 2.0
+
+
 def _lyapunov_small(M: np.ndarray) -> np.ndarray | None:
-    """X with ``M^* X + X M = -I`` for a small M, symmetrised (exactly Hermitian), from the Kronecker
-    form ``(I (x) M^* + M^T (x) I) vec X = -vec I`` (column-major vec): one dense solve of order
-    k^2, far cheaper than a Schur-based solver at k of a few.  None when that system is
-    singular (an eigenvalue of M on the imaginary axis).  Above ``KRONECKER_UP_TO`` (an
-    order-k^2 solve costs k^6), the Schur-based solver.  X need solve nothing exactly: the
-    caller proves what it needs of it (:func:`rules.robust_lyapunov`)."""
+    """:func:`_lyapunov_stack` for one M; above ``KRONECKER_UP_TO`` (an order-k^2 solve costs k^6),
+    the Schur-based solver."""
     k = M.shape[0]
     if k > KRONECKER_UP_TO:
         try:
@@ -223,16 +240,8 @@ def _lyapunov_small(M: np.ndarray) -> np.ndarray | None:
         except (np.linalg.LinAlgError, ValueError):
             return None
         return (X + X.conj().T) / 2.0 if np.all(np.isfinite(X)) else None
-    eye = np.eye(k)
-    op = np.kron(eye, M.conj().T) + np.kron(M.T, eye)
-    try:
-        x = np.linalg.solve(op, -eye.reshape(-1, order="F").astype(op.dtype))
-    except np.linalg.LinAlgError:
-        return None
-    X = x.reshape((k, k), order="F")
-    if not np.all(np.isfinite(X)):
-        return None
-    return (X + X.conj().T) / 2.0
+    X = _lyapunov_stack(M[None])
+    return None if X is None else X[0]
 
 
 def _certifies(p: _Problem, c: float, box: _Box, beta: float) -> bool:
@@ -256,7 +265,7 @@ def _certifies(p: _Problem, c: float, box: _Box, beta: float) -> bool:
 
 def _certifies_many(p: _Problem, c: float, boxes: list[_Box], beta: float) -> np.ndarray:
     """:func:`_certifies` for many boxes at one rate, in batched LAPACK calls: each box's X from
-    the Kronecker form at its middle (:func:`_lyapunov_small`'s), its corners (repeated to
+    the Kronecker form at its middle (:func:`_lyapunov_stack`), its corners (repeated to
     four) judged by :func:`rules.robust_lyapunov_many`, the same rule on stacks."""
     if p.k > KRONECKER_UP_TO or len(boxes) < 2:
         return np.array([_certifies(p, c, box, beta) for box in boxes], dtype=bool)
@@ -268,15 +277,9 @@ def _certifies_many(p: _Problem, c: float, boxes: list[_Box], beta: float) -> np
         mids = np.where(mids.imag == 0, mids.real, mids)
     cw0 = c * mids
     M0 = p.A_H[None] - cw0[:, None, None] * p.GH[None] + beta * eye[None]
-    kron = (np.einsum("ij,bkl->bikjl", eye, np.conj(np.swapaxes(M0, 1, 2))).reshape(-1, k * k, k * k)
-            + np.einsum("bji,kl->bikjl", M0, eye).reshape(-1, k * k, k * k))
-    rhs = np.broadcast_to(-eye.reshape(-1, order="F").astype(kron.dtype), (len(boxes), k * k))
-    try:
-        x = np.linalg.solve(kron, rhs[..., None])[..., 0]
-    except np.linalg.LinAlgError:
+    X = _lyapunov_stack(M0)
+    if X is None:  # some rectangle's system is singular: judge them one by one
         return np.array([_certifies(p, c, box, beta) for box in boxes], dtype=bool)
-    X = np.swapaxes(x.reshape(-1, k, k), 1, 2)  # column-major vec
-    X = (X + np.conj(np.swapaxes(X, 1, 2))) / 2.0
     cw = c * corners
     if p.real:
         cw = np.where(corners.imag == 0, cw.real, cw)

@@ -43,7 +43,7 @@ import scipy.sparse.csgraph as csg
 import scipy.sparse.linalg as spla
 
 from cdr_design.synthesis.factorised import component_block, source_block, symmetric_floor
-from cdr_design.rules import CERTIFIED_LIMIT, DENSE_LIMIT, EPS, SYMMETRIC_LIMIT, eig_rounding
+from cdr_design.rules import CERTIFIED_LIMIT, DENSE_LIMIT, EPS, SYMMETRIC_LIMIT, eig_rounding, exactly_symmetric
 
 __all__ = ["SpectralBound", "ComponentNote", "follower_bound", "laplacian_bound", "positive_solution", "BACKOFF_START", "BACKOFF_FACTOR",
            "BACKOFF_STEPS", "SMALL_BLOCK"]
@@ -308,7 +308,7 @@ def _source_bound(mat, rows: _Rows, idx: np.ndarray, Lc: sp.csr_array,
     if m == 1:
         return np.inf, "", "", np.nan, ""
     diag_err = float(rows.err[idx].max(initial=0.0))
-    if (abs(Lc - Lc.T)).nnz == 0:
+    if exactly_symmetric(Lc):
         if m > SYMMETRIC_LIMIT:
             return _too_large(m, SYMMETRIC_LIMIT, "undirected")
         if m > DENSE_LIMIT:
