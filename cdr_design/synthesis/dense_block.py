@@ -262,7 +262,8 @@ class DenseBlock:
         max c < 1``.  Then ``V^-1 = (I - C)^-1 Y`` and ``F = V^-1 G`` has ``|F| 1 <= g + c
         max(g) / (1 - delta)``, ``g = |Y| h`` (the Neumann series of ``(I - C)^-1``), and
         every eigenvalue of ``Lambda + F`` is in some Gershgorin disc ``|z - lambda_j| <=
-        (|F| 1)_j``.  Not certified (empty arrays) when V overflows or ``delta >= 1``.
+        (|F| 1)_j``.  Not certified (empty arrays) when V is too ill-conditioned for that
+        (the back-substitution passes ``1 / (m eps)``, or ``delta >= 1``).
         """
         m = self.m
         Tc, Uc = sla.rsf2csf(self.T, self.U, check_finite=False)
@@ -279,14 +280,14 @@ class DenseBlock:
         W = _eigenvectors(Tc)
         fail = (np.zeros(0, complex), np.zeros(0), False)
         if W is None:
-            return (*fail, "its eigenvectors overflow in back-substitution (a strongly non-normal "
-                                  "or defective component)")
+            return (*fail, "its eigenvectors grow past 1 / (m eps) in back-substitution (a strongly "
+                           "non-normal or defective component)")
         # W D (D normalising the columns) has (W D)^-1_jj = ||w_j||, so cond(V) >= max_j ||w_j||:
         # past 1 / (m eps) the inverse below cannot be certified, and is not attempted.
         norms = np.linalg.norm(W, axis=0)
         if float(norms.max()) * m * EPS >= 1.0:
             return (*fail, f"its eigenvectors have condition number at least {float(norms.max()):.3g} "
-                                  "(a defective or strongly non-normal component)")
+                           "(a defective or strongly non-normal component)")
         # Y, a numerical inverse of V = Uc W D^-1: D W^-1 Uc^H (W unit upper triangular).  Only
         # its product with V below is trusted, so how it was formed does not matter.
         Winv, info = lapack.ztrtri(W, lower=0, unitdiag=1)
@@ -310,7 +311,7 @@ class DenseBlock:
         delta = float(c.max())
         if not (np.isfinite(delta) and delta < 1.0):
             return (*fail, f"its eigenvector matrix is numerically singular (||I - Y V||_inf bound "
-                                  f"{delta:.3g} >= 1: a defective or strongly non-normal component)")
+                           f"{delta:.3g} >= 1: a defective or strongly non-normal component)")
         g = rounded_up(absY @ h, m + 1)
         radii = rounded_up(g + c * rounded_up(float(g.max()) / (1.0 - delta), 3), 2)
         if not np.all(np.isfinite(radii)):
