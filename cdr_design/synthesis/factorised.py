@@ -20,7 +20,7 @@ from cdr_design.synthesis.dense_block import DenseBlock, _threads
 from cdr_design.synthesis.arpack import nearest_zero
 from cdr_design.rules import EPS, cholesky_above, rounded_up
 
-__all__ = ["store", "source_block", "component_block", "symmetric_floor", "symmetric_ceiling"]
+__all__ = ["store", "source_block", "component_block", "nearest_two", "symmetric_floor", "symmetric_ceiling"]
 
 _STORES: dict[int, tuple[weakref.ref, dict]] = {}
 
@@ -59,6 +59,17 @@ def component_block(matrix, csr: sp.csr_array, idx: np.ndarray, err: np.ndarray)
     return memo[key]
 
 
+def nearest_two(matrix, sub: sp.csr_array, first: int) -> np.ndarray:
+    """The two eigenvalues nearest 0 of the symmetric component ``sub`` of ``matrix`` whose least
+    agent is ``first``, ascending (shift-invert ARPACK, an estimate), computed once: the numeric
+    alpha and the Cholesky proof's first shift read the same numbers."""
+    memo = store(matrix)
+    key = ("nearest", int(first), int(sub.shape[0]))
+    if key not in memo:
+        memo[key] = np.sort(nearest_zero(sub, 2, True).real)
+    return memo[key]
+
+
 def symmetric_floor(matrix, csr: sp.csr_array, idx: np.ndarray, err: np.ndarray,
                     backoff: tuple[float, float, int]) -> tuple[float, float, str]:
     """A certified lower bound on lambda_2 of the symmetric source component ``idx``: ``(a, the
@@ -79,7 +90,7 @@ def symmetric_floor(matrix, csr: sp.csr_array, idx: np.ndarray, err: np.ndarray,
     if key in memo:
         return memo[key]
     sub = _sub(csr, idx)
-    estimate = float(np.sort(nearest_zero(sub, 2, True).real)[1])
+    estimate = float(nearest_two(matrix, sub, int(idx[0]))[1])
     dense = sub.toarray()
     m = dense.shape[0]
     mean = float(np.trace(dense)) / m

@@ -17,7 +17,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csg
 
-from cdr_design.synthesis.arpack import nearest_zero as _nearest_zero
+from cdr_design.synthesis.factorised import nearest_two
 from cdr_design.synthesis.spectrum import nonzero_eigenvalues
 from cdr_design.rules import DENSE_LIMIT, edge_asymmetry
 
@@ -120,7 +120,7 @@ def _dense_eigenvalues(mat: sp.sparray, symmetric: bool) -> np.ndarray:
 def _sparse_spectrum(mat: sp.sparray) -> Spectrum:
     """A symmetric (undirected) L above ``DENSE_LIMIT``: the two eigenvalues nearest zero are 0 and
     alpha (shift-invert ARPACK, an estimate: the certified routes prove their own bound)."""
-    vals = np.sort(_nearest_zero(mat, 2, True).real).astype(complex)
+    vals = nearest_two(mat, sp.csr_array(mat), 0).astype(complex)  # shared with the Cholesky proof
     kept = vals[1:]
     return Spectrum(kept, float(kept.real.min()), False, "arpack-shift-invert", True)
 
