@@ -33,6 +33,8 @@ from cdr_design.synthesis.graph import Spectrum, follower_block, laplacian, nons
 from cdr_design.synthesis.lemma3 import Lemma3Result, Lemma3Work, lemma3
 from cdr_design.synthesis.observer import ObserverDesign, augmented, riccati_observer
 from cdr_design.synthesis.observer_route import RouteChoice, design_observer
+from cdr_design.synthesis.performance import (Performance, amplification_warning, performance, settle_floor,
+                                              string_gain_floor)
 from cdr_design.synthesis.routes import CouplingResult, certify_coupling
 from cdr_design.synthesis.spectrum import SpectralBound
 from cdr_design.threads import one_blas_thread
@@ -84,7 +86,10 @@ class Design:
         Why auto's Riccati Q was not used and the LMI solved instead (None: no fallback).
     warnings : tuple of str
         What a user should know before deploying (a decay too slow for the simulation's
-        horizon); also in the report and among the document's notes.
+        horizon, an amplifying transient); also in the report and among the document's notes.
+    performance : Performance or None
+        Leader-follower: the certified transient bounds, the string gains and the numeric
+        peak of the error dynamics (docs/maths.md, M21).
     """
 
     spec: Spec
@@ -103,6 +108,7 @@ class Design:
     observer_route: RouteChoice | None = None
     observer_fallback: str | None = None
     warnings: tuple[str, ...] = ()
+    performance: Performance | None = None
 
     # ------------------------------------------------------------------ numbers
 
@@ -365,13 +371,32 @@ def _design(spec: Spec, cross_check: bool) -> Design:
     if mode is not Mode.ADAPTIVE:
         coupling = certify_coupling(spec, A_H, H, observer.G, observer.rate, matrix, lemma3_c_min,
                                     lemma3_what)
+        if spec.design.string_gain is not None:  # raise an omitted c until every per-link gain meets it
+            floor = string_gain_floor(spec, observer.Q, A_H, H, observer.G, matrix, coupling.c)
+            if floor is not None:
+                coupling = certify_coupling(spec, A_H, H, observer.G, observer.rate, matrix, lemma3_c_min,
+                                            lemma3_what, c_floor=floor)
+        if spec.design.settle is not None:  # and until the certified time to the tolerance meets it
+            floor = settle_floor(spec, observer.Q, A_H, H, observer.G, matrix, coupling.c, lambda x: certify_coupling(
+                spec, A_H, H, observer.G, observer.rate, matrix, lemma3_c_min, lemma3_what, c_floor=x))
+            if floor is not None:
+                coupling = certify_coupling(spec, A_H, H, observer.G, observer.rate, matrix, lemma3_c_min,
+                                            lemma3_what, c_floor=floor)
         _require_rate(spec, coupling)
         conservatism = conservatism_report(spec, A_H, H, observer, coupling, l3, tried, matrix, work)
     warnings = _slow_decay(spec, coupling, feedback, observer.rate)
+    perf = None
+    if mode is Mode.LEADER_FOLLOWER and coupling is not None:
+        sim = spec.simulation
+        perf = performance(observer.Q, A_H, H, observer.G, sysm.S, matrix, coupling.c, coupling.error_rate,
+                           sim.tolerance, sim.horizon)
+        warned = amplification_warning(perf, coupling.c, spec.design.string_gain)
+        warnings = warnings + ((warned,) if warned else ())
     result = Design(spec=spec, assumptions=tuple(checks), observer=observer, riccati=riccati,
                     feedback=feedback, spectrum=spectrum, lemma3=l3, lemma3_tried=tuple(tried),
                     coupling=coupling, c0=c0, notes=tuple(notes) + warnings, conservatism=conservatism,
-                    observer_route=chosen.choice, observer_fallback=chosen.fallback, warnings=warnings)
+                    observer_route=chosen.choice, observer_fallback=chosen.fallback, warnings=warnings,
+                    performance=perf)
     report = check_document(result._document, spec)
     if not report.ok:
         failed = "; ".join(f"{ch.name}: {ch.detail}" for ch in report.failed)

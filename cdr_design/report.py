@@ -12,11 +12,13 @@ from __future__ import annotations
 
 import html
 
+import numpy as np
+
 from cdr_design.certify.evidence import tally
 from cdr_design.spec import Coupling, Mode
 
 __all__ = ["format_report", "format_summary", "format_html", "headline", "summary_rows", "report_json", "format_proofs",
-           "short_list", "summary"]
+           "short_list", "summary", "transient_rows"]
 
 
 def short_list(values, digits: int = 6, most: int = 8) -> str:
@@ -91,6 +93,45 @@ def _coupling_lines(d, m: dict) -> list[str]:
     return lines
 
 
+def _big(x) -> str:
+    from cdr_design.rules.transient import ASTRONOMICAL
+
+    return "-" if x is None else f"{x:.3g}" + (" (astronomically large)" if x > ASTRONOMICAL else "")
+
+
+def transient_rows(d) -> list[tuple[str, str]]:
+    """The transient and string lines (leader-follower, docs/maths.md M21)."""
+    p = d.performance
+    if p is None:
+        return []
+    depth = f"depth {p.depth}" if p.depth is not None else "the followers have a cycle (no depth)"
+    num = (f"numeric peak {p.numeric_peak:.3g} at t = {p.numeric_peak_time:.3g} s" if p.numeric_peak is not None
+           else "numeric peak not computed (network too large)")
+    if p.peak is None:
+        trans = f"not certified: {p.why}; {num}; {depth}"
+    else:
+        trans = (f"||e(t)|| <= {_big(p.peak.rho)} exp(-{p.peak.rate:.3g} t) ||e(0)|| certified; tolerance "
+                 f"{p.settle.tolerance:g} certified by t = {p.settle.time:.3g} s (rho {_big(p.settle.rho)} at "
+                 f"{p.settle.rate:.3g} 1/s); {num}; {depth}")
+    s = p.string
+    missing = ~np.isfinite(s.gammas)
+    if s.gammas.size and missing.all():
+        string = "no per-link gain certified"
+    elif s.gammas.size:
+        j = int(np.argmax(np.where(missing, -np.inf, s.gammas)))
+        numeric = "" if not np.isfinite(s.numeric[j]) else f", numeric {s.numeric[j]:.4g}"
+        floor = "; every gain >= 1 (S has imaginary-axis eigenvalues)" if s.floor else ""
+        amp = (f"; along the network <= {_big(s.amplification)}" if s.amplification is not None
+               else f"; along the network not certified ({s.why})")
+        unproven = (f"; {int(missing.sum())} of {s.ks.size} classes not certified (from k = "
+                    f"{s.ks[missing][0]:.4g})" if missing.any() else "")
+        string = (f"worst certified per-link gain {s.gammas[j]:.4g} (k = {s.ks[j]:.4g}{numeric}; "
+                  f"{s.ks.size} class{'es' if s.ks.size != 1 else ''}){unproven}{floor}{amp}")
+    else:
+        string = "no followers"
+    return [("transient", trans), ("string", string)]
+
+
 def format_proofs(report) -> str:
     """The exact proofs, one row each: ``proven``, ``refuted`` or ``not proven``, and why."""
     lines = ["Exact proofs (rational arithmetic, python-flint: the gains as written, the system as written)"]
@@ -146,6 +187,14 @@ def format_report(d) -> str:
         lines += _coupling_lines(d, m)
     else:
         lines.append("Coupling")
+    if d.performance is not None:
+        lines += ["", "Transient and string gains (docs/maths.md, M21; numeric values labelled)"]
+        lines += [f"  {part}: {text}" for part, text in transient_rows(d)]
+        s = d.performance.string
+        for j in range(min(s.ks.size, 8)):
+            num = "-" if not np.isfinite(s.numeric[j]) else f"{s.numeric[j]:.5g}"
+            lines.append(_row(f"  in-degree {s.ks[j] / d.c:.4g} ({int(s.counts[j])} followers), k = {s.ks[j]:.4g}",
+                              f"gamma <= {s.gammas[j]:.5g} certified, {num} numeric"))
     if d.c0 is not None:
         lines.append(_row("c0 (initial c_ij; fully distributed)", f"{d.c0:.6g}"))
         if "ideal_gain_1_over_alpha" in m:
@@ -199,6 +248,7 @@ def summary_rows(d) -> list[tuple[str, str]]:
                            f"{decay['feedback_rate']:.3g}; every disagreement >= {decay['rate']:.3g} 1/s{req}")]
         if d.conservatism is not None:
             rows.append(("conservatism", _bounds(d)))
+        rows += transient_rows(d)
     if d.c0 is not None:
         rows.append(("coupling", f"adaptive, c_ij(0) = c0 = {d.c0:.6g} (fully distributed)"))
     rows += [("warning", w.removeprefix("warning: ")) for w in d.warnings]

@@ -202,7 +202,8 @@ def test_simulate_returns_trajectories_verdicts_and_figures(paper, monkeypatch):
     figures = run.plot()
     from matplotlib.figure import Figure
 
-    assert len(figures) == 4 and all(isinstance(f, Figure) for f in figures) and plt.get_fignums() == []
+    # the four of every run and the string figure of a leader-follower run (docs/maths.md M21)
+    assert len(figures) == 5 and all(isinstance(f, Figure) for f in figures) and plt.get_fignums() == []
 
 
 def test_simulate_a_document_agrees_with_cdr_verify(paper, tmp_path):

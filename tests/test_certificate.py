@@ -17,8 +17,10 @@ from cdr_design.synthesis.coupling import c_rtol
 
 
 def failed_keys(doc):
+    """The failed checks but the transient ones: those claims are made at the stored c, so an
+    edit of c breaks them too, by design (they have their own tests, test_transient.py)."""
     spec = parse_spec(doc["spec"])
-    return {c.key for c in check_document(doc, spec).failed}
+    return {c.key for c in check_document(doc, spec).failed if not c.key.startswith("transient.")}
 
 
 def refusal(doc):

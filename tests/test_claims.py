@@ -69,7 +69,8 @@ def test_exact_claim_rate_beyond_the_proof_fails(yf22, tmp_path):
     fails, and so does the decay section built on it."""
     exact = yf22["certificates"]["coupling"]["claims"]["exact"]
     exact["rate"] = yf22["certificates"]["decay"]["error_rate"] = 0.48
-    assert failed_keys(yf22, tmp_path) == {"coupling.exact.rate"}
+    # the transient claims' rates are a grid of the error rate: they no longer fit it either
+    assert failed_keys(yf22, tmp_path) == {"coupling.exact.rate", "transient.peak.rate", "transient.settle.rate"}
 
 
 def test_spectral_claim_lower_is_rechecked(yf22, tmp_path):

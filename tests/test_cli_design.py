@@ -261,7 +261,7 @@ def test_the_default_report_is_a_summary_of_a_few_lines(tmp_path):
     assert re.search(r"c_min lemma3 9\.31 \(paper recipe\); spectral 5\.53; exact: no certified minimum "
                      r"\(grid threshold 0\.000553, not a certificate\)", text), text
     assert re.search(r"observer error decays at >= 0\.0565 1/s \(V = e'Qe at 0\.113\)", text), text
-    assert re.search(r"every disagreement >= 0\.284 1/s", text) and "20 exact proofs: 20 proven" in text
+    assert re.search(r"every disagreement >= 0\.284 1/s", text) and "28 exact proofs: 28 proven" in text
     verbose = run([CONFIGS / "yf22.yaml", "-o", out, "--verbose"])
     assert verbose.exit_code == 0 and len(verbose.output.splitlines()) > 45 and "Conservatism" in verbose.output
 
@@ -273,7 +273,7 @@ def test_json_prints_the_report_as_json_only(tmp_path):
     report = json.loads(result.output)  # nothing but the JSON on stdout
     assert report["margins"]["c"] == 10 and report["margins"]["c_min"] is None  # exact route: no certified c_min
     assert report["margins"]["grid_threshold"] == pytest.approx(5.53014e-4, rel=1e-5)
-    assert report["certificate"]["ok"] and report["output"] == str(out) and "20 proven" in report["exact_proof"]
+    assert report["certificate"]["ok"] and report["output"] == str(out) and "28 proven" in report["exact_proof"]
     assert report["margins"]["lyapunov_rate"] == pytest.approx(2 * report["margins"]["observer_rate"], rel=1e-6)
     assert json.loads(out.read_text())["gains"]["c"] == 10
 

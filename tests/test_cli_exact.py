@@ -147,7 +147,8 @@ def test_a_number_of_more_digits_than_pythons_int_limit_is_read_exactly(tmp_path
     from cdr_design.files import json_text
 
     text = json_text(yf22)
-    assert text.count('"horizon": 40.0') == 1 and text.count('"tolerance": 0.001') == 1
+    # the tolerance twice: the spec's and the transient claim's (docs/maths.md M21)
+    assert text.count('"horizon": 40.0') == 1 and text.count('"tolerance": 0.001') == 2
     text = text.replace('"horizon": 40.0', '"horizon": 40.' + "0" * 5000)
     text = text.replace('"tolerance": 0.001', '"tolerance": 1.0e-' + "0" * 5000 + "3")
     result = _verify_text(tmp_path, text)

@@ -112,7 +112,8 @@ def test_cli_honest_file_verifies_with_plots_and_save(gains_files, tmp_path):
     assert result.exit_code == 0, result.output
     assert "VERIFIED" in result.output and "consensus reached" in result.output
     pngs = sorted(p.name for p in figs.glob("*.png"))
-    assert pngs == ["fig1_first_state.png", "fig2_states.png", "fig3_inputs.png", "fig4_disagreement.png"]
+    assert pngs == ["fig1_first_state.png", "fig2_states.png", "fig3_inputs.png", "fig4_disagreement.png",
+                    "fig6_string.png"]
     assert all((figs / p).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
     with np.load(save) as npz:
         data = dict(npz)
@@ -222,7 +223,7 @@ def test_status_words_and_counts_apart(gains_files):
     assert result.exit_code == 0, result.output
     assert _row(result.output, "coupling claim exact: every block has abscissa <= -rate").startswith("ok ")
     assert _row(result.output, "leader's disturbance not rejected (reported)").startswith("info ")
-    assert re.search(r"VERIFIED: \d+ certificate checks hold, 5 informational; 3 simulation checks hold, 1 informational; "
+    assert re.search(r"VERIFIED: \d+ certificate checks hold, 5 informational; 4 simulation checks hold, 1 informational; "
                      r"the network reached consensus\.", result.output)
 
 
@@ -256,7 +257,7 @@ def test_slow_chain_fails_the_verdict_explains_it_and_a_longer_horizon_reaches_c
     assert result.exit_code == 1, result.output
     out = " ".join(result.output.split())
     assert "every certificate check holds: the design is certified, and slow" in out
-    assert re.search(r"FAILED: \d+ certificate checks hold, 5 informational; 1 simulation check holds, 2 failed, "
+    assert re.search(r"FAILED: \d+ certificate checks hold, 5 informational; 2 simulation checks hold, 2 failed, "
                      r"1 informational: consensus reached; observer error decayed\.", out)
     rate = float(re.search(r"decays at the exact rate (\S+) 1/s", out).group(1))
     predicted = float(re.search(r"after about ln\(1/0\.001\) / \S+ = (\S+) s", out).group(1))

@@ -131,7 +131,7 @@ def test_a_failed_run_with_json_writes_marked_outputs_and_prints_only_json(gains
     assert doc["verdict"] == "FAILED" and doc["certificates"]["ok"] is True
     assert set(doc["simulation"]["written"]) == {str(npz)} | {str(figs / f"fig{k}") for k in
                                                               ("1_first_state.png", "2_states.png", "3_inputs.png",
-                                                               "4_disagreement.png")}
+                                                               "4_disagreement.png", "6_string.png")}
     with np.load(npz) as saved:
         assert str(saved["verdict"]).startswith("FAILED: ") and "sim.consensus" in str(saved["verdict"])
     assert all((figs / name).stat().st_size > 1000 for name in os.listdir(figs))

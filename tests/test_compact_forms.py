@@ -230,7 +230,7 @@ def _reverse(e):
 def test_a_compact_graph_in_gains_json_verifies_and_proves(yf22_doc, tmp_path, ints):
     result = _verify(_compact_doc(yf22_doc, ints), tmp_path, "--exact")
     assert result.exit_code == 0, result.output
-    assert "20 proven" in result.output
+    assert "28 proven" in result.output  # with the transient claims (docs/maths.md M21)
 
 
 @pytest.mark.parametrize("change, code, words", [

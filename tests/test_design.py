@@ -338,9 +338,9 @@ def test_a_c_certifying_a_decay_too_slow_for_the_horizon_is_designed_with_a_warn
     slow = cdr.design(CONFIGS / "yf22.yaml", c=1e-5)
     rate = slow.decay["rate"]
     assert 0 < rate < 1e-5 and slow.route.value == "exact"
-    [warning] = slow.warnings
+    [warning] = [w for w in slow.warnings if "decay rate" in w]  # beside it, the transient's (M21)
     assert f"ln(1/0.001) / {rate:.3g} = {math.log(1e3) / rate:.3g} s, longer than simulation.horizon = 40 s" in warning
-    assert warning in slow.notes and slow.margins["warnings"] == [warning]
+    assert warning in slow.notes and warning in slow.margins["warnings"]
     assert "warning" in slow.report() and "consensus verdict will fail" in slow.report()
     assert cdr.design(CONFIGS / "yf22.yaml").warnings == ()  # the paper's c = 10: 0.284 1/s, 24 s < 40 s
 
@@ -355,7 +355,7 @@ def test_the_warning_names_the_default_c_when_its_certified_rate_suffices():
 
     spec = cdr.load_spec(CONFIGS / "yf22.yaml").replace(simulation={"horizon": 150})
     d = cdr.design(spec, c=1e-3)
-    [warning] = d.warnings
+    [warning] = [w for w in d.warnings if "decay rate" in w]  # beside it, the transient's (M21)
     lmi = d.observer.rate
     assert math.log(1e3) / lmi < 150 < math.log(1e3) / d.decay["rate"]
     assert f"c = {1.1 * 5.53013824955839:.6g} (1.1 x the least certified c_min, the default) certifies " \

@@ -97,4 +97,4 @@ def test_gains_designed_under_one_kernel_verify_under_the_other(tmp_path, design
     for (spec, out), (code, output) in zip(pairs, verified):
         assert code == 0, f"cdr-verify {out} under {verify_core} (designed under {design_core}): exit {code}: {output}"
         assert "VERIFIED" in output
-    assert len(pairs) == len(CONFIG_PATHS) == 9  # seven configs, the ill-conditioned LQR and the wide weights
+    assert len(pairs) == len(CONFIG_PATHS) == 10  # eight configs, the ill-conditioned LQR and the wide weights

@@ -21,8 +21,8 @@ def test_a_design_shows_itself_in_one_line_and_as_a_table(paper):
     assert len(text) < 200 and text.startswith("<Design yf22-formation: leader-follower, N = 5; c = 10 (exact route)")
     assert "every disagreement decays at >= 0.284 1/s" in text
     html = paper._repr_html_()
-    assert html.startswith("<table>") and html.count("<tr>") == 7 and "c_min lemma3 9.31" in html  # one row a part
-    assert "re-check</th><td style='text-align:left'>50 checks hold" in html
+    assert html.startswith("<table>") and html.count("<tr>") == 9 and "c_min lemma3 9.31" in html  # one row a part
+    assert "re-check</th><td style='text-align:left'>70 checks hold" in html
     assert "<script" not in html
 
 

@@ -210,7 +210,9 @@ def test_gain_bound_infeasible_with_decay_rate_exits_with_the_best_bound():
 
 
 def _failed(doc, spec):
-    return {c.key for c in check_document(doc, spec).checks if c.failed}
+    """The failed checks but the transient ones (made at the stored c: an edit of c breaks them
+    too, by design; test_transient.py tests them)."""
+    return {c.key for c in check_document(doc, spec).checks if c.failed and not c.key.startswith("transient.")}
 
 
 @pytest.mark.parametrize("path, value, key", [

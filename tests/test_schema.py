@@ -215,7 +215,7 @@ def _mutations(name: str, d: dict) -> list[tuple[str, dict]]:
 
 def _mode_mutations() -> list[tuple[str, dict, str]]:
     """Each mode-bound design key given (with a value valid in its own mode) in each other mode."""
-    samples = {"leader": 1, "recipe": "paper", "c": 10, "coupling": "exact", "decay_rate": 0.5}
+    samples = {"leader": 1, "recipe": "paper", "c": 10, "coupling": "exact", "decay_rate": 0.5, "string_gain": 1.2, "settle": 30}
     out = []
     for f in FIELDS:
         if f.modes is None:

@@ -191,15 +191,21 @@ def test_a_feedback_too_slow_for_the_horizon_is_designed_with_a_warning_everywhe
 
 def test_a_slow_c_on_the_exact_route_is_warned_with_a_c_that_would_do():
     d = short("yf22", 130, c=0.05)  # certified 0.0203 1/s: ln(1000) / 0.0203 = 339 s
-    assert d.route.value == "exact" and d.c == 0.05 and len(d.warnings) == 1
-    text = d.warnings[0]
+    slow = [w for w in d.warnings if "decay rate" in w]  # beside it, the transient's (M21)
+    assert d.route.value == "exact" and d.c == 0.05 and len(slow) == 1
+    text = slow[0]
     assert "339 s, longer than simulation.horizon = 130 s" in text and "c = 6.08315" in text
     better = short("yf22", 130, c=6.08315)
     assert better.warnings == () and better.decay["rate"] * 130 > np.log(1000)
 
 
-def test_no_shipped_config_is_warned(config_designs):
-    assert {name: d.warnings for name, d in config_designs.items() if d.warnings} == {}
+def test_no_shipped_config_is_warned_but_the_amplifying_platoon(config_designs):
+    """platoon40 at its c = 1.1 amplifies its observer error (numeric peak 31, docs/maths.md
+    M21): that warning, and no other config warned."""
+    warned = {name: d.warnings for name, d in config_designs.items() if d.warnings}
+    assert set(warned) == {"platoon40"}
+    [text] = warned["platoon40"]
+    assert "grows before it decays: numeric peak 31" in text and "design.string_gain" in text
 
 
 @pytest.mark.parametrize("options, field", [

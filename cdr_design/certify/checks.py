@@ -32,6 +32,7 @@ from cdr_design.gains.reader import validate_document
 from cdr_design.certify.basics import (Rebuilt, above, coupling_checks_lemma3, error_dynamics_checks, gain_matrix,
                                        graph_c_min_check, guarded, same_number)
 from cdr_design.certify.lemma3_checks import leader_follower_checks, lemma3_graph_checks
+from cdr_design.certify.transient_checks import transient_checks
 from cdr_design.rules import (LQR_RTOL, MATCHED_RTOL, digits, eig_rounding, eigenvalue_rtol, hurwitz,
                               negative_definite, observer_gain_residual, positive_definite, q_symmetry,
                               reproduced, stored_eigenvalue, symmetrise)
@@ -221,6 +222,9 @@ def _fixed_gain_checks(doc, problem: Rebuilt, spectrum: Spectrum | None) -> list
         checks.append(graph_c_min_check(doc, spec.design.mode, lemma3_c_min, f"{what} ="))
     checks.extend(guarded("coupling", "coupling", lambda: coupling_checks(
         doc, spec, problem.A_H, problem.H, gain_matrix(doc), matrix, lemma3_c_min)))
+    if spec.design.mode is Mode.LEADER_FOLLOWER:
+        checks.extend(guarded("transient", "transient and string claims", lambda: transient_checks(
+            doc, spec, problem.A_H, problem.H, gain_matrix(doc), matrix)))
     return checks
 
 

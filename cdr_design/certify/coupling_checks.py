@@ -238,6 +238,14 @@ def _default_c_checks(doc, spec, c, lower, lemma3_c_min, A_H, H, G, enc) -> list
                          f"design.c omitted and {what} is not available here")]
     want = default_c(base)
     r = reproduced(c, want)
+    if (d.string_gain is not None or d.settle is not None) and not r.holds:
+        # design.string_gain and design.settle raise an omitted c: it must be at least the default,
+        # and its claims meet the objectives (certificates.transient, re-proven there); the search
+        # that found the least such c is the design's, not a claim
+        ok = c >= want * (1.0 - 4.0 * EPS)
+        return [Check.of("gains.c", "gains.c is what design.c gives (raised for design.string_gain or settle)", ok, c,
+                         want, c - want, f"gains.c = {c:.9g}, at least {DEFAULT_C_FACTOR} x {what} = {want:.9g}; the "
+                                         "transient claims at c are checked against the objectives")]
     return [Check.of("gains.c", "gains.c is what design.c gives", r.holds, c, want, r.margin,
                      f"gains.c = {c:.9g}, {DEFAULT_C_FACTOR} x {what} = {want:.9g} (design.c omitted)")]
 

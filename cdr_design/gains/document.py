@@ -134,6 +134,32 @@ def _provenance(d) -> dict:
     }
 
 
+def transient_section(d) -> dict:
+    """``certificates.transient``: the certified transient bounds and string gains (M21)."""
+    from cdr_design.synthesis.performance import claim_json
+    from cdr_design.synthesis.graph import follower_block, laplacian
+    from cdr_design.synthesis.transient import follower_classes
+
+    p = d.performance
+    lbar, _ = follower_block(laplacian(d.spec.graph.adjacency()), d.spec.design.leader)
+    s = p.string
+    classes, _, counts = follower_classes(lbar)
+    rows = [{"in_degree": float(classes[j]), "k": float(s.ks[j]), "agents": int(counts[j]),
+             "gamma": _finite(s.gammas[j]), "numeric": _finite(s.numeric[j])} for j in range(classes.size)]
+    out = {"tolerance": d.spec.simulation.tolerance,
+           "string": {"classes": rows, "amplification": s.amplification, "floor": s.floor},
+           "numeric_peak": p.numeric_peak, "numeric_peak_time": p.numeric_peak_time, "why": p.why or s.why}
+    if p.depth is not None:
+        out["depth"] = p.depth
+    for name in ("peak", "settle"):
+        claim = getattr(p, name)
+        if claim is not None:
+            out[name] = claim_json(claim)
+    if p.settle is not None:
+        out["time"] = p.settle.time
+    return json_safe(out)
+
+
 def design_document(d) -> dict:
     """The ``gains.json`` content of a design (JSON-able, format cdr-gains/2)."""
     ob, sysm = d.observer, d.spec.system
@@ -150,6 +176,8 @@ def design_document(d) -> dict:
     if d.coupling is not None:
         certificates["coupling"] = coupling_section(d.coupling)
         certificates["decay"] = d.decay
+    if getattr(d, "performance", None) is not None:
+        certificates["transient"] = transient_section(d)
     if d.spec.design.gain_bound is not None:
         certificates["gain"] = {"bound": d.spec.design.gain_bound, "norm_G": ob.norm_G}
     return {

@@ -99,6 +99,24 @@ _DECAY = Record({"required": Number(nullable=True), "error_rate": Number(), "err
 
 _GAIN = Record({"bound": Number(), "norm_G": Number()})
 
+_TRANSIENT_CLASS = Record({"gamma": Number()})
+
+_TRANSIENT_CLAIM = Record({"method": Text(("dissipation", "lyapunov")), "rate": Number(), "rho": Number(),
+                           "weights": Vector("followers"), "kappa": Optional(Number()),
+                           "classes": Optional(ListOf(_TRANSIENT_CLASS))})
+
+_STRING_CLASS = Record({"in_degree": Number(), "k": Number(), "agents": Integer(1), "gamma": Number(nullable=True),
+                        "numeric": Number(nullable=True)})
+
+#: Leader-follower, written since issue 18 (docs/maths.md, M21); optional, so that a
+#: cdr-gains/2 document written before it still reads (it then has no transient claims).
+_TRANSIENT = Record({"tolerance": Number(), "depth": Optional(Integer(1)), "peak": Optional(_TRANSIENT_CLAIM),
+                     "settle": Optional(_TRANSIENT_CLAIM), "time": Optional(Number()),
+                     "string": Record({"classes": ListOf(_STRING_CLASS), "amplification": Number(nullable=True),
+                                       "floor": Boolean()}),
+                     "numeric_peak": Number(nullable=True), "numeric_peak_time": Number(nullable=True),
+                     "why": Text()})
+
 _ERROR_DYNAMICS = Record({"spectral_abscissa": Number(), "exact": Boolean(),
                           "eigenvalues_used": Integer(0)})
 
@@ -143,6 +161,12 @@ INFORMATIONAL = {
     "certificates.coupling.claims.exact.discs": "how many rectangles the design's Lyapunov test "
                                                 "used; the rate is proven again on the verifier's own "
                                                 "enclosure, with its own rectangles",
+    "certificates.transient.numeric_peak": "max_t ||exp(M t)|| sampled on a time grid: a numeric estimate "
+                                           "beside the certified rho, not a bound",
+    "certificates.transient.numeric_peak_time": "when the numeric peak was reached",
+    "certificates.transient.string.classes[].numeric": "the numeric H-infinity norm of the class's link (a "
+                                                       "Hamiltonian bisection); the certified gamma is re-proven",
+    "certificates.transient.why": "why a transient claim is absent (prose)",
     "provenance.package": "who wrote the file",
     "provenance.versions": "the package versions that wrote the file",
     "provenance.solver": "the SDP solver used; its answer (Q) is re-checked, not trusted",
@@ -182,6 +206,8 @@ def document_schema(mode: Mode, followers: int | None, fmt: str = FORMAT, gain_b
         certificates = {"observer": _OBSERVER_2, "graph": _GRAPH[mode]}
         if mode is not Mode.ADAPTIVE:
             certificates.update(coupling=_COUPLING, decay=_DECAY)
+        if mode is Mode.LEADER_FOLLOWER:
+            certificates["transient"] = Optional(_TRANSIENT)
         if gain_bound is None:
             certificates["gain"] = Optional(_GAIN)
         elif gain_bound:

@@ -71,12 +71,13 @@ def prove_text(text: str, spec=None) -> ExactReport:
     from cdr_design.proof.feedback import prove_feedback
     from cdr_design.proof.graph import prove_graph
     from cdr_design.proof.observer import prove_observer
+    from cdr_design.proof.transient import prove_transient
 
     start = time.perf_counter()
     problem = exact_problem(exact_json(text), spec)
     proofs: list[Proof] = []
     for name, step in (("observer", prove_observer), ("feedback", prove_feedback), ("graph", prove_graph),
-                       ("decay", prove_decay)):
+                       ("decay", prove_decay), ("transient", prove_transient)):
         try:
             proofs.extend(step(problem))
         except (OverflowError, FloatingPointError, ZeroDivisionError) as exc:

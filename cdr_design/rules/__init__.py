@@ -20,18 +20,23 @@ One module per subject, every name re-exported here (``from cdr_design.rules imp
 * :mod:`~cdr_design.rules.simulation`: the simulation verdicts, the stiff propagator and the
   spectral route;
 * :mod:`~cdr_design.rules.spectra`: the size limits of certified spectra and the Cholesky
-  definiteness proof.
+  definiteness proof;
+* :mod:`~cdr_design.rules.transient`: the proof steps of the transient bound and the string
+  gains.
 """
 
 from __future__ import annotations
 
 from cdr_design.rules import core as _core, coupling_gain as _coupling_gain, graph as _graph
 from cdr_design.rules import observer as _observer, simulation as _simulation, spectra as _spectra
+from cdr_design.rules import transient as _transient
 from cdr_design.rules.core import *  # noqa: F401,F403
 from cdr_design.rules.coupling_gain import *  # noqa: F401,F403
 from cdr_design.rules.graph import *  # noqa: F401,F403
 from cdr_design.rules.observer import *  # noqa: F401,F403
 from cdr_design.rules.simulation import *  # noqa: F401,F403
 from cdr_design.rules.spectra import *  # noqa: F401,F403
+from cdr_design.rules.transient import *  # noqa: F401,F403
 
-__all__ = [*_core.__all__, *_observer.__all__, *_graph.__all__, *_coupling_gain.__all__, *_simulation.__all__, *_spectra.__all__]
+__all__ = [*_core.__all__, *_observer.__all__, *_graph.__all__, *_coupling_gain.__all__, *_simulation.__all__, *_spectra.__all__,
+           *_transient.__all__]

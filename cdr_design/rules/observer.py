@@ -11,7 +11,7 @@ import scipy.linalg as sla
 
 from cdr_design.rules.core import EPS, Verdict, eig_rounding, singular_value_rounding, sym_eig_extremes, symmetrise
 
-__all__ = ["MATCHED_RTOL", "matched_residual", "STRUCTURE_RTOL", "pbh_margin", "imaginary_axis_bound", "Q_SYMMETRY_SPACINGS", "q_symmetry", "observer_gain_residual", "STORED_RTOL", "stored_eigenvalue", "LQR_RTOL", "GAIN_SLACK", "RATE_SEARCH_RTOL", "gain_target", "rate_search_margin", "gain_norm", "STORED_ROUNDINGS", "lmi_rate"]
+__all__ = ["MATCHED_RTOL", "matched_residual", "STRUCTURE_RTOL", "pbh_margin", "imaginary_axis_bound", "imaginary_axis_frequencies", "Q_SYMMETRY_SPACINGS", "q_symmetry", "observer_gain_residual", "STORED_RTOL", "stored_eigenvalue", "LQR_RTOL", "GAIN_SLACK", "RATE_SEARCH_RTOL", "gain_target", "rate_search_margin", "gain_norm", "STORED_ROUNDINGS", "lmi_rate"]
 
 # ---------------------------------------------------------------- D = B F
 
@@ -98,6 +98,17 @@ def imaginary_axis_bound(S: np.ndarray) -> float:
     (a constant disturbance) is judged in absolute terms.
     """
     return STRUCTURE_RTOL * max(1.0, float(np.linalg.norm(np.asarray(S, dtype=float), 2)))
+
+def imaginary_axis_frequencies(S: np.ndarray) -> list[float]:
+    """The distinct frequencies |Im lambda| of S's eigenvalues on the imaginary axis (real part
+    within :func:`imaginary_axis_bound`): where every per-link gain of the observer error is at
+    least 1 (docs/maths.md, M21).  The one home of "S has imaginary-axis eigenvalues"."""
+    S = np.asarray(S, dtype=float)
+    if S.size == 0:
+        return []
+    bound = imaginary_axis_bound(S)
+    return sorted({float(abs(e.imag)) for e in np.linalg.eigvals(S) if abs(e.real) <= bound})
+
 
 # ------------------------------------------------------------- stored numbers
 

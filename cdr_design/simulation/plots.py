@@ -91,12 +91,41 @@ def iter_figures(spec, sim) -> Iterator[tuple[str, "Figure"]]:
     ax.legend(fontsize=8)
     yield "fig4_disagreement.png", finished(fig)
 
+    if leader is not None and len(names) > 1:
+        yield "fig6_string.png", finished(_string_figure(spec, sim))
+
     if sim.gains is not None:
         fig = Figure(figsize=(7, 4))
         ax = fig.add_subplot()
         ax.plot(t, sim.gains, lw=1.0)
         ax.set(xlabel="t (s)", ylabel="c_ij", title=f"{spec.name}: adaptive gains, one per edge")
         yield "fig5_gains.png", finished(fig)
+
+
+def _string_figure(spec, sim):
+    """Each follower's peak observer error over ``||e(0)||`` against its depth (links from the
+    leader), with the certified transient bound drawn when the run has one (docs/maths.md M21)."""
+    from matplotlib.figure import Figure
+
+    from cdr_design.synthesis.graph import follower_block, laplacian
+    from cdr_design.synthesis.transient import depths
+
+    lbar, followers = follower_block(laplacian(spec.graph.adjacency()), sim.leader)
+    dep = depths(lbar)
+    norm, peak = sim.error_transient
+    start = float(norm[0]) if norm[0] > 0 else 1.0
+    fig = Figure(figsize=(7, 4))
+    ax = fig.add_subplot()
+    x = dep if dep is not None else np.arange(1, followers.size + 1)
+    ax.semilogy(x, np.maximum(peak[followers] / start, np.finfo(float).tiny), "o", ms=3,
+                label="measured max_t ||e_i(t)|| / ||e(0)||")
+    check = next((c for c in sim.checks if c.key == "sim.transient" and c.bound is not None), None)
+    if check is not None:
+        ax.axhline(check.bound, color="r", ls="--", lw=1, label=f"certified bound rho = {check.bound:.3g}")
+    ax.set(xlabel="depth (links from the leader)" if dep is not None else "follower (the followers have a cycle)",
+           ylabel="peak observer error / ||e(0)||", title=f"{spec.name}: observer error along the network")
+    ax.legend(fontsize=8, loc="best")
+    return fig
 
 
 def write_figures(spec, sim, folder: str | Path, out=None) -> list[Path]:

@@ -141,6 +141,35 @@ class SimulationResult:
         """
         return self._per_block(self._observer_error)
 
+    @functools.cached_property
+    def error_transient(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(||e(t)||_2, max_t ||e_i(t)||_2)``: the norm of the whole observer error (leader-follower:
+        the followers' stacked errors relative to the leader, the state of the certified transient
+        bound, docs/maths.md M21; otherwise relative to the network mean) at each sample, and each
+        agent's peak (0 for the leader).  One pass over blocks of samples."""
+        T, N = self.t.size, self.x.shape[1]
+        norm = np.empty(T)
+        peak = np.zeros(N)
+        for k in range(0, T, SAMPLE_BLOCK):
+            e = self._errors(slice(k, min(k + SAMPLE_BLOCK, T)))
+            each = np.linalg.norm(e, axis=2)
+            norm[k:k + each.shape[0]] = np.sqrt((each ** 2).sum(axis=1))
+            if self.leader is not None:
+                each = np.insert(each, self.leader, 0.0, axis=1)
+            peak = np.maximum(peak, each.max(axis=0, initial=0.0))
+        norm.flags.writeable = False
+        peak.flags.writeable = False
+        return norm, peak
+
+    def _errors(self, block: slice) -> np.ndarray:
+        x, w, chi, z = self.x[block], self.w[block], self.chi[block], self.z[block]
+        if self.leader is not None:
+            l = self.leader
+            e = np.concatenate([x - x[:, l : l + 1] - chi, w - w[:, l : l + 1] - z], axis=2)
+            return np.delete(e, l, axis=1)
+        e = np.concatenate([x - chi, w - z], axis=2)
+        return e - e.mean(axis=1, keepdims=True)
+
     def _per_block(self, series) -> np.ndarray:
         """``series(slice)`` over blocks of samples: the temporaries stay a fraction of one
         state array (:data:`SAMPLE_BLOCK` samples at a time), whatever the run's length.
@@ -159,16 +188,9 @@ class SimulationResult:
         return np.linalg.norm(x - ref, axis=2).max(axis=1)
 
     def _observer_error(self, block: slice) -> np.ndarray:
-        x, w, chi, z = self.x[block], self.w[block], self.chi[block], self.z[block]
-        if self.leader is not None:
-            l = self.leader
-            e = np.concatenate([x - x[:, l : l + 1] - chi, w - w[:, l : l + 1] - z], axis=2)
-            e = np.delete(e, l, axis=1)
-            if e.shape[1] == 0:  # a leader alone
-                return np.zeros(x.shape[0])
-        else:
-            e = np.concatenate([x - chi, w - z], axis=2)
-            e = e - e.mean(axis=1, keepdims=True)
+        e = self._errors(block)
+        if e.shape[1] == 0:  # a leader alone
+            return np.zeros(e.shape[0])
         return np.linalg.norm(e, axis=2).max(axis=1)
 
 

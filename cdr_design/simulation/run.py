@@ -162,7 +162,7 @@ def simulate(spec: Spec, gains: dict, *, certificates=(), horizon: float | None 
         The integration failed on valid numbers (exit 1).
     """
     from cdr_design.simulation.decay import decay_rate
-    from cdr_design.simulation.verdicts import DECAY_KEYS, explain, verdicts
+    from cdr_design.simulation.verdicts import DECAY_KEYS, explain, transient_verdict, verdicts
 
     from cdr_design.simulation.choice import check_max_seconds
 
@@ -182,6 +182,8 @@ def simulate(spec: Spec, gains: dict, *, certificates=(), horizon: float | None 
         progress(1.0)  # every route ends by saying the run is done
     with one_blas_thread():
         judged = verdicts(spec, sim)
+        peak = transient_verdict(sim, tuple(certificates))
+        judged = judged + ((peak,) if peak is not None else ())
         slow = any(c.failed and c.key in DECAY_KEYS for c in judged)
         decay = decay_rate(spec, gains) if slow else None
     return dataclasses.replace(sim, spec=spec, checks=judged, decay=decay,

@@ -95,6 +95,29 @@ def _leader_open_loop(spec: Spec, sim) -> Check:
                  f"{dev:.2e}")
 
 
+def transient_verdict(sim, certificates) -> Check | None:
+    """Leader-follower: the measured peak ratio ``max_t ||e(t)|| / ||e(0)||`` of the observer error
+    beside the certified rho (``transient.peak``, docs/maths.md M21): a claim when the
+    certificate holds (a measured ratio above a proven bound is a defect of one of them; the
+    route's accuracy, ``sim.rtol`` of the largest state, is allowed for), else reported."""
+    if sim.leader is None or sim.x.shape[1] < 2:
+        return None
+    norm, _ = sim.error_transient
+    start = float(norm[0])
+    if not start > 0:
+        return None
+    measured = float(norm.max()) / start
+    proven = next((c for c in certificates if c.key == "transient.peak" and not c.failed and c.value is not None), None)
+    if proven is None:
+        return Check.info("sim.transient", "peak of the observer error (measured)", measured,
+                          f"max_t ||e(t)|| / ||e(0)|| = {measured:.4g} (no certified transient bound)")
+    rho = float(proven.value)
+    allow = rho + sim.rtol * float(norm.max()) / start
+    return Check.of("sim.transient", "observer error within its certified transient bound", measured <= allow,
+                    measured, rho, allow - measured,
+                    f"measured peak ratio max_t ||e(t)|| / ||e(0)|| = {measured:.4g}, certified rho = {rho:.4g}")
+
+
 def verdicts(spec: Spec, sim) -> tuple[Check, ...]:
     """Judge a simulation: consensus, observer-error decay, and the mode's own claims."""
     tol = spec.simulation.tolerance

@@ -13,7 +13,8 @@ from typing import Any
 import numpy as np
 
 from cdr_design.errors import SpecError
-from cdr_design.spec.fields import (GAIN_BOUND_RANGE, MAX_DECAY_RATE, MAX_GAIN, at_most, choice, cols, describe,
+from cdr_design.rules import imaginary_axis_frequencies
+from cdr_design.spec.fields import (GAIN_BOUND_RANGE, MAX_DECAY_RATE, MAX_GAIN, MAX_HORIZON, at_most, choice, cols, describe,
                                     did_you_mean, fmt, matrix, positive, real, row_hint, rows, section)
 from cdr_design.spec.graph_parser import agent_lookup
 from cdr_design.spec.model import (K_CHOICES, CChoice, Coupling, DesignSpec, Graph, KChoice, Mode, ObserverRoute,
@@ -126,6 +127,42 @@ def _gain_bound(d: _Section) -> float | None:
     return g
 
 
+def _string_gain(d: _Section, system: System, c) -> float | None:
+    """``design.string_gain``: leader-follower only, a number above the floor 1 (Assumption 2's
+    S has imaginary-axis eigenvalues, at whose frequencies every follower reproduces its
+    neighbour's motion exactly, docs/maths.md M21); it chooses c, so ``c: fastest`` is
+    refused beside it."""
+    raw = d.only("string_gain", Mode.LEADER_FOLLOWER)
+    if raw is None:
+        return None
+    g = at_most(positive(raw, "design.string_gain", "a bound g > 1 on every per-link gain"), "design.string_gain",
+                "a per-link gain bound", MAX_GAIN)
+    if g <= 1.0:
+        axis = imaginary_axis_frequencies(system.S)
+        where = (f"S has eigenvalues on the imaginary axis (omega = {', '.join(f'{w:.4g}' for w in axis)}), where "
+                 if axis else "Assumption 2 asks for an S with imaginary-axis eigenvalues, at whose frequencies ")
+        raise SpecError("design.string_gain",
+                        f"expected a bound above the floor 1, found {fmt(g)}: {where}every follower reproduces its "
+                        "neighbour's motion exactly, so no per-link gain is below 1")
+    if isinstance(c, CChoice):
+        raise SpecError("design.string_gain", "cannot be combined with design.c: fastest (each chooses c); "
+                                              "omit design.c, or give it as a number to have it checked")
+    return g
+
+
+def _settle(d: _Section, c) -> float | None:
+    """``design.settle``: leader-follower only, seconds > 0; it chooses c, so not with ``c: fastest``."""
+    raw = d.only("settle", Mode.LEADER_FOLLOWER)
+    if raw is None:
+        return None
+    T = at_most(positive(raw, "design.settle", "a time T > 0 (s) to the simulation's tolerance"), "design.settle",
+                "a settling time", MAX_HORIZON)
+    if isinstance(c, CChoice):
+        raise SpecError("design.settle", "cannot be combined with design.c: fastest (each chooses c); "
+                                         "omit design.c, or give it as a number to have it checked")
+    return T
+
+
 def _initial_gain(d: _Section) -> float | None:
     """``design.c0``: read in adaptive mode only, but accepted (and validated) in every mode:
     the spec contract's own example carries it in a leader-follower spec."""
@@ -158,8 +195,11 @@ def parse_design(sec: Any, system: System, graph: Graph) -> DesignSpec:
     c = _gain(d, coupling)
     decay_rate = _decay_rate(d)
     gain_bound = _gain_bound(d)
+    string_gain = _string_gain(d, system, c)
+    settle = _settle(d, c)
     c0 = _initial_gain(d)
     raw_recipe = d.only("recipe", Mode.LEADER_FOLLOWER)
     recipe = default("design.recipe") if raw_recipe is None else choice(raw_recipe, "design.recipe", Recipe)
     return DesignSpec(mode=d.mode, leader=leader, K=K, c=c, c0=c0, recipe=recipe, coupling=coupling,
-                      decay_rate=decay_rate, gain_bound=gain_bound, observer=_observer(d, gain_bound))
+                      decay_rate=decay_rate, gain_bound=gain_bound, observer=_observer(d, gain_bound),
+                      string_gain=string_gain, settle=settle)

@@ -34,7 +34,8 @@ from cdr_design.spec.parser import parse_spec
 
 __all__ = ["from_matrices", "graph_section", "statespace_matrices", "control_module"]
 
-_DESIGN_KEYS = ("leader", "K", "c", "c0", "recipe", "coupling", "decay_rate", "gain_bound", "observer")
+_DESIGN_KEYS = ("leader", "K", "c", "c0", "recipe", "coupling", "decay_rate", "gain_bound", "observer",
+                "string_gain", "settle")
 
 
 def _plain(value: Any) -> Any:
@@ -274,7 +275,7 @@ def from_matrices(A: Any, B: Any, S: Any, F: Any = None, D: Any = None, *, graph
         The spec's ``simulation`` section (horizon, seed, x0, w0, tolerance, samples).
     **design
         Any key of the spec's ``design`` section: ``leader``, ``K``, ``c``, ``c0``,
-        ``recipe``, ``coupling``, ``decay_rate``, ``gain_bound``, ``observer``.
+        ``recipe``, ``coupling``, ``decay_rate``, ``gain_bound``, ``observer``, ``string_gain``, ``settle``.
 
     Returns
     -------

@@ -301,10 +301,10 @@ class DesignSpec(_ArrayEq):
         Leader-follower observer recipe; ``AUTO`` in the other modes.
     coupling : Coupling
         The route that certifies c (``AUTO`` in adaptive mode, where it is not read).
-    decay_rate : float or None
-        beta >= 0: every observer error and disagreement must decay like exp(-beta t).
-    gain_bound : float or None
-        g > 0: ``||G||_2 <= g``.
+    decay_rate, gain_bound, string_gain, settle : float or None
+        beta >= 0: every error and disagreement decays like exp(-beta t); g > 0: ``||G||_2 <= g``;
+        leader-follower (docs/maths.md, M21): every certified per-link gain at most g > 1, and a
+        certified time to the tolerance of at most T > 0.
     observer : ObserverRoute
         How Q is found (``design.observer``; default ``AUTO``).
     """
@@ -319,6 +319,8 @@ class DesignSpec(_ArrayEq):
     decay_rate: float | None = None
     gain_bound: float | None = None
     observer: ObserverRoute = ObserverRoute.AUTO
+    string_gain: float | None = None
+    settle: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "mode", Mode(self.mode))
@@ -344,14 +346,13 @@ class DesignSpec(_ArrayEq):
 
     #: What :attr:`uses_release2` looks for, as messages name it.
     RELEASE2_KEYS = ("design.coupling", "design.decay_rate", "design.gain_bound", "design.observer",
-                     "design.c: fastest")
+                     "design.c: fastest", "design.string_gain", "design.settle")
 
     @property
     def uses_release2(self) -> bool:
         """Whether the spec uses a design key that cdr-gains/1 did not have (:attr:`RELEASE2_KEYS`)."""
-        return (self.coupling is not Coupling.AUTO or self.decay_rate is not None
-                or self.gain_bound is not None or isinstance(self.c, CChoice)
-                or self.observer is not ObserverRoute.AUTO)
+        return (self.coupling is not Coupling.AUTO or isinstance(self.c, CChoice) or self.observer is not ObserverRoute.AUTO
+                or any(x is not None for x in (self.decay_rate, self.gain_bound, self.string_gain, self.settle)))
 
 
 @dataclass(frozen=True, eq=False)
@@ -460,6 +461,7 @@ class Spec(_ArrayEq):
             design["gain_bound"] = d.gain_bound
         if d.observer is not ObserverRoute.AUTO:
             design["observer"] = d.observer.value
+        design.update({k: getattr(d, k) for k in ("string_gain", "settle") if getattr(d, k) is not None})
         return {
             "name": self.name,
             "description": self.description,

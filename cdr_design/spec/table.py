@@ -157,6 +157,13 @@ FIELDS: tuple[Field, ...] = (
           _FIXED),
     Field("design.gain_bound", Number(minimum=GAIN_BOUND_RANGE[0], maximum=GAIN_BOUND_RANGE[1]), False, None,
           "g > 0: the observer gain is held to ||G||_2 <= g (docs/maths.md, M15)."),
+    Field("design.string_gain", Number(exclusive_minimum=1, maximum=MAX_GAIN), False, None,
+          "Leader-follower only: g > 1, every certified per-link gain of the observer error at most g "
+          "(docs/maths.md, M21); an omitted c is raised until it holds. Every gain is at least 1 "
+          "(Assumption 2's exosystem: at its frequencies a follower reproduces its neighbour's motion).", _LF),
+    Field("design.settle", Number(exclusive_minimum=0, maximum=MAX_HORIZON), False, None,
+          "Leader-follower only: T > 0 (s), a certified time to simulation.tolerance of at most T, transient "
+          "included (docs/maths.md, M21); an omitted c is raised until it holds.", _LF),
     Field("design.observer", Choice(ObserverRoute), False, ObserverRoute.AUTO,
           "How Q of LMI (4) is found: auto | lmi | riccati (auto: by the order and the objectives)."),
     # -- simulation

@@ -41,7 +41,7 @@ from cdr_design.spec import Recipe
 from cdr_design.synthesis.graph import DENSE_LIMIT
 from cdr_design.rules import eig_rounding, gershgorin_slack
 
-__all__ = ["Lemma3Result", "Lemma3Work", "lemma3", "certified_r0", "recipe_p", "RECIPES"]
+__all__ = ["Lemma3Result", "Lemma3Work", "lemma3", "certified_r0", "recipe_p", "RECIPES", "sparse_solve", "triangular_order"]
 
 #: The recipes that name one P (``auto`` chooses among them).
 RECIPES = (Recipe.PAPER, Recipe.TRANSPOSE, Recipe.QU, Recipe.OPTIMAL)
@@ -86,7 +86,7 @@ class Lemma3Result:
     valid: bool
 
 
-def _triangular(mat: sp.csr_array) -> tuple[np.ndarray, bool] | None:
+def triangular_order(mat: sp.csr_array) -> tuple[np.ndarray, bool] | None:
     """A permutation that makes ``mat`` triangular, and whether lower; None if there is none.
 
     A digraph whose strongly connected components are all single agents (every
@@ -141,7 +141,7 @@ class Lemma3Work:
             if self._lu is None:
                 self._lu = scipy.linalg.lu_factor(self.lbar.toarray())
             return scipy.linalg.lu_solve(self._lu, rhs, trans=1 if transpose else 0)
-        return _solve(self.lbar, rhs, transpose)
+        return sparse_solve(self.lbar, rhs, transpose)
 
     def bound(self, p: np.ndarray) -> tuple[float, float, str, float | None]:
         p = np.asarray(p, dtype=float)
@@ -155,13 +155,13 @@ def _work(lbar) -> Lemma3Work:
     return lbar if isinstance(lbar, Lemma3Work) else Lemma3Work(lbar)
 
 
-def _solve(lbar: sp.csr_array, rhs: np.ndarray, transpose: bool) -> np.ndarray:
+def sparse_solve(lbar: sp.csr_array, rhs: np.ndarray, transpose: bool) -> np.ndarray:
     """Solve Lbar y = rhs (or Lbar' y = rhs) beyond the dense limit (below it,
     :meth:`Lemma3Work.solve` uses one dense LU): a triangular solve when a permutation makes
-    Lbar triangular (O(E), :func:`_triangular`), BiCGSTAB otherwise."""
+    Lbar triangular (O(E), :func:`triangular_order`), BiCGSTAB otherwise."""
     mat = lbar.T.tocsr() if transpose else lbar
     n = mat.shape[0]
-    tri = _triangular(mat)
+    tri = triangular_order(mat)
     if tri is not None:
         perm, lower = tri
         permuted = sp.csr_array(mat[perm][:, perm])

@@ -183,7 +183,8 @@ def _grid_refusal(spec, grid: GridThreshold) -> str:
 
 
 def certify_coupling(spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarray, lmi_rate: float,
-                     matrix, lemma3_c_min: float | None, lemma3_what: str) -> CouplingResult:
+                     matrix, lemma3_c_min: float | None, lemma3_what: str,
+                     c_floor: float | None = None) -> CouplingResult:
     """Choose c and certify it by every route the graph allows (module docstring).
 
     Parameters
@@ -196,6 +197,9 @@ def certify_coupling(spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarray, lmi_ra
         ``2 p_max / r0`` (leader-follower) or ``1 / alpha`` (leaderless); None when not available.
     lemma3_what : str
         How lemma3's c_min reads in messages (``"2 p_max / r0"``, ``"1 / alpha"``).
+    c_floor : float or None
+        ``design.string_gain``: the least c whose per-link gains meet it; an omitted c is
+        raised to it (a c the user gives is never changed).
 
     Raises
     ------
@@ -258,6 +262,8 @@ def certify_coupling(spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarray, lmi_ra
                                           "give c as a number to try the exact route.")
         c = default_c(c_ref)
 
+    if c_floor is not None and d.c_value is None and not d.fastest:
+        c = max(c, float(c_floor))
     evidence: list[RouteEvidence] = []
     exact = None
     if enc_ok:
