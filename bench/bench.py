@@ -26,7 +26,7 @@ from common import Row  # noqa: E402
 #: ``stiff`` (the rational propagator alone, against BDF and expm_multiply on the same
 #: matrix) is left out of the default run: ``simulate`` times the same 1,000-agent stiff
 #: problem end to end against the same BDF baseline.  ``python bench/bench.py stiff``.
-AREAS = ("simulate", "graphs", "spectra", "observer", "large", "design", "exact", "sweep", "stiff")
+AREAS = ("simulate", "graphs", "spectra", "transient", "observer", "large", "design", "exact", "sweep", "stiff")
 DEFAULT = AREAS[:-1]
 
 

@@ -149,12 +149,14 @@ def digraph(N: int, seed: int = 0) -> dict:
     return _leaderless(N, [[a + 1, b + 1, w] for (a, b), w in links.items()])
 
 
-def _before(tmp: Path) -> Path | None:
-    """The toolkit at :data:`BEFORE`, extracted into ``tmp`` (None outside a git clone)."""
+def _before(tmp: Path, commit: str | None = None) -> Path | None:
+    """The toolkit at ``commit`` (default :data:`BEFORE`), extracted into ``tmp`` (None outside
+    a git clone)."""
     out = tmp / "before"
     out.mkdir()
     try:
-        archive = subprocess.run(["git", "-C", str(ROOT), "archive", BEFORE], check=True, capture_output=True)
+        archive = subprocess.run(["git", "-C", str(ROOT), "archive", commit or BEFORE], check=True,
+                                 capture_output=True)
     except (OSError, subprocess.CalledProcessError):
         return None
     subprocess.run(["tar", "-x", "-C", str(out)], input=archive.stdout, check=True)

@@ -33,6 +33,11 @@ MEASURED: tuple[tuple[str, type], ...] = (
     ("error_rate", FLOAT),     # certified rate of the error dynamics (best claim)
     ("error_abscissa", FLOAT), # numeric abscissa of the error dynamics (exact route)
     ("consensus_ratio", FLOAT),  # simulated final / initial disagreement (measure simulate)
+    ("depth", INT),            # leader-follower: the longest path from the leader (docs/maths.md M21)
+    ("peak_numeric", FLOAT),   # numeric max_t ||exp(M t)|| of the observer error (up to 240 error states)
+    ("peak_certified", FLOAT), # the certified bound on sup_t ||e(t)|| / ||e(0)||
+    ("string_gain", FLOAT),    # the worst certified per-link gain
+    ("amplification", FLOAT),  # the certified amplification bound along the network
     ("proof", STR),            # measure exact: proven | not proven | refuted
     ("outcome", STR),          # an PointOutcome value
     ("assumption", STR),       # the failed assumption's number (outcome assumption): 1, 2, lemma1, 3, 5, 6

@@ -25,7 +25,7 @@ from cdr_design.sweep.summary import (
 
 __all__ = [
     "ROUTES", "LEGEND_LINES", "CONTINGENCY_LABELS", "TICK_WIDTH", "FILES",
-    "c_min_figure", "decay_figure", "contingency_figure", "write_plots",
+    "c_min_figure", "decay_figure", "contingency_figure", "transient_figure", "write_plots",
 ]
 
 #: The c_min columns drawn, with their legend names.
@@ -344,8 +344,48 @@ def contingency_figure(rows: Sequence[Row], varied: Sequence[str]):
 
 
 #: The figures, in the order written.
+def transient_figure(rows: Sequence[Row], varied: Sequence[str]):
+    """The observer error's peak amplification versus ``graph.agents`` (docs/maths.md M21):
+    the numeric peak ``max_t ||exp(M t)||`` (solid, where computed) and the certified peak bound
+    (dashed), the median over seeds, one colour per combination of the other varied values
+    (``design.c``, ``design.string_gain``, ...); log-log.  None unless the agents vary and some
+    point has a transient number."""
+    rows = list(rows)
+    if _AGENTS not in varied or not varying(rows, (_AGENTS,)):
+        return None
+    if not any(finite([r], "peak_numeric") or finite([r], "peak_certified") for r in rows):
+        return None
+    combo_columns = varying(rows, group_columns(varied, (_AGENTS, _REMOVED)))
+    by_combo = groups(rows, combo_columns)
+    fig = _figure(_width(combo_columns), 4.4)
+    ax = fig.add_subplot()
+    drawn = 0
+    for j, (combo, members) in enumerate(by_combo.items()):
+        label = _combo_label(combo_columns, combo) if combo_columns else "median"
+        colour = _PALETTE[j % len(_PALETTE)]
+        by_n = groups(members, (_AGENTS,))
+        order = sorted(by_n, key=lambda k: _number(k[0]) or 0.0)
+        for column, style, what in (("peak_numeric", "-", "numeric"), ("peak_certified", "--", "certified")):
+            xs, ys = [], []
+            for key in order:
+                values = finite(by_n[key], column)
+                if values:
+                    xs.append(_number(key[0])), ys.append(statistics.median(values))
+            if xs:
+                (line,) = ax.plot(xs, ys, style, marker="o", ms=4, lw=1.3, color=colour)
+                _name(line, f"{label}: {what}", drawn)
+                drawn += 1
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(_AGENTS + " (agents)")
+    ax.set_ylabel("peak of ||e(t)|| / ||e(0)||")
+    ax.set_title("observer-error amplification versus network size", fontsize=10)
+    _legend(ax, drawn, "solid: numeric peak; dashed: certified bound; median " + _pooled(rows, varied))
+    return fig
+
+
 FILES = (("c_min_vs_N.png", c_min_figure), ("decay_rate.png", decay_figure),
-         ("contingency.png", contingency_figure))
+         ("contingency.png", contingency_figure), ("transient_peak.png", transient_figure))
 
 
 def write_plots(rows: Sequence[Row], varied: Sequence[str], folder: str | Path) -> tuple[Path, ...]:

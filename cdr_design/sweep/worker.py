@@ -62,6 +62,7 @@ def _measure(payload: dict, row: dict) -> None:
         row.update(decay_rate=decay["rate"], error_rate=decay["error_rate"],
                    error_abscissa=result.error_abscissa)
         _bounds(result, row)
+        _transient(result, row)
     elif spec.design.mode is Mode.ADAPTIVE:
         row["decay_rate"] = result.feedback.rate
     if "certificates" in measures:
@@ -87,6 +88,18 @@ def _measure(payload: dict, row: dict) -> None:
             row["outcome"] = PointOutcome.NOT_PROVEN.value
             row["message"] = _line(report.summary() + ": " + "; ".join(
                 f"{p.name}: {p.detail}" for p in report.refuted + report.unproven))
+
+
+def _transient(result, row: dict) -> None:
+    """Leader-follower: the depth, the numeric and certified peaks, the worst per-link gain and
+    the amplification bound (docs/maths.md M21)."""
+    p = result.performance
+    if p is None:
+        return
+    worst = float(np.max(p.string.gammas)) if p.string.gammas.size else None
+    row.update(depth=p.depth, peak_numeric=p.numeric_peak, peak_certified=p.peak.rho if p.peak else None,
+               string_gain=worst if worst is not None and np.isfinite(worst) else None,
+               amplification=p.string.amplification)
 
 
 def _bounds(result, row: dict) -> None:
