@@ -198,8 +198,8 @@ def certify_coupling(spec, A_H: np.ndarray, H: np.ndarray, G: np.ndarray, lmi_ra
     lemma3_what : str
         How lemma3's c_min reads in messages (``"2 p_max / r0"``, ``"1 / alpha"``).
     c_floor : float or None
-        ``design.string_gain``: the least c whose per-link gains meet it; an omitted c is
-        raised to it (a c the user gives is never changed).
+        ``design.string_gain`` or ``design.settle``: the least c found that meets it; an
+        omitted c is raised to it (a c the user gives is never changed).
 
     Raises
     ------
