@@ -371,3 +371,12 @@ def test_settle_refused_with_fastest():
     with pytest.raises(SpecError) as exc:
         _spec(_chain(5), 5, c="fastest", settle=30)
     assert exc.value.field == "design.settle" and "fastest" in exc.value.message
+
+
+@pytest.mark.parametrize("x, want", [(2.93512, 2.936), (7.8789999, 7.879), (0.0012345, 0.001235), (9.9999, 10.0),
+                                     (4.037, 4.037), (1234567.0, 1235000.0)])
+def test_a_searched_c_is_four_digits_as_written_and_never_below_the_search(x, want):
+    from cdr_design.synthesis.string_gain import four_digits_up
+
+    got = four_digits_up(x)
+    assert got == want and got >= x and repr(got) == repr(want)

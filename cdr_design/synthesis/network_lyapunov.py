@@ -37,7 +37,7 @@ def rounded_shift(kappa: float, c: float) -> float:
     return s + 2.0 * EPS * abs(s) + 5e-324
 
 
-def link_thetas(lbar: sp.csr_array, s: float, method: str, w: np.ndarray | None = None) -> np.ndarray | None:
+def link_thetas(lbar: sp.csr_array, s: float, method: str) -> np.ndarray | None:
     """One positive multiplier per link (CSR order of Lbar's off-diagonal entries) for
     :func:`weights_psd`: ``"links"``, ``theta = (d_i - s) / a_i`` at the receiver i (a_i its
     links' total weight); ``"m-matrix"``, ``theta_ij = x_j / x_i`` with ``x = (Lbar - s I)^-1 1``."""
@@ -110,7 +110,7 @@ def prove_lyapunov(Q, A_H, H, G, lbar, c: float, beta: float, kappa: float, w) -
     s = rounded_shift(kappa, c)
     proved = None
     for method in ("links", "m-matrix"):
-        theta = link_thetas(lbar, s, method, w)
+        theta = link_thetas(lbar, s, method)
         if theta is not None and weights_psd(lbar, s, w, theta).holds:
             proved = method
             break

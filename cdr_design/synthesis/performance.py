@@ -15,7 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from cdr_design.rules.transient import ASTRONOMICAL, TRANSIENT_WARN
-from cdr_design.synthesis.string_gain import StringGains, least_c, string_gains, worst_gain
+from cdr_design.synthesis.string_gain import StringGains, four_digits_up, least_c, string_gains, worst_gain
 from cdr_design.synthesis.transient import TransientBound, numeric_peak, transient_bounds
 
 __all__ = ["Performance", "performance", "amplification_warning", "claim_json", "string_gain_floor", "settle_floor"]
@@ -211,6 +211,5 @@ def settle_floor(spec, Q, A_H, H, G, lbar, c: float, coupling_at) -> float | Non
             hi = mid
         else:
             lo = mid
-    exponent = math.floor(math.log10(hi)) - 3
-    clean = float(f"{math.ceil(hi / 10.0 ** exponent)}e{exponent}")
+    clean = four_digits_up(hi)
     return clean if time_at(clean) <= T else hi

@@ -28,7 +28,7 @@ from cdr_design.synthesis.lemma3 import sparse_solve
 from cdr_design.synthesis.link_gain import class_certificates, imaginary_frequencies
 from cdr_design.synthesis.transient import depths, follower_classes
 
-__all__ = ["StringGains", "path_gains", "string_gains", "worst_gain", "least_c"]
+__all__ = ["StringGains", "path_gains", "string_gains", "worst_gain", "least_c", "four_digits_up"]
 
 
 @dataclass(frozen=True)
@@ -146,8 +146,14 @@ def least_c(g: float, Q, A_H, H, G, S, lbar, c_start: float, c_cap: float) -> fl
             hi = mid
         else:
             lo = mid
-    exponent = math.floor(math.log10(hi)) - 3
-    clean = float(f"{math.ceil(hi / 10.0 ** exponent)}e{exponent}")  # four digits, as written
-    if clean < hi:
-        clean = float(f"{math.ceil(hi / 10.0 ** exponent) + 1}e{exponent}")
+    clean = four_digits_up(hi)
     return clean if ok(clean) else hi
+
+
+def four_digits_up(x: float) -> float:
+    """The least number of four significant digits, as written (``2.936``, not
+    ``2.9360000000000004``), at least ``x > 0``: a searched c a user can read and type."""
+    exponent = math.floor(math.log10(x)) - 3
+    digits = math.ceil(x / 10.0 ** exponent)
+    clean = float(f"{digits}e{exponent}")
+    return clean if clean >= x else float(f"{digits + 1}e{exponent}")
