@@ -24,7 +24,7 @@ import scipy.sparse as sp
 from cdr_design.rules.core import EPS, Verdict, eig_rounding, symmetrise
 from cdr_design.rules.coupling_gain import dot_rounding, rounded_up
 
-__all__ = ["TRANSIENT_WARN", "TRANSIENT_STORE", "ASTRONOMICAL", "block_margin", "weights_psd", "coupling_residual", "dissipation_weights_hold", "network_condition",
+__all__ = ["laplacian_links", "TRANSIENT_WARN", "TRANSIENT_STORE", "ASTRONOMICAL", "block_margin", "weights_psd", "coupling_residual", "dissipation_weights_hold", "network_condition",
            "perturbation_room", "brl_holds", "condition_bound", "stored_above"]
 
 #: A certified or numeric peak of the error above this is reported as amplification,
@@ -93,6 +93,14 @@ def coupling_residual(Q: np.ndarray, G: np.ndarray, H: np.ndarray) -> float:
     return rounded_up(_fro(E) + dot_rounding(Q.shape[0] + 1) * _fro(np.abs(Q) @ np.abs(G)) + EPS * _fro(H), 4)
 
 
+def laplacian_links(lbar: sp.sparray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The links of a Laplacian block: ``(receiver, sender, weight)`` arrays, one entry per stored
+    off-diagonal ``l_ij = -a_ij`` in CSR order (the order every rule here indexes links by)."""
+    coo = sp.csr_array(lbar, dtype=float).tocoo()
+    off = coo.row != coo.col
+    return coo.row[off], coo.col[off], -coo.data[off]
+
+
 def perturbation_room(lbar: sp.sparray, w: np.ndarray, mu: float, c: float, residual: float) -> Verdict:
     """What the deployed G costs, agent by agent: ``w_i mu > c r (w_i sum_j |l_ij| + sum_j w_j |l_ji|)``.
 
@@ -138,9 +146,7 @@ def weights_psd(lbar: sp.sparray, s: float, w: np.ndarray, theta: np.ndarray) ->
     theta = np.asarray(theta, dtype=float)
     if n == 0:
         return Verdict(True, np.inf, 0.0, np.inf)
-    coo = L.tocoo()
-    off = coo.row != coo.col
-    rec, snd, a = coo.row[off], coo.col[off], -coo.data[off]
+    rec, snd, a = laplacian_links(L)
     if (w.shape != (n,) or theta.shape != rec.shape or not np.all(np.isfinite(w)) or not np.all(w > 0)
             or not np.all(np.isfinite(theta)) or not np.all(theta > 0) or np.any(a < 0) or not math.isfinite(s)):
         return Verdict(False, -np.inf, 0.0, -np.inf)
@@ -225,9 +231,7 @@ def dissipation_weights_hold(lbar: sp.sparray, w: np.ndarray, gamma_agent: np.nd
     if (w.shape != (n,) or g.shape != (n,) or not np.all(np.isfinite(w)) or not np.all(w > 0)
             or not np.all(np.isfinite(g)) or not np.all(g > 0)):
         return Verdict(False, -np.inf, 0.0, -np.inf)
-    coo = L.tocoo()
-    off = coo.row != coo.col
-    rec, snd, a = coo.row[off], coo.col[off], -coo.data[off]
+    rec, snd, a = laplacian_links(L)
     d = L.diagonal()
     if np.any(a < 0) or not np.all(d > 0):
         return Verdict(False, -np.inf, 0.0, -np.inf)

@@ -19,16 +19,11 @@ import numpy as np
 import scipy.sparse as sp
 
 from cdr_design.rules import EPS
-from cdr_design.rules.transient import block_margin, condition_bound, coupling_residual, perturbation_room, weights_psd
+from cdr_design.rules.transient import (block_margin, condition_bound, coupling_residual, laplacian_links,
+                                        perturbation_room, weights_psd)
 from cdr_design.synthesis.lemma3 import sparse_solve
 
 __all__ = ["rounded_shift", "link_thetas", "agent_weights", "prove_lyapunov"]
-
-
-def _links(lbar: sp.csr_array):
-    coo = lbar.tocoo()
-    off = coo.row != coo.col
-    return coo.row[off], coo.col[off], -coo.data[off]
 
 
 def rounded_shift(kappa: float, c: float) -> float:
@@ -41,7 +36,7 @@ def link_thetas(lbar: sp.csr_array, s: float, method: str) -> np.ndarray | None:
     """One positive multiplier per link (CSR order of Lbar's off-diagonal entries) for
     :func:`weights_psd`: ``"links"``, ``theta = (d_i - s) / a_i`` at the receiver i (a_i its
     links' total weight); ``"m-matrix"``, ``theta_ij = x_j / x_i`` with ``x = (Lbar - s I)^-1 1``."""
-    rec, snd, a = _links(lbar)
+    rec, snd, a = laplacian_links(lbar)
     d = lbar.diagonal()
     n = lbar.shape[0]
     if method == "links":
@@ -69,7 +64,7 @@ def agent_weights(lbar: sp.csr_array, s: float) -> list[tuple[str, np.ndarray]]:
     ``y = M^-T 1``, ``M = Lbar - s I`` (a nonsingular M-matrix for s below its least
     eigenvalue; Berman and Plemmons, 6.2.3)."""
     n = lbar.shape[0]
-    rec, snd, a = _links(lbar)
+    rec, snd, a = laplacian_links(lbar)
     d = lbar.diagonal()
     out = []
     a_in = np.bincount(rec, weights=a, minlength=n)

@@ -23,7 +23,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from cdr_design.rules.coupling_gain import dot_rounding, rounded_up
-from cdr_design.rules.transient import TRANSIENT_STORE
+from cdr_design.rules.transient import TRANSIENT_STORE, laplacian_links
 from cdr_design.synthesis.lemma3 import sparse_solve
 from cdr_design.synthesis.link_gain import class_certificates, imaginary_frequencies
 from cdr_design.synthesis.transient import depths, follower_classes
@@ -75,9 +75,7 @@ def path_gains(lbar: sp.csr_array, gammas_agent: np.ndarray) -> tuple[np.ndarray
     L = sp.csr_array(lbar, dtype=float)
     n = L.shape[0]
     d = L.diagonal()
-    coo = L.tocoo()
-    off = coo.row != coo.col
-    rec, snd, a = coo.row[off], coo.col[off], -coo.data[off]
+    rec, snd, a = laplacian_links(L)
     b = d - np.bincount(rec, weights=a, minlength=n)  # the leader's weight (up to rounding)
     b = np.maximum(b, 0.0)
     if not np.all(np.isfinite(gammas_agent)):

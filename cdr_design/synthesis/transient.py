@@ -28,7 +28,8 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 
 from cdr_design.rules import EPS
-from cdr_design.rules.transient import TRANSIENT_STORE, brl_holds, dissipation_weights_hold, network_condition
+from cdr_design.rules.transient import (TRANSIENT_STORE, brl_holds, dissipation_weights_hold, laplacian_links,
+                                        network_condition)
 from cdr_design.synthesis.lemma3 import sparse_solve, triangular_order
 from cdr_design.synthesis.link_gain import class_certificates, proven_kappa
 from cdr_design.synthesis.network_lyapunov import agent_weights, prove_lyapunov, rounded_shift
@@ -98,9 +99,7 @@ def dissipation_weights(lbar: sp.sparray, gamma_agent: np.ndarray) -> np.ndarray
     The ``1 + 1e-6`` leaves each agent a slack relative to its own weight."""
     L = sp.csr_array(lbar, dtype=float)
     n = L.shape[0]
-    coo = L.tocoo()
-    off = coo.row != coo.col
-    rec, snd, a = coo.row[off], coo.col[off], -coo.data[off]
+    rec, snd, a = laplacian_links(L)
     d = L.diagonal()
     vals = gamma_agent[rec] ** 2 * (1.0 + 1e-6) * a / d[rec]
     M = sp.csr_array((np.concatenate([np.ones(n), -vals]),
