@@ -122,6 +122,9 @@ def _string_figure(spec, sim):
     check = next((c for c in sim.checks if c.key == "sim.transient" and c.bound is not None), None)
     if check is not None:
         ax.axhline(check.bound, color="r", ls="--", lw=1, label=f"certified bound rho = {check.bound:.3g}")
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # depths and follower numbers are whole
     ax.set(xlabel="depth (links from the leader)" if dep is not None else "follower (the followers have a cycle)",
            ylabel="peak observer error / ||e(0)||", title=f"{spec.name}: observer error along the network")
     ax.legend(fontsize=8, loc="best")
